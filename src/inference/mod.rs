@@ -1,0 +1,1 @@
+//! Inference over tasks' sufficient statistics: STL, SCMTL (EM), MCMTL (DP Gibbs), transfer.

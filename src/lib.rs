@@ -1,0 +1,21 @@
+//! bmtl — Bayesian multi-task reinforcement learning (Lazaric & Ghavamzadeh, ICML 2010).
+//!
+//! The library learns the value functions of many related tasks jointly under a
+//! hierarchical Bayesian prior:
+//!
+//! - [`inference::stl`] — single-task learning, each task alone (the baseline);
+//! - [`inference::scmtl`] — one shared class, EM for the MAP class parameters (SPEC §4);
+//! - [`inference::mcmtl`] — an unknown number of classes, a Dirichlet-process mixture
+//!   fitted by EM per class alternated with collapsed Gibbs sampling (SPEC §5);
+//! - [`inference::transfer`] — transfer of what was learned to a new task (SPEC §6).
+//!
+//! Layers point downward: `inference → model → math`. The seam between data and inference
+//! is [`model::TaskStats`]: the regression benchmark and the pendulum learner both produce
+//! it, and inference consumes nothing else.
+
+pub mod error;
+pub mod inference;
+pub mod math;
+pub mod model;
+
+pub use error::{Error, Result};

@@ -14,6 +14,7 @@
 //! it, and inference consumes nothing else.
 
 pub mod error;
+pub mod experiment;
 pub mod inference;
 pub mod math;
 pub mod model;

@@ -1,0 +1,232 @@
+//! Settings of one dashboard / headless run: the raw [`RunConfig`] read from `--config FILE`
+//! and the command line, and the validated [`JobConfig`] the worker runs (SPEC §8, §9).
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::{Error, Result};
+use crate::model::HyperpriorConfig;
+
+/// Which experiment the worker runs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "snake_case")]
+pub enum Scenario {
+    /// Inverted-pendulum policy iteration with STL, SCMTL and MCMTL (SPEC §8).
+    Pendulum,
+    /// The regression benchmark (SPEC §7).
+    Regression,
+}
+
+impl Scenario {
+    /// The lower-case name used on the command line and in files.
+    pub fn name(self) -> &'static str {
+        match self {
+            Scenario::Pendulum => "pendulum",
+            Scenario::Regression => "regression",
+        }
+    }
+}
+
+/// Allowed number of tasks M.
+pub const TASKS_RANGE: std::ops::RangeInclusive<usize> = 2..=100;
+/// Allowed number of samples per task N.
+pub const SAMPLES_RANGE: std::ops::RangeInclusive<usize> = 10..=100_000;
+/// Allowed Dirichlet-process concentration τ.
+pub const TAU_RANGE: std::ops::RangeInclusive<f64> = 1e-6..=1e6;
+
+/// The raw settings of a run, every field optional (JSON of `--config FILE`, then flags).
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RunConfig {
+    /// Experiment (`--scenario`).
+    pub scenario: Option<Scenario>,
+    /// Number of tasks M (`--tasks`).
+    pub tasks: Option<usize>,
+    /// Samples (transitions) per task N (`--samples`).
+    pub samples_per_task: Option<usize>,
+    /// DP concentration τ (`--tau`).
+    pub tau: Option<f64>,
+    /// Seed of the whole run (`--seed`).
+    pub seed: Option<u64>,
+    /// Hyper-prior ψ; default: the paper's Table 2 for the pendulum.
+    pub hyperprior: Option<HyperpriorConfig>,
+}
+
+/// The validated settings of one run (without the seed, which the snapshot records apart).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct JobConfig {
+    /// Experiment.
+    pub scenario: Scenario,
+    /// Number of tasks M.
+    pub tasks: usize,
+    /// Samples per task N.
+    pub samples_per_task: usize,
+    /// DP concentration τ.
+    pub tau: f64,
+    /// Number of policy-iteration steps (SPEC §8: 10).
+    pub policy_iterations: usize,
+    /// Outer MCMTL iterations n_outer (SPEC §8 Table 2: 10).
+    pub n_outer: usize,
+    /// Gibbs sweeps per task (SPEC §8 Table 2: 20).
+    pub gibbs_per_task: usize,
+    /// Hyper-prior ψ.
+    pub hyperprior: HyperpriorConfig,
+}
+
+/// The paper's pendulum hyper-prior (SPEC §8, Table 2): `μ0 = 0 ∈ R^30, k0 = 1, ν0 = 30,
+/// Σ0 = 30·I, α0 = 1.1, β0 = 0.75`.
+pub fn pendulum_hyperprior() -> HyperpriorConfig {
+    const D: usize = 30;
+    HyperpriorConfig {
+        mu0: vec![0.0; D],
+        k0: 1.0,
+        nu0: 30.0,
+        sigma0: (0..D)
+            .map(|i| (0..D).map(|j| if i == j { 30.0 } else { 0.0 }).collect())
+            .collect(),
+        alpha0: 1.1,
+        beta0: 0.75,
+    }
+}
+
+impl RunConfig {
+    /// Parses `--config FILE` text; a malformed file names the line and column.
+    pub fn from_json(text: &str, origin: &str) -> Result<Self> {
+        serde_json::from_str(text).map_err(|e| {
+            Error::invalid(
+                format!("--config {origin}"),
+                format!("line {}, column {}: {e}", e.line(), e.column()),
+            )
+        })
+    }
+
+    /// Fields set in `other` replace those of `self` (flags over the config file).
+    pub fn overridden_by(self, other: RunConfig) -> RunConfig {
+        RunConfig {
+            scenario: other.scenario.or(self.scenario),
+            tasks: other.tasks.or(self.tasks),
+            samples_per_task: other.samples_per_task.or(self.samples_per_task),
+            tau: other.tau.or(self.tau),
+            seed: other.seed.or(self.seed),
+            hyperprior: other.hyperprior.or(self.hyperprior),
+        }
+    }
+
+    /// Checks every field against its range, filling defaults (M = 10, N = 300, τ = 2,
+    /// seed 0, SPEC §8), and returns the job settings and the seed.
+    pub fn validate(&self) -> Result<(JobConfig, u64)> {
+        let tasks = self.tasks.unwrap_or(10);
+        if !TASKS_RANGE.contains(&tasks) {
+            return Err(Error::invalid(
+                "--tasks (tasks)",
+                format!("{tasks} is outside the allowed range 2..=100"),
+            ));
+        }
+        let samples = self.samples_per_task.unwrap_or(300);
+        check_samples(samples)?;
+        let tau = self.tau.unwrap_or(2.0);
+        check_tau(tau)?;
+        let hyperprior = self.hyperprior.clone().unwrap_or_else(pendulum_hyperprior);
+        hyperprior.validate()?;
+        Ok((
+            JobConfig {
+                scenario: self.scenario.unwrap_or(Scenario::Pendulum),
+                tasks,
+                samples_per_task: samples,
+                tau,
+                policy_iterations: 10,
+                n_outer: 10,
+                gibbs_per_task: 20,
+                hyperprior,
+            },
+            self.seed.unwrap_or(0),
+        ))
+    }
+}
+
+/// Checks a sample count N against [`SAMPLES_RANGE`].
+pub fn check_samples(samples: usize) -> Result<()> {
+    if SAMPLES_RANGE.contains(&samples) {
+        Ok(())
+    } else {
+        Err(Error::invalid(
+            "--samples (samples_per_task)",
+            format!("{samples} is outside the allowed range 10..=100000"),
+        ))
+    }
+}
+
+/// Checks a concentration τ against [`TAU_RANGE`] (finite, positive).
+pub fn check_tau(tau: f64) -> Result<()> {
+    if tau.is_finite() && TAU_RANGE.contains(&tau) {
+        Ok(())
+    } else {
+        Err(Error::invalid(
+            "--tau (tau)",
+            format!("{tau} is outside the allowed range 1e-6..=1e6"),
+        ))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_are_the_paper_settings() {
+        let (config, seed) = RunConfig::default().validate().unwrap();
+        assert_eq!(seed, 0);
+        assert_eq!((config.tasks, config.samples_per_task), (10, 300));
+        assert_eq!(config.tau, 2.0);
+        assert_eq!(config.hyperprior.sigma0[3][3], 30.0);
+        assert_eq!(config.hyperprior.sigma0[3][4], 0.0);
+    }
+
+    #[test]
+    fn invalid_values_name_the_flag_and_range() {
+        let bad = RunConfig {
+            tasks: Some(1),
+            ..RunConfig::default()
+        };
+        let message = bad.validate().unwrap_err().to_string();
+        assert!(
+            message.contains("--tasks") && message.contains("2..=100"),
+            "{message}"
+        );
+        let bad = RunConfig {
+            tau: Some(f64::NAN),
+            ..RunConfig::default()
+        };
+        assert!(bad.validate().unwrap_err().to_string().contains("--tau"));
+        assert!(
+            check_samples(9)
+                .unwrap_err()
+                .to_string()
+                .contains("10..=100000")
+        );
+    }
+
+    #[test]
+    fn malformed_config_names_the_line() {
+        let text = "{\n  \"tasks\": 4,\n  \"tau\": oops\n}";
+        let message = RunConfig::from_json(text, "run.json")
+            .unwrap_err()
+            .to_string();
+        assert!(message.contains("line 3"), "{message}");
+        let unknown = RunConfig::from_json("{\"taus\": 1}", "x")
+            .unwrap_err()
+            .to_string();
+        assert!(unknown.contains("unknown field"), "{unknown}");
+    }
+
+    #[test]
+    fn flags_override_the_file() {
+        let file = RunConfig::from_json("{\"tasks\": 4, \"tau\": 3.0}", "f").unwrap();
+        let flags = RunConfig {
+            tau: Some(5.0),
+            ..RunConfig::default()
+        };
+        let merged = file.overridden_by(flags);
+        assert_eq!((merged.tasks, merged.tau), (Some(4), Some(5.0)));
+    }
+}

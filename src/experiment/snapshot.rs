@@ -1,0 +1,496 @@
+//! The self-contained, cumulative [`Snapshot`] of a run: what the worker sends to the
+//! dashboard, what `e` and `--headless` export as `bmtl-snapshot-<seed>-<k>.json`, and what
+//! `replay FILE` loads. Every snapshot carries its seed and configuration (SPEC §9).
+
+use std::fmt;
+use std::fs;
+use std::io::{self, Write};
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+use crate::experiment::config::JobConfig;
+use crate::experiment::worker::Command;
+
+/// Version of the JSON layout; [`load`] rejects any other.
+pub const SCHEMA_VERSION: u32 = 1;
+
+/// The life-cycle state of a run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "SCREAMING_SNAKE_CASE")]
+pub enum RunState {
+    /// Computing.
+    Running,
+    /// Stopped by the user at a sweep boundary; no computation.
+    Paused,
+    /// All policy iterations finished.
+    Done,
+    /// The job failed (numerical error or panic); see [`Snapshot::error`].
+    Error,
+}
+
+impl RunState {
+    /// The upper-case label shown in the header.
+    pub fn label(self) -> &'static str {
+        match self {
+            RunState::Running => "RUNNING",
+            RunState::Paused => "PAUSED",
+            RunState::Done => "DONE",
+            RunState::Error => "ERROR",
+        }
+    }
+}
+
+/// Where the run is.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct Progress {
+    /// Current policy iteration k, 1-based (0 before the first).
+    pub policy_iteration: usize,
+    /// Current outer MCMTL iteration, 1-based (0 before the first).
+    pub mcmtl_iteration: usize,
+    /// Gibbs sweeps done in this run, over all policy iterations.
+    pub gibbs_sweep: usize,
+}
+
+/// Physical parameters of a pendulum task (SPEC §8); same field names as `env::PendulumParams`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct TaskParams {
+    /// Pole mass m (kg).
+    pub pole_mass: f64,
+    /// Pole length l (m).
+    pub pole_length: f64,
+    /// Cart mass M_c (kg).
+    pub cart_mass: f64,
+    /// Action-noise half-width η (N).
+    pub noise: f64,
+}
+
+/// One task: its true class, its current MCMTL class and its current weights.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TaskRecord {
+    /// Index of the class the task was drawn from (0-based).
+    pub true_class: usize,
+    /// Current MCMTL class (0-based), `None` before the first sweep.
+    pub class: Option<usize>,
+    /// Physical parameters.
+    pub params: TaskParams,
+    /// Posterior mean of the task's value-function weights (d = 30), empty before the first fit.
+    pub weights: Vec<f64>,
+}
+
+/// One MCMTL class after the last EM step.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ClassRecord {
+    /// Member tasks (indices into [`Snapshot::tasks`]).
+    pub members: Vec<usize>,
+    /// Class mean μ.
+    pub mu: Vec<f64>,
+    /// Class noise variance σ².
+    pub sigma2: f64,
+}
+
+/// One Gibbs sweep of the trace.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TraceEntry {
+    /// Sweep number in this run, counted over all policy iterations (1-based).
+    pub sweep: usize,
+    /// Policy iteration the sweep belongs to (1-based).
+    pub policy_iteration: usize,
+    /// Outer MCMTL iteration (1-based).
+    pub outer: usize,
+    /// Number of classes K after the sweep.
+    pub classes: usize,
+    /// Log joint `ln p(w, c | ψ, τ)` after the sweep (SPEC §5).
+    pub log_joint: f64,
+}
+
+/// Balanced steps of each method's greedy policy after one policy iteration (SPEC §8).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct MethodScores {
+    /// Policy iteration k (1-based).
+    pub iteration: usize,
+    /// Single-task learning.
+    pub stl: f64,
+    /// Single-class MTL.
+    pub scmtl: f64,
+    /// Multi-class MTL.
+    pub mcmtl: f64,
+}
+
+/// Relative MSE improvement over STL after one policy iteration (SPEC §7, §8).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Improvement {
+    /// Policy iteration k (1-based).
+    pub iteration: usize,
+    /// `(MSE_STL − MSE_SCMTL) / MSE_STL`.
+    pub scmtl: f64,
+    /// `(MSE_STL − MSE_MCMTL) / MSE_STL`.
+    pub mcmtl: f64,
+}
+
+/// A command the worker applied, with the sweep at which it took effect.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Event {
+    /// [`Progress::gibbs_sweep`] when the command was applied.
+    pub sweep: usize,
+    /// The command.
+    pub command: Command,
+    /// What happened, e.g. `τ 2 → 3` or `exported to /tmp/x.json`.
+    pub outcome: String,
+}
+
+/// The final result of one finished run, kept across runs (the paper's Fig. 5b).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct HistoryEntry {
+    /// Seed of the run.
+    pub seed: u64,
+    /// Samples per task N of the run.
+    pub samples_per_task: usize,
+    /// DP concentration τ at the end of the run.
+    pub tau: f64,
+    /// Final balanced steps of each method.
+    pub balanced_steps: MethodScores,
+    /// Adjusted Rand index of the final MCMTL classes vs the true classes.
+    pub ari: Option<f64>,
+}
+
+/// Everything the dashboard shows about a run; cumulative, so the latest one suffices.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Snapshot {
+    /// [`SCHEMA_VERSION`].
+    pub schema_version: u32,
+    /// Seed of this run.
+    pub seed: u64,
+    /// Settings of this run (τ and N as currently applied).
+    pub config: JobConfig,
+    /// Where the run is.
+    pub progress: Progress,
+    /// Life-cycle state.
+    pub state: RunState,
+    /// The failure, when `state` is `ERROR`.
+    pub error: Option<String>,
+    /// The tasks, in order.
+    pub tasks: Vec<TaskRecord>,
+    /// The current MCMTL classes.
+    pub classes: Vec<ClassRecord>,
+    /// Adjusted Rand index of the current classes vs the true classes.
+    pub ari: Option<f64>,
+    /// Every Gibbs sweep of the run.
+    pub gibbs_trace: Vec<TraceEntry>,
+    /// Balanced steps per policy iteration.
+    pub balanced_steps: Vec<MethodScores>,
+    /// MSE improvement per policy iteration.
+    pub mse_improvement: Vec<Improvement>,
+    /// Commands applied, in order.
+    pub events: Vec<Event>,
+    /// Finished runs so far (final balanced steps vs N).
+    pub history: Vec<HistoryEntry>,
+    /// Computing time of the run in seconds (pauses excluded).
+    pub elapsed_seconds: f64,
+}
+
+impl Snapshot {
+    /// The empty snapshot of a run that is about to start.
+    pub fn new(seed: u64, config: JobConfig, history: Vec<HistoryEntry>) -> Self {
+        Snapshot {
+            schema_version: SCHEMA_VERSION,
+            seed,
+            config,
+            progress: Progress::default(),
+            state: RunState::Running,
+            error: None,
+            tasks: Vec::new(),
+            classes: Vec::new(),
+            ari: None,
+            gibbs_trace: Vec::new(),
+            balanced_steps: Vec::new(),
+            mse_improvement: Vec::new(),
+            events: Vec::new(),
+            history,
+            elapsed_seconds: 0.0,
+        }
+    }
+
+    /// Sets every task's class from an assignment and recomputes [`Snapshot::ari`].
+    pub fn set_assignment(&mut self, assignment: &[usize]) {
+        for (task, &class) in self.tasks.iter_mut().zip(assignment) {
+            task.class = Some(class);
+        }
+        let truth: Vec<usize> = self.tasks.iter().map(|t| t.true_class).collect();
+        self.ari = Some(adjusted_rand_index(&truth, assignment));
+    }
+
+    /// Number of classes K found (distinct current classes).
+    pub fn class_count(&self) -> usize {
+        let mut seen: Vec<usize> = self.tasks.iter().filter_map(|t| t.class).collect();
+        seen.sort_unstable();
+        seen.dedup();
+        seen.len()
+    }
+
+    /// The file name `bmtl-snapshot-<seed>-<k>.json`, k the current policy iteration.
+    pub fn file_name(&self) -> String {
+        format!(
+            "bmtl-snapshot-{}-{}.json",
+            self.seed, self.progress.policy_iteration
+        )
+    }
+}
+
+/// Adjusted Rand index of two labellings of the same items (Hubert & Arabie 1985).
+///
+/// # Formula
+///
+/// With the contingency table `n_ij`, row sums `a_i`, column sums `b_j` and `C(x) = x(x−1)/2`:
+/// `ARI = (Σ C(n_ij) − E) / (½(Σ C(a_i) + Σ C(b_j)) − E)`, `E = Σ C(a_i) Σ C(b_j) / C(n)`.
+/// Identical partitions (including the degenerate one-cluster case) give 1.
+fn adjusted_rand_index(truth: &[usize], found: &[usize]) -> f64 {
+    let n = truth.len().min(found.len());
+    let rows = truth.iter().take(n).max().map_or(0, |m| m + 1);
+    let cols = found.iter().take(n).max().map_or(0, |m| m + 1);
+    let mut table = vec![vec![0usize; cols]; rows];
+    for (&t, &f) in truth.iter().zip(found).take(n) {
+        table[t][f] += 1;
+    }
+    let pairs = |x: usize| (x * x.saturating_sub(1)) as f64 / 2.0;
+    let index: f64 = table.iter().flatten().map(|&x| pairs(x)).sum();
+    let row_sum: f64 = table.iter().map(|r| pairs(r.iter().sum())).sum();
+    let col_sum: f64 = (0..cols)
+        .map(|j| pairs(table.iter().map(|r| r[j]).sum()))
+        .sum();
+    let expected = row_sum * col_sum / pairs(n).max(1.0);
+    let max = 0.5 * (row_sum + col_sum);
+    if (max - expected).abs() < 1e-12 {
+        1.0
+    } else {
+        (index - expected) / (max - expected)
+    }
+}
+
+/// Failure to export or load a snapshot; always names the file.
+#[derive(Debug)]
+pub enum SnapshotError {
+    /// Reading, writing or renaming failed.
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The cause.
+        source: io::Error,
+    },
+    /// The file is not valid snapshot JSON.
+    Malformed {
+        /// The file.
+        path: PathBuf,
+        /// 1-based line of the error.
+        line: usize,
+        /// 1-based column of the error.
+        column: usize,
+        /// What serde found.
+        message: String,
+    },
+    /// The file has another [`SCHEMA_VERSION`].
+    WrongVersion {
+        /// The file.
+        path: PathBuf,
+        /// The version in the file.
+        found: u32,
+    },
+}
+
+impl fmt::Display for SnapshotError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            SnapshotError::Io { path, source } => write!(f, "{}: {source}", path.display()),
+            SnapshotError::Malformed {
+                path,
+                line,
+                column,
+                message,
+            } => write!(
+                f,
+                "{}: line {line}, column {column}: not a bmtl snapshot: {message}",
+                path.display()
+            ),
+            SnapshotError::WrongVersion { path, found } => write!(
+                f,
+                "{}: schema_version {found} is not supported (this build reads {SCHEMA_VERSION})",
+                path.display()
+            ),
+        }
+    }
+}
+
+impl std::error::Error for SnapshotError {}
+
+/// Writes `snapshot` atomically as `dir/bmtl-snapshot-<seed>-<k>.json` and returns the path.
+///
+/// The JSON goes to a temporary file in `dir`, is flushed to disk, then renamed over the
+/// target, so a reader never sees a partial file; on failure the temporary file is removed.
+pub fn export(snapshot: &Snapshot, dir: &Path) -> Result<PathBuf, SnapshotError> {
+    let path = dir.join(snapshot.file_name());
+    let temp = dir.join(format!(
+        ".{}.tmp-{}",
+        snapshot.file_name(),
+        std::process::id()
+    ));
+    let write = || -> io::Result<()> {
+        let json = serde_json::to_vec_pretty(snapshot).map_err(io::Error::other)?;
+        let mut file = fs::File::create(&temp)?;
+        file.write_all(&json)?;
+        file.sync_all()?;
+        fs::rename(&temp, &path)
+    };
+    write().map_err(|source| {
+        // The temporary file may not exist (creation failed); nothing else to clean.
+        let _ = fs::remove_file(&temp);
+        SnapshotError::Io {
+            path: path.clone(),
+            source,
+        }
+    })?;
+    Ok(path)
+}
+
+/// Reads a snapshot written by [`export`], checking [`SCHEMA_VERSION`] first.
+pub fn load(path: &Path) -> Result<Snapshot, SnapshotError> {
+    let text = fs::read_to_string(path).map_err(|source| SnapshotError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    let malformed = |e: serde_json::Error| SnapshotError::Malformed {
+        path: path.to_path_buf(),
+        line: e.line(),
+        column: e.column(),
+        message: e.to_string(),
+    };
+    #[derive(Deserialize)]
+    struct VersionOnly {
+        schema_version: u32,
+    }
+    let version: VersionOnly = serde_json::from_str(&text).map_err(malformed)?;
+    if version.schema_version != SCHEMA_VERSION {
+        return Err(SnapshotError::WrongVersion {
+            path: path.to_path_buf(),
+            found: version.schema_version,
+        });
+    }
+    serde_json::from_str(&text).map_err(malformed)
+}
+
+#[cfg(test)]
+pub(crate) mod tests {
+    use super::*;
+    use crate::experiment::config::RunConfig;
+
+    /// A small snapshot with two tasks, one class, one of everything.
+    pub(crate) fn sample() -> Snapshot {
+        let (config, seed) = RunConfig::default().validate().unwrap();
+        let mut snapshot = Snapshot::new(seed, config, Vec::new());
+        let params = TaskParams {
+            pole_mass: 1.0,
+            pole_length: 0.5,
+            cart_mass: 6.0,
+            noise: 12.0,
+        };
+        for true_class in [0, 1] {
+            snapshot.tasks.push(TaskRecord {
+                true_class,
+                class: None,
+                params,
+                weights: vec![0.5; 3],
+            });
+        }
+        snapshot.set_assignment(&[0, 0]);
+        snapshot.classes.push(ClassRecord {
+            members: vec![0, 1],
+            mu: vec![0.1, 0.2],
+            sigma2: 0.3,
+        });
+        snapshot.gibbs_trace.push(TraceEntry {
+            sweep: 1,
+            policy_iteration: 1,
+            outer: 1,
+            classes: 1,
+            log_joint: -12.5,
+        });
+        snapshot.progress.policy_iteration = 1;
+        snapshot.events.push(Event {
+            sweep: 1,
+            command: Command::SetTau(3.0),
+            outcome: "τ 2 → 3".into(),
+        });
+        snapshot
+    }
+
+    #[test]
+    fn ari_of_known_partitions() {
+        assert_eq!(adjusted_rand_index(&[0, 0, 1, 1], &[1, 1, 0, 0]), 1.0);
+        assert_eq!(adjusted_rand_index(&[0, 0, 0], &[0, 0, 0]), 1.0);
+        // Hand count: n_ij = [[1,1],[1,1]] → index 0, rows 2, cols 2, E = 2·2/6, max 2.
+        let ari = adjusted_rand_index(&[0, 0, 1, 1], &[0, 1, 0, 1]);
+        assert!(
+            (ari - (0.0 - 2.0 / 3.0) / (2.0 - 2.0 / 3.0)).abs() < 1e-12,
+            "{ari}"
+        );
+    }
+
+    #[test]
+    fn export_round_trips() {
+        let dir = std::env::temp_dir().join(format!("bmtl-snap-rt-{}", std::process::id()));
+        fs::create_dir_all(&dir).unwrap();
+        let snapshot = sample();
+        let path = export(&snapshot, &dir).unwrap();
+        assert_eq!(path.file_name().unwrap(), "bmtl-snapshot-0-1.json");
+        assert_eq!(load(&path).unwrap(), snapshot);
+        let json: serde_json::Value = serde_json::from_slice(&fs::read(&path).unwrap()).unwrap();
+        for key in [
+            "schema_version",
+            "seed",
+            "config",
+            "progress",
+            "tasks",
+            "classes",
+        ] {
+            assert!(json.get(key).is_some(), "{key}");
+        }
+        assert_eq!(json["state"], "RUNNING");
+        assert_eq!(json["events"][0]["command"]["set_tau"], 3.0);
+        assert_eq!(json["tasks"][0]["params"]["pole_mass"], 1.0);
+        fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn failed_export_names_the_path_and_leaves_nothing() {
+        // Tests may run as root, which ignores permissions: make the parent a regular file.
+        let base = std::env::temp_dir().join(format!("bmtl-snap-fail-{}", std::process::id()));
+        fs::create_dir_all(&base).unwrap();
+        let not_a_dir = base.join("file");
+        fs::write(&not_a_dir, b"x").unwrap();
+        let error = export(&sample(), &not_a_dir).unwrap_err();
+        assert!(
+            error.to_string().contains("bmtl-snapshot-0-1.json"),
+            "{error}"
+        );
+        let left: Vec<_> = fs::read_dir(&base).unwrap().collect();
+        assert_eq!(left.len(), 1, "only the blocking file remains");
+        fs::remove_dir_all(&base).unwrap();
+    }
+
+    #[test]
+    fn load_reports_line_and_version() {
+        let dir = std::env::temp_dir().join(format!("bmtl-snap-load-{}", std::process::id()));
+        fs::create_dir_all(&dir).unwrap();
+        let bad = dir.join("bad.json");
+        fs::write(&bad, "{\n  \"schema_version\": 1,\n  \"seed\": x\n}").unwrap();
+        let message = load(&bad).unwrap_err().to_string();
+        assert!(
+            message.contains("line 3") && message.contains("bad.json"),
+            "{message}"
+        );
+        let old = dir.join("old.json");
+        fs::write(&old, "{\"schema_version\": 99}").unwrap();
+        let message = load(&old).unwrap_err().to_string();
+        assert!(message.contains("schema_version 99"), "{message}");
+        fs::remove_dir_all(&dir).unwrap();
+    }
+}

@@ -1,0 +1,613 @@
+//! The worker thread of the dashboard: runs a [`Job`] (policy iteration + MCMTL and its
+//! baselines), publishes cumulative [`Snapshot`]s on a one-slot "latest" channel, and applies
+//! the UI's [`Command`]s at the next Gibbs-sweep boundary, logging each in the snapshot.
+//!
+//! The worker never blocks on the UI: when the slot is full it takes the stale snapshot back
+//! out and puts the new one in. While paused it blocks on the command channel (no CPU).
+
+use std::panic::{AssertUnwindSafe, catch_unwind};
+use std::path::PathBuf;
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
+use crossbeam_channel::{Receiver, Sender, TryRecvError, TrySendError};
+use serde::{Deserialize, Serialize};
+
+use crate::experiment::config::{JobConfig, check_samples, check_tau};
+use crate::experiment::snapshot::{self, Event, HistoryEntry, RunState, Snapshot};
+
+/// What the UI asks of the worker.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Command {
+    /// Stop computing at the next sweep boundary.
+    Pause,
+    /// Continue after [`Command::Pause`].
+    Resume,
+    /// Set the DP concentration τ from the next sweep on.
+    SetTau(f64),
+    /// Restart policy iteration on the same tasks with N samples per task (keeps history).
+    SetSamples(usize),
+    /// Write the current snapshot to the output directory.
+    Export,
+    /// Start over with the next seed.
+    Restart,
+    /// Stop the worker.
+    Quit,
+}
+
+/// Why a job stopped before finishing.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Stop {
+    /// The UI asked to quit (or went away).
+    Quit,
+    /// Start again with the next seed.
+    Restart,
+    /// Start again on the same tasks with this many samples per task.
+    Resample(usize),
+    /// The computation failed; the message is shown in the error panel.
+    Failed(String),
+}
+
+impl From<crate::Error> for Stop {
+    fn from(error: crate::Error) -> Self {
+        Stop::Failed(error.to_string())
+    }
+}
+
+/// What a job must do at a sweep boundary besides continuing.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Control {
+    /// Nothing changed.
+    Continue,
+    /// Use this τ from now on.
+    SetTau(f64),
+}
+
+/// One experiment the worker can run: a pure function of `session.config()` and
+/// `session.seed()` that fills `session.snapshot_mut()` and calls
+/// [`Session::sweep_boundary`] after every Gibbs sweep.
+pub trait Job: Send {
+    /// Runs one complete run; returns `Err` when stopped by a command or a failure.
+    fn run(&mut self, session: &mut Session) -> Result<(), Stop>;
+}
+
+/// Minimum time between two throttled publications (20 per second).
+const PUBLISH_INTERVAL: Duration = Duration::from_millis(50);
+
+/// The worker's side of one run: the snapshot being built and the two channels.
+pub struct Session {
+    commands: Receiver<Command>,
+    snapshots: Sender<Box<Snapshot>>,
+    stale: Receiver<Box<Snapshot>>,
+    out_dir: PathBuf,
+    snapshot: Snapshot,
+    run_started: Instant,
+    paused_total: Duration,
+    last_publish: Option<Instant>,
+}
+
+impl Session {
+    /// The current settings (τ and N as currently applied).
+    pub fn config(&self) -> &JobConfig {
+        &self.snapshot.config
+    }
+
+    /// The seed of this run.
+    pub fn seed(&self) -> u64 {
+        self.snapshot.seed
+    }
+
+    /// The snapshot the job fills in.
+    pub fn snapshot_mut(&mut self) -> &mut Snapshot {
+        &mut self.snapshot
+    }
+
+    /// Publishes the snapshot unless one went out less than 50 ms ago.
+    pub fn publish(&mut self) {
+        if self
+            .last_publish
+            .is_none_or(|t| t.elapsed() >= PUBLISH_INTERVAL)
+        {
+            self.publish_now();
+        }
+    }
+
+    /// Publishes the snapshot, replacing a stale one the UI has not taken yet.
+    pub fn publish_now(&mut self) {
+        self.snapshot.elapsed_seconds =
+            (self.run_started.elapsed().saturating_sub(self.paused_total)).as_secs_f64();
+        let mut message = Box::new(self.snapshot.clone());
+        loop {
+            match self.snapshots.try_send(message) {
+                Ok(()) | Err(TrySendError::Disconnected(_)) => break,
+                Err(TrySendError::Full(back)) => {
+                    message = back;
+                    // Drop the stale snapshot; the new one is cumulative.
+                    let _ = self.stale.try_recv();
+                }
+            }
+        }
+        self.last_publish = Some(Instant::now());
+    }
+
+    /// Applies the pending commands at a Gibbs-sweep boundary: blocks while paused, logs
+    /// every command with [`crate::experiment::snapshot::Progress::gibbs_sweep`], publishes.
+    pub fn sweep_boundary(&mut self) -> Result<Control, Stop> {
+        let mut control = Control::Continue;
+        let mut paused_at: Option<Instant> = None;
+        loop {
+            let command = if paused_at.is_some() {
+                self.commands.recv().map_err(|_| Stop::Quit)?
+            } else {
+                match self.commands.try_recv() {
+                    Ok(command) => command,
+                    Err(TryRecvError::Empty) => break,
+                    Err(TryRecvError::Disconnected) => return Err(Stop::Quit),
+                }
+            };
+            match command {
+                Command::Pause if paused_at.is_none() => {
+                    paused_at = Some(Instant::now());
+                    self.snapshot.state = RunState::Paused;
+                    self.log(Command::Pause, "paused".into());
+                    self.publish_now();
+                }
+                Command::Resume if paused_at.is_some() => {
+                    if let Some(t) = paused_at.take() {
+                        self.paused_total += t.elapsed();
+                    }
+                    self.snapshot.state = RunState::Running;
+                    self.log(Command::Resume, "resumed".into());
+                }
+                Command::Pause | Command::Resume => {}
+                other => {
+                    if let Some(tau) = self.apply(other)? {
+                        control = Control::SetTau(tau);
+                    }
+                    if paused_at.is_some() {
+                        self.publish_now();
+                    }
+                }
+            }
+        }
+        self.publish();
+        Ok(control)
+    }
+
+    /// Applies a command other than pause/resume; returns a new τ if it set one.
+    fn apply(&mut self, command: Command) -> Result<Option<f64>, Stop> {
+        match command {
+            Command::SetTau(tau) => {
+                if let Err(e) = check_tau(tau) {
+                    self.log(Command::SetTau(tau), format!("rejected: {e}"));
+                    return Ok(None);
+                }
+                let old = self.snapshot.config.tau;
+                self.snapshot.config.tau = tau;
+                self.log(Command::SetTau(tau), format!("τ {old} → {tau}"));
+                Ok(Some(tau))
+            }
+            Command::SetSamples(n) => match check_samples(n) {
+                Ok(()) => {
+                    let old = self.snapshot.config.samples_per_task;
+                    self.log(Command::SetSamples(n), format!("N {old} → {n}, restarting"));
+                    Err(Stop::Resample(n))
+                }
+                Err(e) => {
+                    self.log(Command::SetSamples(n), format!("rejected: {e}"));
+                    Ok(None)
+                }
+            },
+            Command::Export => {
+                let outcome = match snapshot::export(&self.snapshot, &self.out_dir) {
+                    Ok(path) => format!("exported to {}", path.display()),
+                    Err(e) => format!("export failed: {e}"),
+                };
+                self.log(Command::Export, outcome);
+                Ok(None)
+            }
+            Command::Restart => {
+                let next = self.snapshot.seed.wrapping_add(1);
+                self.log(Command::Restart, format!("restarting with seed {next}"));
+                Err(Stop::Restart)
+            }
+            Command::Quit => Err(Stop::Quit),
+            Command::Pause | Command::Resume => Ok(None),
+        }
+    }
+
+    fn log(&mut self, command: Command, outcome: String) {
+        let sweep = self.snapshot.progress.gibbs_sweep;
+        self.snapshot.events.push(Event {
+            sweep,
+            command,
+            outcome,
+        });
+    }
+
+    /// Waits after a finished or failed run for a command that starts a new one.
+    fn idle(&mut self) -> Stop {
+        loop {
+            let Ok(command) = self.commands.recv() else {
+                return Stop::Quit;
+            };
+            match command {
+                Command::Pause | Command::Resume => {}
+                other => match self.apply(other) {
+                    Ok(_) => self.publish_now(),
+                    Err(stop) => return stop,
+                },
+            }
+        }
+    }
+}
+
+/// The UI's side of the worker: send commands, receive snapshots.
+pub struct WorkerHandle {
+    commands: Sender<Command>,
+    snapshots: Receiver<Box<Snapshot>>,
+    thread: Option<JoinHandle<()>>,
+}
+
+impl WorkerHandle {
+    /// Starts the worker thread on `job`, with the first run's settings and seed; exports
+    /// go to `out_dir`.
+    pub fn spawn(
+        mut job: Box<dyn Job>,
+        config: JobConfig,
+        seed: u64,
+        out_dir: PathBuf,
+    ) -> std::io::Result<Self> {
+        let (command_tx, command_rx) = crossbeam_channel::unbounded();
+        let (snapshot_tx, snapshot_rx) = crossbeam_channel::bounded(1);
+        let stale = snapshot_rx.clone();
+        let thread = std::thread::Builder::new()
+            .name("bmtl-worker".into())
+            .spawn(move || {
+                let mut session = Session {
+                    commands: command_rx,
+                    snapshots: snapshot_tx,
+                    stale,
+                    out_dir,
+                    snapshot: Snapshot::new(seed, config, Vec::new()),
+                    run_started: Instant::now(),
+                    paused_total: Duration::ZERO,
+                    last_publish: None,
+                };
+                run_worker(job.as_mut(), &mut session);
+            })?;
+        Ok(WorkerHandle {
+            commands: command_tx,
+            snapshots: snapshot_rx,
+            thread: Some(thread),
+        })
+    }
+
+    /// Sends a command; false if the worker has stopped.
+    pub fn send(&self, command: Command) -> bool {
+        self.commands.send(command).is_ok()
+    }
+
+    /// The snapshot channel (one slot, always the latest).
+    pub fn snapshots(&self) -> &Receiver<Box<Snapshot>> {
+        &self.snapshots
+    }
+}
+
+impl Drop for WorkerHandle {
+    fn drop(&mut self) {
+        let _ = self.commands.send(Command::Quit);
+        if let Some(thread) = self.thread.take() {
+            // A panic was already turned into an ERROR snapshot inside the thread.
+            let _ = thread.join();
+        }
+    }
+}
+
+/// The worker loop: run, then on a stop or the end of a run decide what comes next.
+fn run_worker(job: &mut dyn Job, session: &mut Session) {
+    let mut history: Vec<HistoryEntry> = Vec::new();
+    loop {
+        session.run_started = Instant::now();
+        session.paused_total = Duration::ZERO;
+        session.publish_now();
+        let outcome = catch_unwind(AssertUnwindSafe(|| job.run(session)));
+        let stop = match outcome {
+            Ok(Ok(())) => {
+                let snapshot = &mut session.snapshot;
+                snapshot.state = RunState::Done;
+                if let Some(last) = snapshot.balanced_steps.last() {
+                    history.push(HistoryEntry {
+                        seed: snapshot.seed,
+                        samples_per_task: snapshot.config.samples_per_task,
+                        tau: snapshot.config.tau,
+                        balanced_steps: last.clone(),
+                        ari: snapshot.ari,
+                    });
+                    snapshot.history = history.clone();
+                }
+                session.publish_now();
+                session.idle()
+            }
+            Ok(Err(Stop::Failed(message))) => fail(session, message),
+            Ok(Err(stop)) => stop,
+            Err(panic) => {
+                let message = panic
+                    .downcast_ref::<&str>()
+                    .map(|s| s.to_string())
+                    .or_else(|| panic.downcast_ref::<String>().cloned())
+                    .unwrap_or_else(|| "unknown panic".into());
+                fail(session, format!("worker panicked: {message}"))
+            }
+        };
+        let mut config = session.snapshot.config.clone();
+        let mut seed = session.snapshot.seed;
+        match stop {
+            Stop::Quit => return,
+            Stop::Restart => seed = seed.wrapping_add(1),
+            Stop::Resample(n) => config.samples_per_task = n,
+            Stop::Failed(_) => {}
+        }
+        let events = std::mem::take(&mut session.snapshot.events);
+        session.snapshot = Snapshot::new(seed, config, history.clone());
+        // The command that started this run is the first event of its log.
+        session.snapshot.events = events.into_iter().last().into_iter().collect();
+    }
+}
+
+/// Marks the run as failed, publishes it and waits for what comes next.
+fn fail(session: &mut Session, message: String) -> Stop {
+    session.snapshot.state = RunState::Error;
+    session.snapshot.error = Some(message);
+    session.publish_now();
+    session.idle()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::experiment::config::RunConfig;
+    use crate::experiment::snapshot::{MethodScores, TaskParams, TaskRecord, TraceEntry};
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    fn assert_send<T: Send>() {}
+
+    #[test]
+    fn what_crosses_channels_is_send() {
+        assert_send::<Command>();
+        assert_send::<Box<Snapshot>>();
+        assert_send::<Box<dyn Job>>();
+    }
+
+    /// A deterministic stand-in for policy iteration: `iterations` × `sweeps` boundaries,
+    /// log joints from a seeded generator scaled by N and τ, waits `sweep_delay` per sweep.
+    struct FakeJob {
+        iterations: usize,
+        sweeps: usize,
+        sweep_delay: Duration,
+        panic_at: Option<usize>,
+    }
+
+    impl Job for FakeJob {
+        fn run(&mut self, session: &mut Session) -> Result<(), Stop> {
+            let mut rng = ChaCha8Rng::seed_from_u64(session.seed());
+            let tasks = session.config().tasks;
+            let snapshot = session.snapshot_mut();
+            for m in 0..tasks {
+                snapshot.tasks.push(TaskRecord {
+                    true_class: m % 2,
+                    class: None,
+                    params: TaskParams {
+                        pole_mass: 1.0,
+                        pole_length: 0.5,
+                        cart_mass: 6.0,
+                        noise: 12.0,
+                    },
+                    weights: Vec::new(),
+                });
+            }
+            for k in 1..=self.iterations {
+                for _ in 0..self.sweeps {
+                    std::thread::sleep(self.sweep_delay);
+                    let (n, tau) = (
+                        session.config().samples_per_task as f64,
+                        session.config().tau,
+                    );
+                    let snapshot = session.snapshot_mut();
+                    snapshot.progress.policy_iteration = k;
+                    snapshot.progress.gibbs_sweep += 1;
+                    if Some(snapshot.progress.gibbs_sweep) == self.panic_at {
+                        panic!("fake failure");
+                    }
+                    let sweep = snapshot.progress.gibbs_sweep;
+                    snapshot.gibbs_trace.push(TraceEntry {
+                        sweep,
+                        policy_iteration: k,
+                        outer: 1,
+                        classes: 2,
+                        log_joint: -n * tau * rng.random::<f64>(),
+                    });
+                    let assignment: Vec<usize> = (0..tasks).map(|m| m % 2).collect();
+                    snapshot.set_assignment(&assignment);
+                    session.sweep_boundary()?;
+                }
+                let n = session.config().samples_per_task as f64;
+                session.snapshot_mut().balanced_steps.push(MethodScores {
+                    iteration: k,
+                    stl: n,
+                    scmtl: n + 1.0,
+                    mcmtl: n + 2.0,
+                });
+            }
+            Ok(())
+        }
+    }
+
+    fn spawn(job: FakeJob, seed: u64) -> WorkerHandle {
+        let (config, _) = RunConfig {
+            tasks: Some(4),
+            ..RunConfig::default()
+        }
+        .validate()
+        .unwrap();
+        WorkerHandle::spawn(Box::new(job), config, seed, std::env::temp_dir()).unwrap()
+    }
+
+    /// Receives snapshots until one satisfies `done` (2 s timeout).
+    fn wait_for(worker: &WorkerHandle, done: impl Fn(&Snapshot) -> bool) -> Snapshot {
+        let deadline = Instant::now() + Duration::from_secs(2);
+        loop {
+            let left = deadline.saturating_duration_since(Instant::now());
+            let snapshot = worker
+                .snapshots()
+                .recv_timeout(left)
+                .expect("a matching snapshot within 2 s");
+            if done(&snapshot) {
+                return *snapshot;
+            }
+        }
+    }
+
+    fn fast(iterations: usize, sweeps: usize) -> FakeJob {
+        FakeJob {
+            iterations,
+            sweeps,
+            sweep_delay: Duration::ZERO,
+            panic_at: None,
+        }
+    }
+
+    #[test]
+    fn same_seed_gives_same_snapshots() {
+        let run = |seed| {
+            let worker = spawn(fast(3, 5), seed);
+            let mut last = wait_for(&worker, |s| s.state == RunState::Done);
+            last.elapsed_seconds = 0.0;
+            last
+        };
+        let (a, b) = (run(7), run(7));
+        assert_eq!(a, b);
+        assert_eq!(a.gibbs_trace.len(), 15);
+        assert_eq!(a.history.len(), 1);
+        assert_ne!(a.gibbs_trace, run(8).gibbs_trace);
+    }
+
+    #[test]
+    fn pause_stops_progress_until_resume() {
+        let worker = spawn(
+            FakeJob {
+                sweep_delay: Duration::from_millis(2),
+                ..fast(1, 10_000)
+            },
+            0,
+        );
+        worker.send(Command::Pause);
+        let paused = wait_for(&worker, |s| s.state == RunState::Paused);
+        std::thread::sleep(Duration::from_millis(60));
+        assert!(
+            worker.snapshots().try_recv().is_err(),
+            "no snapshot while paused"
+        );
+        worker.send(Command::Resume);
+        let resumed = wait_for(&worker, |s| {
+            s.progress.gibbs_sweep > paused.progress.gibbs_sweep + 2
+        });
+        assert_eq!(resumed.state, RunState::Running);
+        let log: Vec<_> = resumed.events.iter().map(|e| &e.command).collect();
+        assert_eq!(log, [&Command::Pause, &Command::Resume]);
+        assert_eq!(resumed.events[0].sweep, paused.progress.gibbs_sweep);
+    }
+
+    #[test]
+    fn tau_and_samples_apply_at_the_next_boundary_and_are_logged() {
+        let worker = spawn(
+            FakeJob {
+                sweep_delay: Duration::from_millis(1),
+                ..fast(1, 100_000)
+            },
+            0,
+        );
+        worker.send(Command::Pause);
+        let paused = wait_for(&worker, |s| s.state == RunState::Paused);
+        worker.send(Command::SetTau(3.0));
+        worker.send(Command::Resume);
+        let after = wait_for(&worker, |s| {
+            s.config.tau == 3.0 && s.state == RunState::Running
+        });
+        let event = &after.events[1];
+        assert_eq!(event.command, Command::SetTau(3.0));
+        assert_eq!(event.sweep, paused.progress.gibbs_sweep);
+        assert_eq!(event.outcome, "τ 2 → 3");
+        let next = after
+            .gibbs_trace
+            .iter()
+            .find(|e| e.sweep == paused.progress.gibbs_sweep + 1);
+        if let Some(entry) = next {
+            // The fake job's log joint is −N·τ·u, u ∈ [0, 1): the new τ is used from here.
+            assert!(entry.log_joint >= -300.0 * 3.0);
+        }
+        worker.send(Command::SetSamples(350));
+        let restarted = wait_for(&worker, |s| s.config.samples_per_task == 350);
+        assert_eq!(restarted.seed, 0, "same tasks");
+        assert_eq!(restarted.config.tau, 3.0);
+        assert_eq!(restarted.events[0].command, Command::SetSamples(350));
+    }
+
+    #[test]
+    fn done_run_keeps_history_over_new_sample_counts_and_restarts() {
+        let worker = spawn(fast(2, 3), 0);
+        wait_for(&worker, |s| s.state == RunState::Done);
+        worker.send(Command::SetSamples(100));
+        let second = wait_for(&worker, |s| {
+            s.state == RunState::Done && s.config.samples_per_task == 100
+        });
+        let ns: Vec<usize> = second.history.iter().map(|h| h.samples_per_task).collect();
+        assert_eq!(ns, [300, 100]);
+        assert_eq!(second.history[1].balanced_steps.mcmtl, 102.0);
+        worker.send(Command::Restart);
+        let third = wait_for(&worker, |s| s.seed == 1 && s.state == RunState::Done);
+        assert_eq!(third.history.len(), 3);
+    }
+
+    #[test]
+    fn a_panic_becomes_an_error_snapshot() {
+        let worker = spawn(
+            FakeJob {
+                panic_at: Some(4),
+                ..fast(1, 10)
+            },
+            0,
+        );
+        let failed = wait_for(&worker, |s| s.state == RunState::Error);
+        assert_eq!(
+            failed.error.as_deref(),
+            Some("worker panicked: fake failure")
+        );
+        worker.send(Command::Restart);
+        let again = wait_for(&worker, |s| s.seed == 1);
+        assert_eq!(again.events[0].command, Command::Restart);
+    }
+
+    #[test]
+    fn export_is_logged_and_a_failure_does_not_stop_the_run() {
+        let dir = std::env::temp_dir().join(format!("bmtl-worker-export-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let (config, _) = RunConfig::default().validate().unwrap();
+        let job = Box::new(fast(1, 2));
+        let worker = WorkerHandle::spawn(job, config.clone(), 5, dir.clone()).unwrap();
+        wait_for(&worker, |s| s.state == RunState::Done);
+        worker.send(Command::Export);
+        let exported = wait_for(&worker, |s| !s.events.is_empty());
+        assert!(exported.events[0].outcome.starts_with("exported to "));
+        assert!(dir.join("bmtl-snapshot-5-1.json").is_file());
+        let blocked = dir.join("bmtl-snapshot-5-1.json");
+        let worker = WorkerHandle::spawn(Box::new(fast(1, 2)), config, 5, blocked).unwrap();
+        wait_for(&worker, |s| s.state == RunState::Done);
+        worker.send(Command::Export);
+        let failed = wait_for(&worker, |s| !s.events.is_empty());
+        assert!(failed.events[0].outcome.starts_with("export failed: "));
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}

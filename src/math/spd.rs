@@ -39,17 +39,37 @@ impl SpdFactor {
 
     /// `bᵀ A⁻¹ b = ‖L⁻¹ b‖²`, by one triangular solve: O(d²).
     pub fn quad_inv(&self, b: &DVector<f64>) -> f64 {
-        let l = self.chol.l_dirty();
-        let mut y = b.clone();
-        // Forward substitution on the lower triangle only (l_dirty's upper part is junk).
-        for i in 0..y.len() {
-            let mut s = y[i];
-            for j in 0..i {
-                s -= l[(i, j)] * y[j];
-            }
-            y[i] = s / l[(i, i)];
+        let mut y: Vec<f64> = b.iter().copied().collect();
+        self.forward_solve_norm_sq(&mut y)
+    }
+
+    /// `(x − c)ᵀ A⁻¹ (x − c)` without allocating: `scratch` (length d) receives `L⁻¹(x − c)`.
+    ///
+    /// The hot loop of the Gibbs sampler: one column-oriented forward substitution, O(d²).
+    pub fn mahalanobis_sq(&self, x: &[f64], centre: &[f64], scratch: &mut [f64]) -> f64 {
+        for ((s, a), b) in scratch.iter_mut().zip(x).zip(centre) {
+            *s = a - b;
         }
-        y.norm_squared()
+        self.forward_solve_norm_sq(scratch)
+    }
+
+    /// Solves `L y = b` in place and returns `‖y‖²`. Reads only the lower triangle of the
+    /// column-major factor (nalgebra leaves junk above the diagonal of `l_dirty`).
+    fn forward_solve_norm_sq(&self, y: &mut [f64]) -> f64 {
+        let l = self.chol.l_dirty();
+        let d = l.nrows();
+        let data = l.as_slice();
+        let mut norm = 0.0;
+        for j in 0..d {
+            let column = &data[j * d..(j + 1) * d];
+            let yj = y[j] / column[j];
+            y[j] = yj;
+            norm += yj * yj;
+            for (yi, lij) in y[j + 1..].iter_mut().zip(&column[j + 1..]) {
+                *yi -= lij * yj;
+            }
+        }
+        norm
     }
 
     /// `ln |A| = 2 Σ ln L_ii`.
@@ -133,6 +153,12 @@ mod tests {
         assert!((&a * &x - &b).norm() < 1e-10);
         assert!((f.ln_det() - a.determinant().ln()).abs() < 1e-10);
         assert!((f.quad_inv(&b) - b.dot(&x)).abs() < 1e-10);
+        let c = DVector::from_fn(5, |i, _| 0.1 * i as f64);
+        let mut scratch = vec![0.0; 5];
+        let direct = (&b - &c).dot(&f.solve(&(&b - &c)));
+        assert!(
+            (f.mahalanobis_sq(b.as_slice(), c.as_slice(), &mut scratch) - direct).abs() < 1e-10
+        );
         assert!((f.inverse() * &a - DMatrix::identity(5, 5)).norm() < 1e-10);
     }
 

@@ -252,6 +252,65 @@ impl Hyperprior {
         )
     }
 
+    /// `ln p(ŵ, R | ψ)` as [`Hyperprior::ln_predictive`], without allocating: `scratch` has
+    /// length d. The Gibbs sampler's inner loop, O(d²).
+    pub fn ln_predictive_with(&self, w: &[f64], n: f64, q: f64, scratch: &mut [f64]) -> f64 {
+        let mahalanobis_sq = self
+            .scale_factor
+            .mahalanobis_sq(w, self.mean.as_slice(), scratch);
+        ln_predictive_parts(
+            self.dim(),
+            self.strength,
+            self.dof,
+            self.scale_factor.ln_det(),
+            self.shape,
+            self.rate,
+            mahalanobis_sq,
+            n,
+            q,
+        )
+    }
+
+    /// The conjugate update `ψ → ψ⁺` by one task, in O(d²) (rank-one Cholesky update).
+    ///
+    /// # Formula
+    ///
+    /// `Σ⁺ = Σ + (k/(k+1))(ŵ−μ)(ŵ−μ)ᵀ`, `μ⁺ = (kμ + ŵ)/(k+1)`, `k⁺ = k+1`, `ν⁺ = ν+1`,
+    /// `α⁺ = α + n/2`, `β⁺ = β + q/2` (SPEC §5).
+    pub fn add_task(&mut self, w: &DVector<f64>, n: f64, q: f64) -> Result<()> {
+        let u = w - &self.mean;
+        let c = self.strength / (self.strength + 1.0);
+        self.scale_factor
+            .rank_one_update(&u, c, "posterior scale Σ'")?;
+        self.scale.ger(c, &u, &u, 1.0);
+        self.mean = (&self.mean * self.strength + w) / (self.strength + 1.0);
+        self.strength += 1.0;
+        self.dof += 1.0;
+        self.shape += n / 2.0;
+        self.rate += q / 2.0;
+        Ok(())
+    }
+
+    /// The inverse of [`Hyperprior::add_task`]: removes a task added with the same values.
+    ///
+    /// A downdate that round-off makes indefinite is reported as an error and leaves `self`
+    /// unchanged; the caller then rebuilds the posterior from its sums.
+    pub fn remove_task(&mut self, w: &DVector<f64>, n: f64, q: f64) -> Result<()> {
+        let strength = self.strength - 1.0;
+        let mean = (&self.mean * self.strength - w) / strength;
+        let u = w - &mean;
+        let c = strength / self.strength;
+        self.scale_factor
+            .rank_one_update(&u, -c, "posterior scale Σ'")?;
+        self.scale.ger(-c, &u, &u, 1.0);
+        self.mean = mean;
+        self.strength = strength;
+        self.dof -= 1.0;
+        self.shape -= n / 2.0;
+        self.rate -= q / 2.0;
+        Ok(())
+    }
+
     /// `ln p(data_S | ψ)`, the evidence of a set of tasks: the chain of predictives in
     /// closed form, with `post = self.posterior(sums)` (SPEC §5, Gibbs trace).
     ///
@@ -507,6 +566,41 @@ mod tests {
             (got - ln_t - ln_ig).abs() < 1e-10,
             "{got} vs {}",
             ln_t + ln_ig
+        );
+    }
+
+    #[test]
+    fn incremental_add_and_remove_match_batch_posterior() {
+        let d = 3;
+        let p = prior(d);
+        let mut rng = ChaCha8Rng::seed_from_u64(14);
+        let tasks: Vec<_> = (0..4).map(|_| random_task(d, &mut rng)).collect();
+        let mut sums = ClassSums::empty(d);
+        let mut post = p.clone();
+        for (w, n, q) in &tasks {
+            sums.add(w, *n, *q);
+            post.add_task(w, *n, *q).unwrap();
+        }
+        let (w, n, q) = &tasks[1];
+        sums.remove(w, *n, *q);
+        post.remove_task(w, *n, *q).unwrap();
+        let batch = p.posterior(&sums).unwrap();
+        assert!((post.mean() - batch.mean()).norm() < 1e-10);
+        assert!((post.scale() - batch.scale()).norm() < 1e-9);
+        assert!((post.scale_factor().matrix() - batch.scale()).norm() < 1e-9);
+        assert!(
+            (post.strength() - batch.strength()).abs() < 1e-12
+                && (post.dof() - batch.dof()).abs() < 1e-12
+        );
+        assert!(
+            (post.shape() - batch.shape()).abs() < 1e-12
+                && (post.rate() - batch.rate()).abs() < 1e-12
+        );
+        let mut scratch = vec![0.0; d];
+        let (w2, n2, q2) = &tasks[0];
+        let slow = batch.ln_predictive(w2, *n2, *q2);
+        assert!(
+            (post.ln_predictive_with(w2.as_slice(), *n2, *q2, &mut scratch) - slow).abs() < 1e-9
         );
     }
 

@@ -1,0 +1,440 @@
+//! Collapsed Gibbs sampling over task→class assignments under a Dirichlet process
+//! (Neal 2000, Algorithm 3; SPEC §5).
+//!
+//! Each class keeps running sums and its conjugate posterior ψ_c with a Cholesky factor of
+//! Σ', so removing or inserting a task is a rank-one update, O(d²), and one predictive is a
+//! triangular solve, O(d²): a sweep costs O(M·K·d²).
+
+use nalgebra::DVector;
+use rand::Rng;
+
+use crate::error::{Error, Result};
+use crate::math::{ln_gamma, sample_ln_weights};
+use crate::model::{ClassSums, Hyperprior};
+
+/// Sweeps between rebuilds of every class posterior from its sums: bounds the round-off
+/// drift of repeated rank-one up/downdates at an amortised O(K·d³/16) per sweep.
+const REFRESH_INTERVAL: usize = 16;
+
+/// One class in the sampler: its tasks' running sums and its conjugate posterior ψ_c.
+#[derive(Debug, Clone)]
+struct ClassState {
+    sums: ClassSums,
+    posterior: Hyperprior,
+}
+
+/// The sampler's state: the fixed observations `(ŵ_m, n_m, q_m)` of every task, the
+/// current assignment and the per-class states.
+#[derive(Debug, Clone)]
+pub struct GibbsState<'a> {
+    prior: &'a Hyperprior,
+    weights: Vec<DVector<f64>>,
+    samples: Vec<f64>,
+    residuals: Vec<f64>,
+    /// `ln p(ŵ_m, R_m | ψ0)`, fixed while the observations are: cached per task.
+    ln_new: Vec<f64>,
+    assignment: Vec<Option<usize>>,
+    classes: Vec<ClassState>,
+    scratch: Vec<f64>,
+    ln_weights: Vec<f64>,
+    sweeps_since_refresh: usize,
+}
+
+impl<'a> GibbsState<'a> {
+    /// Builds the state from observations and an initial assignment (any labels; they are
+    /// compacted). `weights[m]` is ŵ_m, `samples[m]` is n_m, `residuals[m]` is q_m(ŵ_m).
+    pub fn new(
+        prior: &'a Hyperprior,
+        weights: Vec<DVector<f64>>,
+        samples: Vec<f64>,
+        residuals: Vec<f64>,
+        assignment: &[usize],
+    ) -> Result<Self> {
+        let m = weights.len();
+        if samples.len() != m || residuals.len() != m || assignment.len() != m {
+            return Err(Error::invalid(
+                "assignment",
+                format!("{} labels for {m} tasks", assignment.len()),
+            ));
+        }
+        let d = prior.dim();
+        let mut scratch = vec![0.0; d];
+        let ln_new = (0..m)
+            .map(|t| {
+                prior.ln_predictive_with(
+                    weights[t].as_slice(),
+                    samples[t],
+                    residuals[t],
+                    &mut scratch,
+                )
+            })
+            .collect();
+        let mut state = GibbsState {
+            prior,
+            weights,
+            samples,
+            residuals,
+            ln_new,
+            assignment: vec![None; m],
+            classes: Vec::new(),
+            scratch,
+            ln_weights: Vec::new(),
+            sweeps_since_refresh: 0,
+        };
+        let labels = canonical_labels(assignment);
+        let k = labels.iter().copied().max().map_or(0, |v| v + 1);
+        let mut sums = vec![ClassSums::empty(d); k];
+        for (t, &c) in labels.iter().enumerate() {
+            sums[c].add(&state.weights[t], state.samples[t], state.residuals[t]);
+            state.assignment[t] = Some(c);
+        }
+        for s in sums {
+            let posterior = prior.posterior(&s)?;
+            state.classes.push(ClassState { sums: s, posterior });
+        }
+        Ok(state)
+    }
+
+    /// K, the number of non-empty classes.
+    pub fn num_classes(&self) -> usize {
+        self.classes.len()
+    }
+
+    /// The current assignment, labelled by first appearance (task 0 is in class 0).
+    pub fn assignment(&self) -> Vec<usize> {
+        let raw: Vec<usize> = self
+            .assignment
+            .iter()
+            .map(|c| c.unwrap_or(usize::MAX))
+            .collect();
+        canonical_labels(&raw)
+    }
+
+    /// The running sums of class `c` (internal label).
+    pub fn class_sums(&self, c: usize) -> &ClassSums {
+        &self.classes[c].sums
+    }
+
+    /// The cached posterior ψ_c of class `c` (internal label).
+    pub fn class_posterior(&self, c: usize) -> &Hyperprior {
+        &self.classes[c].posterior
+    }
+
+    /// The internal class label of task `m`, `None` while it is removed.
+    pub fn class_of(&self, m: usize) -> Option<usize> {
+        self.assignment[m]
+    }
+
+    /// Takes task `m` out of its class (O(d²)); an emptied class is dropped.
+    pub fn remove(&mut self, m: usize) -> Result<()> {
+        let Some(c) = self.assignment[m].take() else {
+            return Ok(());
+        };
+        if self.classes[c].sums.count == 1 {
+            self.classes.swap_remove(c);
+            let moved = self.classes.len();
+            for label in self.assignment.iter_mut().flatten() {
+                if *label == moved {
+                    *label = c;
+                }
+            }
+            return Ok(());
+        }
+        let (w, n, q) = (&self.weights[m], self.samples[m], self.residuals[m]);
+        let class = &mut self.classes[c];
+        class.sums.remove(w, n, q);
+        if class.posterior.remove_task(w, n, q).is_err() {
+            class.posterior = self.prior.posterior(&class.sums)?;
+        }
+        Ok(())
+    }
+
+    /// Puts the removed task `m` into class `c`, or into a new class for `None` (O(d²)).
+    pub fn insert(&mut self, m: usize, class: Option<usize>) -> Result<()> {
+        let (w, n, q) = (&self.weights[m], self.samples[m], self.residuals[m]);
+        let c = match class {
+            Some(c) => c,
+            None => {
+                self.classes.push(ClassState {
+                    sums: ClassSums::empty(self.prior.dim()),
+                    posterior: self.prior.clone(),
+                });
+                self.classes.len() - 1
+            }
+        };
+        let state = &mut self.classes[c];
+        state.sums.add(w, n, q);
+        if state.posterior.add_task(w, n, q).is_err() {
+            state.posterior = self.prior.posterior(&state.sums)?;
+        }
+        self.assignment[m] = Some(c);
+        Ok(())
+    }
+
+    /// The unnormalised log-probabilities of the removed task `m` joining each existing
+    /// class, then a new one (length K + 1).
+    ///
+    /// # Formula
+    ///
+    /// `ln P(c_m = c) = ln M_{−m,c} + ln p(ŵ_m, R_m | ψ_c)`, `ln P(new) = ln τ + ln p(ŵ_m, R_m | ψ0)`.
+    pub fn ln_weights(&mut self, m: usize, tau: f64) -> &[f64] {
+        self.ln_weights.clear();
+        let (w, n, q) = (
+            self.weights[m].as_slice(),
+            self.samples[m],
+            self.residuals[m],
+        );
+        for class in &self.classes {
+            let pred = class
+                .posterior
+                .ln_predictive_with(w, n, q, &mut self.scratch);
+            self.ln_weights.push((class.sums.count as f64).ln() + pred);
+        }
+        self.ln_weights.push(tau.ln() + self.ln_new[m]);
+        &self.ln_weights
+    }
+
+    /// One Gibbs update of `c_m`.
+    pub fn step(&mut self, m: usize, tau: f64, rng: &mut impl Rng) -> Result<()> {
+        self.remove(m)?;
+        let weights = self.ln_weights(m, tau);
+        if weights.iter().any(|v| v.is_nan()) {
+            return Err(Error::non_finite(format!("Gibbs weights of task {m}")));
+        }
+        let k = weights.len() - 1;
+        let choice = sample_ln_weights(weights, rng);
+        self.insert(m, (choice < k).then_some(choice))
+    }
+
+    /// One sweep: every `c_m` updated once, in task order.
+    pub fn sweep(&mut self, tau: f64, rng: &mut impl Rng) -> Result<()> {
+        for m in 0..self.weights.len() {
+            self.step(m, tau, rng)?;
+        }
+        self.sweeps_since_refresh += 1;
+        if self.sweeps_since_refresh >= REFRESH_INTERVAL {
+            self.refresh()?;
+        }
+        Ok(())
+    }
+
+    /// Rebuilds every class posterior from its sums (removes accumulated round-off).
+    pub fn refresh(&mut self) -> Result<()> {
+        for class in &mut self.classes {
+            class.posterior = self.prior.posterior(&class.sums)?;
+        }
+        self.sweeps_since_refresh = 0;
+        Ok(())
+    }
+
+    /// The log joint `ln p({c}) + Σ_c ln p(data_c | ψ0)` of the current assignment (SPEC §5,
+    /// Gibbs trace), with the CRP prior `K ln τ + ln Γ(τ) − ln Γ(τ+M) + Σ_c ln Γ(M_c)`.
+    pub fn log_joint(&self, tau: f64) -> f64 {
+        let m = self.weights.len() as f64;
+        let k = self.classes.len() as f64;
+        let crp = k * tau.ln() + ln_gamma(tau) - ln_gamma(tau + m)
+            + self
+                .classes
+                .iter()
+                .map(|c| ln_gamma(c.sums.count as f64))
+                .sum::<f64>();
+        crp + self
+            .classes
+            .iter()
+            .map(|c| {
+                let post = &c.posterior;
+                self.prior.ln_evidence(
+                    c.sums.count,
+                    post.scale_factor().ln_det(),
+                    post.shape(),
+                    post.rate(),
+                )
+            })
+            .sum::<f64>()
+    }
+}
+
+/// Relabels an assignment by order of first appearance: `[5, 2, 5, 7] → [0, 1, 0, 2]`.
+pub fn canonical_labels(assignment: &[usize]) -> Vec<usize> {
+    let mut seen: Vec<usize> = Vec::new();
+    assignment
+        .iter()
+        .map(|c| match seen.iter().position(|s| s == c) {
+            Some(i) => i,
+            None => {
+                seen.push(*c);
+                seen.len() - 1
+            }
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+    use rand_chacha::ChaCha8Rng;
+    use std::collections::HashMap;
+
+    fn prior(d: usize) -> Hyperprior {
+        Hyperprior::isotropic(d, 1.0, d as f64 + 1.0, 1.0, 2.0, 1.0).unwrap()
+    }
+
+    fn observations(
+        m: usize,
+        d: usize,
+        rng: &mut ChaCha8Rng,
+    ) -> (Vec<DVector<f64>>, Vec<f64>, Vec<f64>) {
+        let w = (0..m)
+            .map(|t| {
+                DVector::from_fn(d, |i, _| {
+                    (t % 3) as f64 * 1.5 + 0.2 * rng.random::<f64>() + i as f64 * 0.1
+                })
+            })
+            .collect();
+        let n = (0..m).map(|_| rng.random_range(5..15) as f64).collect();
+        let q = (0..m).map(|_| rng.random_range(1.0..8.0)).collect();
+        (w, n, q)
+    }
+
+    #[test]
+    fn running_sums_equal_batch_sums_after_random_moves() {
+        let mut rng = ChaCha8Rng::seed_from_u64(61);
+        let (d, m) = (4, 12);
+        let p = prior(d);
+        let (w, n, q) = observations(m, d, &mut rng);
+        let mut g = GibbsState::new(&p, w.clone(), n.clone(), q.clone(), &vec![0; m]).unwrap();
+        for _ in 0..300 {
+            let t = rng.random_range(0..m);
+            g.remove(t).unwrap();
+            let k = g.num_classes();
+            let target = rng.random_range(0..=k);
+            g.insert(t, (target < k).then_some(target)).unwrap();
+        }
+        for c in 0..g.num_classes() {
+            let mut batch = ClassSums::empty(d);
+            for t in (0..m).filter(|&t| g.class_of(t) == Some(c)) {
+                batch.add(&w[t], n[t], q[t]);
+            }
+            let run = g.class_sums(c);
+            assert_eq!(run.count, batch.count);
+            assert!((&run.sum_w - &batch.sum_w).norm() < 1e-10);
+            assert!((&run.sum_wwt - &batch.sum_wwt).norm() < 1e-9);
+            assert!(
+                (run.sum_n - batch.sum_n).abs() < 1e-9 && (run.sum_q - batch.sum_q).abs() < 1e-9
+            );
+            let exact = p.posterior(&batch).unwrap();
+            let cached = g.class_posterior(c);
+            assert!((cached.scale_factor().matrix() - exact.scale()).norm() < 1e-8);
+            assert!((cached.mean() - exact.mean()).norm() < 1e-10);
+        }
+    }
+
+    #[test]
+    fn gibbs_matches_exact_posterior_by_enumeration() {
+        // M = 4 tasks, d = 2: two pairs of nearby weights, so several partitions carry mass.
+        let p = Hyperprior::isotropic(2, 1.0, 3.0, 1.0, 2.0, 1.0).unwrap();
+        let w = vec![
+            DVector::from_vec(vec![0.0, 0.2]),
+            DVector::from_vec(vec![0.4, 0.0]),
+            DVector::from_vec(vec![1.6, 1.2]),
+            DVector::from_vec(vec![1.9, 1.7]),
+        ];
+        let n = vec![6.0, 8.0, 6.0, 10.0];
+        let q = vec![5.0, 9.0, 4.0, 12.0];
+        let tau = 1.3;
+        let partitions = all_partitions(4);
+        assert_eq!(partitions.len(), 15);
+        let ln_joint: Vec<f64> = partitions
+            .iter()
+            .map(|a| {
+                GibbsState::new(&p, w.clone(), n.clone(), q.clone(), a)
+                    .unwrap()
+                    .log_joint(tau)
+            })
+            .collect();
+        let z = crate::math::ln_sum_exp(&ln_joint);
+        let exact: Vec<f64> = ln_joint.iter().map(|l| (l - z).exp()).collect();
+        assert!(
+            exact.iter().cloned().fold(0.0, f64::max) < 0.6,
+            "posterior too peaked to test: {exact:?}"
+        );
+
+        let mut rng = ChaCha8Rng::seed_from_u64(62);
+        let mut g = GibbsState::new(&p, w, n, q, &[0, 1, 2, 3]).unwrap();
+        let (burn_in, draws) = (500, 60_000);
+        let mut counts: HashMap<Vec<usize>, usize> = HashMap::new();
+        for s in 0..burn_in + draws {
+            g.sweep(tau, &mut rng).unwrap();
+            if s >= burn_in {
+                *counts.entry(g.assignment()).or_default() += 1;
+            }
+        }
+        let tv: f64 = partitions
+            .iter()
+            .zip(&exact)
+            .map(|(a, pr)| (counts.get(a).copied().unwrap_or(0) as f64 / draws as f64 - pr).abs())
+            .sum::<f64>()
+            / 2.0;
+        assert!(tv < 0.03, "total variation {tv}");
+    }
+
+    #[test]
+    fn log_joint_matches_chain_of_predictives() {
+        let mut rng = ChaCha8Rng::seed_from_u64(63);
+        let (d, m) = (3, 5);
+        let p = prior(d);
+        let (w, n, q) = observations(m, d, &mut rng);
+        let a = [0, 1, 0, 1, 1];
+        let g = GibbsState::new(&p, w.clone(), n.clone(), q.clone(), &a).unwrap();
+        // Sequential CRP × predictive chain, task by task.
+        let tau: f64 = 0.8;
+        let mut chain = 0.0;
+        let mut posts: Vec<Hyperprior> = Vec::new();
+        let mut counts: Vec<usize> = Vec::new();
+        for t in 0..m {
+            let c = a[t];
+            if c == posts.len() {
+                chain += tau.ln() - (t as f64 + tau).ln() + p.ln_predictive(&w[t], n[t], q[t]);
+                let mut post = p.clone();
+                post.add_task(&w[t], n[t], q[t]).unwrap();
+                posts.push(post);
+                counts.push(1);
+            } else {
+                chain += (counts[c] as f64).ln() - (t as f64 + tau).ln()
+                    + posts[c].ln_predictive(&w[t], n[t], q[t]);
+                posts[c].add_task(&w[t], n[t], q[t]).unwrap();
+                counts[c] += 1;
+            }
+        }
+        assert!(
+            (g.log_joint(tau) - chain).abs() < 1e-9,
+            "{} vs {chain}",
+            g.log_joint(tau)
+        );
+    }
+
+    #[test]
+    fn canonical_labels_relabel_by_first_appearance() {
+        assert_eq!(canonical_labels(&[5, 2, 5, 7]), vec![0, 1, 0, 2]);
+    }
+
+    /// Every set partition of `0..m`, as canonical label vectors.
+    fn all_partitions(m: usize) -> Vec<Vec<usize>> {
+        let mut out = vec![vec![0]];
+        for _ in 1..m {
+            out = out
+                .into_iter()
+                .flat_map(|p| {
+                    let k = p.iter().max().map_or(0, |v| v + 1);
+                    (0..=k).map(move |c| {
+                        let mut q = p.clone();
+                        q.push(c);
+                        q
+                    })
+                })
+                .collect();
+        }
+        out
+    }
+}

@@ -1,0 +1,445 @@
+//! MCMTL (SPEC §5, paper Fig. 2): a Dirichlet-process mixture of classes, fitted by EM per
+//! class alternated with collapsed Gibbs sampling over the task→class assignments.
+
+use nalgebra::DVector;
+use rand::Rng;
+use serde::{Deserialize, Serialize};
+
+use crate::error::{Error, Result};
+use crate::inference::em::{ClassFit, EmSettings, fit_class};
+use crate::inference::gibbs::{GibbsState, canonical_labels};
+use crate::model::{Hyperprior, TaskPosterior, TaskStats};
+
+/// Where the first EM step starts (SPEC §5 step 1).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum InitialAssignment {
+    /// Every task in its own class (the default).
+    #[default]
+    Singletons,
+    /// All tasks in one class.
+    One,
+}
+
+/// Settings of MCMTL.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct McmtlSettings {
+    /// τ > 0, the DP concentration.
+    pub tau: f64,
+    /// n_outer ≥ 1, EM/Gibbs alternations.
+    pub n_outer: usize,
+    /// Gibbs sweeps per outer iteration = `gibbs_per_task × M`.
+    pub gibbs_per_task: usize,
+    /// The initial assignment.
+    pub init: InitialAssignment,
+    /// EM settings for each class.
+    pub em: EmSettings,
+}
+
+impl McmtlSettings {
+    /// The paper's regression settings (Table 1): τ = 3, n_outer = 10, gibbs_per_task = 100.
+    pub fn regression() -> Self {
+        McmtlSettings {
+            tau: 3.0,
+            n_outer: 10,
+            gibbs_per_task: 100,
+            init: InitialAssignment::Singletons,
+            em: EmSettings::default(),
+        }
+    }
+
+    /// The paper's pendulum settings (Table 2): τ = 2, n_outer = 10, gibbs_per_task = 20.
+    pub fn pendulum() -> Self {
+        McmtlSettings {
+            tau: 2.0,
+            gibbs_per_task: 20,
+            ..Self::regression()
+        }
+    }
+
+    /// Checks every field; errors name it and the allowed range.
+    pub fn validate(&self) -> Result<()> {
+        if !(self.tau.is_finite() && self.tau > 0.0) {
+            return Err(Error::invalid(
+                "tau",
+                format!("{} must be > 0 and finite", self.tau),
+            ));
+        }
+        if self.n_outer == 0 {
+            return Err(Error::invalid("n_outer", "must be ≥ 1"));
+        }
+        if self.gibbs_per_task == 0 {
+            return Err(Error::invalid("gibbs_per_task", "must be ≥ 1"));
+        }
+        self.em.validate()
+    }
+}
+
+/// One row of the Gibbs trace, recorded after every sweep.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct GibbsTraceEntry {
+    /// Sweep number, counted from 1 over the whole run.
+    pub sweep: usize,
+    /// The outer (EM/Gibbs) iteration it belongs to, from 1.
+    pub outer: usize,
+    /// K after the sweep.
+    pub classes: usize,
+    /// `ln p({c}) + Σ_c ln p(data_c | ψ0)` after the sweep.
+    pub log_joint: f64,
+}
+
+/// Progress after one sweep, shown to the observer.
+#[derive(Debug, Clone, Copy)]
+pub struct SweepInfo<'a> {
+    /// Outer iteration, from 1.
+    pub outer: usize,
+    /// Sweep number over the run, from 1.
+    pub sweep: usize,
+    /// Total sweeps of the run (`n_outer × gibbs_per_task × M`).
+    pub sweeps_total: usize,
+    /// K after the sweep.
+    pub classes: usize,
+    /// The log joint after the sweep.
+    pub log_joint: f64,
+    /// The assignment after the sweep (canonical labels).
+    pub assignment: &'a [usize],
+    /// τ used for the sweep.
+    pub tau: f64,
+}
+
+/// What the observer asks for at a sweep boundary.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Directive {
+    /// Go on.
+    Continue,
+    /// Use this τ from the next sweep on.
+    SetTau(f64),
+    /// Stop: [`mcmtl`] returns [`Error::Cancelled`].
+    Cancel,
+}
+
+/// Watches MCMTL between sweeps; may pause (by blocking), change τ or cancel.
+pub trait McmtlObserver {
+    /// Called after every Gibbs sweep.
+    fn on_sweep(&mut self, info: &SweepInfo<'_>) -> Directive;
+}
+
+/// An observer that always continues.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct NoObserver;
+
+impl McmtlObserver for NoObserver {
+    fn on_sweep(&mut self, _info: &SweepInfo<'_>) -> Directive {
+        Directive::Continue
+    }
+}
+
+/// One class of an MCMTL fit.
+#[derive(Debug, Clone, PartialEq)]
+pub struct McmtlClass {
+    /// Its tasks, ascending.
+    pub members: Vec<usize>,
+    /// EM on its tasks; `fit.tasks[i]` is the posterior of `members[i]`.
+    pub fit: ClassFit,
+}
+
+/// The result of MCMTL: assignment, classes, and the Gibbs trace.
+#[derive(Debug, Clone, PartialEq)]
+pub struct McmtlFit {
+    /// Class of each task, labelled by first appearance.
+    pub assignment: Vec<usize>,
+    /// The classes, in label order; their parameters match `assignment`.
+    pub classes: Vec<McmtlClass>,
+    /// K and the log joint after every sweep.
+    pub trace: Vec<GibbsTraceEntry>,
+    /// The final τ (an observer may change it); `None` for a fixed assignment.
+    pub tau: Option<f64>,
+}
+
+impl McmtlFit {
+    /// The posterior of task `m`'s weights.
+    pub fn task_posterior(&self, m: usize) -> &TaskPosterior {
+        let class = &self.classes[self.assignment[m]];
+        let i = class.members.iter().position(|&t| t == m).unwrap_or(0);
+        &class.fit.tasks[i]
+    }
+
+    /// ŵ_m = μ_wm for every task, in task order.
+    pub fn weights(&self) -> Vec<DVector<f64>> {
+        (0..self.assignment.len())
+            .map(|m| self.task_posterior(m).mean.clone())
+            .collect()
+    }
+}
+
+/// MCMTL (SPEC §5): alternates EM per class and `gibbs_per_task × M` collapsed Gibbs sweeps,
+/// `n_outer` times, then EM once more on the final assignment.
+///
+/// The observer sees every sweep and may change τ or cancel ([`Error::Cancelled`]).
+pub fn mcmtl(
+    stats: &[TaskStats],
+    prior: &Hyperprior,
+    settings: &McmtlSettings,
+    rng: &mut impl Rng,
+    observer: &mut impl McmtlObserver,
+) -> Result<McmtlFit> {
+    settings.validate()?;
+    let m = stats.len();
+    if m == 0 {
+        return Err(Error::invalid("tasks", "need at least one task"));
+    }
+    let mut assignment: Vec<usize> = match settings.init {
+        InitialAssignment::Singletons => (0..m).collect(),
+        InitialAssignment::One => vec![0; m],
+    };
+    let sweeps_per_outer = settings.gibbs_per_task * m;
+    let sweeps_total = sweeps_per_outer * settings.n_outer;
+    let mut tau = settings.tau;
+    let mut trace = Vec::with_capacity(sweeps_total);
+    let samples: Vec<f64> = stats.iter().map(|s| s.n as f64).collect();
+    for outer in 1..=settings.n_outer {
+        let fit = mcmtl_with_assignment(stats, prior, &assignment, &settings.em)?;
+        let weights = fit.weights();
+        let residuals = stats
+            .iter()
+            .zip(&weights)
+            .map(|(s, w)| s.residual(w))
+            .collect();
+        let mut gibbs = GibbsState::new(prior, weights, samples.clone(), residuals, &assignment)?;
+        for _ in 0..sweeps_per_outer {
+            gibbs.sweep(tau, rng)?;
+            assignment = gibbs.assignment();
+            let entry = GibbsTraceEntry {
+                sweep: trace.len() + 1,
+                outer,
+                classes: gibbs.num_classes(),
+                log_joint: gibbs.log_joint(tau),
+            };
+            if !entry.log_joint.is_finite() {
+                return Err(Error::non_finite(format!(
+                    "Gibbs log joint at sweep {}",
+                    entry.sweep
+                )));
+            }
+            trace.push(entry);
+            let info = SweepInfo {
+                outer,
+                sweep: entry.sweep,
+                sweeps_total,
+                classes: entry.classes,
+                log_joint: entry.log_joint,
+                assignment: &assignment,
+                tau,
+            };
+            match observer.on_sweep(&info) {
+                Directive::Continue => {}
+                Directive::SetTau(new_tau) => {
+                    if !(new_tau.is_finite() && new_tau > 0.0) {
+                        return Err(Error::invalid(
+                            "tau",
+                            format!("{new_tau} must be > 0 and finite"),
+                        ));
+                    }
+                    tau = new_tau;
+                }
+                Directive::Cancel => return Err(Error::Cancelled),
+            }
+        }
+    }
+    let mut fit = mcmtl_with_assignment(stats, prior, &assignment, &settings.em)?;
+    fit.trace = trace;
+    fit.tau = Some(tau);
+    Ok(fit)
+}
+
+/// EM per class for a fixed assignment (SPEC §5 step 2); also the "oracle" MCMTL given the
+/// true classes. Labels are compacted by first appearance.
+pub fn mcmtl_with_assignment(
+    stats: &[TaskStats],
+    prior: &Hyperprior,
+    assignment: &[usize],
+    em: &EmSettings,
+) -> Result<McmtlFit> {
+    if assignment.len() != stats.len() {
+        return Err(Error::invalid(
+            "assignment",
+            format!("{} labels for {} tasks", assignment.len(), stats.len()),
+        ));
+    }
+    let labels = canonical_labels(assignment);
+    let k = labels.iter().copied().max().map_or(0, |v| v + 1);
+    let classes = (0..k)
+        .map(|c| {
+            let members: Vec<usize> = (0..stats.len()).filter(|&t| labels[t] == c).collect();
+            let refs: Vec<&TaskStats> = members.iter().map(|&t| &stats[t]).collect();
+            fit_class(&refs, prior, em).map(|fit| McmtlClass { members, fit })
+        })
+        .collect::<Result<Vec<_>>>()?;
+    Ok(McmtlFit {
+        assignment: labels,
+        classes,
+        trace: Vec::new(),
+        tau: None,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::DMatrix;
+    use rand::SeedableRng;
+    use rand_chacha::ChaCha8Rng;
+    use rand_distr::StandardNormal;
+
+    /// Regression tasks from two well-separated classes; task t is in class t % 2.
+    fn two_class_tasks(m: usize, n: usize, seed: u64) -> Vec<TaskStats> {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let centres = [
+            DVector::from_vec(vec![3.0, -2.0, 1.0]),
+            DVector::from_vec(vec![-3.0, 2.0, 0.0]),
+        ];
+        (0..m)
+            .map(|t| {
+                let w = &centres[t % 2]
+                    + DVector::from_fn(3, |_, _| 0.1 * rng.sample::<f64, _>(StandardNormal));
+                let x = DMatrix::from_fn(n, 3, |_, _| rng.random_range(-1.0..1.0));
+                let y = &x * &w
+                    + DVector::from_fn(n, |_, _| 0.5 * rng.sample::<f64, _>(StandardNormal));
+                TaskStats::from_regression(&x, &y).unwrap()
+            })
+            .collect()
+    }
+
+    /// Σ0 = 0.1·I: within-class spread of about 0.1–0.3, well below the class separation;
+    /// k0 = 0.01: class means may lie far from μ0 (under NIW, `μ ~ N(μ0, Σ/k0)` ties their
+    /// spread to the within-class scale). The DP evidence then favours the true classes.
+    fn prior() -> Hyperprior {
+        Hyperprior::isotropic(3, 0.01, 3.0, 0.1, 2.0, 1.0).unwrap()
+    }
+
+    fn settings() -> McmtlSettings {
+        McmtlSettings {
+            tau: 1.0,
+            n_outer: 3,
+            gibbs_per_task: 5,
+            init: InitialAssignment::Singletons,
+            em: EmSettings::default(),
+        }
+    }
+
+    #[test]
+    fn recovers_two_separated_classes_and_records_the_trace() {
+        let stats = two_class_tasks(10, 15, 71);
+        let p = prior();
+        let mut rng = ChaCha8Rng::seed_from_u64(1);
+        let fit = mcmtl(&stats, &p, &settings(), &mut rng, &mut NoObserver).unwrap();
+        let truth: Vec<usize> = (0..10).map(|t| t % 2).collect();
+        assert_eq!(fit.assignment, truth);
+        assert_eq!(fit.trace.len(), 3 * 5 * 10);
+        assert_eq!(fit.trace.last().unwrap().classes, 2);
+        assert_eq!(fit.tau, Some(1.0));
+        for (c, class) in fit.classes.iter().enumerate() {
+            assert!(class.members.iter().all(|&t| fit.assignment[t] == c));
+        }
+    }
+
+    #[test]
+    fn same_seed_same_result_and_both_inits_work() {
+        let stats = two_class_tasks(6, 10, 72);
+        let p = prior();
+        let run = |seed: u64, init| {
+            let s = McmtlSettings { init, ..settings() };
+            mcmtl(
+                &stats,
+                &p,
+                &s,
+                &mut ChaCha8Rng::seed_from_u64(seed),
+                &mut NoObserver,
+            )
+            .unwrap()
+        };
+        assert_eq!(
+            run(5, InitialAssignment::Singletons),
+            run(5, InitialAssignment::Singletons)
+        );
+        assert_eq!(run(5, InitialAssignment::One).assignment.len(), 6);
+    }
+
+    struct Scripted {
+        seen: Vec<(usize, f64)>,
+    }
+
+    impl McmtlObserver for Scripted {
+        fn on_sweep(&mut self, info: &SweepInfo<'_>) -> Directive {
+            self.seen.push((info.sweep, info.tau));
+            match info.sweep {
+                3 => Directive::SetTau(0.25),
+                7 => Directive::Cancel,
+                _ => Directive::Continue,
+            }
+        }
+    }
+
+    #[test]
+    fn observer_changes_tau_at_the_next_sweep_and_cancels() {
+        let stats = two_class_tasks(4, 10, 73);
+        let p = prior();
+        let mut obs = Scripted { seen: Vec::new() };
+        let r = mcmtl(
+            &stats,
+            &p,
+            &settings(),
+            &mut ChaCha8Rng::seed_from_u64(2),
+            &mut obs,
+        );
+        assert_eq!(r.unwrap_err(), Error::Cancelled);
+        let taus: Vec<f64> = obs.seen.iter().map(|s| s.1).collect();
+        assert_eq!(taus, vec![1.0, 1.0, 1.0, 0.25, 0.25, 0.25, 0.25]);
+    }
+
+    #[test]
+    fn invalid_settings_name_the_field() {
+        let stats = two_class_tasks(2, 5, 74);
+        let p = prior();
+        let bad = McmtlSettings {
+            tau: 0.0,
+            ..settings()
+        };
+        let err = mcmtl(
+            &stats,
+            &p,
+            &bad,
+            &mut ChaCha8Rng::seed_from_u64(0),
+            &mut NoObserver,
+        )
+        .unwrap_err();
+        assert!(err.to_string().starts_with("tau"));
+        let bad = McmtlSettings {
+            gibbs_per_task: 0,
+            ..settings()
+        };
+        assert!(
+            bad.validate()
+                .unwrap_err()
+                .to_string()
+                .starts_with("gibbs_per_task")
+        );
+    }
+
+    #[test]
+    fn oracle_assignment_fits_each_class_separately() {
+        let stats = two_class_tasks(6, 10, 75);
+        let p = prior();
+        let fit =
+            mcmtl_with_assignment(&stats, &p, &[4, 9, 4, 9, 4, 9], &EmSettings::default()).unwrap();
+        assert_eq!(fit.assignment, vec![0, 1, 0, 1, 0, 1]);
+        let alone = crate::inference::scmtl(
+            &[stats[1].clone(), stats[3].clone(), stats[5].clone()],
+            &p,
+            &EmSettings::default(),
+        )
+        .unwrap();
+        assert_eq!(fit.classes[1].fit, alone);
+        assert_eq!(fit.task_posterior(3), &alone.tasks[1]);
+    }
+}

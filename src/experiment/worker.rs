@@ -14,7 +14,8 @@ use crossbeam_channel::{Receiver, Sender, TryRecvError, TrySendError};
 use serde::{Deserialize, Serialize};
 
 use crate::experiment::config::{JobConfig, check_samples, check_tau};
-use crate::experiment::snapshot::{self, Event, HistoryEntry, RunState, Snapshot};
+use crate::experiment::snapshot::{self, Event, HistoryEntry, RunState, Snapshot, TraceEntry};
+use crate::inference::{Directive, McmtlObserver, SweepInfo};
 
 /// What the UI asks of the worker.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -243,6 +244,63 @@ impl Session {
     }
 }
 
+/// Bridges MCMTL's [`McmtlObserver`] to a [`Session`]: records every sweep in the snapshot
+/// (trace, progress, classes) and applies the UI's commands at the sweep boundary.
+pub struct SessionObserver<'s> {
+    session: &'s mut Session,
+    policy_iteration: usize,
+    sweep_offset: usize,
+    stop: Option<Stop>,
+}
+
+impl<'s> SessionObserver<'s> {
+    /// An observer for the MCMTL run of policy iteration `policy_iteration` (1-based); its
+    /// sweeps are numbered after those already in the session's trace.
+    pub fn new(session: &'s mut Session, policy_iteration: usize) -> Self {
+        let sweep_offset = session.snapshot.progress.gibbs_sweep;
+        SessionObserver {
+            session,
+            policy_iteration,
+            sweep_offset,
+            stop: None,
+        }
+    }
+
+    /// Turns MCMTL's result into the job's: a cancellation becomes the stop that caused it.
+    pub fn finish<T>(self, result: crate::Result<T>) -> Result<T, Stop> {
+        match result {
+            Ok(value) => Ok(value),
+            Err(crate::Error::Cancelled) => Err(self.stop.unwrap_or(Stop::Quit)),
+            Err(error) => Err(error.into()),
+        }
+    }
+}
+
+impl McmtlObserver for SessionObserver<'_> {
+    fn on_sweep(&mut self, info: &SweepInfo<'_>) -> Directive {
+        let snapshot = &mut self.session.snapshot;
+        let sweep = self.sweep_offset + info.sweep;
+        snapshot.progress.mcmtl_iteration = info.outer;
+        snapshot.progress.gibbs_sweep = sweep;
+        snapshot.gibbs_trace.push(TraceEntry {
+            sweep,
+            policy_iteration: self.policy_iteration,
+            outer: info.outer,
+            classes: info.classes,
+            log_joint: info.log_joint,
+        });
+        snapshot.set_assignment(info.assignment);
+        match self.session.sweep_boundary() {
+            Ok(Control::Continue) => Directive::Continue,
+            Ok(Control::SetTau(tau)) => Directive::SetTau(tau),
+            Err(stop) => {
+                self.stop = Some(stop);
+                Directive::Cancel
+            }
+        }
+    }
+}
+
 /// The UI's side of the worker: send commands, receive snapshots.
 pub struct WorkerHandle {
     commands: Sender<Command>,
@@ -373,6 +431,84 @@ mod tests {
     use rand_chacha::ChaCha8Rng;
 
     fn assert_send<T: Send>() {}
+
+    /// A session wired to channels the test holds: (session, commands in, snapshots out).
+    fn bare_session() -> (Session, Sender<Command>, Receiver<Box<Snapshot>>) {
+        let (command_tx, commands) = crossbeam_channel::unbounded();
+        let (snapshots, snapshot_rx) = crossbeam_channel::bounded(1);
+        let (config, _) = RunConfig::default().validate().unwrap();
+        let session = Session {
+            commands,
+            snapshots,
+            stale: snapshot_rx.clone(),
+            out_dir: std::env::temp_dir(),
+            snapshot: Snapshot::new(0, config, Vec::new()),
+            run_started: Instant::now(),
+            paused_total: Duration::ZERO,
+            last_publish: None,
+        };
+        (session, command_tx, snapshot_rx)
+    }
+
+    /// Two well-separated groups of 1-d regression tasks (y = ±3 x + small noise).
+    fn two_group_stats() -> Vec<crate::model::TaskStats> {
+        use nalgebra::{DMatrix, DVector};
+        let mut rng = ChaCha8Rng::seed_from_u64(1);
+        (0..4)
+            .map(|m| {
+                let slope = if m < 2 { 3.0 } else { -3.0 };
+                let x = DMatrix::from_fn(20, 1, |i, _| i as f64 / 10.0 - 1.0);
+                let y = DVector::from_fn(20, |i, _| {
+                    slope * x[(i, 0)] + 0.1 * (rng.random::<f64>() - 0.5)
+                });
+                crate::model::TaskStats::from_regression(&x, &y).unwrap()
+            })
+            .collect()
+    }
+
+    #[test]
+    fn observer_records_sweeps_and_passes_tau_and_cancel_to_mcmtl() {
+        use crate::inference::{McmtlSettings, mcmtl};
+        use crate::model::Hyperprior;
+        let prior = Hyperprior::isotropic(1, 1.0, 2.0, 10.0, 2.0, 1.0).unwrap();
+        let settings = McmtlSettings {
+            n_outer: 2,
+            gibbs_per_task: 2,
+            ..McmtlSettings::pendulum()
+        };
+        let stats = two_group_stats();
+        let (mut session, commands, _snapshots) = bare_session();
+        session.snapshot.tasks = (0..4)
+            .map(|m| TaskRecord {
+                true_class: m / 2,
+                class: None,
+                params: TaskParams {
+                    pole_mass: 1.0,
+                    pole_length: 1.0,
+                    cart_mass: 1.0,
+                    noise: 1.0,
+                },
+                weights: Vec::new(),
+            })
+            .collect();
+        commands.send(Command::SetTau(5.0)).unwrap();
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let mut observer = SessionObserver::new(&mut session, 1);
+        let result = mcmtl(&stats, &prior, &settings, &mut rng, &mut observer);
+        let fit = observer.finish(result).unwrap();
+        assert_eq!(fit.tau, Some(5.0));
+        assert_eq!(session.snapshot.gibbs_trace.len(), 16);
+        assert_eq!(session.snapshot.progress.gibbs_sweep, 16);
+        assert_eq!(session.snapshot.events[0].sweep, 1);
+        let classes: Vec<_> = session.snapshot.tasks.iter().map(|t| t.class).collect();
+        let expected: Vec<_> = fit.assignment.iter().map(|&c| Some(c)).collect();
+        assert_eq!(classes, expected, "the last sweep's assignment is shown");
+        commands.send(Command::Quit).unwrap();
+        let mut observer = SessionObserver::new(&mut session, 2);
+        let result = mcmtl(&stats, &prior, &settings, &mut rng, &mut observer);
+        assert_eq!(observer.finish(result).unwrap_err(), Stop::Quit);
+        assert_eq!(session.snapshot.gibbs_trace.last().unwrap().sweep, 17);
+    }
 
     #[test]
     fn what_crosses_channels_is_send() {

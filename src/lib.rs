@@ -18,5 +18,6 @@ pub mod experiment;
 pub mod inference;
 pub mod math;
 pub mod model;
+pub mod ui;
 
 pub use error::{Error, Result};

@@ -1,0 +1,135 @@
+//! The UI thread's loop: blocks in one `select!` over input events, worker snapshots and,
+//! only while a redraw is pending, a frame timer; redraws only on change, at most 20 fps.
+
+use std::io;
+use std::time::{Duration, Instant};
+
+use crossbeam_channel::{Receiver, after, never, select};
+use crossterm::event::{Event, KeyEventKind};
+use ratatui::Terminal;
+use ratatui::backend::Backend;
+
+use crate::experiment::snapshot::Snapshot;
+use crate::experiment::worker::WorkerHandle;
+use crate::ui::app::{App, Effect, Message};
+use crate::ui::panels;
+
+/// Shortest time between two frames (20 fps).
+const FRAME: Duration = Duration::from_millis(50);
+
+/// Reads terminal events on a thread of its own into a channel (the thread ends with the
+/// process or when the receiver is gone).
+pub fn spawn_input_reader() -> io::Result<Receiver<Event>> {
+    let (tx, rx) = crossbeam_channel::unbounded();
+    std::thread::Builder::new()
+        .name("bmtl-input".into())
+        .spawn(move || {
+            while let Ok(event) = crossterm::event::read() {
+                if tx.send(event).is_err() {
+                    break;
+                }
+            }
+        })?;
+    Ok(rx)
+}
+
+/// Runs the dashboard until the user quits or `input` closes. `worker` is `None` in replay.
+pub fn run<B: Backend>(
+    terminal: &mut Terminal<B>,
+    app: &mut App,
+    input: &Receiver<Event>,
+    worker: Option<&WorkerHandle>,
+) -> io::Result<()> {
+    let mut snapshots: Receiver<Box<Snapshot>> =
+        worker.map_or_else(never, |w| w.snapshots().clone());
+    let mut dirty = true;
+    let mut last_frame: Option<Instant> = None;
+    while !app.quit {
+        let wait = if dirty {
+            let since = last_frame.map_or(FRAME, |t| t.elapsed());
+            if since >= FRAME {
+                terminal
+                    .draw(|frame| panels::draw(frame, app))
+                    .map_err(|e| io::Error::other(e.to_string()))?;
+                last_frame = Some(Instant::now());
+                dirty = false;
+                None
+            } else {
+                Some(FRAME - since)
+            }
+        } else {
+            None
+        };
+        let timer = wait.map_or_else(never, after);
+        let message = select! {
+            recv(input) -> event => match event {
+                Ok(Event::Key(key)) if key.kind == KeyEventKind::Press => Some(Message::Key(key)),
+                Ok(Event::Resize(..)) => Some(Message::Resize),
+                Ok(_) => None,
+                Err(_) => break,
+            },
+            recv(snapshots) -> snapshot => match snapshot {
+                Ok(snapshot) => Some(Message::Snapshot(snapshot)),
+                Err(_) => {
+                    snapshots = never();
+                    Some(Message::WorkerStopped)
+                }
+            },
+            recv(timer) -> _ => None,
+        };
+        if let Some(message) = message {
+            dirty = true;
+            if let Effect::Send(command) = app.update(message)
+                && let Some(worker) = worker
+                && !worker.send(command)
+            {
+                app.message = "the worker has stopped".into();
+            }
+        }
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::experiment::snapshot::tests::sample;
+    use crate::ui::app::Mode;
+    use crate::ui::panels::tests::text;
+    use crossterm::event::{KeyCode, KeyEvent, KeyModifiers};
+    use ratatui::backend::TestBackend;
+
+    #[test]
+    fn scripted_keys_drive_a_replay_and_quit() {
+        let mut terminal = Terminal::new(TestBackend::new(100, 30)).unwrap();
+        let mut app = App::new(Mode::Replay("x.json".into()));
+        app.update(Message::Snapshot(Box::new(sample())));
+        let (tx, rx) = crossbeam_channel::unbounded();
+        let press = |c| Event::Key(KeyEvent::new(KeyCode::Char(c), KeyModifiers::NONE));
+        for c in ['t', ' '] {
+            tx.send(press(c)).unwrap();
+        }
+        let quitter = std::thread::spawn(move || {
+            std::thread::sleep(Duration::from_millis(150));
+            tx.send(press('q')).unwrap();
+        });
+        let started = Instant::now();
+        run(&mut terminal, &mut app, &rx, None).unwrap();
+        quitter.join().unwrap();
+        assert!(app.quit);
+        assert!(started.elapsed() < Duration::from_millis(500));
+        let screen = text(terminal.backend().buffer()).join("\n");
+        assert!(screen.contains("Gibbs trace (recent"), "{screen}");
+        assert!(screen.contains("replay is read-only"), "{screen}");
+    }
+
+    #[test]
+    fn closed_input_ends_the_loop() {
+        let mut terminal = Terminal::new(TestBackend::new(80, 24)).unwrap();
+        let mut app = App::new(Mode::Live);
+        let (tx, rx) = crossbeam_channel::unbounded::<Event>();
+        drop(tx);
+        run(&mut terminal, &mut app, &rx, None).unwrap();
+        assert!(!app.quit);
+    }
+}

@@ -1,0 +1,35 @@
+//! The terminal dashboard (ratatui + crossterm), in The Elm Architecture: input events and
+//! worker snapshots become [`app::Message`]s, [`app::App::update`] is the only place state
+//! changes, and the panels render from `&App`.
+//!
+//! Only this layer imports ratatui and crossterm; it does no numerics.
+
+pub mod app;
+pub mod event_loop;
+pub mod keys;
+pub mod panels;
+pub mod terminal;
+pub mod theme;
+
+use std::io;
+
+use crate::experiment::snapshot::Snapshot;
+use crate::experiment::worker::WorkerHandle;
+use app::{App, Message, Mode};
+
+/// Opens the dashboard on a running worker until the user quits.
+pub fn run_live(worker: &WorkerHandle) -> io::Result<()> {
+    let mut guard = terminal::TerminalGuard::enter()?;
+    let input = event_loop::spawn_input_reader()?;
+    let mut app = App::new(Mode::Live);
+    event_loop::run(guard.terminal(), &mut app, &input, Some(worker))
+}
+
+/// Opens an exported snapshot read-only; `file` is shown in the header.
+pub fn run_replay(snapshot: Snapshot, file: &str) -> io::Result<()> {
+    let mut guard = terminal::TerminalGuard::enter()?;
+    let input = event_loop::spawn_input_reader()?;
+    let mut app = App::new(Mode::Replay(file.to_string()));
+    app.update(Message::Snapshot(Box::new(snapshot)));
+    event_loop::run(guard.terminal(), &mut app, &input, None)
+}

@@ -1,0 +1,90 @@
+//! Balanced-steps panel: STL, SCMTL and MCMTL per policy iteration; once runs with another
+//! N have finished, also the final balanced steps vs N (the paper's Fig. 5b, SPEC §8).
+
+use ratatui::Frame;
+use ratatui::layout::{Constraint, Layout, Rect};
+use ratatui::style::Style;
+use ratatui::symbols::Marker;
+use ratatui::widgets::{Axis, Block, Chart, Dataset, GraphType};
+
+use crate::experiment::snapshot::MethodScores;
+use crate::ui::app::App;
+use crate::ui::panels::{bounds, end_labels, labels};
+use crate::ui::theme::METHOD_COLOURS;
+
+/// Renders the chart(s) into `area`.
+pub fn render(frame: &mut Frame, area: Rect, app: &App) {
+    let Some(s) = &app.snapshot else {
+        frame.render_widget(Block::bordered().title(" Balanced steps "), area);
+        return;
+    };
+    let per_iteration: Vec<(f64, &MethodScores)> = s
+        .balanced_steps
+        .iter()
+        .map(|b| (b.iteration as f64, b))
+        .collect();
+    let mut by_n: Vec<(f64, &MethodScores)> = s
+        .history
+        .iter()
+        .map(|h| (h.samples_per_task as f64, &h.balanced_steps))
+        .collect();
+    by_n.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let several_n = by_n.windows(2).any(|w| w[0].0 != w[1].0);
+    let iterations = [1.0, s.config.policy_iterations.max(2) as f64];
+    if several_n {
+        let [top, bottom] =
+            Layout::vertical([Constraint::Percentage(50), Constraint::Percentage(50)]).areas(area);
+        render_scores(
+            frame,
+            top,
+            " Balanced steps per k ",
+            &per_iteration,
+            iterations,
+        );
+        let n = bounds(by_n.iter().map(|p| p.0));
+        render_scores(frame, bottom, " Final balanced steps vs N ", &by_n, n);
+    } else {
+        render_scores(
+            frame,
+            area,
+            " Balanced steps per k ",
+            &per_iteration,
+            iterations,
+        );
+    }
+}
+
+fn render_scores(
+    frame: &mut Frame,
+    area: Rect,
+    title: &str,
+    points: &[(f64, &MethodScores)],
+    x: [f64; 2],
+) {
+    let series: [Vec<(f64, f64)>; 3] = [
+        points.iter().map(|(x, s)| (*x, s.stl)).collect(),
+        points.iter().map(|(x, s)| (*x, s.scmtl)).collect(),
+        points.iter().map(|(x, s)| (*x, s.mcmtl)).collect(),
+    ];
+    let y = bounds(series.iter().flatten().map(|p| p.1).chain([0.0]));
+    let datasets = ["STL", "SCMTL", "MCMTL"]
+        .into_iter()
+        .zip(&series)
+        .zip(METHOD_COLOURS)
+        .map(|((name, data), colour)| {
+            Dataset::default()
+                .name(name)
+                .marker(Marker::Braille)
+                .graph_type(GraphType::Line)
+                .style(Style::new().fg(colour))
+                .data(data)
+        })
+        .collect();
+    frame.render_widget(
+        Chart::new(datasets)
+            .block(Block::bordered().title(title.to_string()))
+            .x_axis(Axis::default().bounds(x).labels(end_labels(x)))
+            .y_axis(Axis::default().bounds(y).labels(labels(y))),
+        area,
+    );
+}

@@ -9,11 +9,12 @@
 //!   fitted by EM per class alternated with collapsed Gibbs sampling (SPEC §5);
 //! - [`inference::transfer`] — transfer of what was learned to a new task (SPEC §6).
 //!
-//! Layers point downward: `inference → model → math`. The seam between data and inference
+//! Layers point downward: `experiment → inference → model → math`. The seam between data and inference
 //! is [`model::TaskStats`]: the regression benchmark and the pendulum learner both produce
 //! it, and inference consumes nothing else.
 
 pub mod error;
+pub mod experiment;
 pub mod inference;
 pub mod math;
 pub mod model;

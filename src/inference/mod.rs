@@ -10,7 +10,7 @@ mod gibbs;
 mod mcmtl;
 mod transfer;
 
-pub use em::{ClassFit, EmReport, EmSettings, fit_class, scmtl, stl};
+pub use em::{ClassFit, EmReport, EmSettings, e_step, fit_class, m_step, objective, scmtl, stl};
 pub use gibbs::GibbsState;
 pub use mcmtl::{
     Directive, GibbsTraceEntry, InitialAssignment, McmtlClass, McmtlFit, McmtlObserver,

@@ -1,0 +1,428 @@
+//! `bmtl-tui fit`: tasks read from JSON, fitted by STL, SCMTL or MCMTL, written as JSON.
+//!
+//! The input format (see README, "fit"):
+//! `{"noise": "white"|"lstd", "gamma": 0.0, "hyperprior": {...}, "tasks": [{"name", "features",
+//! "targets", "next_features", "absorbing"}]}`; `hyperprior`, `gamma`, `name`,
+//! `next_features` and `absorbing` are optional.
+
+use nalgebra::{DMatrix, DVector};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+use crate::error::{Error, Result};
+use crate::inference::{ClassFit, GibbsTraceEntry, McmtlSettings, NoObserver, mcmtl, scmtl, stl};
+use crate::model::{Hyperprior, HyperpriorConfig, NoiseModel, TaskStats, Transitions};
+
+/// Which learner `fit` runs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Method {
+    /// Each task alone.
+    Stl,
+    /// One shared class.
+    Scmtl,
+    /// A Dirichlet-process mixture of classes.
+    Mcmtl,
+}
+
+/// The raw JSON input of `fit`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FitInput {
+    /// The noise model.
+    pub noise: NoiseModel,
+    /// γ ∈ [0, 1); 0 for supervised regression.
+    #[serde(default)]
+    pub gamma: f64,
+    /// The hyper-prior; default μ0 = 0, k0 = 1, ν0 = d, Σ0 = 10·I, α0 = 2, β0 = 1.
+    #[serde(default)]
+    pub hyperprior: Option<HyperpriorConfig>,
+    /// The tasks.
+    pub tasks: Vec<TaskInput>,
+}
+
+/// One task of the input.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TaskInput {
+    /// A name for the output; default `task<i>`.
+    #[serde(default)]
+    pub name: Option<String>,
+    /// φ(x_n), one row per sample.
+    pub features: Vec<Vec<f64>>,
+    /// r_n (or y_n), one per sample.
+    pub targets: Vec<f64>,
+    /// φ(x'_n), one row per sample; absent: supervised rows, Ψ = features.
+    #[serde(default)]
+    pub next_features: Option<Vec<Vec<f64>>>,
+    /// Whether x'_n is absorbing; absent: none is.
+    #[serde(default)]
+    pub absorbing: Option<Vec<bool>>,
+}
+
+/// Validated tasks, ready for inference.
+#[derive(Debug, Clone)]
+pub struct FitData {
+    /// Task names, in input order.
+    pub names: Vec<String>,
+    /// Their statistics.
+    pub stats: Vec<TaskStats>,
+    /// The hyper-prior.
+    pub prior: Hyperprior,
+}
+
+impl FitInput {
+    /// Checks every field and builds the statistics; errors name the field
+    /// (`tasks[2].features[4]`, `gamma`, `hyperprior.nu0`, …).
+    pub fn validate(&self) -> Result<FitData> {
+        if !(self.gamma.is_finite() && (0.0..1.0).contains(&self.gamma)) {
+            return Err(Error::invalid(
+                "gamma",
+                format!("{} must be in [0, 1)", self.gamma),
+            ));
+        }
+        if self.tasks.is_empty() {
+            return Err(Error::invalid("tasks", "must hold at least one task"));
+        }
+        let d = self.tasks[0].features.first().map_or(0, Vec::len);
+        let mut names = Vec::new();
+        let mut stats = Vec::new();
+        for (i, task) in self.tasks.iter().enumerate() {
+            let field = format!("tasks[{i}]");
+            let n = task.features.len();
+            let features = matrix(&task.features, d, &format!("{field}.features"))?;
+            if task.targets.len() != n {
+                return Err(Error::invalid(
+                    format!("{field}.targets"),
+                    format!(
+                        "has {} entries, expected {n} (one per feature row)",
+                        task.targets.len()
+                    ),
+                ));
+            }
+            let next_features = match &task.next_features {
+                Some(rows) => {
+                    if rows.len() != n {
+                        return Err(Error::invalid(
+                            format!("{field}.next_features"),
+                            format!("has {} rows, expected {n}", rows.len()),
+                        ));
+                    }
+                    matrix(rows, d, &format!("{field}.next_features"))?
+                }
+                None => DMatrix::zeros(n, d),
+            };
+            let absorbing = match &task.absorbing {
+                Some(flags) if flags.len() != n => {
+                    return Err(Error::invalid(
+                        format!("{field}.absorbing"),
+                        format!("has {} entries, expected {n}", flags.len()),
+                    ));
+                }
+                Some(flags) => flags.clone(),
+                None => vec![task.next_features.is_none(); n],
+            };
+            let transitions = Transitions {
+                features,
+                next_features,
+                absorbing,
+                rewards: DVector::from_vec(task.targets.clone()),
+            };
+            let s = TaskStats::from_transitions(&transitions, self.gamma, self.noise)
+                .map_err(|e| Error::invalid(field.clone(), e.to_string()))?;
+            stats.push(s);
+            names.push(task.name.clone().unwrap_or_else(|| format!("task{i}")));
+        }
+        let prior = match &self.hyperprior {
+            Some(cfg) => {
+                let prior = cfg.validate()?;
+                if prior.dim() != d {
+                    return Err(Error::invalid(
+                        "hyperprior.mu0",
+                        format!(
+                            "has {} entries, expected d = {d} (the feature count)",
+                            prior.dim()
+                        ),
+                    ));
+                }
+                prior
+            }
+            None => Hyperprior::default_for_dim(d)?,
+        };
+        Ok(FitData {
+            names,
+            stats,
+            prior,
+        })
+    }
+}
+
+/// Rows → an N×d matrix, rejecting empty, ragged or non-finite rows.
+fn matrix(rows: &[Vec<f64>], d: usize, field: &str) -> Result<DMatrix<f64>> {
+    if rows.is_empty() {
+        return Err(Error::invalid(field, "must hold at least one row"));
+    }
+    if d == 0 {
+        return Err(Error::invalid(
+            format!("{field}[0]"),
+            "rows must not be empty",
+        ));
+    }
+    for (r, row) in rows.iter().enumerate() {
+        if row.len() != d {
+            return Err(Error::invalid(
+                format!("{field}[{r}]"),
+                format!(
+                    "has {} entries, expected {d} (the length of tasks[0].features[0])",
+                    row.len()
+                ),
+            ));
+        }
+        if let Some(c) = row.iter().position(|v| !v.is_finite()) {
+            return Err(Error::invalid(
+                format!("{field}[{r}][{c}]"),
+                "must be finite",
+            ));
+        }
+    }
+    Ok(DMatrix::from_fn(rows.len(), d, |r, c| rows[r][c]))
+}
+
+/// The JSON output of `fit`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FitOutput {
+    /// The method run.
+    pub method: Method,
+    /// The seed (used by MCMTL's Gibbs sampler).
+    pub seed: u64,
+    /// τ, for MCMTL.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub tau: Option<f64>,
+    /// Per task: posterior mean and covariance of the weights, and its class.
+    pub tasks: Vec<TaskOutput>,
+    /// Per class: members and parameters θ = (μ, Σ, σ²), with its EM report.
+    pub classes: Vec<ClassOutput>,
+    /// Σ over classes of the final EM objective L(θ).
+    pub objective: f64,
+    /// The largest number of EM iterations any class used.
+    pub em_iterations: usize,
+    /// Whether every class's EM met the tolerance (rather than the cap).
+    pub converged: bool,
+    /// K and the log joint after every Gibbs sweep (MCMTL only).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub gibbs_trace: Vec<GibbsTraceEntry>,
+}
+
+/// One task of the output.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TaskOutput {
+    /// The input name.
+    pub name: String,
+    /// μ_w.
+    pub mean: Vec<f64>,
+    /// Σ_w, row by row.
+    pub cov: Vec<Vec<f64>>,
+    /// Index into `classes`.
+    pub class: usize,
+}
+
+/// One class of the output.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ClassOutput {
+    /// Task indices.
+    pub members: Vec<usize>,
+    /// μ.
+    pub mu: Vec<f64>,
+    /// Σ, row by row.
+    pub sigma: Vec<Vec<f64>>,
+    /// σ².
+    pub sigma2: f64,
+    /// This class's final EM objective.
+    pub objective: f64,
+    /// This class's EM iterations.
+    pub em_iterations: usize,
+    /// Whether this class's EM converged.
+    pub converged: bool,
+}
+
+/// Runs `method` on validated data. `settings` is used by MCMTL (and its `em` by all).
+pub fn run_fit(
+    data: &FitData,
+    method: Method,
+    settings: &McmtlSettings,
+    seed: u64,
+) -> Result<FitOutput> {
+    settings.validate()?;
+    let (fits, tau, trace): (Vec<(Vec<usize>, ClassFit)>, _, _) = match method {
+        Method::Stl => {
+            let fits = stl(&data.stats, &data.prior, &settings.em)?;
+            (
+                fits.into_iter()
+                    .enumerate()
+                    .map(|(m, f)| (vec![m], f))
+                    .collect(),
+                None,
+                Vec::new(),
+            )
+        }
+        Method::Scmtl => {
+            let all = (0..data.stats.len()).collect();
+            (
+                vec![(all, scmtl(&data.stats, &data.prior, &settings.em)?)],
+                None,
+                Vec::new(),
+            )
+        }
+        Method::Mcmtl => {
+            let mut rng = ChaCha8Rng::seed_from_u64(seed);
+            let fit = mcmtl(
+                &data.stats,
+                &data.prior,
+                settings,
+                &mut rng,
+                &mut NoObserver,
+            )?;
+            let classes = fit
+                .classes
+                .into_iter()
+                .map(|c| (c.members, c.fit))
+                .collect();
+            (classes, fit.tau, fit.trace)
+        }
+    };
+    let mut tasks: Vec<Option<TaskOutput>> = vec![None; data.stats.len()];
+    let mut classes = Vec::new();
+    for (c, (members, fit)) in fits.iter().enumerate() {
+        for (&m, post) in members.iter().zip(&fit.tasks) {
+            tasks[m] = Some(TaskOutput {
+                name: data.names[m].clone(),
+                mean: post.mean.iter().copied().collect(),
+                cov: rows(&post.cov),
+                class: c,
+            });
+        }
+        classes.push(ClassOutput {
+            members: members.clone(),
+            mu: fit.params.mean.iter().copied().collect(),
+            sigma: rows(&fit.params.cov),
+            sigma2: fit.params.noise_var,
+            objective: fit.report.objective(),
+            em_iterations: fit.report.iterations,
+            converged: fit.report.converged,
+        });
+    }
+    Ok(FitOutput {
+        method,
+        seed,
+        tau,
+        tasks: tasks.into_iter().flatten().collect(),
+        objective: classes.iter().map(|c| c.objective).sum(),
+        em_iterations: classes.iter().map(|c| c.em_iterations).max().unwrap_or(0),
+        converged: classes.iter().all(|c| c.converged),
+        classes,
+        gibbs_trace: trace,
+    })
+}
+
+fn rows(m: &DMatrix<f64>) -> Vec<Vec<f64>> {
+    m.row_iter().map(|r| r.iter().copied().collect()).collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn input(json: &str) -> Result<FitData> {
+        let parsed: FitInput =
+            serde_json::from_str(json).map_err(|e| Error::invalid("json", e.to_string()))?;
+        parsed.validate()
+    }
+
+    const TWO_TASKS: &str = r#"{"noise": "white", "tasks": [
+        {"name": "a", "features": [[1, 0], [1, 1], [1, 2]], "targets": [0.1, 1.0, 2.1]},
+        {"features": [[1, 0.5], [1, 1.5]], "targets": [0.4, 1.6]}]}"#;
+
+    #[test]
+    fn every_method_runs_and_names_tasks() {
+        let data = input(TWO_TASKS).unwrap();
+        for method in [Method::Stl, Method::Scmtl, Method::Mcmtl] {
+            let out = run_fit(
+                &data,
+                method,
+                &McmtlSettings {
+                    gibbs_per_task: 2,
+                    n_outer: 2,
+                    ..McmtlSettings::regression()
+                },
+                3,
+            )
+            .unwrap();
+            assert_eq!(out.tasks.len(), 2);
+            assert_eq!(out.tasks[1].name, "task1");
+            let expect_classes = match method {
+                Method::Stl => 2,
+                Method::Scmtl => 1,
+                Method::Mcmtl => out.classes.len(),
+            };
+            assert_eq!(out.classes.len(), expect_classes);
+            assert_eq!(out.gibbs_trace.is_empty(), method != Method::Mcmtl);
+        }
+    }
+
+    #[test]
+    fn bad_inputs_name_the_field() {
+        let cases = [
+            (r#"{"noise": "white", "tasks": []}"#, "tasks"),
+            (
+                r#"{"noise": "white", "tasks": [{"features": [[1, 2], [1]], "targets": [1, 2]}]}"#,
+                "tasks[0].features[1]",
+            ),
+            (
+                r#"{"noise": "white", "tasks": [{"features": [[]], "targets": [1]}]}"#,
+                "tasks[0].features[0]",
+            ),
+            (
+                r#"{"noise": "white", "tasks": [{"features": [[1, 2]], "targets": [1, 2]}]}"#,
+                "tasks[0].targets",
+            ),
+            (
+                r#"{"noise": "white", "tasks": [{"features": [[1, 2]], "targets": [1]}, {"features": [[1, 2, 3]], "targets": [1]}]}"#,
+                "tasks[1].features[0]",
+            ),
+            (
+                r#"{"noise": "white", "gamma": 1.5, "tasks": [{"features": [[1]], "targets": [1]}]}"#,
+                "gamma",
+            ),
+            (
+                r#"{"noise": "lstd", "tasks": [{"features": [[1]], "targets": [1], "next_features": [[1], [2]]}]}"#,
+                "tasks[0].next_features",
+            ),
+            (
+                r#"{"noise": "white", "hyperprior": {"mu0": [0], "k0": 1, "nu0": 0, "sigma0": [[1]], "alpha0": 1, "beta0": 1}, "tasks": [{"features": [[1]], "targets": [1]}]}"#,
+                "hyperprior.nu0",
+            ),
+            (
+                r#"{"noise": "white", "hyperprior": {"mu0": [0, 0], "k0": 1, "nu0": 3, "sigma0": [[1, 0], [0, 1]], "alpha0": 1, "beta0": 1}, "tasks": [{"features": [[1]], "targets": [1]}]}"#,
+                "hyperprior.mu0",
+            ),
+            (
+                r#"{"noise": "white", "hyperprior": {"mu0": [0], "k0": 1, "nu0": 3, "sigma0": [[-1]], "alpha0": 1, "beta0": 1}, "tasks": [{"features": [[1]], "targets": [1]}]}"#,
+                "hyperprior.sigma0",
+            ),
+        ];
+        for (json, field) in cases {
+            let err = input(json).unwrap_err().to_string();
+            assert!(err.starts_with(field), "{json} → {err}");
+        }
+    }
+
+    #[test]
+    fn lstd_transitions_are_accepted() {
+        let json = r#"{"noise": "lstd", "gamma": 0.9, "tasks": [{"features": [[1, 0], [0, 1], [1, 1]],
+            "next_features": [[0, 1], [1, 1], [0, 0]], "absorbing": [false, false, true], "targets": [0, 0, -1]}]}"#;
+        let data = input(json).unwrap();
+        let out = run_fit(&data, Method::Stl, &McmtlSettings::regression(), 0).unwrap();
+        assert!(out.tasks[0].mean.iter().all(|v| v.is_finite()));
+    }
+}

@@ -1,0 +1,122 @@
+//! End-to-end tests of `bmtl-tui fit`: JSON in, JSON out, and every bad-input case gets a
+//! one-line error naming the field on stderr, exit code 2 and nothing on stdout.
+
+use std::io::Write;
+use std::process::{Command, Output, Stdio};
+
+fn run(args: &[&str], stdin: &str) -> Output {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_bmtl-tui"))
+        .args(args)
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("spawn bmtl-tui");
+    // The process may exit before reading (a bad flag): a broken pipe is expected then.
+    let _ = child.stdin.take().unwrap().write_all(stdin.as_bytes());
+    child.wait_with_output().unwrap()
+}
+
+const TASKS: &str = r#"{"noise": "white", "tasks": [
+  {"name": "a", "features": [[1, 0], [1, 1], [1, 2]], "targets": [0.1, 1.0, 2.1]},
+  {"name": "b", "features": [[1, 0.5], [1, 1.5]], "targets": [0.4, 1.6]},
+  {"name": "c", "features": [[1, -1], [1, 0]], "targets": [-5.0, -4.1]}]}"#;
+
+#[test]
+fn fit_writes_json_for_every_method() {
+    for method in ["stl", "scmtl", "mcmtl"] {
+        let out = run(
+            &[
+                "fit",
+                "--data",
+                "-",
+                "--method",
+                method,
+                "--gibbs-per-task",
+                "3",
+                "--outer",
+                "2",
+            ],
+            TASKS,
+        );
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        assert_eq!(v["method"], method);
+        assert_eq!(v["seed"], 0);
+        assert_eq!(v["tasks"].as_array().unwrap().len(), 3);
+        assert_eq!(v["tasks"][1]["name"], "b");
+        assert!(
+            v["objective"].is_f64() && v["em_iterations"].is_u64() && v["converged"].is_boolean()
+        );
+        assert_eq!(v.get("gibbs_trace").is_some(), method == "mcmtl");
+    }
+}
+
+#[test]
+fn same_seed_same_output() {
+    let args = ["fit", "--data", "-", "--seed", "9", "--gibbs-per-task", "5"];
+    assert_eq!(run(&args, TASKS).stdout, run(&args, TASKS).stdout);
+}
+
+fn assert_bad(args: &[&str], stdin: &str, needle: &str) {
+    let out = run(args, stdin);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
+    assert!(out.stdout.is_empty(), "stdout not empty for {args:?}");
+    assert!(err.contains(needle), "{args:?}: {err:?} lacks {needle:?}");
+}
+
+#[test]
+fn bad_input_is_rejected_with_the_field_named() {
+    let fit = ["fit", "--data", "-"];
+    assert_bad(&fit, "{\"noise\": \"white\",\n \"tasks\": [}", "line 2");
+    assert_bad(
+        &fit,
+        r#"{"noise": "white", "tasks": [{"features": [[1, 2], [3]], "targets": [1, 2]}]}"#,
+        "tasks[0].features[1]",
+    );
+    assert_bad(
+        &fit,
+        r#"{"noise": "white", "tasks": [{"features": [], "targets": []}]}"#,
+        "tasks[0].features",
+    );
+    assert_bad(
+        &fit,
+        r#"{"noise": "white", "tasks": [{"features": [[1, NaN]], "targets": [1]}]}"#,
+        "line 1",
+    );
+    assert_bad(
+        &fit,
+        r#"{"noise": "white", "tasks": [{"features": [[1, 1e999]], "targets": [1]}]}"#,
+        "line 1",
+    );
+    assert_bad(
+        &fit,
+        r#"{"noise": "white", "tasks": [{"features": [[1]], "targets": [1]}, {"features": [[1, 2]], "targets": [1]}]}"#,
+        "tasks[1].features[0]",
+    );
+    assert_bad(&fit, r#"{"noise": "pink", "tasks": []}"#, "unknown variant");
+    let prior = |nu0: &str, sigma0: &str| {
+        format!(
+            r#"{{"noise": "white", "hyperprior": {{"mu0": [0, 0], "k0": 1, "nu0": {nu0}, "sigma0": {sigma0}, "alpha0": 2, "beta0": 1}}, "tasks": [{{"features": [[1, 2]], "targets": [1]}}]}}"#
+        )
+    };
+    assert_bad(&fit, &prior("1", "[[1, 0], [0, 1]]"), "hyperprior.nu0");
+    assert_bad(&fit, &prior("3", "[[1, 2], [2, 1]]"), "hyperprior.sigma0");
+    assert_bad(&["fit", "--data", "-", "--tau", "0"], TASKS, "--tau");
+    assert_bad(&["fit", "--data", "-", "--tau", "-1"], TASKS, "--tau");
+    assert_bad(
+        &["fit", "--data", "-", "--method", "magic"],
+        TASKS,
+        "--method",
+    );
+    assert_bad(
+        &["fit", "--data", "/nonexistent/tasks.json"],
+        "",
+        "/nonexistent/tasks.json",
+    );
+}

@@ -1,8 +1,10 @@
-//! Experiments as the dashboard and `--headless` run them: validated settings, the
-//! cumulative snapshot (serde), and the worker thread with its command / snapshot channels.
+//! Experiments and jobs: validated settings built from raw configs, runners that report
+//! progress, the serialisable inputs and outputs of the command line, and the dashboard's
+//! cumulative snapshot and worker thread with its command / snapshot channels.
 //!
 //! Only this layer knows threads and channels; it knows nothing about ratatui.
 
 pub mod config;
+pub mod fit;
 pub mod snapshot;
 pub mod worker;

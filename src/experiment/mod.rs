@@ -6,5 +6,6 @@
 
 pub mod config;
 pub mod fit;
+pub mod headless;
 pub mod snapshot;
 pub mod worker;

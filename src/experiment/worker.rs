@@ -422,11 +422,94 @@ fn fail(session: &mut Session, message: String) -> Stop {
     session.idle()
 }
 
+/// A fake job for tests of the worker and of headless runs.
+#[cfg(test)]
+pub(crate) mod fake {
+    use super::*;
+    use crate::experiment::snapshot::{MethodScores, TaskParams, TaskRecord};
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    /// A deterministic stand-in for policy iteration: `iterations` × `sweeps` boundaries,
+    /// log joints from a seeded generator scaled by N and τ, waits `sweep_delay` per sweep.
+    pub(crate) struct FakeJob {
+        pub(crate) iterations: usize,
+        pub(crate) sweeps: usize,
+        pub(crate) sweep_delay: Duration,
+        pub(crate) panic_at: Option<usize>,
+    }
+
+    impl Job for FakeJob {
+        fn run(&mut self, session: &mut Session) -> Result<(), Stop> {
+            let mut rng = ChaCha8Rng::seed_from_u64(session.seed());
+            let tasks = session.config().tasks;
+            let snapshot = session.snapshot_mut();
+            for m in 0..tasks {
+                snapshot.tasks.push(TaskRecord {
+                    true_class: m % 2,
+                    class: None,
+                    params: TaskParams {
+                        pole_mass: 1.0,
+                        pole_length: 0.5,
+                        cart_mass: 6.0,
+                        noise: 12.0,
+                    },
+                    weights: Vec::new(),
+                });
+            }
+            for k in 1..=self.iterations {
+                for _ in 0..self.sweeps {
+                    std::thread::sleep(self.sweep_delay);
+                    let (n, tau) = (
+                        session.config().samples_per_task as f64,
+                        session.config().tau,
+                    );
+                    let snapshot = session.snapshot_mut();
+                    snapshot.progress.policy_iteration = k;
+                    snapshot.progress.gibbs_sweep += 1;
+                    if Some(snapshot.progress.gibbs_sweep) == self.panic_at {
+                        panic!("fake failure");
+                    }
+                    let sweep = snapshot.progress.gibbs_sweep;
+                    snapshot.gibbs_trace.push(TraceEntry {
+                        sweep,
+                        policy_iteration: k,
+                        outer: 1,
+                        classes: 2,
+                        log_joint: -n * tau * rng.random::<f64>(),
+                    });
+                    let assignment: Vec<usize> = (0..tasks).map(|m| m % 2).collect();
+                    snapshot.set_assignment(&assignment);
+                    session.sweep_boundary()?;
+                }
+                let n = session.config().samples_per_task as f64;
+                session.snapshot_mut().balanced_steps.push(MethodScores {
+                    iteration: k,
+                    stl: n,
+                    scmtl: n + 1.0,
+                    mcmtl: n + 2.0,
+                });
+            }
+            Ok(())
+        }
+    }
+
+    pub(crate) fn fast(iterations: usize, sweeps: usize) -> FakeJob {
+        FakeJob {
+            iterations,
+            sweeps,
+            sweep_delay: Duration::ZERO,
+            panic_at: None,
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
+    use super::fake::{FakeJob, fast};
     use super::*;
     use crate::experiment::config::RunConfig;
-    use crate::experiment::snapshot::{MethodScores, TaskParams, TaskRecord, TraceEntry};
+    use crate::experiment::snapshot::{TaskParams, TaskRecord};
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
 
@@ -517,70 +600,6 @@ mod tests {
         assert_send::<Box<dyn Job>>();
     }
 
-    /// A deterministic stand-in for policy iteration: `iterations` × `sweeps` boundaries,
-    /// log joints from a seeded generator scaled by N and τ, waits `sweep_delay` per sweep.
-    struct FakeJob {
-        iterations: usize,
-        sweeps: usize,
-        sweep_delay: Duration,
-        panic_at: Option<usize>,
-    }
-
-    impl Job for FakeJob {
-        fn run(&mut self, session: &mut Session) -> Result<(), Stop> {
-            let mut rng = ChaCha8Rng::seed_from_u64(session.seed());
-            let tasks = session.config().tasks;
-            let snapshot = session.snapshot_mut();
-            for m in 0..tasks {
-                snapshot.tasks.push(TaskRecord {
-                    true_class: m % 2,
-                    class: None,
-                    params: TaskParams {
-                        pole_mass: 1.0,
-                        pole_length: 0.5,
-                        cart_mass: 6.0,
-                        noise: 12.0,
-                    },
-                    weights: Vec::new(),
-                });
-            }
-            for k in 1..=self.iterations {
-                for _ in 0..self.sweeps {
-                    std::thread::sleep(self.sweep_delay);
-                    let (n, tau) = (
-                        session.config().samples_per_task as f64,
-                        session.config().tau,
-                    );
-                    let snapshot = session.snapshot_mut();
-                    snapshot.progress.policy_iteration = k;
-                    snapshot.progress.gibbs_sweep += 1;
-                    if Some(snapshot.progress.gibbs_sweep) == self.panic_at {
-                        panic!("fake failure");
-                    }
-                    let sweep = snapshot.progress.gibbs_sweep;
-                    snapshot.gibbs_trace.push(TraceEntry {
-                        sweep,
-                        policy_iteration: k,
-                        outer: 1,
-                        classes: 2,
-                        log_joint: -n * tau * rng.random::<f64>(),
-                    });
-                    let assignment: Vec<usize> = (0..tasks).map(|m| m % 2).collect();
-                    snapshot.set_assignment(&assignment);
-                    session.sweep_boundary()?;
-                }
-                let n = session.config().samples_per_task as f64;
-                session.snapshot_mut().balanced_steps.push(MethodScores {
-                    iteration: k,
-                    stl: n,
-                    scmtl: n + 1.0,
-                    mcmtl: n + 2.0,
-                });
-            }
-            Ok(())
-        }
-    }
-
     fn spawn(job: FakeJob, seed: u64) -> WorkerHandle {
         let (config, _) = RunConfig {
             tasks: Some(4),
@@ -603,15 +622,6 @@ mod tests {
             if done(&snapshot) {
                 return *snapshot;
             }
-        }
-    }
-
-    fn fast(iterations: usize, sweeps: usize) -> FakeJob {
-        FakeJob {
-            iterations,
-            sweeps,
-            sweep_delay: Duration::ZERO,
-            panic_at: None,
         }
     }
 

@@ -1,0 +1,125 @@
+//! `bmtl-tui --headless`: the dashboard's job without a terminal. Progress lines go to a
+//! writer (stderr in `main`), the final snapshot is exported, the caller prints a summary.
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+use crate::experiment::config::JobConfig;
+use crate::experiment::snapshot::{self, RunState, Snapshot};
+use crate::experiment::worker::{Job, WorkerHandle};
+
+/// The end of a headless run.
+#[derive(Debug)]
+pub struct HeadlessOutcome {
+    /// The last snapshot (`DONE` or `ERROR`).
+    pub snapshot: Snapshot,
+    /// Where it was exported, or why that failed.
+    pub export: Result<PathBuf, snapshot::SnapshotError>,
+}
+
+/// Runs `job` to its end on a worker thread, writing one progress line per outer MCMTL
+/// iteration to `progress`, then exports the final snapshot into `out_dir`.
+pub fn run_headless(
+    job: Box<dyn Job>,
+    config: JobConfig,
+    seed: u64,
+    out_dir: &Path,
+    progress: &mut impl Write,
+) -> std::io::Result<HeadlessOutcome> {
+    let worker = WorkerHandle::spawn(job, config, seed, out_dir.to_path_buf())?;
+    let mut last_line = (usize::MAX, usize::MAX);
+    loop {
+        let Ok(snapshot) = worker.snapshots().recv() else {
+            return Err(std::io::Error::other("the worker stopped without a result"));
+        };
+        let p = &snapshot.progress;
+        if (p.policy_iteration, p.mcmtl_iteration) != last_line {
+            last_line = (p.policy_iteration, p.mcmtl_iteration);
+            writeln!(progress, "{}", progress_line(&snapshot))?;
+        }
+        if matches!(snapshot.state, RunState::Done | RunState::Error) {
+            let export = snapshot::export(&snapshot, out_dir);
+            return Ok(HeadlessOutcome {
+                snapshot: *snapshot,
+                export,
+            });
+        }
+    }
+}
+
+/// `[  12.3 s] policy iteration 3/10 · MCMTL 4/10 · sweep 812 · K 2 · ARI 1.00`.
+pub fn progress_line(s: &Snapshot) -> String {
+    let ari = s.ari.map_or("–".to_string(), |a| format!("{a:.2}"));
+    format!(
+        "[{:7.1} s] policy iteration {}/{} · MCMTL {}/{} · sweep {} · K {} · ARI {ari}",
+        s.elapsed_seconds,
+        s.progress.policy_iteration,
+        s.config.policy_iterations,
+        s.progress.mcmtl_iteration,
+        s.config.n_outer,
+        s.progress.gibbs_sweep,
+        s.class_count()
+    )
+}
+
+/// The stdout summary of a finished run: settings, final balanced steps, K and ARI.
+pub fn summary(s: &Snapshot) -> String {
+    let mut text = format!(
+        "{} · seed {} · M {} · N {} · τ {}: {}",
+        s.config.scenario.name(),
+        s.seed,
+        s.tasks.len(),
+        s.config.samples_per_task,
+        s.config.tau,
+        s.state.label()
+    );
+    if let Some(b) = s.balanced_steps.last() {
+        text.push_str(&format!(
+            "\nfinal balanced steps (policy iteration {}): STL {:.1} · SCMTL {:.1} · MCMTL {:.1}",
+            b.iteration, b.stl, b.scmtl, b.mcmtl
+        ));
+    }
+    if let Some(i) = s.mse_improvement.last() {
+        text.push_str(&format!(
+            "\nMSE improvement over STL: SCMTL {:.3} · MCMTL {:.3}",
+            i.scmtl, i.mcmtl
+        ));
+    }
+    let ari = s.ari.map_or("–".to_string(), |a| format!("{a:.2}"));
+    text.push_str(&format!(
+        "\nMCMTL classes: K {} · ARI {ari}",
+        s.class_count()
+    ));
+    if let Some(error) = &s.error {
+        text.push_str(&format!("\nerror: {error}"));
+    }
+    text
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::experiment::config::RunConfig;
+    use crate::experiment::worker::fake::fast;
+
+    #[test]
+    fn headless_run_reports_progress_and_exports_the_final_snapshot() {
+        let dir = std::env::temp_dir().join(format!("bmtl-headless-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let (config, _) = RunConfig::default().validate().unwrap();
+        let mut lines = Vec::new();
+        let outcome = run_headless(Box::new(fast(3, 4)), config, 9, &dir, &mut lines).unwrap();
+        assert_eq!(outcome.snapshot.state, RunState::Done);
+        let path = outcome.export.unwrap();
+        assert_eq!(path, dir.join("bmtl-snapshot-9-3.json"));
+        assert_eq!(snapshot::load(&path).unwrap(), outcome.snapshot);
+        let text = String::from_utf8(lines).unwrap();
+        assert!(text.contains("policy iteration 3/10"), "{text}");
+        let summary = summary(&outcome.snapshot);
+        assert!(
+            summary.contains("seed 9") && summary.contains("MCMTL 302.0"),
+            "{summary}"
+        );
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}

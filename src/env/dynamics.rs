@@ -1,0 +1,189 @@
+//! Pendulum dynamics: the pure state derivative, a classical RK4 step, and one noisy
+//! control step with failure and reward (SPEC §8).
+
+use nalgebra::Vector2;
+use rand::Rng;
+use serde::{Deserialize, Serialize};
+
+/// Gravitational acceleration g in m/s².
+pub const GRAVITY: f64 = 9.8;
+/// Length of one control step in seconds; the action is held over it.
+pub const STEP_SECONDS: f64 = 0.1;
+/// The forces (N) of actions 0, 1, 2 before noise: left, none, right.
+pub const ACTION_FORCES: [f64; 3] = [-50.0, 0.0, 50.0];
+/// Number of actions.
+pub const N_ACTIONS: usize = ACTION_FORCES.len();
+/// A state with `|θ|` above this angle (rad) has failed.
+pub const FAILURE_ANGLE: f64 = std::f64::consts::FRAC_PI_2;
+
+/// Physical parameters of one pendulum task.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct PendulumParams {
+    /// Pole mass m (kg), > 0.
+    pub pole_mass: f64,
+    /// Pole length l (m), > 0; enters the formula of [`derivative`] directly.
+    pub pole_length: f64,
+    /// Cart mass M_c (kg), > 0.
+    pub cart_mass: f64,
+    /// Half-width η (N) of the uniform action noise, ≥ 0.
+    pub noise: f64,
+}
+
+impl PendulumParams {
+    /// The nominal task of Lagoudakis & Parr (2003): m = 2, M_c = 8, l = 0.5, η = 10.
+    pub const NOMINAL: PendulumParams = PendulumParams {
+        pole_mass: 2.0,
+        pole_length: 0.5,
+        cart_mass: 8.0,
+        noise: 10.0,
+    };
+}
+
+/// The time derivative of the state `s = (θ, θ̇)` under a constant force `u`.
+///
+/// # Formula
+///
+/// With `α = 1/(m + M_c)` (SPEC §8):
+///
+/// ```text
+/// θ̈ = [ g sin θ − α m l θ̇² sin(2θ)/2 − α cos θ · u ] / [ 4l/3 − α m l cos²θ ]
+/// ```
+///
+/// The denominator is positive for every valid parameter set, since `α m < 1`.
+pub fn derivative(params: &PendulumParams, state: Vector2<f64>, force: f64) -> Vector2<f64> {
+    let (theta, omega) = (state.x, state.y);
+    let (m, l) = (params.pole_mass, params.pole_length);
+    let alpha = 1.0 / (m + params.cart_mass);
+    let (sin, cos) = theta.sin_cos();
+    // sin(2θ)/2 = sin θ cos θ.
+    let numerator = GRAVITY * sin - alpha * m * l * omega * omega * sin * cos - alpha * cos * force;
+    let denominator = 4.0 * l / 3.0 - alpha * m * l * cos * cos;
+    Vector2::new(omega, numerator / denominator)
+}
+
+/// One classical fourth-order Runge–Kutta step of length [`STEP_SECONDS`].
+///
+/// # Formula
+///
+/// `k1 = f(s)`, `k2 = f(s + h k1/2)`, `k3 = f(s + h k2/2)`, `k4 = f(s + h k3)`,
+/// `s' = s + h (k1 + 2 k2 + 2 k3 + k4)/6`, `h = 0.1 s`, `f` = [`derivative`] at fixed `u`.
+pub fn rk4_step(params: &PendulumParams, state: Vector2<f64>, force: f64) -> Vector2<f64> {
+    let h = STEP_SECONDS;
+    let k1 = derivative(params, state, force);
+    let k2 = derivative(params, state + k1 * (h / 2.0), force);
+    let k3 = derivative(params, state + k2 * (h / 2.0), force);
+    let k4 = derivative(params, state + k3 * h, force);
+    state + (k1 + (k2 + k3) * 2.0 + k4) * (h / 6.0)
+}
+
+/// Whether a state has failed: `|θ| > π/2`.
+pub fn has_failed(state: Vector2<f64>) -> bool {
+    state.x.abs() > FAILURE_ANGLE
+}
+
+/// The result of one control step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StepOutcome {
+    /// The next state s'.
+    pub next: Vector2<f64>,
+    /// −1 if s' has failed, else 0.
+    pub reward: f64,
+    /// s' has failed; the episode ends there (absorbing).
+    pub failed: bool,
+}
+
+/// One control step: the action's force plus noise `U[−η, η]`, drawn once and held over the
+/// step, integrated by [`rk4_step`]; reward −1 and failure if `|θ'| > π/2` (SPEC §8).
+///
+/// `action` must be `< N_ACTIONS` (it indexes [`ACTION_FORCES`]).
+pub fn step(
+    params: &PendulumParams,
+    state: Vector2<f64>,
+    action: usize,
+    rng: &mut impl Rng,
+) -> StepOutcome {
+    let noise = if params.noise > 0.0 {
+        rng.random_range(-params.noise..=params.noise)
+    } else {
+        0.0
+    };
+    let next = rk4_step(params, state, ACTION_FORCES[action] + noise);
+    let failed = has_failed(next);
+    StepOutcome {
+        next,
+        reward: if failed { -1.0 } else { 0.0 },
+        failed,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+    use rand_chacha::ChaCha8Rng;
+
+    /// θ̈ written out independently from SPEC §8, with sin(2θ) taken literally.
+    fn accel(p: &PendulumParams, theta: f64, omega: f64, u: f64) -> f64 {
+        let a = 1.0 / (p.pole_mass + p.cart_mass);
+        (9.8 * theta.sin()
+            - a * p.pole_mass * p.pole_length * omega.powi(2) * (2.0 * theta).sin() / 2.0
+            - a * theta.cos() * u)
+            / (4.0 * p.pole_length / 3.0 - a * p.pole_mass * p.pole_length * theta.cos().powi(2))
+    }
+
+    #[test]
+    fn derivative_at_rest_upright_is_zero_and_force_pushes_opposite() {
+        let p = PendulumParams::NOMINAL;
+        assert_eq!(derivative(&p, Vector2::zeros(), 0.0), Vector2::zeros());
+        // At θ = 0: θ̈ = −α u / (4l/3 − α m l) = −(50/10) / (2/3 − 0.1) = −5/0.5666….
+        let d = derivative(&p, Vector2::zeros(), 50.0);
+        assert!((d.y - (-5.0 / (2.0 / 3.0 - 0.1))).abs() < 1e-12);
+    }
+
+    #[test]
+    fn one_rk4_step_matches_hand_written_stages() {
+        let p = PendulumParams::NOMINAL;
+        let (t0, w0, u, h) = (0.1, -0.3, 50.0 - 3.0, 0.1);
+        // k_i = (k_iθ, k_iω) written out stage by stage.
+        let (k1t, k1w) = (w0, accel(&p, t0, w0, u));
+        let (k2t, k2w) = (
+            w0 + h / 2.0 * k1w,
+            accel(&p, t0 + h / 2.0 * k1t, w0 + h / 2.0 * k1w, u),
+        );
+        let (k3t, k3w) = (
+            w0 + h / 2.0 * k2w,
+            accel(&p, t0 + h / 2.0 * k2t, w0 + h / 2.0 * k2w, u),
+        );
+        let (k4t, k4w) = (w0 + h * k3w, accel(&p, t0 + h * k3t, w0 + h * k3w, u));
+        let theta = t0 + h / 6.0 * (k1t + 2.0 * k2t + 2.0 * k3t + k4t);
+        let omega = w0 + h / 6.0 * (k1w + 2.0 * k2w + 2.0 * k3w + k4w);
+        let got = rk4_step(&p, Vector2::new(t0, w0), u);
+        assert!((got.x - theta).abs() < 1e-13 && (got.y - omega).abs() < 1e-13);
+        // Sanity on magnitude: θ̈(0.1, −0.3, u = 47) ≈ −3.70/0.568 ≈ −6.5 rad/s², so θ moves
+        // by about −0.3·0.1 − 6.5·0.1²/2 ≈ −0.063 in one step.
+        assert!((got.x - (t0 - 0.063)).abs() < 0.005, "θ' = {}", got.x);
+    }
+
+    #[test]
+    fn failure_gives_reward_minus_one_and_noise_is_bounded() {
+        let p = PendulumParams {
+            noise: 0.0,
+            ..PendulumParams::NOMINAL
+        };
+        let mut rng = ChaCha8Rng::seed_from_u64(7);
+        let near_edge = Vector2::new(1.5, 2.0);
+        let out = step(&p, near_edge, 1, &mut rng);
+        assert!(out.failed && out.reward == -1.0 && out.next.x > FAILURE_ANGLE);
+        let calm = step(&p, Vector2::zeros(), 1, &mut rng);
+        assert!(!calm.failed && calm.reward == 0.0 && calm.next == Vector2::zeros());
+        // With noise η, the step equals an RK4 step at some force in [u − η, u + η]:
+        // θ' is monotone in u, so it lies between the two extreme steps.
+        let noisy = PendulumParams::NOMINAL;
+        for _ in 0..100 {
+            let out = step(&noisy, Vector2::zeros(), 2, &mut rng);
+            let lo = rk4_step(&noisy, Vector2::zeros(), 60.0).x;
+            let hi = rk4_step(&noisy, Vector2::zeros(), 40.0).x;
+            assert!(lo <= out.next.x && out.next.x <= hi);
+        }
+    }
+}

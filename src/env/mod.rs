@@ -1,0 +1,13 @@
+//! The inverted pendulum on a cart (SPEC §8; Lagoudakis & Parr 2003): pure dynamics, one
+//! RK4 step per control interval, and the task classes tasks are drawn from.
+//!
+//! Used by [`crate::rl`] (sample collection, evaluation); knows nothing about learning.
+
+mod dynamics;
+mod tasks;
+
+pub use dynamics::{
+    ACTION_FORCES, FAILURE_ANGLE, GRAVITY, N_ACTIONS, PendulumParams, STEP_SECONDS, StepOutcome,
+    derivative, has_failed, rk4_step, step,
+};
+pub use tasks::{MIN_LENGTH, MIN_MASS, ParamDistribution, TaskClass, TaskClasses, default_classes};

@@ -18,5 +18,6 @@ pub mod error;
 pub mod inference;
 pub mod math;
 pub mod model;
+pub mod rl;
 
 pub use error::{Error, Result};

@@ -1,0 +1,380 @@
+//! Multi-task policy iteration (SPEC §8): every step evaluates each task's current policy
+//! on the same fixed samples, building the `lstd` statistics and running STL, SCMTL or
+//! MCMTL over all tasks; the next policies are greedy on the resulting Q-functions.
+//!
+//! Synchronous: a caller observes each step through an [`IterationObserver`] and MCMTL's
+//! sweeps through a [`McmtlObserver`]; either may cancel.
+
+use std::fmt;
+use std::ops::ControlFlow;
+
+use nalgebra::DVector;
+use serde::{Deserialize, Serialize};
+
+use crate::env::{PendulumParams, TaskClasses};
+use crate::error::{Error, Result};
+use crate::inference::{EmSettings, McmtlFit, McmtlObserver, McmtlSettings, mcmtl, scmtl, stl};
+use crate::model::{Hyperprior, TaskStats};
+use crate::rl::features::FEATURE_DIM;
+use crate::rl::lstd::{lstd_moments, next_actions};
+use crate::rl::mse::{MseReference, MseReport};
+use crate::rl::policy::{GreedyPolicy, Policy};
+use crate::rl::samples::{Transition, collect_samples};
+use crate::rl::streams::{Purpose, stream_rng};
+
+/// The learner used in each evaluation step.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Method {
+    /// Single-task learning: EM on each task alone.
+    Stl,
+    /// One shared class (EM, SPEC §4).
+    Scmtl,
+    /// Dirichlet-process classes (SPEC §5).
+    Mcmtl,
+}
+
+impl Method {
+    /// The three methods in table order.
+    pub const ALL: [Method; 3] = [Method::Stl, Method::Scmtl, Method::Mcmtl];
+}
+
+impl fmt::Display for Method {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            Method::Stl => "STL",
+            Method::Scmtl => "SCMTL",
+            Method::Mcmtl => "MCMTL",
+        })
+    }
+}
+
+/// One pendulum task: its parameters, true class and fixed training samples.
+#[derive(Debug, Clone)]
+pub struct PendulumTask {
+    /// Physical parameters.
+    pub params: PendulumParams,
+    /// Index of the class it was drawn from.
+    pub class: usize,
+    /// The `(s, a, r, s')` samples used in every policy-iteration step.
+    pub samples: Vec<Transition>,
+}
+
+impl PendulumTask {
+    /// Task `index` of a run: class and parameters from its [`Purpose::TaskDraw`] stream,
+    /// `n` samples from its [`Purpose::Samples`] stream (so tasks and their sample prefixes
+    /// do not depend on M or N).
+    pub fn draw(classes: &TaskClasses, seed: u64, index: u64, n: usize) -> Self {
+        let (class, params) = classes.draw(&mut stream_rng(seed, index, Purpose::TaskDraw));
+        let samples = collect_samples(&params, n, &mut stream_rng(seed, index, Purpose::Samples));
+        PendulumTask {
+            params,
+            class,
+            samples,
+        }
+    }
+
+    /// The same task with only its first `n` samples (identical to drawing it with `n`).
+    pub fn truncated(&self, n: usize) -> Self {
+        PendulumTask {
+            samples: self.samples[..n.min(self.samples.len())].to_vec(),
+            ..self.clone()
+        }
+    }
+}
+
+/// Settings of policy iteration.
+#[derive(Debug, Clone)]
+pub struct PolicyIterationSettings {
+    /// Number of policy-iteration steps (paper: 10), ≥ 1.
+    pub iterations: usize,
+    /// γ ∈ [0, 1).
+    pub gamma: f64,
+    /// The hyper-prior ψ0 of every method.
+    pub prior: Hyperprior,
+    /// EM settings of STL and SCMTL.
+    pub em: EmSettings,
+    /// MCMTL settings (its own EM settings inside).
+    pub mcmtl: McmtlSettings,
+}
+
+impl PolicyIterationSettings {
+    /// The paper's settings (Table 2, SPEC §8): 10 iterations, γ = 0.9, `μ0 = 0 ∈ R^30`,
+    /// `k0 = 1, ν0 = 30, Σ0 = 30·I, α0 = 1.1, β0 = 0.75`, τ = 2, ε_EM = 1e-4, n_outer = 10,
+    /// gibbs_per_task = 20.
+    pub fn paper() -> Result<Self> {
+        Ok(PolicyIterationSettings {
+            iterations: 10,
+            gamma: crate::rl::DISCOUNT,
+            prior: Hyperprior::isotropic(FEATURE_DIM, 1.0, 30.0, 30.0, 1.1, 0.75)?,
+            em: EmSettings::default(),
+            mcmtl: McmtlSettings::pendulum(),
+        })
+    }
+
+    /// Checks every field; errors name it and the allowed range.
+    pub fn validate(&self) -> Result<()> {
+        if self.iterations == 0 {
+            return Err(Error::invalid("iterations", "must be ≥ 1"));
+        }
+        if !(0.0..1.0).contains(&self.gamma) {
+            return Err(Error::invalid(
+                "gamma",
+                format!("{} must be in [0, 1)", self.gamma),
+            ));
+        }
+        if self.prior.dim() != FEATURE_DIM {
+            return Err(Error::invalid(
+                "prior",
+                format!("dimension {} must be {FEATURE_DIM}", self.prior.dim()),
+            ));
+        }
+        self.em.validate()?;
+        self.mcmtl.validate()
+    }
+}
+
+/// What the observer sees after each policy-iteration step.
+#[derive(Debug, Clone, Copy)]
+pub struct IterationReport<'a> {
+    /// Step number, from 1.
+    pub iteration: usize,
+    /// Total steps.
+    pub iterations: usize,
+    /// The method.
+    pub method: Method,
+    /// ŵ_m of every task after this step's evaluation.
+    pub weights: &'a [DVector<f64>],
+    /// MCMTL's assignment after this step (`None` for STL/SCMTL).
+    pub assignment: Option<&'a [usize]>,
+    /// MSE against the references, if references were given.
+    pub mse: Option<MseReport>,
+}
+
+/// Watches policy iteration between steps; `Break` cancels ([`Error::Cancelled`]).
+pub trait IterationObserver {
+    /// Called after every policy-iteration step.
+    fn on_iteration(&mut self, report: &IterationReport<'_>) -> ControlFlow<()>;
+}
+
+/// An observer that always continues.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct NoIterationObserver;
+
+impl IterationObserver for NoIterationObserver {
+    fn on_iteration(&mut self, _report: &IterationReport<'_>) -> ControlFlow<()> {
+        ControlFlow::Continue(())
+    }
+}
+
+/// Per-step summary kept in the result.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct IterationSummary {
+    /// Step number, from 1.
+    pub iteration: usize,
+    /// Number of classes: M for STL, 1 for SCMTL, K found by MCMTL.
+    pub classes: usize,
+    /// MSE against the references, if given.
+    pub mse: Option<MseReport>,
+}
+
+/// The outcome of policy iteration.
+#[derive(Debug, Clone)]
+pub struct PolicyIterationResult {
+    /// Final ŵ_m of every task.
+    pub weights: Vec<DVector<f64>>,
+    /// The final greedy policies, one per task.
+    pub policies: Vec<GreedyPolicy>,
+    /// One summary per step.
+    pub summaries: Vec<IterationSummary>,
+    /// MCMTL's fit of the last step (`None` for STL/SCMTL).
+    pub last_mcmtl: Option<McmtlFit>,
+}
+
+/// Runs policy iteration over all tasks with one method.
+///
+/// Step 1 evaluates the random policy (`a'` from each task's [`Purpose::RandomNextActions`]
+/// stream), step k ≥ 2 the greedy policy of step k − 1. MCMTL's sampler in step k uses the
+/// stream `(seed, k, Purpose::Mcmtl)`. With `references` (one per task), each step also
+/// reports the MSE against reference LSTD weights under the same policy, for the method and
+/// for STL on the same statistics.
+pub fn policy_iteration(
+    tasks: &[PendulumTask],
+    method: Method,
+    settings: &PolicyIterationSettings,
+    seed: u64,
+    references: Option<&[MseReference]>,
+    observer: &mut impl IterationObserver,
+    mcmtl_observer: &mut impl McmtlObserver,
+) -> Result<PolicyIterationResult> {
+    settings.validate()?;
+    if tasks.is_empty() {
+        return Err(Error::invalid("tasks", "need at least one task"));
+    }
+    if let Some(refs) = references
+        && refs.len() != tasks.len()
+    {
+        return Err(Error::invalid(
+            "references",
+            format!("{} references for {} tasks", refs.len(), tasks.len()),
+        ));
+    }
+    let mut policies: Vec<Policy> = vec![Policy::Random; tasks.len()];
+    let mut summaries = Vec::with_capacity(settings.iterations);
+    let mut weights = Vec::new();
+    let mut last_mcmtl = None;
+    for iteration in 1..=settings.iterations {
+        let stats = tasks
+            .iter()
+            .zip(&policies)
+            .enumerate()
+            .map(|(m, (task, policy))| {
+                let mut rng = stream_rng(seed, m as u64, Purpose::RandomNextActions);
+                let next = next_actions(&task.samples, policy, &mut rng);
+                lstd_moments(&task.samples, &next, settings.gamma)?.stats()
+            })
+            .collect::<Result<Vec<TaskStats>>>()?;
+        let (new_weights, classes) = match method {
+            Method::Stl => (stl_weights(&stats, settings)?, tasks.len()),
+            Method::Scmtl => {
+                let fit = scmtl(&stats, &settings.prior, &settings.em)?;
+                (fit.tasks.into_iter().map(|t| t.mean).collect(), 1)
+            }
+            Method::Mcmtl => {
+                let mut rng = stream_rng(seed, iteration as u64, Purpose::Mcmtl);
+                let fit = mcmtl(
+                    &stats,
+                    &settings.prior,
+                    &settings.mcmtl,
+                    &mut rng,
+                    mcmtl_observer,
+                )?;
+                let w = fit.weights();
+                let k = fit.classes.len();
+                last_mcmtl = Some(fit);
+                (w, k)
+            }
+        };
+        weights = new_weights;
+        let mse = match references {
+            Some(refs) => Some(mse_report(
+                &stats, &weights, method, &policies, refs, settings,
+            )?),
+            None => None,
+        };
+        let report = IterationReport {
+            iteration,
+            iterations: settings.iterations,
+            method,
+            weights: &weights,
+            assignment: last_mcmtl
+                .as_ref()
+                .filter(|_| method == Method::Mcmtl)
+                .map(|f| f.assignment.as_slice()),
+            mse,
+        };
+        if observer.on_iteration(&report).is_break() {
+            return Err(Error::Cancelled);
+        }
+        summaries.push(IterationSummary {
+            iteration,
+            classes,
+            mse,
+        });
+        policies = weights
+            .iter()
+            .map(|w| GreedyPolicy::new(w).map(Policy::Greedy))
+            .collect::<Result<_>>()?;
+    }
+    let policies = policies
+        .into_iter()
+        .filter_map(|p| match p {
+            Policy::Greedy(g) => Some(g),
+            Policy::Random => None,
+        })
+        .collect();
+    Ok(PolicyIterationResult {
+        weights,
+        policies,
+        summaries,
+        last_mcmtl,
+    })
+}
+
+fn stl_weights(
+    stats: &[TaskStats],
+    settings: &PolicyIterationSettings,
+) -> Result<Vec<DVector<f64>>> {
+    Ok(stl(stats, &settings.prior, &settings.em)?
+        .into_iter()
+        .map(|mut fit| fit.tasks.swap_remove(0).mean)
+        .collect())
+}
+
+fn mse_report(
+    stats: &[TaskStats],
+    weights: &[DVector<f64>],
+    method: Method,
+    policies: &[Policy],
+    refs: &[MseReference],
+    settings: &PolicyIterationSettings,
+) -> Result<MseReport> {
+    let stl_w = match method {
+        Method::Stl => weights.to_vec(),
+        _ => stl_weights(stats, settings)?,
+    };
+    let (mut method_mse, mut stl_mse) = (0.0, 0.0);
+    for (m, reference) in refs.iter().enumerate() {
+        let w_ref = reference.reference_weights(&policies[m], settings.gamma)?;
+        method_mse += reference.mse(&weights[m], &w_ref);
+        stl_mse += reference.mse(&stl_w[m], &w_ref);
+    }
+    let count = refs.len() as f64;
+    let (method_mse, stl_mse) = (method_mse / count, stl_mse / count);
+    Ok(MseReport {
+        method: method_mse,
+        stl: stl_mse,
+        improvement: (stl_mse - method_mse) / stl_mse,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::inference::NoObserver;
+    use crate::rl::{EvaluationSettings, balanced_steps};
+
+    fn nominal_task(n: usize, seed: u64) -> PendulumTask {
+        let params = PendulumParams::NOMINAL;
+        PendulumTask {
+            params,
+            class: 0,
+            samples: collect_samples(&params, n, &mut stream_rng(seed, 0, Purpose::Samples)),
+        }
+    }
+
+    /// SPEC §8 / LSPI: on the nominal task, policy iteration from 2000 random-episode
+    /// samples finds a policy that balances for (close to) the full 3000 steps.
+    #[test]
+    fn stl_policy_iteration_balances_the_nominal_task() {
+        let settings = PolicyIterationSettings::paper().unwrap();
+        let tasks = [nominal_task(2000, 11)];
+        let result = policy_iteration(
+            &tasks,
+            Method::Stl,
+            &settings,
+            11,
+            None,
+            &mut NoIterationObserver,
+            &mut NoObserver,
+        )
+        .unwrap();
+        let steps = balanced_steps(
+            &tasks[0].params,
+            &result.policies[0],
+            &EvaluationSettings::default(),
+            &mut stream_rng(11, 0, Purpose::Evaluation),
+        );
+        assert!(steps > 2500.0, "balanced steps {steps}");
+    }
+}

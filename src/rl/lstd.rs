@@ -1,0 +1,141 @@
+//! LSTD statistics of a task's samples under the policy being evaluated (SPEC §1, §8).
+//!
+//! φ(s, a) has only one active block of 10, so each sample touches a 10×10 block of `C`
+//! and at most two 10×10 blocks of `A`; the moments are accumulated in fixed-size arrays.
+
+use nalgebra::{DMatrix, DVector};
+use rand::Rng;
+
+use crate::error::{Error, Result};
+use crate::model::LstdMoments;
+use crate::rl::features::{BLOCK_LEN, FEATURE_DIM, state_block};
+use crate::rl::policy::Policy;
+use crate::rl::samples::Transition;
+
+/// The discount γ = 0.9 of the pendulum experiment (SPEC §8).
+pub const DISCOUNT: f64 = 0.9;
+
+/// Singular values below this fraction of the largest are dropped by [`lstd_weights`].
+const LSTD_RCOND: f64 = 1e-10;
+
+/// `a'_n = π(s'_n)` for every sample. A random policy draws one action per sample,
+/// absorbing or not, so the draws stay aligned with the samples (prefix-stable).
+pub fn next_actions(samples: &[Transition], policy: &Policy, rng: &mut impl Rng) -> Vec<usize> {
+    samples
+        .iter()
+        .map(|t| policy.action(&state_block(t.next_state), rng))
+        .collect()
+}
+
+/// The LSTD moments of the samples with next actions `next`.
+///
+/// # Formula
+///
+/// `ψ_n = φ(s_n, a_n) − γ φ(s'_n, a'_n)`, or `φ(s_n, a_n)` when `s'_n` is absorbing
+/// (SPEC §1); `C = Σ φ_n φ_nᵀ`, `A = Σ φ_n ψ_nᵀ`, `b = Σ φ_n r_n`.
+pub fn lstd_moments(samples: &[Transition], next: &[usize], gamma: f64) -> Result<LstdMoments> {
+    if next.len() != samples.len() {
+        return Err(Error::invalid(
+            "next_actions",
+            format!("{} actions for {} samples", next.len(), samples.len()),
+        ));
+    }
+    let mut c = [[0.0; FEATURE_DIM]; FEATURE_DIM];
+    let mut a = [[0.0; FEATURE_DIM]; FEATURE_DIM];
+    let mut b = [0.0; FEATURE_DIM];
+    for (t, &next_action) in samples.iter().zip(next) {
+        let phi = state_block(t.state);
+        let row0 = BLOCK_LEN * t.action;
+        for i in 0..BLOCK_LEN {
+            b[row0 + i] += phi[i] * t.reward;
+            for j in 0..BLOCK_LEN {
+                c[row0 + i][row0 + j] += phi[i] * phi[j];
+                a[row0 + i][row0 + j] += phi[i] * phi[j];
+            }
+        }
+        if !t.absorbing {
+            let next_phi = state_block(t.next_state);
+            let col0 = BLOCK_LEN * next_action;
+            for i in 0..BLOCK_LEN {
+                for j in 0..BLOCK_LEN {
+                    a[row0 + i][col0 + j] -= gamma * phi[i] * next_phi[j];
+                }
+            }
+        }
+    }
+    Ok(LstdMoments {
+        c: DMatrix::from_fn(FEATURE_DIM, FEATURE_DIM, |i, j| c[i][j]),
+        a: DMatrix::from_fn(FEATURE_DIM, FEATURE_DIM, |i, j| a[i][j]),
+        b: DVector::from_column_slice(&b),
+        n: samples.len(),
+    })
+}
+
+/// Plain LSTD weights: the minimum-norm least-squares solution of `A w = b` (via SVD,
+/// singular values below 1e-10 of the largest dropped); used as the MSE reference.
+pub fn lstd_weights(moments: &LstdMoments) -> Result<DVector<f64>> {
+    let svd = moments.a.clone().svd(true, true);
+    let max = svd.singular_values.max();
+    let w = svd
+        .solve(&moments.b, LSTD_RCOND * max)
+        .map_err(|e| Error::non_finite(format!("LSTD solve: {e}")))?;
+    if w.iter().any(|v| !v.is_finite()) {
+        return Err(Error::non_finite("LSTD weights"));
+    }
+    Ok(w)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::env::PendulumParams;
+    use crate::model::{NoiseModel, TaskStats, Transitions};
+    use crate::rl::features::feature_vector;
+    use crate::rl::samples::collect_samples;
+    use crate::rl::{Purpose, stream_rng};
+
+    fn samples(n: usize) -> Vec<Transition> {
+        collect_samples(
+            &PendulumParams::NOMINAL,
+            n,
+            &mut stream_rng(3, 0, Purpose::Samples),
+        )
+    }
+
+    /// The sparse accumulation equals the dense statistics of the model layer.
+    #[test]
+    fn sparse_moments_equal_dense_transitions() {
+        let s = samples(60);
+        let next = next_actions(
+            &s,
+            &Policy::Random,
+            &mut stream_rng(3, 0, Purpose::RandomNextActions),
+        );
+        let sparse = lstd_moments(&s, &next, DISCOUNT).unwrap().stats().unwrap();
+        let rows = |f: &dyn Fn(usize) -> DVector<f64>| {
+            DMatrix::from_fn(s.len(), FEATURE_DIM, |r, c| f(r)[c])
+        };
+        let t = Transitions {
+            features: rows(&|r| feature_vector(s[r].state, s[r].action)),
+            next_features: rows(&|r| feature_vector(s[r].next_state, next[r])),
+            absorbing: s.iter().map(|t| t.absorbing).collect(),
+            rewards: DVector::from_iterator(s.len(), s.iter().map(|t| t.reward)),
+        };
+        let dense = TaskStats::from_transitions(&t, DISCOUNT, NoiseModel::Lstd).unwrap();
+        assert!((&sparse.gram - &dense.gram).norm() < 1e-9 * dense.gram.norm());
+        assert!((&sparse.cross - &dense.cross).norm() < 1e-9 * (1.0 + dense.cross.norm()));
+        assert!((sparse.energy - dense.energy).abs() < 1e-9 * (1.0 + dense.energy));
+    }
+
+    #[test]
+    fn stats_stay_finite_with_an_action_never_sampled() {
+        let s: Vec<Transition> = samples(200).into_iter().filter(|t| t.action != 2).collect();
+        let next = vec![0; s.len()];
+        let m = lstd_moments(&s, &next, DISCOUNT).unwrap();
+        assert!(m.c.rows(20, 10).iter().all(|&v| v == 0.0));
+        let stats = m.stats().unwrap();
+        stats.validate("stats").unwrap();
+        assert!(lstd_weights(&m).unwrap().iter().all(|v| v.is_finite()));
+        assert!(lstd_moments(&s, &[0], DISCOUNT).is_err());
+    }
+}

@@ -1,0 +1,28 @@
+//! Reinforcement learning on pendulum tasks (SPEC §8, §9): features, transitions and their
+//! prefix-stable collection, policies, LSTD statistics, balanced-steps evaluation and
+//! multi-task policy iteration whose evaluation step is STL, SCMTL or MCMTL.
+//!
+//! Synchronous; progress is reported through observers. Used by [`crate::experiment`].
+
+mod evaluate;
+mod features;
+mod iteration;
+mod lstd;
+mod mse;
+mod policy;
+mod samples;
+mod streams;
+
+pub use evaluate::{EvaluationSettings, balanced_steps};
+pub use features::{
+    BLOCK_LEN, FEATURE_DIM, N_RBF, RBF_CENTRES, StateBlock, feature_vector, state_block,
+};
+pub use iteration::{
+    IterationObserver, IterationReport, Method, NoIterationObserver, PendulumTask,
+    PolicyIterationResult, PolicyIterationSettings, policy_iteration,
+};
+pub use lstd::{DISCOUNT, lstd_moments, lstd_weights, next_actions};
+pub use mse::{MseReference, MseReport, MseSettings};
+pub use policy::{GreedyPolicy, Policy};
+pub use samples::{START_HALF_WIDTH, Transition, collect_samples, random_start};
+pub use streams::{Purpose, stream_rng};

@@ -228,11 +228,7 @@ pub fn policy_iteration(
             .iter()
             .zip(&policies)
             .enumerate()
-            .map(|(m, (task, policy))| {
-                let mut rng = stream_rng(seed, m as u64, Purpose::RandomNextActions);
-                let next = next_actions(&task.samples, policy, &mut rng);
-                lstd_moments(&task.samples, &next, settings.gamma)?.stats()
-            })
+            .map(|(m, (task, policy))| task_stats(task, policy, seed, m, settings.gamma))
             .collect::<Result<Vec<TaskStats>>>()?;
         let (new_weights, classes) = match method {
             Method::Stl => (stl_weights(&stats, settings)?, tasks.len()),
@@ -301,6 +297,21 @@ pub fn policy_iteration(
     })
 }
 
+/// The `lstd` statistics of task `m`'s samples under `policy`; a random policy draws its
+/// next actions from the task's [`Purpose::RandomNextActions`] stream, so step 1 sees the
+/// same statistics for every method.
+pub fn task_stats(
+    task: &PendulumTask,
+    policy: &Policy,
+    seed: u64,
+    m: usize,
+    gamma: f64,
+) -> Result<TaskStats> {
+    let mut rng = stream_rng(seed, m as u64, Purpose::RandomNextActions);
+    let next = next_actions(&task.samples, policy, &mut rng);
+    lstd_moments(&task.samples, &next, gamma)?.stats()
+}
+
 fn stl_weights(
     stats: &[TaskStats],
     settings: &PolicyIterationSettings,
@@ -342,7 +353,7 @@ fn mse_report(
 mod tests {
     use super::*;
     use crate::inference::NoObserver;
-    use crate::rl::{EvaluationSettings, balanced_steps};
+    use crate::rl::{EvaluationSettings, MseSettings, balanced_steps};
 
     fn nominal_task(n: usize, seed: u64) -> PendulumTask {
         let params = PendulumParams::NOMINAL;
@@ -376,5 +387,101 @@ mod tests {
             &mut stream_rng(11, 0, Purpose::Evaluation),
         );
         assert!(steps > 2500.0, "balanced steps {steps}");
+    }
+
+    fn small_settings() -> PolicyIterationSettings {
+        let mut settings = PolicyIterationSettings::paper().unwrap();
+        settings.iterations = 3;
+        settings.mcmtl.n_outer = 2;
+        settings.mcmtl.gibbs_per_task = 2;
+        settings
+    }
+
+    fn two_tasks() -> Vec<PendulumTask> {
+        let classes = crate::env::default_classes();
+        (0..3)
+            .map(|m| PendulumTask::draw(&classes, 4, m, 150))
+            .collect()
+    }
+
+    struct Recorder {
+        seen: Vec<(usize, Option<MseReport>)>,
+        stop_after: usize,
+    }
+
+    impl IterationObserver for Recorder {
+        fn on_iteration(&mut self, report: &IterationReport<'_>) -> ControlFlow<()> {
+            self.seen.push((report.iteration, report.mse));
+            if report.iteration >= self.stop_after {
+                ControlFlow::Break(())
+            } else {
+                ControlFlow::Continue(())
+            }
+        }
+    }
+
+    #[test]
+    fn same_seed_same_result_and_observer_sees_every_step() {
+        let tasks = two_tasks();
+        let settings = small_settings();
+        let run = |seed| {
+            let mut rec = Recorder {
+                seen: Vec::new(),
+                stop_after: usize::MAX,
+            };
+            let r = policy_iteration(
+                &tasks,
+                Method::Mcmtl,
+                &settings,
+                seed,
+                None,
+                &mut rec,
+                &mut NoObserver,
+            )
+            .unwrap();
+            (r.weights, rec.seen.len())
+        };
+        let (a, steps) = run(1);
+        assert_eq!(steps, 3);
+        assert_eq!(a, run(1).0);
+        assert_ne!(a, run(2).0);
+    }
+
+    #[test]
+    fn mse_is_reported_and_zero_improvement_for_stl_and_cancel_stops() {
+        let tasks = two_tasks();
+        let settings = small_settings();
+        let mse = MseSettings {
+            reference_samples: 2000,
+            test_states: 50,
+        };
+        let refs: Vec<MseReference> = tasks
+            .iter()
+            .enumerate()
+            .map(|(m, t)| MseReference::new(&t.params, &mse, 4, m as u64))
+            .collect();
+        let mut rec = Recorder {
+            seen: Vec::new(),
+            stop_after: 2,
+        };
+        let err = policy_iteration(
+            &tasks,
+            Method::Stl,
+            &settings,
+            4,
+            Some(&refs),
+            &mut rec,
+            &mut NoObserver,
+        )
+        .unwrap_err();
+        assert_eq!(err, Error::Cancelled);
+        assert_eq!(rec.seen.len(), 2);
+        for (_, report) in rec.seen {
+            let report = report.unwrap();
+            assert!(report.stl.is_finite() && report.stl > 0.0);
+            assert_eq!(report.improvement, 0.0);
+        }
+        let reference = refs[0].reference_weights(&Policy::Random, 0.9).unwrap();
+        assert_eq!(refs[0].mse(&reference, &reference), 0.0);
     }
 }

@@ -18,8 +18,8 @@ pub use features::{
     BLOCK_LEN, FEATURE_DIM, N_RBF, RBF_CENTRES, StateBlock, feature_vector, state_block,
 };
 pub use iteration::{
-    IterationObserver, IterationReport, Method, NoIterationObserver, PendulumTask,
-    PolicyIterationResult, PolicyIterationSettings, policy_iteration,
+    IterationObserver, IterationReport, IterationSummary, Method, NoIterationObserver,
+    PendulumTask, PolicyIterationResult, PolicyIterationSettings, policy_iteration, task_stats,
 };
 pub use lstd::{DISCOUNT, lstd_moments, lstd_weights, next_actions};
 pub use mse::{MseReference, MseReport, MseSettings};

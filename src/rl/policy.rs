@@ -54,6 +54,9 @@ impl GreedyPolicy {
 }
 
 /// The policy being evaluated in one policy-iteration step.
+// 240 bytes inline on purpose: a policy is built once per task and step, then read in hot
+// loops; boxing the weights would add an indirection per action and lose `Copy`.
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Policy {
     /// Every action with probability 1/3.

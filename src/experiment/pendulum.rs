@@ -61,6 +61,9 @@ pub struct PendulumArgs {
     /// Master seed; run r uses a seed derived from (seed, r).
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
+    /// Policy-iteration steps (paper: 10).
+    #[arg(long, default_value_t = 10)]
+    pub iterations: usize,
     /// Worker threads (default: all cores); results do not depend on it.
     #[arg(long)]
     pub threads: Option<usize>,
@@ -90,6 +93,8 @@ pub struct PendulumConfig {
     pub task_counts: Vec<usize>,
     /// Master seed.
     pub seed: u64,
+    /// Policy-iteration steps.
+    pub iterations: usize,
     /// Worker threads used.
     pub threads: usize,
     /// The task classes.
@@ -120,6 +125,9 @@ impl PendulumArgs {
         if runs == 0 {
             return Err(Error::invalid("--runs", "must be ≥ 1"));
         }
+        if self.iterations == 0 {
+            return Err(Error::invalid("--iterations", "must be ≥ 1"));
+        }
         if self.tasks == 0 {
             return Err(Error::invalid("--tasks", "must be ≥ 1"));
         }
@@ -148,6 +156,7 @@ impl PendulumArgs {
             samples,
             task_counts,
             seed: self.seed,
+            iterations: self.iterations,
             threads,
             classes,
             evaluation: EvaluationSettings::default(),
@@ -344,7 +353,10 @@ fn partition_log_joints(
 /// (SPEC §9: a task's first N samples do not depend on N, nor its draw on M).
 pub fn run_one(config: &PendulumConfig, run: usize) -> Result<RunResult> {
     let seed = run_seed(config.seed, run);
-    let settings = PolicyIterationSettings::paper()?;
+    let settings = PolicyIterationSettings {
+        iterations: config.iterations,
+        ..PolicyIterationSettings::paper()?
+    };
     let cells = config.cells();
     let max_m = cells.iter().map(|c| c.0).max().unwrap_or(1);
     let max_n = cells.iter().map(|c| c.1).max().unwrap_or(1);
@@ -486,8 +498,8 @@ impl PendulumReport {
         let mut s = String::new();
         let _ = writeln!(
             s,
-            "# Inverted pendulum (SPEC §8)\n\nruns = {}, seed = {}, threads = {}, wall time = {:.1} s\n",
-            c.runs, c.seed, c.threads, self.wall_seconds
+            "# Inverted pendulum (SPEC §8)\n\nruns = {}, seed = {}, policy-iteration steps = {}, threads = {}, wall time = {:.1} s\n",
+            c.runs, c.seed, c.iterations, c.threads, self.wall_seconds
         );
         if c.figure != Figure::Fig5c {
             let _ = writeln!(
@@ -622,6 +634,7 @@ mod tests {
             samples: Some(vec![20, 40]),
             task_counts: None,
             seed: 9,
+            iterations: 1,
             threads: Some(threads),
             out: None,
             quick: false,
@@ -659,6 +672,7 @@ mod tests {
             samples: None,
             task_counts: None,
             seed: 0,
+            iterations: 10,
             threads: None,
             out: None,
             quick: true,

@@ -7,6 +7,7 @@ use std::process::ExitCode;
 use bmtl::Error;
 use bmtl::experiment::fit::{FitInput, Method, run_fit};
 use bmtl::inference::{EmSettings, InitialAssignment, McmtlSettings};
+use bmtl::experiment::pendulum::{PendulumArgs, reproduce};
 use clap::{Args, Parser, Subcommand, ValueEnum};
 
 /// Bayesian multi-task reinforcement learning (Lazaric & Ghavamzadeh, ICML 2010).
@@ -21,6 +22,33 @@ struct Cli {
 enum Command {
     /// Fit STL, SCMTL or MCMTL to tasks read from JSON; write the result as JSON on stdout.
     Fit(FitArgs),
+    /// Reproduce an experiment of the paper.
+    #[command(subcommand)]
+    Reproduce(Reproduce),
+}
+
+#[derive(Debug, Subcommand)]
+enum Reproduce {
+    /// Inverted pendulum, paper Fig. 5b/5c (SPEC §8).
+    Pendulum(PendulumArgs),
+}
+
+fn reproduce_pendulum(args: &PendulumArgs) -> ExitCode {
+    let result = args.validate().and_then(|config| {
+        let report = reproduce(&config)?;
+        print!("{}", report.markdown());
+        if let Some(dir) = &args.out {
+            report.write(dir)?;
+        }
+        Ok(())
+    });
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("bmtl-tui reproduce pendulum: {e}");
+            ExitCode::FAILURE
+        }
+    }
 }
 
 /// Flags of `bmtl-tui fit`.
@@ -136,6 +164,7 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match &cli.command {
         Command::Fit(args) => fit(args),
+        Command::Reproduce(Reproduce::Pendulum(args)) => return reproduce_pendulum(args),
     };
     match result {
         Ok(json) => {

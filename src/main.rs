@@ -1,25 +1,71 @@
-//! `bmtl-tui` — the command line of bmtl: `fit` runs STL, SCMTL or MCMTL on tasks read
-//! from JSON. Parsing and exit codes live here; the work is in the `bmtl` library.
+//! `bmtl-tui` — the command line of bmtl: without a subcommand it opens the dashboard (or
+//! runs `--headless`); `replay FILE` opens an exported snapshot; `fit` runs STL, SCMTL or
+//! MCMTL on tasks read from JSON. Parsing and exit codes live here; the work is in the
+//! `bmtl` library.
 
-use std::io::Read;
+use std::io::{IsTerminal, Read};
+use std::path::PathBuf;
 use std::process::ExitCode;
 
 use bmtl::Error;
+use bmtl::experiment::config::{RunConfig, Scenario};
 use bmtl::experiment::fit::{FitInput, Method, run_fit};
-use bmtl::inference::{EmSettings, InitialAssignment, McmtlSettings};
+use bmtl::experiment::headless::{run_headless, summary};
 use bmtl::experiment::pendulum::{PendulumArgs, reproduce};
+use bmtl::experiment::snapshot::{self, RunState};
+use bmtl::experiment::worker::WorkerHandle;
+use bmtl::inference::{EmSettings, InitialAssignment, McmtlSettings};
 use clap::{Args, Parser, Subcommand, ValueEnum};
 
 /// Bayesian multi-task reinforcement learning (Lazaric & Ghavamzadeh, ICML 2010).
 #[derive(Debug, Parser)]
 #[command(name = "bmtl-tui", version, about, long_about = None)]
+#[command(args_conflicts_with_subcommands = true)]
 struct Cli {
     #[command(subcommand)]
-    command: Command,
+    command: Option<Command>,
+    #[command(flatten)]
+    dashboard: DashboardArgs,
+}
+
+/// Flags of the dashboard (the default action) and of `--headless`.
+#[derive(Debug, Args)]
+struct DashboardArgs {
+    /// Number of tasks M, 2..=100 [default: 10].
+    #[arg(long)]
+    tasks: Option<usize>,
+    /// Samples (transitions) per task N, 10..=100000 [default: 300].
+    #[arg(long)]
+    samples: Option<usize>,
+    /// DP concentration τ, 1e-6..=1e6 [default: 2].
+    #[arg(long, allow_negative_numbers = true)]
+    tau: Option<f64>,
+    /// Seed of the run; `r` in the dashboard moves to the next one [default: 0].
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Experiment: pendulum (SPEC §8) or regression (SPEC §7) [default: pendulum].
+    #[arg(long, value_enum)]
+    scenario: Option<Scenario>,
+    /// JSON file with the same settings (tasks, samples_per_task, tau, seed, scenario,
+    /// hyperprior); flags override it.
+    #[arg(long, value_name = "FILE")]
+    config: Option<PathBuf>,
+    /// Directory for exported snapshots.
+    #[arg(long, value_name = "DIR", default_value = ".")]
+    out_dir: PathBuf,
+    /// Run without the terminal UI: progress on stderr, final snapshot in --out-dir,
+    /// summary on stdout.
+    #[arg(long)]
+    headless: bool,
 }
 
 #[derive(Debug, Subcommand)]
 enum Command {
+    /// Open an exported snapshot (bmtl-snapshot-<seed>-<k>.json) read-only in the dashboard.
+    Replay {
+        /// The snapshot file.
+        file: PathBuf,
+    },
     /// Fit STL, SCMTL or MCMTL to tasks read from JSON; write the result as JSON on stdout.
     Fit(FitArgs),
     /// Reproduce an experiment of the paper.
@@ -160,13 +206,107 @@ fn fit(args: &FitArgs) -> Result<String, Failure> {
     })
 }
 
+/// Both standard input and output must be a terminal for the dashboard.
+fn require_terminal(what: &str) -> Result<(), Failure> {
+    if std::io::stdout().is_terminal() && std::io::stdin().is_terminal() {
+        Ok(())
+    } else {
+        Err(Failure {
+            message: format!(
+                "{what} needs a terminal, but standard input or output is not one; \
+                 use --headless (progress on stderr, final snapshot in --out-dir, summary on stdout)"
+            ),
+            code: 2,
+        })
+    }
+}
+
+fn dashboard(args: &DashboardArgs) -> Result<String, Failure> {
+    let bad_input = |message: String| Failure { message, code: 2 };
+    let file = match &args.config {
+        Some(path) => {
+            let text = std::fs::read_to_string(path)
+                .map_err(|e| bad_input(format!("--config {}: {e}", path.display())))?;
+            RunConfig::from_json(&text, &path.display().to_string())?
+        }
+        None => RunConfig::default(),
+    };
+    let flags = RunConfig {
+        scenario: args.scenario,
+        tasks: args.tasks,
+        samples_per_task: args.samples,
+        tau: args.tau,
+        seed: args.seed,
+        hyperprior: None,
+    };
+    let (config, seed) = file.overridden_by(flags).validate()?;
+    if !args.out_dir.is_dir() {
+        return Err(bad_input(format!(
+            "--out-dir {}: not an existing directory",
+            args.out_dir.display()
+        )));
+    }
+    let job = bmtl::experiment::jobs::job_for(config.scenario)?;
+    if args.headless {
+        let outcome = run_headless(job, config, seed, &args.out_dir, &mut std::io::stderr())
+            .map_err(|e| Failure {
+                message: format!("headless run: {e}"),
+                code: 1,
+            })?;
+        let path = outcome.export.map_err(|e| Failure {
+            message: format!("exporting the final snapshot: {e}"),
+            code: 1,
+        })?;
+        let text = format!(
+            "{}\nsnapshot: {}",
+            summary(&outcome.snapshot),
+            path.display()
+        );
+        if outcome.snapshot.state == RunState::Error {
+            println!("{text}");
+            return Err(Failure {
+                message: "the run failed (see the summary)".into(),
+                code: 1,
+            });
+        }
+        return Ok(text);
+    }
+    require_terminal("the dashboard")?;
+    let worker =
+        WorkerHandle::spawn(job, config, seed, args.out_dir.clone()).map_err(|e| Failure {
+            message: format!("starting the worker thread: {e}"),
+            code: 1,
+        })?;
+    bmtl::ui::run_live(&worker).map_err(|e| Failure {
+        message: format!("terminal: {e}"),
+        code: 1,
+    })?;
+    Ok(String::new())
+}
+
+fn replay(file: &std::path::Path) -> Result<String, Failure> {
+    let snapshot = snapshot::load(file).map_err(|e| Failure {
+        message: format!("replay: {e}"),
+        code: 2,
+    })?;
+    require_terminal("replay")?;
+    bmtl::ui::run_replay(snapshot, &file.display().to_string()).map_err(|e| Failure {
+        message: format!("terminal: {e}"),
+        code: 1,
+    })?;
+    Ok(String::new())
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match &cli.command {
-        Command::Fit(args) => fit(args),
-        Command::Reproduce(Reproduce::Pendulum(args)) => return reproduce_pendulum(args),
+        Some(Command::Fit(args)) => fit(args),
+        Some(Command::Reproduce(Reproduce::Pendulum(args))) => return reproduce_pendulum(args),
+        Some(Command::Replay { file }) => replay(file),
+        None => dashboard(&cli.dashboard),
     };
     match result {
+        Ok(text) if text.is_empty() => ExitCode::SUCCESS,
         Ok(json) => {
             println!("{json}");
             ExitCode::SUCCESS

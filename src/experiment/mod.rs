@@ -8,6 +8,7 @@
 pub mod config;
 pub mod fit;
 pub mod headless;
+pub mod jobs;
 pub mod metrics;
 pub mod pendulum;
 pub mod snapshot;

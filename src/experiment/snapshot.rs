@@ -10,6 +10,7 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 
 use crate::experiment::config::JobConfig;
+use crate::experiment::metrics::adjusted_rand_index;
 use crate::experiment::worker::Command;
 
 /// Version of the JSON layout; [`load`] rejects any other.
@@ -237,36 +238,6 @@ impl Snapshot {
     }
 }
 
-/// Adjusted Rand index of two labellings of the same items (Hubert & Arabie 1985).
-///
-/// # Formula
-///
-/// With the contingency table `n_ij`, row sums `a_i`, column sums `b_j` and `C(x) = x(x−1)/2`:
-/// `ARI = (Σ C(n_ij) − E) / (½(Σ C(a_i) + Σ C(b_j)) − E)`, `E = Σ C(a_i) Σ C(b_j) / C(n)`.
-/// Identical partitions (including the degenerate one-cluster case) give 1.
-fn adjusted_rand_index(truth: &[usize], found: &[usize]) -> f64 {
-    let n = truth.len().min(found.len());
-    let rows = truth.iter().take(n).max().map_or(0, |m| m + 1);
-    let cols = found.iter().take(n).max().map_or(0, |m| m + 1);
-    let mut table = vec![vec![0usize; cols]; rows];
-    for (&t, &f) in truth.iter().zip(found).take(n) {
-        table[t][f] += 1;
-    }
-    let pairs = |x: usize| (x * x.saturating_sub(1)) as f64 / 2.0;
-    let index: f64 = table.iter().flatten().map(|&x| pairs(x)).sum();
-    let row_sum: f64 = table.iter().map(|r| pairs(r.iter().sum())).sum();
-    let col_sum: f64 = (0..cols)
-        .map(|j| pairs(table.iter().map(|r| r[j]).sum()))
-        .sum();
-    let expected = row_sum * col_sum / pairs(n).max(1.0);
-    let max = 0.5 * (row_sum + col_sum);
-    if (max - expected).abs() < 1e-12 {
-        1.0
-    } else {
-        (index - expected) / (max - expected)
-    }
-}
-
 /// Failure to export or load a snapshot; always names the file.
 #[derive(Debug)]
 pub enum SnapshotError {
@@ -420,18 +391,6 @@ pub(crate) mod tests {
             outcome: "τ 2 → 3".into(),
         });
         snapshot
-    }
-
-    #[test]
-    fn ari_of_known_partitions() {
-        assert_eq!(adjusted_rand_index(&[0, 0, 1, 1], &[1, 1, 0, 0]), 1.0);
-        assert_eq!(adjusted_rand_index(&[0, 0, 0], &[0, 0, 0]), 1.0);
-        // Hand count: n_ij = [[1,1],[1,1]] → index 0, rows 2, cols 2, E = 2·2/6, max 2.
-        let ari = adjusted_rand_index(&[0, 0, 1, 1], &[0, 1, 0, 1]);
-        assert!(
-            (ari - (0.0 - 2.0 / 3.0) / (2.0 - 2.0 / 3.0)).abs() < 1e-12,
-            "{ari}"
-        );
     }
 
     #[test]

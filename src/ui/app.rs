@@ -118,6 +118,9 @@ impl App {
     }
 
     fn receive(&mut self, snapshot: Snapshot) {
+        if self.snapshot.is_none() && self.mode == Mode::Live {
+            self.message = "running: ? shows every key".into();
+        }
         if let Some(event) = snapshot.events.last()
             && self.last_event.as_ref() != Some(event)
         {

@@ -117,7 +117,7 @@ pub const BINDINGS: &[Binding] = &[
         keys: &[Key::Plain(KeyCode::Char('t'))],
         label: "t",
         hint: "trace view",
-        help: "switch the Gibbs trace between the full run and the recent sweeps",
+        help: "Gibbs trace: switch between the full run and the recent sweeps",
         action: Action::ToggleTrace,
     },
     Binding {

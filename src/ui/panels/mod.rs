@@ -16,6 +16,7 @@ use ratatui::widgets::{Block, Clear, Paragraph, Wrap};
 
 use crate::experiment::snapshot::RunState;
 use crate::ui::app::App;
+use crate::ui::keys;
 
 /// Smallest usable terminal width.
 pub const MIN_WIDTH: u16 = 80;
@@ -71,7 +72,7 @@ pub fn draw(frame: &mut Frame, app: &App) {
         );
     }
     if app.show_help {
-        help::render(frame, centered(area, 76, 16));
+        help::render(frame, centered(area, 76, keys::BINDINGS.len() as u16 + 2));
     }
 }
 
@@ -97,6 +98,20 @@ fn bounds(values: impl Iterator<Item = f64>) -> [f64; 2] {
     }
     let pad = ((hi - lo) * 0.05).max(hi.abs().max(1.0) * 1e-3);
     [lo - pad, hi + pad]
+}
+
+/// `[first, last]` of an x series, widened by one when it has a single point.
+fn x_range(values: impl Iterator<Item = f64>) -> [f64; 2] {
+    let (lo, hi) = values.fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| {
+        (lo.min(v), hi.max(v))
+    });
+    if !lo.is_finite() || !hi.is_finite() {
+        [0.0, 1.0]
+    } else if hi > lo {
+        [lo, hi]
+    } else {
+        [lo, lo + 1.0]
+    }
 }
 
 /// Y-axis labels: the two ends and the middle, compactly formatted.

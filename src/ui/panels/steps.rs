@@ -9,7 +9,7 @@ use ratatui::widgets::{Axis, Block, Chart, Dataset, GraphType};
 
 use crate::experiment::snapshot::MethodScores;
 use crate::ui::app::App;
-use crate::ui::panels::{bounds, end_labels, labels};
+use crate::ui::panels::{bounds, end_labels, labels, x_range};
 use crate::ui::theme::METHOD_COLOURS;
 
 /// Renders the chart(s) into `area`.
@@ -41,7 +41,7 @@ pub fn render(frame: &mut Frame, area: Rect, app: &App) {
             &per_iteration,
             iterations,
         );
-        let n = bounds(by_n.iter().map(|p| p.0));
+        let n = x_range(by_n.iter().map(|p| p.0));
         render_scores(frame, bottom, " Final balanced steps vs N ", &by_n, n);
     } else {
         render_scores(

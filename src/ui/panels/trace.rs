@@ -8,7 +8,7 @@ use ratatui::symbols::Marker;
 use ratatui::widgets::{Axis, Block, Chart, Dataset, GraphType};
 
 use crate::ui::app::{App, RECENT_SWEEPS, TraceView};
-use crate::ui::panels::{bounds, end_labels, labels};
+use crate::ui::panels::{bounds, end_labels, labels, x_range};
 
 /// Renders the two trace charts into `area`.
 pub fn render(frame: &mut Frame, area: Rect, app: &App) {
@@ -35,7 +35,7 @@ pub fn render(frame: &mut Frame, area: Rect, app: &App) {
         .iter()
         .map(|e| (e.sweep as f64, e.classes as f64))
         .collect();
-    let x = bounds(joint.iter().map(|p| p.0));
+    let x = x_range(joint.iter().map(|p| p.0));
     let [left, right] =
         Layout::horizontal([Constraint::Percentage(65), Constraint::Percentage(35)]).areas(inner);
     frame.render_widget(chart("log joint", &joint, x, Color::Cyan), left);

@@ -4,23 +4,89 @@
 //! Each class keeps running sums and its conjugate posterior ψ_c with a Cholesky factor of
 //! Σ', so removing or inserting a task is a rank-one update, O(d²), and one predictive is a
 //! triangular solve, O(d²): a sweep costs O(M·K·d²).
+//!
+//! A task is not taken out of its class to weigh its options: the predictive under its own
+//! class without it follows from the class's current factor by the matrix-determinant lemma,
+//! so a step that keeps the class (the common case once classes settle) changes nothing.
 
 use nalgebra::DVector;
 use rand::Rng;
 
 use crate::error::{Error, Result};
 use crate::math::{ln_gamma, sample_ln_weights};
-use crate::model::{ClassSums, Hyperprior};
+use crate::model::{ClassSums, Hyperprior, PredictiveTerms};
 
 /// Sweeps between rebuilds of every class posterior from its sums: bounds the round-off
 /// drift of repeated rank-one up/downdates at an amortised O(K·d³/16) per sweep.
 const REFRESH_INTERVAL: usize = 16;
 
-/// One class in the sampler: its tasks' running sums and its conjugate posterior ψ_c.
+/// One class in the sampler: its tasks' running sums, its conjugate posterior ψ_c, and the
+/// cached task-independent parts of the two predictives a step needs (see
+/// [`GibbsState::ln_weights`]), with one-entry caches keyed by the task's n.
 #[derive(Debug, Clone)]
 struct ClassState {
     sums: ClassSums,
     posterior: Hyperprior,
+    /// For a task outside the class: ψ_c's predictive terms and `ln M_c`.
+    terms: PredictiveTerms,
+    ln_count: f64,
+    /// `ln Γ(α + n/2)` for the last n seen.
+    memo_join: (f64, f64),
+    /// For a task inside the class: `ln(M_c − 1)` plus the ψ_c-only terms of
+    /// `ln p(ŵ, R | ψ_{c,−m})` (see [`GibbsState::ln_weights`]).
+    own_base: f64,
+    /// `ln Γ(α' − n/2)` for the last n seen.
+    memo_own: (f64, f64),
+}
+
+impl ClassState {
+    fn new(sums: ClassSums, posterior: Hyperprior) -> Self {
+        let terms = PredictiveTerms::new(&posterior);
+        let mut state = ClassState {
+            sums,
+            posterior,
+            terms,
+            ln_count: 0.0,
+            memo_join: (f64::NAN, f64::NAN),
+            own_base: f64::NAN,
+            memo_own: (f64::NAN, f64::NAN),
+        };
+        state.recache();
+        state
+    }
+
+    /// Recomputes the cached terms after `posterior` changed.
+    fn recache(&mut self) {
+        let post = &self.posterior;
+        self.terms = PredictiveTerms::new(post);
+        let count = self.sums.count as f64;
+        self.ln_count = count.ln();
+        let d = post.dim() as f64;
+        let (k, nu, ln_det) = (post.strength(), post.dof(), self.terms.ln_det);
+        self.own_base = (count - 1.0).ln() - d / 2.0 * std::f64::consts::PI.ln()
+            + d / 2.0 * ((k - 1.0) / k).ln()
+            - 0.5 * ln_det
+            + ln_gamma(nu / 2.0)
+            - ln_gamma((nu - d) / 2.0)
+            + ln_gamma(post.shape())
+            - post.shape() * post.rate().ln();
+        self.memo_join = (f64::NAN, f64::NAN);
+        self.memo_own = (f64::NAN, f64::NAN);
+    }
+
+    fn ln_gamma_join(&mut self, n: f64) -> f64 {
+        if self.memo_join.0 != n {
+            self.memo_join = (n, self.terms.ln_gamma_shape_plus(n));
+        }
+        self.memo_join.1
+    }
+
+    fn ln_gamma_own(&mut self, n: f64) -> f64 {
+        if self.memo_own.0 != n {
+            self.memo_own = (n, ln_gamma(self.posterior.shape() - n / 2.0));
+        }
+        self.memo_own.1
+    }
 }
 
 /// The sampler's state: the fixed observations `(ŵ_m, n_m, q_m)` of every task, the
@@ -90,7 +156,7 @@ impl<'a> GibbsState<'a> {
         }
         for s in sums {
             let posterior = prior.posterior(&s)?;
-            state.classes.push(ClassState { sums: s, posterior });
+            state.classes.push(ClassState::new(s, posterior));
         }
         Ok(state)
     }
@@ -146,6 +212,7 @@ impl<'a> GibbsState<'a> {
         if class.posterior.remove_task(w, n, q).is_err() {
             class.posterior = self.prior.posterior(&class.sums)?;
         }
+        class.recache();
         Ok(())
     }
 
@@ -155,10 +222,9 @@ impl<'a> GibbsState<'a> {
         let c = match class {
             Some(c) => c,
             None => {
-                self.classes.push(ClassState {
-                    sums: ClassSums::empty(self.prior.dim()),
-                    posterior: self.prior.clone(),
-                });
+                let empty = ClassSums::empty(self.prior.dim());
+                self.classes
+                    .push(ClassState::new(empty, self.prior.clone()));
                 self.classes.len() - 1
             }
         };
@@ -167,43 +233,90 @@ impl<'a> GibbsState<'a> {
         if state.posterior.add_task(w, n, q).is_err() {
             state.posterior = self.prior.posterior(&state.sums)?;
         }
+        state.recache();
         self.assignment[m] = Some(c);
         Ok(())
     }
 
-    /// The unnormalised log-probabilities of the removed task `m` joining each existing
-    /// class, then a new one (length K + 1).
+    /// The unnormalised log-probabilities of task `m` joining each class (current labels),
+    /// then a new one (length K + 1), all with task `m` itself left out.
     ///
     /// # Formula
     ///
-    /// `ln P(c_m = c) = ln M_{−m,c} + ln p(ŵ_m, R_m | ψ_c)`, `ln P(new) = ln τ + ln p(ŵ_m, R_m | ψ0)`.
-    pub fn ln_weights(&mut self, m: usize, tau: f64) -> &[f64] {
+    /// `ln P(c_m = c) = ln M_{−m,c} + ln p(ŵ_m, R_m | ψ_{c,−m})`, `ln P(new) = ln τ + ln p(ŵ_m, R_m | ψ0)`.
+    ///
+    /// If `m` is in class c (current ψ' = (μ', k', ν', Σ', α', β')), ψ_{c,−m} has
+    /// `k = k'−1, ν = ν'−1, α = α' − n/2, β = β' − q/2`, its `Σ⁺` is `Σ'`, and
+    /// `ln|Σ| = ln|Σ'| + ln r`, `r = 1 − (k'/k) s'`, `s' = (ŵ−μ')ᵀΣ'⁻¹(ŵ−μ')` (downdate by
+    /// the determinant lemma, since `ŵ − μ = (k'/k)(ŵ − μ')`). The predictive of SPEC §5 is then
+    /// `[−(d/2) ln π + (d/2) ln(k/k') − ½ ln|Σ'| + ln Γ(ν'/2) − ln Γ((ν'−d)/2) + ln Γ(α') − α' ln β']`
+    /// `+ (ν/2) ln r − ln Γ(α) + α ln β`, the bracket cached per class.
+    /// A class holding only `m` gets `−∞`: leaving it empty is the "new" option. Returns
+    /// `None` if round-off makes `r` non-positive (the caller then removes `m` explicitly).
+    pub fn ln_weights(&mut self, m: usize, tau: f64) -> Option<&[f64]> {
         self.ln_weights.clear();
+        let own = self.assignment[m];
         let (w, n, q) = (
             self.weights[m].as_slice(),
             self.samples[m],
             self.residuals[m],
         );
-        for class in &self.classes {
-            let pred = class
-                .posterior
-                .ln_predictive_with(w, n, q, &mut self.scratch);
-            self.ln_weights.push((class.sums.count as f64).ln() + pred);
+        for (c, class) in self.classes.iter_mut().enumerate() {
+            let post = &class.posterior;
+            let s =
+                post.scale_factor()
+                    .mahalanobis_sq(w, post.mean().as_slice(), &mut self.scratch);
+            let weight = if own != Some(c) {
+                let lg = class.ln_gamma_join(n);
+                class.ln_count + class.terms.ln_predictive(s, n, q, lg)
+            } else if class.sums.count == 1 {
+                f64::NEG_INFINITY
+            } else {
+                let k_full = post.strength();
+                let ratio = 1.0 - k_full / (k_full - 1.0) * s;
+                if ratio.is_nan() || ratio <= 0.0 {
+                    return None;
+                }
+                let shape = post.shape() - n / 2.0;
+                let rate = post.rate() - q / 2.0;
+                let dof = post.dof() - 1.0;
+                class.own_base + dof / 2.0 * ratio.ln() - class.ln_gamma_own(n) + shape * rate.ln()
+            };
+            self.ln_weights.push(weight);
         }
         self.ln_weights.push(tau.ln() + self.ln_new[m]);
-        &self.ln_weights
+        Some(&self.ln_weights)
     }
 
     /// One Gibbs update of `c_m`.
     pub fn step(&mut self, m: usize, tau: f64, rng: &mut impl Rng) -> Result<()> {
-        self.remove(m)?;
-        let weights = self.ln_weights(m, tau);
+        if self.ln_weights(m, tau).is_none() {
+            self.remove(m)?;
+        }
+        let own = self.assignment[m];
+        let weights = match self.ln_weights(m, tau) {
+            Some(w) => w,
+            None => return Err(Error::non_finite(format!("Gibbs weights of task {m}"))),
+        };
         if weights.iter().any(|v| v.is_nan()) {
             return Err(Error::non_finite(format!("Gibbs weights of task {m}")));
         }
         let k = weights.len() - 1;
         let choice = sample_ln_weights(weights, rng);
-        self.insert(m, (choice < k).then_some(choice))
+        let singleton = own.is_some_and(|c| self.classes[c].sums.count == 1);
+        let stays = own == Some(choice) || (choice == k && singleton);
+        if stays {
+            return Ok(());
+        }
+        let mut target = (choice < k).then_some(choice);
+        if let Some(c) = own {
+            // Dropping a singleton moves the last class into its slot.
+            if singleton && target == Some(self.classes.len() - 1) {
+                target = Some(c);
+            }
+            self.remove(m)?;
+        }
+        self.insert(m, target)
     }
 
     /// One sweep: every `c_m` updated once, in task order.
@@ -222,6 +335,7 @@ impl<'a> GibbsState<'a> {
     pub fn refresh(&mut self) -> Result<()> {
         for class in &mut self.classes {
             class.posterior = self.prior.posterior(&class.sums)?;
+            class.recache();
         }
         self.sweeps_since_refresh = 0;
         Ok(())
@@ -377,6 +491,46 @@ mod tests {
             .sum::<f64>()
             / 2.0;
         assert!(tv < 0.03, "total variation {tv}");
+    }
+
+    #[test]
+    fn in_place_weights_equal_weights_after_explicit_removal() {
+        let mut rng = ChaCha8Rng::seed_from_u64(64);
+        let (d, m) = (3, 7);
+        let p = prior(d);
+        let (w, n, q) = observations(m, d, &mut rng);
+        let a = [0, 1, 0, 2, 1, 0, 1];
+        let tau = 1.7;
+        let mut g = GibbsState::new(&p, w.clone(), n.clone(), q.clone(), &a).unwrap();
+        for t in [0, 3, 4] {
+            let in_place = g.ln_weights(t, tau).unwrap().to_vec();
+            let mut removed = g.clone();
+            removed.remove(t).unwrap();
+            let mut expected: Vec<f64> = (0..g.num_classes())
+                .map(|c| {
+                    let members = (0..m)
+                        .filter(|&u| u != t && g.class_of(u) == Some(c))
+                        .count();
+                    if members == 0 {
+                        return f64::NEG_INFINITY;
+                    }
+                    let mut sums = ClassSums::empty(d);
+                    (0..m)
+                        .filter(|&u| u != t && g.class_of(u) == Some(c))
+                        .for_each(|u| sums.add(&w[u], n[u], q[u]));
+                    (members as f64).ln()
+                        + p.posterior(&sums).unwrap().ln_predictive(&w[t], n[t], q[t])
+                })
+                .collect();
+            expected.push(tau.ln() + p.ln_predictive(&w[t], n[t], q[t]));
+            for (a, b) in in_place.iter().zip(&expected) {
+                assert!(
+                    (a - b).abs() < 1e-9 || (a.is_infinite() && b.is_infinite()),
+                    "{in_place:?} vs {expected:?}"
+                );
+            }
+            assert_eq!(in_place.len(), expected.len());
+        }
     }
 
     #[test]

@@ -6,9 +6,15 @@ use nalgebra::{Cholesky, DMatrix, DVector, Dyn, SymmetricEigen};
 use crate::error::{Error, Result};
 
 /// The Cholesky factor `L` (`A = L Lᵀ`) of a d×d SPD matrix `A`.
+///
+/// Besides nalgebra's factor it keeps `L` packed row by row (`d(d+1)/2` entries), so the
+/// forward substitution of [`SpdFactor::mahalanobis_sq`] runs over contiguous rows, and
+/// `ln |A|`, so that neither is recomputed per query.
 #[derive(Debug, Clone)]
 pub struct SpdFactor {
     chol: Cholesky<f64, Dyn>,
+    packed_rows: Vec<f64>,
+    ln_det: f64,
 }
 
 impl SpdFactor {
@@ -18,8 +24,23 @@ impl SpdFactor {
             return Err(Error::non_finite(what));
         }
         Cholesky::new(a)
-            .map(|chol| SpdFactor { chol })
+            .map(Self::from_cholesky)
             .ok_or_else(|| Error::not_spd(what))
+    }
+
+    fn from_cholesky(chol: Cholesky<f64, Dyn>) -> Self {
+        let l = chol.l_dirty();
+        let d = l.nrows();
+        let mut packed_rows = Vec::with_capacity(d * (d + 1) / 2);
+        for i in 0..d {
+            packed_rows.extend((0..=i).map(|j| l[(i, j)]));
+        }
+        let ln_det = 2.0 * (0..d).map(|i| l[(i, i)].ln()).sum::<f64>();
+        SpdFactor {
+            chol,
+            packed_rows,
+            ln_det,
+        }
     }
 
     /// The dimension d.
@@ -53,29 +74,25 @@ impl SpdFactor {
         self.forward_solve_norm_sq(scratch)
     }
 
-    /// Solves `L y = b` in place and returns `‖y‖²`. Reads only the lower triangle of the
-    /// column-major factor (nalgebra leaves junk above the diagonal of `l_dirty`).
+    /// Solves `L y = b` in place, row by row over the packed rows, and returns `‖y‖²`.
     fn forward_solve_norm_sq(&self, y: &mut [f64]) -> f64 {
-        let l = self.chol.l_dirty();
-        let d = l.nrows();
-        let data = l.as_slice();
         let mut norm = 0.0;
-        for j in 0..d {
-            let column = &data[j * d..(j + 1) * d];
-            let yj = y[j] / column[j];
-            y[j] = yj;
-            norm += yj * yj;
-            for (yi, lij) in y[j + 1..].iter_mut().zip(&column[j + 1..]) {
-                *yi -= lij * yj;
-            }
+        let mut offset = 0;
+        for i in 0..y.len() {
+            let row = &self.packed_rows[offset..=offset + i];
+            let (done, rest) = y.split_at_mut(i);
+            let dot: f64 = row[..i].iter().zip(done.iter()).map(|(l, v)| l * v).sum();
+            let yi = (rest[0] - dot) / row[i];
+            rest[0] = yi;
+            norm += yi * yi;
+            offset += i + 1;
         }
         norm
     }
 
     /// `ln |A| = 2 Σ ln L_ii`.
     pub fn ln_det(&self) -> f64 {
-        let l = self.chol.l_dirty();
-        2.0 * (0..l.nrows()).map(|i| l[(i, i)].ln()).sum::<f64>()
+        self.ln_det
     }
 
     /// `A⁻¹` — only for reporting a covariance; never used to solve.
@@ -101,7 +118,7 @@ impl SpdFactor {
         if !ok {
             return Err(Error::not_spd(what));
         }
-        self.chol = updated;
+        *self = Self::from_cholesky(updated);
         Ok(())
     }
 }

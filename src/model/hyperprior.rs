@@ -238,37 +238,18 @@ impl Hyperprior {
     /// `ln p(ŵ, R | ψ)`, the predictive of one more task with weights `w`, `n` samples and
     /// residual `q = q(ŵ)` (SPEC §5). The terms `−(n/2) ln 2π − ½ ln|P|` are dropped.
     pub fn ln_predictive(&self, w: &DVector<f64>, n: f64, q: f64) -> f64 {
-        let u = w - &self.mean;
-        ln_predictive_parts(
-            self.dim(),
-            self.strength,
-            self.dof,
-            self.scale_factor.ln_det(),
-            self.shape,
-            self.rate,
-            self.scale_factor.quad_inv(&u),
-            n,
-            q,
-        )
+        let mut scratch = vec![0.0; self.dim()];
+        self.ln_predictive_with(w.as_slice(), n, q, &mut scratch)
     }
 
-    /// `ln p(ŵ, R | ψ)` as [`Hyperprior::ln_predictive`], without allocating: `scratch` has
-    /// length d. The Gibbs sampler's inner loop, O(d²).
+    /// `ln p(ŵ, R | ψ)` as [`Hyperprior::ln_predictive`], with a caller-provided `scratch`
+    /// of length d.
     pub fn ln_predictive_with(&self, w: &[f64], n: f64, q: f64, scratch: &mut [f64]) -> f64 {
         let mahalanobis_sq = self
             .scale_factor
             .mahalanobis_sq(w, self.mean.as_slice(), scratch);
-        ln_predictive_parts(
-            self.dim(),
-            self.strength,
-            self.dof,
-            self.scale_factor.ln_det(),
-            self.shape,
-            self.rate,
-            mahalanobis_sq,
-            n,
-            q,
-        )
+        let terms = PredictiveTerms::new(self);
+        terms.ln_predictive(mahalanobis_sq, n, q, terms.ln_gamma_shape_plus(n))
     }
 
     /// The conjugate update `ψ → ψ⁺` by one task, in O(d²) (rank-one Cholesky update).
@@ -365,8 +346,8 @@ impl Hyperprior {
     }
 }
 
-/// The predictive `ln p(ŵ, R | ψ)` from its parts, shared by [`Hyperprior::ln_predictive`]
-/// and the Gibbs sampler's cached class states (SPEC §5).
+/// The predictive `ln p(ŵ, R | ψ)` of SPEC §5, split into the terms that depend on ψ only
+/// (computed once per class state and cached by the Gibbs sampler) and those of the task.
 ///
 /// # Formula
 ///
@@ -377,31 +358,90 @@ impl Hyperprior {
 ///  + ln Γ(α⁺) − ln Γ(α) + α ln β − α⁺ ln β⁺`,
 ///
 /// where `ln Γ_d(ν⁺/2) − ln Γ_d(ν/2) = ln Γ((ν+1)/2) − ln Γ((ν+1−d)/2)` (the product telescopes).
-#[allow(clippy::too_many_arguments)]
-pub fn ln_predictive_parts(
-    d: usize,
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PredictiveTerms {
+    /// `ln |Σ|` of ψ's scale.
+    pub ln_det: f64,
     strength: f64,
     dof: f64,
-    ln_det_scale: f64,
     shape: f64,
     rate: f64,
-    mahalanobis_sq: f64,
-    n: f64,
-    q: f64,
-) -> f64 {
-    let df = d as f64;
-    let k_plus = strength + 1.0;
-    let ln_det_plus = ln_det_scale + (strength / k_plus * mahalanobis_sq).ln_1p();
-    let shape_plus = shape + n / 2.0;
-    let rate_plus = rate + q / 2.0;
-    -df / 2.0 * PI.ln() + df / 2.0 * (strength / k_plus).ln() + dof / 2.0 * ln_det_scale
-        - (dof + 1.0) / 2.0 * ln_det_plus
-        + ln_gamma((dof + 1.0) / 2.0)
-        - ln_gamma((dof + 1.0 - df) / 2.0)
-        + ln_gamma(shape_plus)
-        - ln_gamma(shape)
-        + shape * rate.ln()
-        - shape_plus * rate_plus.ln()
+    /// The ψ-only terms: `−(d/2) ln π + (d/2) ln(k/k⁺) + (ν/2) ln|Σ| + ln Γ((ν+1)/2)
+    /// − ln Γ((ν+1−d)/2) − ln Γ(α) + α ln β`.
+    base: f64,
+}
+
+impl PredictiveTerms {
+    /// The terms of `ψ`.
+    pub fn new(h: &Hyperprior) -> Self {
+        Self::from_parts(
+            h.dim(),
+            h.strength,
+            h.dof,
+            h.scale_factor.ln_det(),
+            h.shape,
+            h.rate,
+        )
+    }
+
+    /// The terms of a ψ given by its scalars and `ln |Σ|`.
+    pub fn from_parts(
+        d: usize,
+        strength: f64,
+        dof: f64,
+        ln_det: f64,
+        shape: f64,
+        rate: f64,
+    ) -> Self {
+        let df = d as f64;
+        let base = -df / 2.0 * PI.ln()
+            + df / 2.0 * (strength / (strength + 1.0)).ln()
+            + dof / 2.0 * ln_det
+            + ln_gamma((dof + 1.0) / 2.0)
+            - ln_gamma((dof + 1.0 - df) / 2.0)
+            - ln_gamma(shape)
+            + shape * rate.ln();
+        PredictiveTerms {
+            ln_det,
+            strength,
+            dof,
+            shape,
+            rate,
+            base,
+        }
+    }
+
+    /// `ln Γ(α + n/2)`, the one task-dependent special function (cacheable per n).
+    pub fn ln_gamma_shape_plus(&self, n: f64) -> f64 {
+        ln_gamma(self.shape + n / 2.0)
+    }
+
+    /// The predictive given `uᵀΣ⁻¹u`, and `ln Γ(α + n/2)` from [`Self::ln_gamma_shape_plus`].
+    pub fn ln_predictive(
+        &self,
+        mahalanobis_sq: f64,
+        n: f64,
+        q: f64,
+        ln_gamma_shape_plus: f64,
+    ) -> f64 {
+        let ln_det_plus =
+            self.ln_det + (self.strength / (self.strength + 1.0) * mahalanobis_sq).ln_1p();
+        self.ln_predictive_given_det_plus(ln_det_plus, n, q, ln_gamma_shape_plus)
+    }
+
+    /// The predictive given `ln |Σ⁺|` directly (the Gibbs sampler knows it when the task is
+    /// still inside the class: `Σ⁺` is then the class's current scale).
+    pub fn ln_predictive_given_det_plus(
+        &self,
+        ln_det_plus: f64,
+        n: f64,
+        q: f64,
+        ln_gamma_shape_plus: f64,
+    ) -> f64 {
+        let shape_plus = self.shape + n / 2.0;
+        self.base - (self.dof + 1.0) / 2.0 * ln_det_plus + ln_gamma_shape_plus
+            - shape_plus * (self.rate + q / 2.0).ln()
+    }
 }
 
 /// Running sums over the tasks of one class, so that adding or removing a task is O(d²):

@@ -8,6 +8,6 @@ mod hyperprior;
 mod params;
 mod stats;
 
-pub use hyperprior::{ClassSums, Hyperprior, HyperpriorConfig, ln_predictive_parts};
+pub use hyperprior::{ClassSums, Hyperprior, HyperpriorConfig, PredictiveTerms};
 pub use params::{ClassParams, PreparedClass, TaskPosterior};
 pub use stats::{LstdMoments, NoiseModel, TaskStats, Transitions};

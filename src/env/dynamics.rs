@@ -92,7 +92,7 @@ pub struct StepOutcome {
     pub failed: bool,
 }
 
-/// One control step: the action's force plus noise `U[−η, η]`, drawn once and held over the
+/// One control step: the action's force plus noise `U[−η, η)`, drawn once and held over the
 /// step, integrated by [`rk4_step`]; reward −1 and failure if `|θ'| > π/2` (SPEC §8).
 ///
 /// `action` must be `< N_ACTIONS` (it indexes [`ACTION_FORCES`]).
@@ -102,11 +102,9 @@ pub fn step(
     action: usize,
     rng: &mut impl Rng,
 ) -> StepOutcome {
-    let noise = if params.noise > 0.0 {
-        rng.random_range(-params.noise..=params.noise)
-    } else {
-        0.0
-    };
+    // One uniform draw in [0, 1) mapped to [−η, η): cheaper than a range sampler, and the
+    // draw is consumed even when η = 0 so the stream stays aligned across tasks.
+    let noise = params.noise * (2.0 * rng.random::<f64>() - 1.0);
     let next = rk4_step(params, state, ACTION_FORCES[action] + noise);
     let failed = has_failed(next);
     StepOutcome {

@@ -23,7 +23,7 @@ use crate::inference::{GibbsState, NoObserver, mcmtl_with_assignment};
 use crate::model::TaskStats;
 use crate::rl::{
     EvaluationSettings, Method, NoIterationObserver, PendulumTask, Policy, PolicyIterationSettings,
-    Purpose, balanced_steps, policy_iteration, stream_rng, task_stats,
+    Purpose, balanced_steps, lstd_moments, next_actions, policy_iteration, stream_rng,
 };
 
 /// Which figure(s) to reproduce.
@@ -190,6 +190,11 @@ pub fn run_seed(seed: u64, run: usize) -> u64 {
 /// The log joint (SPEC §5, Gibbs trace) of fixed partitions of a cell's tasks, computed on
 /// the statistics of policy-iteration step 1 (random policy, the same for every method), with
 /// ŵ from EM per class of that partition — the quantity MCMTL's Gibbs sampler compares.
+///
+/// The `*_rank_n` fields are a diagnostic only, not what MCMTL uses: the same log joints with
+/// each task's `n` replaced by `rank(C)` (≤ d = 30), the number of directions the `lstd`
+/// projector `P⁻¹` keeps. With `n = N` the σ² part of the evidence sees N observations whose
+/// residual `q` lives in at most d dimensions (see `docs-notes/pendulum.md`).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct PartitionLogJoint {
     /// All tasks in one class.
@@ -198,6 +203,12 @@ pub struct PartitionLogJoint {
     pub true_classes: f64,
     /// Every task alone.
     pub singletons: f64,
+    /// All tasks in one class, `n = rank(C)`.
+    pub one_class_rank_n: f64,
+    /// The true classes, `n = rank(C)`.
+    pub true_classes_rank_n: f64,
+    /// Mean over tasks of Σ q_m(ŵ_m) under the one-class partition (compare with β0).
+    pub residual_one_class: f64,
 }
 
 /// One (M, N) cell of one run.
@@ -324,29 +335,56 @@ fn partition_log_joints(
     seed: u64,
     truth: &[usize],
 ) -> Result<PartitionLogJoint> {
-    let stats = tasks
+    let mut stats = Vec::with_capacity(tasks.len());
+    let mut ranks = Vec::with_capacity(tasks.len());
+    for (m, task) in tasks.iter().enumerate() {
+        let mut rng = stream_rng(seed, m as u64, Purpose::RandomNextActions);
+        let next = next_actions(&task.samples, &Policy::Random, &mut rng);
+        let moments = lstd_moments(&task.samples, &next, settings.gamma)?;
+        ranks.push(symmetric_rank(&moments.c));
+        stats.push(moments.stats()?);
+    }
+    let rank_stats: Vec<TaskStats> = stats
         .iter()
-        .enumerate()
-        .map(|(m, t)| task_stats(t, &Policy::Random, seed, m, settings.gamma))
-        .collect::<Result<Vec<TaskStats>>>()?;
-    let of = |assignment: &[usize]| -> Result<f64> {
-        let fit = mcmtl_with_assignment(&stats, &settings.prior, assignment, &settings.mcmtl.em)?;
+        .zip(&ranks)
+        .map(|(s, &rank)| TaskStats {
+            n: rank,
+            ..s.clone()
+        })
+        .collect();
+    let of = |stats: &[TaskStats], assignment: &[usize]| -> Result<(f64, f64)> {
+        let fit = mcmtl_with_assignment(stats, &settings.prior, assignment, &settings.mcmtl.em)?;
         let weights = fit.weights();
-        let residuals = stats
+        let residuals: Vec<f64> = stats
             .iter()
             .zip(&weights)
             .map(|(s, w)| s.residual(w))
             .collect();
+        let total_q = residuals.iter().sum();
         let samples = stats.iter().map(|s| s.n as f64).collect();
         let state = GibbsState::new(&settings.prior, weights, samples, residuals, assignment)?;
-        Ok(state.log_joint(settings.mcmtl.tau))
+        Ok((state.log_joint(settings.mcmtl.tau), total_q))
     };
+    let one = vec![0; tasks.len()];
     let singletons: Vec<usize> = (0..tasks.len()).collect();
+    let (one_class, residual_one_class) = of(&stats, &one)?;
     Ok(PartitionLogJoint {
-        one_class: of(&vec![0; tasks.len()])?,
-        true_classes: of(truth)?,
-        singletons: of(&singletons)?,
+        one_class,
+        true_classes: of(&stats, truth)?.0,
+        singletons: of(&stats, &singletons)?.0,
+        one_class_rank_n: of(&rank_stats, &one)?.0,
+        true_classes_rank_n: of(&rank_stats, truth)?.0,
+        residual_one_class,
     })
+}
+
+/// Numerical rank of a symmetric PSD matrix, with the threshold of
+/// [`crate::math::pseudo_inverse_sym`] (`d · ε · max λ`).
+fn symmetric_rank(c: &nalgebra::DMatrix<f64>) -> usize {
+    let eig = nalgebra::SymmetricEigen::new(c.clone());
+    let max = eig.eigenvalues.iter().fold(0.0_f64, |m, &v| m.max(v.abs()));
+    let tol = c.nrows() as f64 * f64::EPSILON * max;
+    eig.eigenvalues.iter().filter(|&&v| v > tol).count()
 }
 
 /// One run: draws the largest task set once and evaluates every cell on its prefixes
@@ -534,7 +572,7 @@ impl PendulumReport {
         }
         let _ = writeln!(
             s,
-            "## MCMTL classes (last policy-iteration step) and log joint of fixed partitions (step 1)\n\n| M | N | true classes | K found | ARI | ln p(one class) | ln p(true) | ln p(singletons) | runs with true > one |\n|---|---|---|---|---|---|---|---|---|"
+            "## MCMTL classes (last policy-iteration step) and log joint of fixed partitions (step 1)\n\nLast three columns: diagnostic with n = rank(C) instead of N (not what MCMTL uses); Σq is the one-class residual sum (β0 = 0.75).\n\n| M | N | true classes | K found | ARI | ln p(one class) | ln p(true) | ln p(singletons) | runs with true > one | Σq | ln p(one), n=rank | ln p(true), n=rank |\n|---|---|---|---|---|---|---|---|---|---|---|---|"
         );
         let mut cells: BTreeMap<(usize, usize), ()> = BTreeMap::new();
         for r in &self.runs {
@@ -552,14 +590,17 @@ impl PendulumReport {
                 .sum::<f64>();
             let _ = writeln!(
                 s,
-                "| {m} | {n} | {:.2} | {:.2} | {:.3} | {:.1} | {:.1} | {:.1} | {wins:.0}/{} |",
+                "| {m} | {n} | {:.2} | {:.2} | {:.3} | {:.1} | {:.1} | {:.1} | {wins:.0}/{} | {:.3} | {:.1} | {:.1} |",
                 f(&|c| c.true_classes as f64),
                 f(&|c| c.mcmtl_classes as f64),
                 f(&|c| c.mcmtl_ari),
                 f(&|c| c.log_joint.one_class),
                 f(&|c| c.log_joint.true_classes),
                 f(&|c| c.log_joint.singletons),
-                self.runs.len()
+                self.runs.len(),
+                f(&|c| c.log_joint.residual_one_class),
+                f(&|c| c.log_joint.one_class_rank_n),
+                f(&|c| c.log_joint.true_classes_rank_n),
             );
         }
         s
@@ -587,13 +628,13 @@ impl PendulumReport {
             }
         }
         let mut cells = format!(
-            "{header}run,run_seed,tasks,samples,stl,scmtl,mcmtl,mcmtl_classes,mcmtl_ari,true_classes,ln_joint_one,ln_joint_true,ln_joint_singletons\n"
+            "{header}run,run_seed,tasks,samples,stl,scmtl,mcmtl,mcmtl_classes,mcmtl_ari,true_classes,ln_joint_one,ln_joint_true,ln_joint_singletons,sum_q_one,ln_joint_one_rank_n,ln_joint_true_rank_n\n"
         );
         for r in &self.runs {
             for x in &r.cells {
                 let _ = writeln!(
                     cells,
-                    "{},{},{},{},{},{},{},{},{},{},{},{},{}",
+                    "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
                     r.run,
                     r.seed,
                     x.tasks,
@@ -606,7 +647,10 @@ impl PendulumReport {
                     x.true_classes,
                     x.log_joint.one_class,
                     x.log_joint.true_classes,
-                    x.log_joint.singletons
+                    x.log_joint.singletons,
+                    x.log_joint.residual_one_class,
+                    x.log_joint.one_class_rank_n,
+                    x.log_joint.true_classes_rank_n
                 );
             }
         }

@@ -72,18 +72,19 @@ mod tests {
         assert_eq!(&long[..37], &short[..]);
     }
 
-    /// SPEC §8 expects ~8–9 transitions per random episode on these tasks. Measured on
-    /// 20 000 transitions of the nominal task (≈ 2 300 episodes): the per-episode standard
-    /// deviation is about 4, so the standard error of the mean is ≈ 0.09; the window
-    /// [7.5, 10] is wide enough for the seed and narrow enough to catch wrong physics
-    /// (l or g off by 2× moves the mean by more than 2).
+    /// SPEC §8 expects ~8–9 transitions per random episode. Measured on 20 000 transitions
+    /// of the nominal task (≈ 2 300 episodes, seeds 1–3): mean 8.58–8.64, per-episode standard
+    /// deviation 2.7, so the standard error of the mean is ≈ 0.055. The window [8.0, 9.3]
+    /// covers SPEC's range and lies more than 10 standard errors from the measured mean on
+    /// either side, so the fixed seed cannot flip the test while a physics change that
+    /// moves the mean by ~0.6 transitions (7 %) is caught.
     #[test]
     fn random_episodes_have_the_expected_mean_length() {
         let p = PendulumParams::NOMINAL;
         let samples = collect_samples(&p, 20_000, &mut stream_rng(1, 0, Purpose::Samples));
         let episodes = samples.iter().filter(|t| t.absorbing).count();
         let mean = samples.len() as f64 / episodes as f64;
-        assert!((7.5..=10.0).contains(&mean), "mean episode length {mean}");
+        assert!((8.0..=9.3).contains(&mean), "mean episode length {mean}");
         assert!(samples.iter().all(|t| (t.reward == -1.0) == t.absorbing));
     }
 }

@@ -172,3 +172,52 @@ fn replay_of_a_malformed_file_names_the_line() {
     );
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn malformed_config_names_the_flag_and_line() {
+    let dir = temp_dir("config");
+    let file = dir.join("run.json");
+    std::fs::write(&file, "{\n  \"tasks\": 4,\n  \"tau\": ,\n}").unwrap();
+    let output = Command::new(BIN)
+        .arg("--config")
+        .arg(&file)
+        .arg("--headless")
+        .output()
+        .unwrap();
+    assert_eq!(output.status.code(), Some(2));
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(
+        stderr.contains("--config") && stderr.contains("line 3"),
+        "{stderr}"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn headless_writes_progress_the_final_snapshot_and_a_summary() {
+    let dir = temp_dir("headless");
+    let output = Command::new(BIN)
+        .args([
+            "--headless",
+            "--tasks",
+            "2",
+            "--samples",
+            "30",
+            "--seed",
+            "1",
+        ])
+        .arg("--out-dir")
+        .arg(&dir)
+        .stdin(Stdio::null())
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(output.status.success(), "{stderr}");
+    assert!(stderr.contains("policy iteration 10/10"), "{stderr}");
+    let stdout = String::from_utf8_lossy(&output.stdout);
+    assert!(stdout.contains("final balanced steps"), "{stdout}");
+    let snapshot = snapshot::load(&dir.join("bmtl-snapshot-1-10.json")).unwrap();
+    assert_eq!(snapshot.state, RunState::Done);
+    assert_eq!(snapshot.balanced_steps.len(), 10);
+    std::fs::remove_dir_all(&dir).unwrap();
+}

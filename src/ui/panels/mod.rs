@@ -46,7 +46,7 @@ pub fn draw(frame: &mut Frame, app: &App) {
         Layout::horizontal([Constraint::Length(48), Constraint::Min(30)]).areas(body);
     clusters::render(frame, left, app);
     let [top, bottom] =
-        Layout::vertical([Constraint::Percentage(50), Constraint::Percentage(50)]).areas(right);
+        Layout::vertical([Constraint::Percentage(45), Constraint::Percentage(55)]).areas(right);
     trace::render(frame, top, app);
     let [mse_area, steps_area] =
         Layout::horizontal([Constraint::Percentage(50), Constraint::Percentage(50)]).areas(bottom);

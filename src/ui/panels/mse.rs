@@ -1,10 +1,10 @@
 //! MSE-improvement panel: SCMTL and MCMTL over STL per policy iteration (SPEC §8).
 
 use ratatui::Frame;
-use ratatui::layout::Rect;
+use ratatui::layout::{Constraint, Rect};
 use ratatui::style::Style;
 use ratatui::symbols::Marker;
-use ratatui::widgets::{Axis, Block, Chart, Dataset, GraphType};
+use ratatui::widgets::{Axis, Block, Chart, Dataset, GraphType, LegendPosition};
 
 use crate::ui::app::App;
 use crate::ui::panels::{bounds, end_labels, labels};
@@ -43,6 +43,8 @@ pub fn render(frame: &mut Frame, area: Rect, app: &App) {
             line("MCMTL", &mcmtl, METHOD_COLOURS[2]),
         ])
         .block(block)
+        .legend_position(Some(LegendPosition::TopLeft))
+        .hidden_legend_constraints((Constraint::Percentage(60), Constraint::Percentage(60)))
         .x_axis(Axis::default().title("k").bounds(x).labels(end_labels(x)))
         .y_axis(Axis::default().bounds(y).labels(labels(y))),
         area,

@@ -5,11 +5,11 @@ use ratatui::Frame;
 use ratatui::layout::{Constraint, Layout, Rect};
 use ratatui::style::Style;
 use ratatui::symbols::Marker;
-use ratatui::widgets::{Axis, Block, Chart, Dataset, GraphType};
+use ratatui::widgets::{Axis, Block, Chart, Dataset, GraphType, LegendPosition};
 
 use crate::experiment::snapshot::MethodScores;
 use crate::ui::app::App;
-use crate::ui::panels::{bounds, end_labels, labels, x_range};
+use crate::ui::panels::{end_labels, labels, x_range};
 use crate::ui::theme::METHOD_COLOURS;
 
 /// Renders the chart(s) into `area`.
@@ -66,7 +66,9 @@ fn render_scores(
         points.iter().map(|(x, s)| (*x, s.scmtl)).collect(),
         points.iter().map(|(x, s)| (*x, s.mcmtl)).collect(),
     ];
-    let y = bounds(series.iter().flatten().map(|p| p.1).chain([0.0]));
+    // Balanced steps are counts ≥ 0: start the axis at 0, leave 5 % headroom.
+    let top = series.iter().flatten().map(|p| p.1).fold(1.0, f64::max);
+    let y = [0.0, top * 1.05];
     let datasets = ["STL", "SCMTL", "MCMTL"]
         .into_iter()
         .zip(&series)
@@ -83,6 +85,8 @@ fn render_scores(
     frame.render_widget(
         Chart::new(datasets)
             .block(Block::bordered().title(title.to_string()))
+            .legend_position(Some(LegendPosition::TopLeft))
+            .hidden_legend_constraints((Constraint::Percentage(60), Constraint::Percentage(60)))
             .x_axis(Axis::default().bounds(x).labels(end_labels(x)))
             .y_axis(Axis::default().bounds(y).labels(labels(y))),
         area,

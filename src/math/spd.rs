@@ -128,29 +128,26 @@ pub fn symmetrize(a: DMatrix<f64>) -> DMatrix<f64> {
     (&a + a.transpose()) * 0.5
 }
 
-/// Moore–Penrose pseudo-inverse of a symmetric positive semi-definite matrix, and its
-/// numerical rank.
+/// Moore–Penrose pseudo-inverse of a symmetric positive semi-definite matrix.
 ///
 /// # Formula
 ///
 /// `A⁺ = Σ_{λ_i > tol} u_i u_iᵀ / λ_i`, with `A = Σ λ_i u_i u_iᵀ` and the relative
 /// threshold `tol = d · ε · max λ` (the usual numerical-rank rule of LAPACK's `gelsd`).
 /// Eigenvalues at or below `tol` are treated as zero.
-pub fn pseudo_inverse_sym(a: &DMatrix<f64>) -> (DMatrix<f64>, usize) {
+pub fn pseudo_inverse_sym(a: &DMatrix<f64>) -> DMatrix<f64> {
     let d = a.nrows();
     let eig = SymmetricEigen::new(symmetrize(a.clone()));
     let max = eig.eigenvalues.iter().fold(0.0_f64, |m, &v| m.max(v.abs()));
     let tol = d as f64 * f64::EPSILON * max;
     let mut out = DMatrix::zeros(d, d);
-    let mut rank = 0;
     for (i, &lambda) in eig.eigenvalues.iter().enumerate() {
         if lambda > tol {
             let u = eig.eigenvectors.column(i);
             out += (u * u.transpose()) / lambda;
-            rank += 1;
         }
     }
-    (symmetrize(out), rank)
+    symmetrize(out)
 }
 
 #[cfg(test)]
@@ -222,13 +219,10 @@ mod tests {
     fn pseudo_inverse_of_singular_matrix_satisfies_penrose() {
         let v = DMatrix::from_row_slice(3, 2, &[1.0, 0.0, 1.0, 1.0, 0.0, 1.0]);
         let a = &v * v.transpose();
-        let (p, rank) = pseudo_inverse_sym(&a);
-        assert_eq!(rank, 2);
+        let p = pseudo_inverse_sym(&a);
         assert!((&a * &p * &a - &a).norm() < 1e-10);
         assert!((&p * &a * &p - &p).norm() < 1e-10);
         let full = spd(4);
-        let (inv, rank) = pseudo_inverse_sym(&full);
-        assert_eq!(rank, 4);
-        assert!((inv * &full - DMatrix::identity(4, 4)).norm() < 1e-9);
+        assert!((pseudo_inverse_sym(&full) * &full - DMatrix::identity(4, 4)).norm() < 1e-9);
     }
 }

@@ -32,8 +32,7 @@ pub struct TaskStats {
     pub cross: DVector<f64>,
     /// `ρ = Rᵀ P⁻¹ R`.
     pub energy: f64,
-    /// `n`, the number of independent observations the residual carries: `rank(P⁻¹)`.
-    /// N for `white`; `rank(Φ̃)` (≤ d) for `lstd` — see [`LstdMoments::stats`].
+    /// `n`, the number of samples.
     pub n: usize,
 }
 
@@ -191,12 +190,6 @@ impl TaskStats {
 /// orthogonal projector onto the span of the feature rows, for any rank of `C` (an action
 /// never sampled, N < d), so the statistics stay finite and equal the explicit N×N formula.
 /// The moments are additive over samples, so sample sets can be merged.
-///
-/// **`n = rank(C)`, not N.** `P⁻¹` is a projector of rank `r = rank(Φ̃) ≤ d`, so the
-/// likelihood `N(R; Ψw, σ²P)` is a Gaussian on an r-dimensional subspace:
-/// `∝ (σ²)^{−r/2} exp(−q(w)/2σ²)`, and `q(w) ~ σ² χ²_r` at the true w. The σ² M-step and
-/// the inverse-Gamma updates therefore count r observations. (SPEC §1 says `n = N`; with N ≫ d
-/// that would shrink σ² by the factor r/N — see README, "Corrections to SPEC".)
 #[derive(Debug, Clone, PartialEq)]
 pub struct LstdMoments {
     /// `C = Σ φ φᵀ`, d×d.
@@ -244,13 +237,13 @@ impl LstdMoments {
             self.c.iter().chain(self.a.iter()).chain(self.b.iter()),
             "LSTD moments",
         )?;
-        let (c_pinv, rank) = pseudo_inverse_sym(&self.c);
+        let c_pinv = pseudo_inverse_sym(&self.c);
         let at_cp = self.a.transpose() * &c_pinv;
         let stats = TaskStats {
             gram: symmetrize(&at_cp * &self.a),
             cross: &at_cp * &self.b,
             energy: self.b.dot(&(&c_pinv * &self.b)).max(0.0),
-            n: rank,
+            n: self.n,
         };
         stats.validate("lstd statistics")?;
         Ok(stats)
@@ -295,13 +288,12 @@ mod tests {
             }
         }
         let phi_t = t.features.transpose(); // d×N
-        let (c_pinv, rank) = pseudo_inverse_sym(&(&phi_t * &t.features));
-        let p_inv = t.features.clone() * c_pinv * &phi_t;
+        let p_inv = t.features.clone() * pseudo_inverse_sym(&(&phi_t * &t.features)) * &phi_t;
         TaskStats {
             gram: psi.transpose() * &p_inv * &psi,
             cross: psi.transpose() * &p_inv * &t.rewards,
             energy: t.rewards.dot(&(&p_inv * &t.rewards)),
-            n: rank,
+            n: psi.nrows(),
         }
     }
 
@@ -318,29 +310,6 @@ mod tests {
         let t = random_transitions(12, 4, &mut rng);
         let fast = TaskStats::from_transitions(&t, 0.9, NoiseModel::Lstd).unwrap();
         assert_stats_close(&fast, &explicit_lstd(&t, 0.9), 1e-9);
-    }
-
-    #[test]
-    fn lstd_counts_rank_of_projector_as_observations() {
-        // q(w_true) = εᵀP⁻¹ε ~ σ²χ²_r with r = rank(Φ̃) = d here, not N: the mean of q/n
-        // over 400 tasks estimates σ² = 0.5 with n = r (s.e. σ²·√(2/r)/√400 ≈ 0.018, so the
-        // tolerance 0.1 is ≈ 5 s.e.), whereas n = N would give σ²·r/N ≈ 0.033.
-        let mut rng = ChaCha8Rng::seed_from_u64(6);
-        let (n_samples, d, sigma2): (usize, usize, f64) = (60, 4, 0.5);
-        let mut ratio = 0.0;
-        for _ in 0..400 {
-            let mut t = random_transitions(n_samples, d, &mut rng);
-            t.absorbing = vec![true; n_samples];
-            let w = DVector::from_fn(d, |_, _| rng.random_range(-1.0..1.0));
-            let noise = DVector::from_fn(n_samples, |_, _| {
-                sigma2.sqrt() * rng.sample::<f64, _>(rand_distr::StandardNormal)
-            });
-            t.rewards = &t.features * &w + noise;
-            let s = TaskStats::from_transitions(&t, 0.9, NoiseModel::Lstd).unwrap();
-            assert_eq!(s.n, d);
-            ratio += s.residual(&w) / s.n as f64 / 400.0;
-        }
-        assert!((ratio - sigma2).abs() < 0.1, "σ² estimate {ratio}");
     }
 
     #[test]

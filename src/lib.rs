@@ -13,10 +13,12 @@
 //! is [`model::TaskStats`]: the regression benchmark and the pendulum learner both produce
 //! it, and inference consumes nothing else.
 
+pub mod env;
 pub mod error;
 pub mod experiment;
 pub mod inference;
 pub mod math;
 pub mod model;
+pub mod rl;
 
 pub use error::{Error, Result};

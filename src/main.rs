@@ -1,11 +1,13 @@
 //! `bmtl-tui` — the command line of bmtl: `fit` runs STL, SCMTL or MCMTL on tasks read
-//! from JSON. Parsing and exit codes live here; the work is in the `bmtl` library.
+//! from JSON; `reproduce` runs the paper's experiments. Parsing and exit codes live here;
+//! the work is in the `bmtl` library.
 
 use std::io::Read;
 use std::process::ExitCode;
 
 use bmtl::Error;
 use bmtl::experiment::fit::{FitInput, Method, run_fit};
+use bmtl::experiment::pendulum::{self, PendulumArgs};
 use bmtl::inference::{EmSettings, InitialAssignment, McmtlSettings};
 use clap::{Args, Parser, Subcommand, ValueEnum};
 
@@ -21,6 +23,15 @@ struct Cli {
 enum Command {
     /// Fit STL, SCMTL or MCMTL to tasks read from JSON; write the result as JSON on stdout.
     Fit(FitArgs),
+    /// Reproduce an experiment of the paper.
+    #[command(subcommand)]
+    Reproduce(Reproduce),
+}
+
+#[derive(Debug, Subcommand)]
+enum Reproduce {
+    /// Inverted pendulum, paper Fig. 5b/5c (SPEC §8).
+    Pendulum(PendulumArgs),
 }
 
 /// Flags of `bmtl-tui fit`.
@@ -132,14 +143,24 @@ fn fit(args: &FitArgs) -> Result<String, Failure> {
     })
 }
 
+fn reproduce_pendulum(args: &PendulumArgs) -> Result<String, Failure> {
+    let config = args.validate()?;
+    let report = pendulum::reproduce(&config)?;
+    if let Some(dir) = &args.out {
+        report.write(dir)?;
+    }
+    Ok(report.markdown())
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match &cli.command {
         Command::Fit(args) => fit(args),
+        Command::Reproduce(Reproduce::Pendulum(args)) => reproduce_pendulum(args),
     };
     match result {
-        Ok(json) => {
-            println!("{json}");
+        Ok(text) => {
+            println!("{}", text.trim_end());
             ExitCode::SUCCESS
         }
         Err(failure) => {

@@ -1,4 +1,7 @@
-//! Experiments and jobs: validated settings built from raw configs, runners that report
-//! progress, and the serialisable inputs and outputs of the command line.
+//! Experiments and jobs on top of the library: raw configs → validated settings, runners
+//! (synchronous, parallel over independent runs), and the serialisable inputs, outputs and
+//! reports of the command line.
 
 pub mod fit;
+pub mod metrics;
+pub mod pendulum;

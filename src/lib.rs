@@ -13,6 +13,7 @@
 //! is [`model::TaskStats`]: the regression benchmark and the pendulum learner both produce
 //! it, and inference consumes nothing else.
 
+pub mod benchmark;
 pub mod error;
 pub mod inference;
 pub mod math;

@@ -1,0 +1,17 @@
+//! The regression benchmark of the paper's §6.1 (SPEC §7): task classes read from
+//! `assets/`, polynomial features, task generation with prefix-stable random streams
+//! (SPEC §9), and the metrics (MSE, relative improvement, adjusted Rand index, mean ± s.e.).
+//!
+//! It produces [`crate::model::TaskStats`] for inference and knows nothing about RL.
+
+pub mod classes;
+pub mod features;
+pub mod metrics;
+pub mod tasks;
+
+pub use classes::{DEFAULT_CLASSES_JSON, TaskClass, TaskClasses};
+pub use features::{DEGREE, FEATURE_DIM, design_matrix, polynomial_features};
+pub use metrics::{MeanSe, MseMetric, adjusted_rand_index, relative_improvement};
+pub use tasks::{
+    ClassChoice, Purpose, RegressionTask, StreamId, TaskGenerator, task_stats, test_inputs,
+};

@@ -15,6 +15,7 @@
 
 pub mod benchmark;
 pub mod error;
+pub mod experiment;
 pub mod inference;
 pub mod math;
 pub mod model;

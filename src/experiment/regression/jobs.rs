@@ -1,0 +1,375 @@
+//! The units of work of the regression experiments (SPEC §7): one job is one run of E1 for
+//! one class and one N, one run of E2 for one N, or one run of E3. A job reads only the
+//! random streams derived from `(seed, run, …)` (SPEC §9), so its output does not depend on
+//! which thread runs it or in what order.
+
+use nalgebra::DVector;
+
+use crate::benchmark::{
+    ClassChoice, MseMetric, Purpose, RegressionTask, StreamId, TaskClasses, TaskGenerator,
+    adjusted_rand_index, relative_improvement, task_stats, test_inputs,
+};
+use crate::error::Result;
+use crate::inference::{
+    EmSettings, McmtlSettings, NoObserver, mcmtl, mcmtl_with_assignment, scmtl, stl,
+    transfer_mcmtl, transfer_scmtl,
+};
+use crate::model::{Hyperprior, TaskStats};
+
+/// Stream scope of E1's tasks of class c is `E1_SCOPE + c`.
+const E1_SCOPE: u64 = 1;
+/// Stream scope of E2's tasks, which are also E3's training tasks.
+const E2_SCOPE: u64 = 1000;
+/// Stream scope of E3's new (test) tasks.
+const E3_NEW_SCOPE: u64 = 2000;
+
+/// Everything a job needs, shared read-only by all workers.
+#[derive(Debug, Clone)]
+pub struct JobContext<'a> {
+    /// The task classes.
+    pub classes: &'a TaskClasses,
+    /// The hyper-prior ψ0.
+    pub prior: &'a Hyperprior,
+    /// EM settings (STL, SCMTL, oracle).
+    pub em: EmSettings,
+    /// MCMTL settings.
+    pub mcmtl: McmtlSettings,
+    /// The experiment seed.
+    pub seed: u64,
+    /// Numbers of training tasks of E1/E2, ascending.
+    pub grid_m: &'a [usize],
+    /// Numbers of training tasks of E3, ascending.
+    pub grid_m_transfer: &'a [usize],
+    /// Test inputs per run.
+    pub test_points: usize,
+    /// New tasks per E3 run.
+    pub transfer_tasks: usize,
+    /// Samples per task in E3 (training and new tasks).
+    pub transfer_samples: usize,
+}
+
+/// One unit of work.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Job {
+    /// E1: all tasks from `class`, N = `n`, every M of the grid.
+    OneClass {
+        /// Class index.
+        class: usize,
+        /// Run index.
+        run: usize,
+        /// Samples per task.
+        n: usize,
+    },
+    /// E2: tasks from all classes, N = `n`, every M of the grid.
+    FourClasses {
+        /// Run index.
+        run: usize,
+        /// Samples per task.
+        n: usize,
+    },
+    /// E3: transfer to new tasks, every M of the transfer grid.
+    Transfer {
+        /// Run index.
+        run: usize,
+    },
+}
+
+/// E1 result of one cell of one run.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct OneClassCell {
+    /// Relative improvement of SCMTL over STL.
+    pub scmtl: f64,
+}
+
+/// E2 result of one cell of one run.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FourClassCell {
+    /// Relative improvement of SCMTL over STL.
+    pub scmtl: f64,
+    /// Relative improvement of MCMTL over STL.
+    pub mcmtl: f64,
+    /// Relative improvement of MCMTL given the true assignment over STL.
+    pub oracle: f64,
+    /// Number of classes MCMTL found.
+    pub classes_found: usize,
+    /// Adjusted Rand index of MCMTL's assignment against the true classes.
+    pub ari: f64,
+}
+
+/// E3 result of one M of one run.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TransferCell {
+    /// Relative improvement of SCMTL transfer over STL on the new tasks.
+    pub scmtl: f64,
+    /// Relative improvement of MCMTL transfer over STL on the new tasks.
+    pub mcmtl: f64,
+    /// Fraction of new tasks that MCMTL put in a training class whose majority true class
+    /// is the new task's class.
+    pub joined_true_class: f64,
+}
+
+/// What a job produces, one entry per M of its grid.
+#[derive(Debug, Clone, PartialEq)]
+pub enum JobOutput {
+    /// From [`Job::OneClass`].
+    OneClass(Vec<OneClassCell>),
+    /// From [`Job::FourClasses`].
+    FourClasses(Vec<FourClassCell>),
+    /// From [`Job::Transfer`].
+    Transfer(Vec<TransferCell>),
+}
+
+impl Job {
+    /// Runs the job.
+    pub fn run(&self, ctx: &JobContext<'_>) -> Result<JobOutput> {
+        match *self {
+            Job::OneClass { class, run, n } => one_class(ctx, class, run, n),
+            Job::FourClasses { run, n } => four_classes(ctx, run, n),
+            Job::Transfer { run } => transfer(ctx, run),
+        }
+    }
+
+    /// A rough relative cost, used to start the heaviest jobs first (MCMTL's Gibbs
+    /// sampling costs ∝ M² per outer iteration).
+    pub fn cost(&self, ctx: &JobContext<'_>) -> usize {
+        let squares = |grid: &[usize]| grid.iter().map(|m| m * m).sum::<usize>();
+        match self {
+            Job::OneClass { .. } => ctx.grid_m.iter().sum(),
+            Job::FourClasses { .. } => squares(ctx.grid_m),
+            Job::Transfer { .. } => squares(ctx.grid_m_transfer) + ctx.transfer_tasks,
+        }
+    }
+}
+
+fn metric(ctx: &JobContext<'_>, run: usize) -> Result<MseMetric> {
+    MseMetric::new(&test_inputs(ctx.seed, run as u64, ctx.test_points))
+}
+
+fn truths(tasks: &[RegressionTask]) -> Vec<&DVector<f64>> {
+    tasks.iter().map(|t| &t.weights).collect()
+}
+
+fn stl_weights(ctx: &JobContext<'_>, stats: &[TaskStats]) -> Result<Vec<DVector<f64>>> {
+    Ok(stl(stats, ctx.prior, &ctx.em)?
+        .into_iter()
+        .map(|mut fit| fit.tasks.remove(0).mean)
+        .collect())
+}
+
+fn scmtl_weights(ctx: &JobContext<'_>, stats: &[TaskStats]) -> Result<Vec<DVector<f64>>> {
+    Ok(scmtl(stats, ctx.prior, &ctx.em)?
+        .tasks
+        .into_iter()
+        .map(|t| t.mean)
+        .collect())
+}
+
+fn max_m(grid: &[usize]) -> usize {
+    grid.iter().copied().max().unwrap_or(0)
+}
+
+fn gibbs_stream(ctx: &JobContext<'_>, run: usize, n: usize, m: usize) -> StreamId {
+    StreamId {
+        seed: ctx.seed,
+        run: run as u64,
+        scope: E2_SCOPE,
+        purpose: Purpose::Gibbs,
+        index: ((n as u64) << 32) | m as u64,
+    }
+}
+
+fn one_class(ctx: &JobContext<'_>, class: usize, run: usize, n: usize) -> Result<JobOutput> {
+    let generator = TaskGenerator::new(
+        ctx.classes,
+        ctx.seed,
+        run as u64,
+        E1_SCOPE + class as u64,
+        ClassChoice::Fixed(class),
+    )?;
+    let tasks = generator.tasks(max_m(ctx.grid_m), n);
+    let stats = task_stats(&tasks)?;
+    let metric = metric(ctx, run)?;
+    let truth = truths(&tasks);
+    // STL treats each task alone, so one fit per task serves every M.
+    let stl_w = stl_weights(ctx, &stats)?;
+    let cells = ctx
+        .grid_m
+        .iter()
+        .map(|&m| {
+            let scmtl_w = scmtl_weights(ctx, &stats[..m])?;
+            let base = metric.mean_mse(&truth[..m], &stl_w[..m]);
+            Ok(OneClassCell {
+                scmtl: relative_improvement(base, metric.mean_mse(&truth[..m], &scmtl_w)),
+            })
+        })
+        .collect::<Result<Vec<_>>>()?;
+    Ok(JobOutput::OneClass(cells))
+}
+
+fn four_classes(ctx: &JobContext<'_>, run: usize, n: usize) -> Result<JobOutput> {
+    let generator = TaskGenerator::new(
+        ctx.classes,
+        ctx.seed,
+        run as u64,
+        E2_SCOPE,
+        ClassChoice::Uniform,
+    )?;
+    let tasks = generator.tasks(max_m(ctx.grid_m), n);
+    let stats = task_stats(&tasks)?;
+    let labels: Vec<usize> = tasks.iter().map(|t| t.class).collect();
+    let metric = metric(ctx, run)?;
+    let truth = truths(&tasks);
+    let stl_w = stl_weights(ctx, &stats)?;
+    let cells = ctx
+        .grid_m
+        .iter()
+        .map(|&m| {
+            let (stats, truth, labels) = (&stats[..m], &truth[..m], &labels[..m]);
+            let base = metric.mean_mse(truth, &stl_w[..m]);
+            let scmtl_w = scmtl_weights(ctx, stats)?;
+            let mut rng = gibbs_stream(ctx, run, n, m).rng();
+            let fit = mcmtl(stats, ctx.prior, &ctx.mcmtl, &mut rng, &mut NoObserver)?;
+            let oracle = mcmtl_with_assignment(stats, ctx.prior, labels, &ctx.em)?;
+            Ok(FourClassCell {
+                scmtl: relative_improvement(base, metric.mean_mse(truth, &scmtl_w)),
+                mcmtl: relative_improvement(base, metric.mean_mse(truth, &fit.weights())),
+                oracle: relative_improvement(base, metric.mean_mse(truth, &oracle.weights())),
+                classes_found: fit.classes.len(),
+                ari: adjusted_rand_index(&fit.assignment, labels)?,
+            })
+        })
+        .collect::<Result<Vec<_>>>()?;
+    Ok(JobOutput::FourClasses(cells))
+}
+
+/// The true class held by most members of each fitted class (ties to the lowest label).
+fn majority_true_class(members: &[usize], labels: &[usize], n_classes: usize) -> usize {
+    let mut counts = vec![0usize; n_classes];
+    for &t in members {
+        counts[labels[t]] += 1;
+    }
+    let best = counts.iter().copied().max().unwrap_or(0);
+    counts.iter().position(|&c| c == best).unwrap_or(0)
+}
+
+fn transfer(ctx: &JobContext<'_>, run: usize) -> Result<JobOutput> {
+    let n = ctx.transfer_samples;
+    let train_generator = TaskGenerator::new(
+        ctx.classes,
+        ctx.seed,
+        run as u64,
+        E2_SCOPE,
+        ClassChoice::Uniform,
+    )?;
+    let train = train_generator.tasks(max_m(ctx.grid_m_transfer), n);
+    let train_stats = task_stats(&train)?;
+    let labels: Vec<usize> = train.iter().map(|t| t.class).collect();
+    let new_generator = TaskGenerator::new(
+        ctx.classes,
+        ctx.seed,
+        run as u64,
+        E3_NEW_SCOPE,
+        ClassChoice::Uniform,
+    )?;
+    let new_tasks = new_generator.tasks(ctx.transfer_tasks, n);
+    let new_stats = task_stats(&new_tasks)?;
+    let metric = metric(ctx, run)?;
+    let new_truth = truths(&new_tasks);
+    let base = metric.mean_mse(&new_truth, &stl_weights(ctx, &new_stats)?);
+    let cells = ctx
+        .grid_m_transfer
+        .iter()
+        .map(|&m| {
+            let train_stats = &train_stats[..m];
+            let single = scmtl(train_stats, ctx.prior, &ctx.em)?;
+            // The symmetric MCMTL fit uses E2's stream for (N, M): it is the E2 fit whenever
+            // (N, M) is also an E2 cell.
+            let mut rng = gibbs_stream(ctx, run, n, m).rng();
+            let fit = mcmtl(
+                train_stats,
+                ctx.prior,
+                &ctx.mcmtl,
+                &mut rng,
+                &mut NoObserver,
+            )?;
+            let majority: Vec<usize> = fit
+                .classes
+                .iter()
+                .map(|c| majority_true_class(&c.members, &labels[..m], ctx.classes.len()))
+                .collect();
+            let mut scmtl_w = Vec::with_capacity(new_stats.len());
+            let mut mcmtl_w = Vec::with_capacity(new_stats.len());
+            let mut joined = 0usize;
+            for (j, (stats, task)) in new_stats.iter().zip(&new_tasks).enumerate() {
+                scmtl_w.push(transfer_scmtl(&single.params, stats)?.mean);
+                let mut rng = StreamId {
+                    seed: ctx.seed,
+                    run: run as u64,
+                    scope: E3_NEW_SCOPE,
+                    purpose: Purpose::Transfer,
+                    index: ((m as u64) << 32) | j as u64,
+                }
+                .rng();
+                let moved =
+                    transfer_mcmtl(&fit, train_stats, ctx.prior, stats, &ctx.mcmtl, &mut rng)?;
+                if moved.class.is_some_and(|c| majority[c] == task.class) {
+                    joined += 1;
+                }
+                mcmtl_w.push(moved.posterior.mean);
+            }
+            Ok(TransferCell {
+                scmtl: relative_improvement(base, metric.mean_mse(&new_truth, &scmtl_w)),
+                mcmtl: relative_improvement(base, metric.mean_mse(&new_truth, &mcmtl_w)),
+                joined_true_class: joined as f64 / new_stats.len().max(1) as f64,
+            })
+        })
+        .collect::<Result<Vec<_>>>()?;
+    Ok(JobOutput::Transfer(cells))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::inference::InitialAssignment;
+
+    #[test]
+    fn majority_class_breaks_ties_to_the_lowest_label() {
+        let labels = [2, 2, 1, 1, 0];
+        assert_eq!(majority_true_class(&[0, 1, 2], &labels, 3), 2);
+        assert_eq!(majority_true_class(&[0, 2], &labels, 3), 1);
+        assert_eq!(majority_true_class(&[4], &labels, 3), 0);
+    }
+
+    #[test]
+    fn one_class_job_improves_on_stl_and_is_reproducible() {
+        let classes = TaskClasses::spec_default().unwrap();
+        let prior = Hyperprior::isotropic(6, 1.0, 6.0, 10.0, 2.0, 1.0).unwrap();
+        let grid = [10];
+        let ctx = JobContext {
+            classes: &classes,
+            prior: &prior,
+            em: EmSettings::default(),
+            mcmtl: McmtlSettings {
+                init: InitialAssignment::Singletons,
+                ..McmtlSettings::regression()
+            },
+            seed: 5,
+            grid_m: &grid,
+            grid_m_transfer: &grid,
+            test_points: 200,
+            transfer_tasks: 5,
+            transfer_samples: 20,
+        };
+        let job = Job::OneClass {
+            class: 0,
+            run: 0,
+            n: 20,
+        };
+        let out = job.run(&ctx).unwrap();
+        assert_eq!(out, job.run(&ctx).unwrap());
+        let JobOutput::OneClass(cells) = out else {
+            panic!("wrong output kind")
+        };
+        assert!(cells[0].scmtl > 0.0, "{:?}", cells);
+    }
+}

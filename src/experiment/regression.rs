@@ -81,6 +81,9 @@ pub struct RegressionArgs {
     /// A task-classes JSON file instead of the built-in classes of SPEC §7.
     #[arg(long)]
     pub classes: Option<PathBuf>,
+    /// New tasks per E3 run [default: 100, SPEC §7].
+    #[arg(long)]
+    pub transfer_tasks: Option<usize>,
     /// Gibbs sweeps per task and outer iteration [default: 100, the paper's Table 1].
     #[arg(long)]
     pub gibbs_per_task: Option<usize>,
@@ -156,7 +159,7 @@ pub struct RegressionPlan {
     pub mcmtl: McmtlSettings,
 }
 
-/// New tasks per E3 run (SPEC §7).
+/// New tasks per E3 run by default (SPEC §7).
 const TRANSFER_TASKS: usize = 100;
 /// Samples per task in E3 (SPEC §7).
 const TRANSFER_SAMPLES: usize = 20;
@@ -200,6 +203,10 @@ impl RegressionArgs {
             t_default,
             "--grid-m-transfer",
         )?;
+        let transfer_tasks = self.transfer_tasks.unwrap_or(TRANSFER_TASKS);
+        if transfer_tasks == 0 {
+            return Err(Error::invalid("--transfer-tasks", "must be ≥ 1"));
+        }
         let threads = match self.threads {
             Some(0) => return Err(Error::invalid("--threads", "must be ≥ 1")),
             Some(t) => t,
@@ -242,7 +249,7 @@ impl RegressionArgs {
             grid_n,
             grid_m,
             grid_m_transfer,
-            transfer_tasks: TRANSFER_TASKS,
+            transfer_tasks,
             transfer_samples: TRANSFER_SAMPLES,
             test_points: TEST_POINTS,
             seed: self.seed,
@@ -469,6 +476,7 @@ mod tests {
             ("--runs 0", "--runs"),
             ("--grid-m 0,20", "--grid-m"),
             ("--threads 0", "--threads"),
+            ("--transfer-tasks 0", "--transfer-tasks"),
             ("--gibbs-per-task 0", "--gibbs-per-task"),
             ("--classes /nonexistent/classes.json", "--classes"),
         ] {

@@ -8,6 +8,7 @@ use std::process::ExitCode;
 use bmtl::Error;
 use bmtl::experiment::fit::{FitInput, Method, run_fit};
 use bmtl::experiment::pendulum::{self, PendulumArgs};
+use bmtl::experiment::regression::{self, RegressionArgs};
 use bmtl::inference::{EmSettings, InitialAssignment, McmtlSettings};
 use clap::{Args, Parser, Subcommand, ValueEnum};
 
@@ -30,6 +31,8 @@ enum Command {
 
 #[derive(Debug, Subcommand)]
 enum Reproduce {
+    /// The regression benchmark (paper §6.1): experiments E1, E2, E3.
+    Regression(RegressionArgs),
     /// Inverted pendulum, paper Fig. 5b/5c (SPEC §8).
     Pendulum(PendulumArgs),
 }
@@ -157,10 +160,16 @@ fn main() -> ExitCode {
     let result = match &cli.command {
         Command::Fit(args) => fit(args),
         Command::Reproduce(Reproduce::Pendulum(args)) => reproduce_pendulum(args),
+        // `reproduce regression` prints its tables as it finishes; nothing is left to print.
+        Command::Reproduce(Reproduce::Regression(args)) => regression::reproduce(args)
+            .map(|_| String::new())
+            .map_err(Failure::from),
     };
     match result {
         Ok(text) => {
-            println!("{}", text.trim_end());
+            if !text.is_empty() {
+                println!("{}", text.trim_end());
+            }
             ExitCode::SUCCESS
         }
         Err(failure) => {

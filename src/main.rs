@@ -1,7 +1,7 @@
 //! `bmtl-tui` — the command line of bmtl: without a subcommand it opens the dashboard (or
 //! runs `--headless`); `replay FILE` opens an exported snapshot; `fit` runs STL, SCMTL or
-//! MCMTL on tasks read from JSON. Parsing and exit codes live here; the work is in the
-//! `bmtl` library.
+//! MCMTL on tasks read from JSON; `reproduce` runs the paper's experiments. Parsing and exit
+//! codes live here; the work is in the `bmtl` library.
 
 use std::io::{IsTerminal, Read};
 use std::path::PathBuf;
@@ -11,7 +11,8 @@ use bmtl::Error;
 use bmtl::experiment::config::{RunConfig, Scenario};
 use bmtl::experiment::fit::{FitInput, Method, run_fit};
 use bmtl::experiment::headless::{run_headless, summary};
-use bmtl::experiment::pendulum::{PendulumArgs, reproduce};
+use bmtl::experiment::pendulum::{self, PendulumArgs};
+use bmtl::experiment::regression::{self, RegressionArgs};
 use bmtl::experiment::snapshot::{self, RunState};
 use bmtl::experiment::worker::WorkerHandle;
 use bmtl::inference::{EmSettings, InitialAssignment, McmtlSettings};
@@ -75,26 +76,10 @@ enum Command {
 
 #[derive(Debug, Subcommand)]
 enum Reproduce {
+    /// The regression benchmark (paper §6.1): experiments E1, E2, E3.
+    Regression(RegressionArgs),
     /// Inverted pendulum, paper Fig. 5b/5c (SPEC §8).
     Pendulum(PendulumArgs),
-}
-
-fn reproduce_pendulum(args: &PendulumArgs) -> ExitCode {
-    let result = args.validate().and_then(|config| {
-        let report = reproduce(&config)?;
-        print!("{}", report.markdown());
-        if let Some(dir) = &args.out {
-            report.write(dir)?;
-        }
-        Ok(())
-    });
-    match result {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("bmtl-tui reproduce pendulum: {e}");
-            ExitCode::FAILURE
-        }
-    }
 }
 
 /// Flags of `bmtl-tui fit`.
@@ -206,6 +191,15 @@ fn fit(args: &FitArgs) -> Result<String, Failure> {
     })
 }
 
+fn reproduce_pendulum(args: &PendulumArgs) -> Result<String, Failure> {
+    let config = args.validate()?;
+    let report = pendulum::reproduce(&config)?;
+    if let Some(dir) = &args.out {
+        report.write(dir)?;
+    }
+    Ok(report.markdown())
+}
+
 /// Both standard input and output must be a terminal for the dashboard.
 fn require_terminal(what: &str) -> Result<(), Failure> {
     if std::io::stdout().is_terminal() && std::io::stdin().is_terminal() {
@@ -301,14 +295,19 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match &cli.command {
         Some(Command::Fit(args)) => fit(args),
-        Some(Command::Reproduce(Reproduce::Pendulum(args))) => return reproduce_pendulum(args),
+        Some(Command::Reproduce(Reproduce::Pendulum(args))) => reproduce_pendulum(args),
+        // `reproduce regression` prints its tables as it finishes; nothing is left to print.
+        Some(Command::Reproduce(Reproduce::Regression(args))) => regression::reproduce(args)
+            .map(|_| String::new())
+            .map_err(Failure::from),
         Some(Command::Replay { file }) => replay(file),
         None => dashboard(&cli.dashboard),
     };
     match result {
-        Ok(text) if text.is_empty() => ExitCode::SUCCESS,
-        Ok(json) => {
-            println!("{json}");
+        Ok(text) => {
+            if !text.is_empty() {
+                println!("{}", text.trim_end());
+            }
             ExitCode::SUCCESS
         }
         Err(failure) => {

@@ -319,6 +319,44 @@ mod tests {
     }
 
     #[test]
+    fn a_new_sample_count_reruns_the_same_tasks_and_keeps_history() {
+        let (mut config, _) = RunConfig {
+            tasks: Some(3),
+            samples_per_task: Some(60),
+            ..RunConfig::default()
+        }
+        .validate()
+        .unwrap();
+        config.policy_iterations = 1;
+        config.n_outer = 1;
+        config.gibbs_per_task = 1;
+        let worker =
+            WorkerHandle::spawn(Box::new(small_job()), config, 2, std::env::temp_dir()).unwrap();
+        let wait_done = |n: usize| loop {
+            let s = worker
+                .snapshots()
+                .recv_timeout(Duration::from_secs(20))
+                .expect("the small job finishes");
+            if s.state == RunState::Done && s.config.samples_per_task == n {
+                return *s;
+            }
+        };
+        let first = wait_done(60);
+        worker.send(Command::SetSamples(110));
+        let second = wait_done(110);
+        let params = |s: &Snapshot| {
+            s.tasks
+                .iter()
+                .map(|t| (t.true_class, t.params))
+                .collect::<Vec<_>>()
+        };
+        assert_eq!(params(&first), params(&second), "same tasks for every N");
+        let ns: Vec<usize> = second.history.iter().map(|h| h.samples_per_task).collect();
+        assert_eq!(ns, [60, 110]);
+        assert_eq!(second.events[0].command, Command::SetSamples(110));
+    }
+
+    #[test]
     fn regression_is_reported_as_unavailable() {
         let error = job_for(Scenario::Regression).err().unwrap().to_string();
         assert!(error.starts_with("--scenario: regression"), "{error}");

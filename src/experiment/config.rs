@@ -76,16 +76,25 @@ pub struct JobConfig {
 /// The paper's pendulum hyper-prior (SPEC §8, Table 2): `μ0 = 0 ∈ R^30, k0 = 1, ν0 = 30,
 /// Σ0 = 30·I, α0 = 1.1, β0 = 0.75`.
 pub fn pendulum_hyperprior() -> HyperpriorConfig {
-    const D: usize = 30;
+    isotropic(crate::rl::FEATURE_DIM, 1.0, 30.0, 30.0, 1.1, 0.75)
+}
+
+/// The paper's regression hyper-prior (SPEC §7, Table 1), as `reproduce regression` uses
+/// it: `μ0 = 0 ∈ R^d, k0 = 1, ν0 = 6, Σ0 = 10·I, α0 = 2, β0 = 1`.
+pub fn regression_hyperprior() -> HyperpriorConfig {
+    isotropic(crate::benchmark::FEATURE_DIM, 1.0, 6.0, 10.0, 2.0, 1.0)
+}
+
+fn isotropic(d: usize, k0: f64, nu0: f64, scale: f64, alpha0: f64, beta0: f64) -> HyperpriorConfig {
     HyperpriorConfig {
-        mu0: vec![0.0; D],
-        k0: 1.0,
-        nu0: 30.0,
-        sigma0: (0..D)
-            .map(|i| (0..D).map(|j| if i == j { 30.0 } else { 0.0 }).collect())
+        mu0: vec![0.0; d],
+        k0,
+        nu0,
+        sigma0: (0..d)
+            .map(|i| (0..d).map(|j| if i == j { scale } else { 0.0 }).collect())
             .collect(),
-        alpha0: 1.1,
-        beta0: 0.75,
+        alpha0,
+        beta0,
     }
 }
 
@@ -112,9 +121,12 @@ impl RunConfig {
         }
     }
 
-    /// Checks every field against its range, filling defaults (M = 10, N = 300, τ = 2,
-    /// seed 0, SPEC §8), and returns the job settings and the seed.
+    /// Checks every field against its range, filling defaults (M = 10, N = 300, seed 0;
+    /// pendulum: τ = 2, Table 2 prior, 10 policy iterations, 20 sweeps per task, SPEC §8;
+    /// regression: τ = 3, Table 1 prior, one fit, 100 sweeps per task, SPEC §7), and returns
+    /// the job settings and the seed.
     pub fn validate(&self) -> Result<(JobConfig, u64)> {
+        let scenario = self.scenario.unwrap_or(Scenario::Pendulum);
         let tasks = self.tasks.unwrap_or(10);
         if !TASKS_RANGE.contains(&tasks) {
             return Err(Error::invalid(
@@ -124,19 +136,28 @@ impl RunConfig {
         }
         let samples = self.samples_per_task.unwrap_or(300);
         check_samples(samples)?;
-        let tau = self.tau.unwrap_or(2.0);
+        let (tau, policy_iterations, gibbs_per_task, prior) = match scenario {
+            Scenario::Pendulum => (2.0, 10, 20, pendulum_hyperprior as fn() -> HyperpriorConfig),
+            Scenario::Regression => (
+                3.0,
+                1,
+                100,
+                regression_hyperprior as fn() -> HyperpriorConfig,
+            ),
+        };
+        let tau = self.tau.unwrap_or(tau);
         check_tau(tau)?;
-        let hyperprior = self.hyperprior.clone().unwrap_or_else(pendulum_hyperprior);
+        let hyperprior = self.hyperprior.clone().unwrap_or_else(prior);
         hyperprior.validate()?;
         Ok((
             JobConfig {
-                scenario: self.scenario.unwrap_or(Scenario::Pendulum),
+                scenario,
                 tasks,
                 samples_per_task: samples,
                 tau,
-                policy_iterations: 10,
+                policy_iterations,
                 n_outer: 10,
-                gibbs_per_task: 20,
+                gibbs_per_task,
                 hyperprior,
             },
             self.seed.unwrap_or(0),

@@ -1,13 +1,18 @@
 //! The dashboard's jobs. [`PendulumJob`]: M pendulum tasks from the SPEC §8 classes,
 //! policy iteration in which every step evaluates STL, SCMTL and MCMTL side by side on the
 //! same samples, with balanced steps and the MSE improvement over STL after every step.
+//! [`RegressionJob`]: M tasks of the SPEC §7 benchmark fitted once by the three learners,
+//! with the MSE against the true weights per true class.
 
 use nalgebra::DVector;
 
+use crate::benchmark::{self, ClassChoice, MseMetric, TaskGenerator, relative_improvement};
 use crate::env::default_classes;
-use crate::error::{Error, Result};
+use crate::error::Result;
 use crate::experiment::config::Scenario;
-use crate::experiment::snapshot::{ClassRecord, Improvement, MethodScores, TaskParams, TaskRecord};
+use crate::experiment::snapshot::{
+    ClassMse, ClassRecord, Improvement, MethodScores, TaskParams, TaskRecord,
+};
 use crate::experiment::worker::{Job, Session, SessionObserver, Stop};
 use crate::inference::{EmSettings, McmtlSettings, mcmtl, scmtl, stl};
 use crate::model::{Hyperprior, TaskStats};
@@ -20,11 +25,7 @@ use crate::rl::{
 pub fn job_for(scenario: Scenario) -> Result<Box<dyn Job>> {
     match scenario {
         Scenario::Pendulum => Ok(Box::new(PendulumJob::paper())),
-        Scenario::Regression => Err(Error::invalid(
-            "--scenario",
-            "regression is not in this build yet (it needs the regression benchmark, \
-             src/benchmark); available: pendulum",
-        )),
+        Scenario::Regression => Ok(Box::new(RegressionJob { test_points: 1000 })),
     }
 }
 
@@ -68,12 +69,12 @@ impl Job for PendulumJob {
             .map(|t| TaskRecord {
                 true_class: t.class,
                 class: None,
-                params: TaskParams {
+                params: Some(TaskParams {
                     pole_mass: t.params.pole_mass,
                     pole_length: t.params.pole_length,
                     cart_mass: t.params.cart_mass,
                     noise: t.params.noise,
-                },
+                }),
                 weights: Vec::new(),
             })
             .collect();
@@ -126,15 +127,7 @@ impl Job for PendulumJob {
             for (record, w) in snapshot.tasks.iter_mut().zip(&mcmtl_weights) {
                 record.weights = w.iter().copied().collect();
             }
-            snapshot.classes = fit
-                .classes
-                .iter()
-                .map(|c| ClassRecord {
-                    members: c.members.clone(),
-                    mu: c.fit.params.mean.iter().copied().collect(),
-                    sigma2: c.fit.params.noise_var,
-                })
-                .collect();
+            snapshot.classes = class_records(&fit);
             session.sweep_boundary()?;
             let improvement = Improvement {
                 iteration: k,
@@ -178,6 +171,114 @@ impl Job for PendulumJob {
         }
         Ok(())
     }
+}
+
+/// One fit of the regression benchmark (SPEC §7) by STL, SCMTL and MCMTL.
+#[derive(Debug, Clone)]
+pub struct RegressionJob {
+    /// Number of test inputs `x ~ U[−1, 1]` of the MSE.
+    pub test_points: usize,
+}
+
+impl Job for RegressionJob {
+    fn run(&mut self, session: &mut Session) -> std::result::Result<(), Stop> {
+        let seed = session.seed();
+        let config = session.config().clone();
+        let prior = config.hyperprior.validate()?;
+        let classes = benchmark::TaskClasses::spec_default()?;
+        let generator = TaskGenerator::new(&classes, seed, 0, 0, ClassChoice::Uniform)?;
+        let tasks = generator.tasks(config.tasks, config.samples_per_task);
+        let stats = benchmark::task_stats(&tasks)?;
+        session.snapshot_mut().tasks = tasks
+            .iter()
+            .map(|t| TaskRecord {
+                true_class: t.class,
+                class: None,
+                params: None,
+                weights: Vec::new(),
+            })
+            .collect();
+        session.snapshot_mut().progress.policy_iteration = 1;
+        session.sweep_boundary()?;
+        let em = EmSettings::default();
+        let stl_weights = stl_means(&stats, &prior, &em)?;
+        let scmtl_weights: Vec<DVector<f64>> = scmtl(&stats, &prior, &em)?
+            .tasks
+            .into_iter()
+            .map(|t| t.mean)
+            .collect();
+        session.sweep_boundary()?;
+        let settings = McmtlSettings {
+            tau: session.config().tau,
+            n_outer: config.n_outer,
+            gibbs_per_task: config.gibbs_per_task,
+            ..McmtlSettings::regression()
+        };
+        let mut rng = benchmark::StreamId {
+            seed,
+            run: 0,
+            scope: 0,
+            purpose: benchmark::Purpose::Gibbs,
+            index: 0,
+        }
+        .rng();
+        let mut observer = SessionObserver::new(session, 1);
+        let result = mcmtl(&stats, &prior, &settings, &mut rng, &mut observer);
+        let fit = observer.finish(result)?;
+        let mcmtl_weights = fit.weights();
+        let metric = MseMetric::new(&benchmark::test_inputs(seed, 0, self.test_points))?;
+        let weights = [&stl_weights, &scmtl_weights, &mcmtl_weights];
+        let mean_mse = |members: &[usize]| -> [f64; 3] {
+            weights.map(|w| {
+                let total: f64 = members
+                    .iter()
+                    .map(|&m| metric.mse(&tasks[m].weights, &w[m]))
+                    .sum();
+                total / members.len().max(1) as f64
+            })
+        };
+        let snapshot = session.snapshot_mut();
+        snapshot.set_assignment(&fit.assignment);
+        for (record, w) in snapshot.tasks.iter_mut().zip(&mcmtl_weights) {
+            record.weights = w.iter().copied().collect();
+        }
+        snapshot.classes = class_records(&fit);
+        snapshot.class_mse = (0..classes.len())
+            .map(|c| {
+                let members: Vec<usize> =
+                    (0..tasks.len()).filter(|&m| tasks[m].class == c).collect();
+                let [stl, scmtl, mcmtl] = mean_mse(&members);
+                ClassMse {
+                    class: c,
+                    tasks: members.len(),
+                    stl,
+                    scmtl,
+                    mcmtl,
+                }
+            })
+            .collect();
+        let all: Vec<usize> = (0..tasks.len()).collect();
+        let [stl, scmtl, mcmtl] = mean_mse(&all);
+        snapshot.mse_improvement.push(Improvement {
+            iteration: 1,
+            scmtl: relative_improvement(stl, scmtl),
+            mcmtl: relative_improvement(stl, mcmtl),
+        });
+        session.publish_now();
+        Ok(())
+    }
+}
+
+/// The snapshot records of MCMTL's classes.
+fn class_records(fit: &crate::inference::McmtlFit) -> Vec<ClassRecord> {
+    fit.classes
+        .iter()
+        .map(|c| ClassRecord {
+            members: c.members.clone(),
+            mu: c.fit.params.mean.iter().copied().collect(),
+            sigma2: c.fit.params.noise_var,
+        })
+        .collect()
 }
 
 impl PendulumJob {
@@ -357,8 +458,41 @@ mod tests {
     }
 
     #[test]
-    fn regression_is_reported_as_unavailable() {
-        let error = job_for(Scenario::Regression).err().unwrap().to_string();
-        assert!(error.starts_with("--scenario: regression"), "{error}");
+    fn regression_job_reports_mse_per_true_class() {
+        let (mut config, _) = RunConfig {
+            scenario: Some(Scenario::Regression),
+            tasks: Some(8),
+            samples_per_task: Some(20),
+            ..RunConfig::default()
+        }
+        .validate()
+        .unwrap();
+        assert_eq!((config.tau, config.policy_iterations), (3.0, 1));
+        config.n_outer = 2;
+        config.gibbs_per_task = 5;
+        let run = || {
+            let job = job_for(Scenario::Regression).unwrap();
+            let worker = WorkerHandle::spawn(job, config.clone(), 1, std::env::temp_dir()).unwrap();
+            loop {
+                let s = worker
+                    .snapshots()
+                    .recv_timeout(Duration::from_secs(20))
+                    .expect("the regression job finishes");
+                if matches!(s.state, RunState::Done | RunState::Error) {
+                    let mut s = *s;
+                    s.elapsed_seconds = 0.0;
+                    return s;
+                }
+            }
+        };
+        let a = run();
+        assert_eq!(a.state, RunState::Done, "{:?}", a.error);
+        assert_eq!(a, run(), "a pure function of the seed");
+        let counted: usize = a.class_mse.iter().map(|c| c.tasks).sum();
+        assert_eq!(counted, 8);
+        assert!(a.class_mse.iter().all(|c| c.stl >= 0.0 && c.mcmtl >= 0.0));
+        assert_eq!(a.gibbs_trace.len(), 2 * 5 * 8);
+        assert_eq!(a.mse_improvement.len(), 1);
+        assert!(a.tasks.iter().all(|t| t.params.is_none()));
     }
 }

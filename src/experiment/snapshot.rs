@@ -73,8 +73,8 @@ pub struct TaskRecord {
     pub true_class: usize,
     /// Current MCMTL class (0-based), `None` before the first sweep.
     pub class: Option<usize>,
-    /// Physical parameters.
-    pub params: TaskParams,
+    /// Physical parameters (pendulum); `null` for regression tasks.
+    pub params: Option<TaskParams>,
     /// Posterior mean of the task's value-function weights (d = 30), empty before the first fit.
     pub weights: Vec<f64>,
 }
@@ -126,6 +126,21 @@ pub struct Improvement {
     /// `(MSE_STL − MSE_SCMTL) / MSE_STL`.
     pub scmtl: f64,
     /// `(MSE_STL − MSE_MCMTL) / MSE_STL`.
+    pub mcmtl: f64,
+}
+
+/// Mean MSE of the tasks of one true class (regression scenario, SPEC §7).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ClassMse {
+    /// True class (0-based).
+    pub class: usize,
+    /// Number of tasks of the class.
+    pub tasks: usize,
+    /// Mean MSE of STL's weights against the true weights.
+    pub stl: f64,
+    /// Same for SCMTL.
+    pub scmtl: f64,
+    /// Same for MCMTL.
     pub mcmtl: f64,
 }
 
@@ -182,6 +197,9 @@ pub struct Snapshot {
     pub balanced_steps: Vec<MethodScores>,
     /// MSE improvement per policy iteration.
     pub mse_improvement: Vec<Improvement>,
+    /// Per-class MSE (regression scenario only).
+    #[serde(default)]
+    pub class_mse: Vec<ClassMse>,
     /// Commands applied, in order.
     pub events: Vec<Event>,
     /// Finished runs so far (final balanced steps vs N).
@@ -206,6 +224,7 @@ impl Snapshot {
             gibbs_trace: Vec::new(),
             balanced_steps: Vec::new(),
             mse_improvement: Vec::new(),
+            class_mse: Vec::new(),
             events: Vec::new(),
             history,
             elapsed_seconds: 0.0,
@@ -367,7 +386,7 @@ pub(crate) mod tests {
             snapshot.tasks.push(TaskRecord {
                 true_class,
                 class: None,
-                params,
+                params: Some(params),
                 weights: vec![0.5; 3],
             });
         }

@@ -448,12 +448,12 @@ pub(crate) mod fake {
                 snapshot.tasks.push(TaskRecord {
                     true_class: m % 2,
                     class: None,
-                    params: TaskParams {
+                    params: Some(TaskParams {
                         pole_mass: 1.0,
                         pole_length: 0.5,
                         cart_mass: 6.0,
                         noise: 12.0,
-                    },
+                    }),
                     weights: Vec::new(),
                 });
             }
@@ -565,12 +565,12 @@ mod tests {
             .map(|m| TaskRecord {
                 true_class: m / 2,
                 class: None,
-                params: TaskParams {
+                params: Some(TaskParams {
                     pole_mass: 1.0,
                     pole_length: 1.0,
                     cart_mass: 1.0,
                     noise: 1.0,
-                },
+                }),
                 weights: Vec::new(),
             })
             .collect();

@@ -7,6 +7,7 @@ use ratatui::style::{Modifier, Style};
 use ratatui::text::Line;
 use ratatui::widgets::{Block, Cell, Paragraph, Row, Table};
 
+use crate::experiment::config::Scenario;
 use crate::ui::app::App;
 use crate::ui::theme::class_colour;
 
@@ -21,22 +22,28 @@ pub fn render(frame: &mut Frame, area: Rect, app: &App) {
         Layout::vertical([Constraint::Length(table_height), Constraint::Min(3)]).areas(area);
     let ari = s.ari.map_or("–".to_string(), |a| format!("{a:.2}"));
     let title = format!(" Cluster assignments · K {} · ARI {ari} ", s.class_count());
-    let header = Row::new(["task", "class", "true", "m", "l", "M_c", "η"])
-        .style(Style::new().add_modifier(Modifier::BOLD));
+    let header = match s.config.scenario {
+        Scenario::Pendulum => Row::new(["task", "class", "true", "m", "l", "M_c", "η"]),
+        Scenario::Regression => Row::new(["task", "class", "true"]),
+    }
+    .style(Style::new().add_modifier(Modifier::BOLD));
     let rows = s.tasks.iter().enumerate().map(|(m, t)| {
         let class = match t.class {
             Some(c) => Cell::from(format!("c{}", c + 1)).style(Style::new().fg(class_colour(c))),
             None => Cell::from("–"),
         };
-        Row::new(vec![
+        let mut cells = vec![
             Cell::from(format!("{m:>3}")),
             class,
             Cell::from(format!("c{}", t.true_class + 1)),
-            Cell::from(format!("{:.2}", t.params.pole_mass)),
-            Cell::from(format!("{:.2}", t.params.pole_length)),
-            Cell::from(format!("{:.2}", t.params.cart_mass)),
-            Cell::from(format!("{:.2}", t.params.noise)),
-        ])
+        ];
+        if let Some(p) = &t.params {
+            cells.extend(
+                [p.pole_mass, p.pole_length, p.cart_mass, p.noise]
+                    .map(|v| Cell::from(format!("{v:.2}"))),
+            );
+        }
+        Row::new(cells)
     });
     let widths = [
         Constraint::Length(4),

@@ -285,6 +285,33 @@ pub(crate) mod tests {
     }
 
     #[test]
+    fn regression_shows_mse_per_class_instead_of_balanced_steps() {
+        let mut snapshot = sample();
+        snapshot.config.scenario = crate::experiment::config::Scenario::Regression;
+        for task in &mut snapshot.tasks {
+            task.params = None;
+        }
+        snapshot
+            .class_mse
+            .push(crate::experiment::snapshot::ClassMse {
+                class: 0,
+                tasks: 2,
+                stl: 0.5,
+                scmtl: 0.25,
+                mcmtl: 0.125,
+            });
+        let mut app = App::new(Mode::Live);
+        app.update(Message::Snapshot(Box::new(snapshot)));
+        let screen = text(&render(&app, 100, 30)).join("\n");
+        assert!(screen.contains("MSE per true class"), "{screen}");
+        assert!(
+            screen.contains("0.5000") && screen.contains("0.1250"),
+            "{screen}"
+        );
+        assert!(!screen.contains("Balanced steps"), "{screen}");
+    }
+
+    #[test]
     fn empty_app_renders_waiting_panels() {
         let screen = text(&render(&App::new(Mode::Live), 80, 24)).join("\n");
         assert!(

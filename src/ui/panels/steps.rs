@@ -1,13 +1,15 @@
 //! Balanced-steps panel: STL, SCMTL and MCMTL per policy iteration; once runs with another
-//! N have finished, also the final balanced steps vs N (the paper's Fig. 5b, SPEC §8).
+//! N have finished, also the final balanced steps vs N (the paper's Fig. 5b, SPEC §8). In
+//! the regression scenario it gives way to the MSE of each method per true class (SPEC §7).
 
 use ratatui::Frame;
 use ratatui::layout::{Constraint, Layout, Rect};
-use ratatui::style::Style;
+use ratatui::style::{Modifier, Style};
 use ratatui::symbols::Marker;
-use ratatui::widgets::{Axis, Block, Chart, Dataset, GraphType, LegendPosition};
+use ratatui::widgets::{Axis, Block, Cell, Chart, Dataset, GraphType, LegendPosition, Row, Table};
 
-use crate::experiment::snapshot::MethodScores;
+use crate::experiment::config::Scenario;
+use crate::experiment::snapshot::{MethodScores, Snapshot};
 use crate::ui::app::App;
 use crate::ui::panels::{end_labels, labels, x_range};
 use crate::ui::theme::METHOD_COLOURS;
@@ -18,6 +20,10 @@ pub fn render(frame: &mut Frame, area: Rect, app: &App) {
         frame.render_widget(Block::bordered().title(" Balanced steps "), area);
         return;
     };
+    if s.config.scenario == Scenario::Regression {
+        render_class_mse(frame, area, s);
+        return;
+    }
     let per_iteration: Vec<(f64, &MethodScores)> = s
         .balanced_steps
         .iter()
@@ -52,6 +58,34 @@ pub fn render(frame: &mut Frame, area: Rect, app: &App) {
             iterations,
         );
     }
+}
+
+/// The per-class MSE table of the regression scenario.
+fn render_class_mse(frame: &mut Frame, area: Rect, s: &Snapshot) {
+    let header = Row::new(["class", "M", "STL", "SCMTL", "MCMTL"])
+        .style(Style::new().add_modifier(Modifier::BOLD));
+    let rows = s.class_mse.iter().map(|c| {
+        Row::new(vec![
+            Cell::from(format!("c{}", c.class + 1)),
+            Cell::from(c.tasks.to_string()),
+            Cell::from(format!("{:.4}", c.stl)),
+            Cell::from(format!("{:.4}", c.scmtl)),
+            Cell::from(format!("{:.4}", c.mcmtl)),
+        ])
+    });
+    let widths = [
+        Constraint::Length(5),
+        Constraint::Length(3),
+        Constraint::Min(6),
+        Constraint::Min(6),
+        Constraint::Min(6),
+    ];
+    frame.render_widget(
+        Table::new(rows, widths)
+            .header(header)
+            .block(Block::bordered().title(" MSE per true class ")),
+        area,
+    );
 }
 
 fn render_scores(

@@ -305,7 +305,7 @@ pub(crate) mod tests {
         let screen = text(&render(&app, 100, 30)).join("\n");
         assert!(screen.contains("MSE per true class"), "{screen}");
         assert!(
-            screen.contains("0.5000") && screen.contains("0.1250"),
+            screen.contains("0.500") && screen.contains("0.125"),
             "{screen}"
         );
         assert!(!screen.contains("Balanced steps"), "{screen}");

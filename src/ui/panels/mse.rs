@@ -2,7 +2,7 @@
 
 use ratatui::Frame;
 use ratatui::layout::{Constraint, Rect};
-use ratatui::style::Style;
+use ratatui::style::{Color, Style};
 use ratatui::symbols::Marker;
 use ratatui::widgets::{Axis, Block, Chart, Dataset, GraphType, LegendPosition};
 
@@ -29,24 +29,35 @@ pub fn render(frame: &mut Frame, area: Rect, app: &App) {
         .collect();
     let x = [1.0, s.config.policy_iterations.max(2) as f64];
     let y = bounds(scmtl.iter().chain(&mcmtl).map(|p| p.1).chain([0.0]));
-    let line = |name, data, colour| {
-        Dataset::default()
-            .name(name)
-            .marker(Marker::Braille)
-            .graph_type(GraphType::Line)
-            .style(Style::new().fg(colour))
-            .data(data)
-    };
     frame.render_widget(
         Chart::new(vec![
             line("SCMTL", &scmtl, METHOD_COLOURS[1]),
             line("MCMTL", &mcmtl, METHOD_COLOURS[2]),
         ])
         .block(block)
-        .legend_position(Some(LegendPosition::TopLeft))
+        // A lone first point sits on the left edge: keep the legend off it.
+        .legend_position(Some(if s.mse_improvement.len() < 2 {
+            LegendPosition::TopRight
+        } else {
+            LegendPosition::TopLeft
+        }))
         .hidden_legend_constraints((Constraint::Percentage(60), Constraint::Percentage(60)))
         .x_axis(Axis::default().title("k").bounds(x).labels(end_labels(x)))
         .y_axis(Axis::default().bounds(y).labels(labels(y))),
         area,
     );
+}
+
+/// One method's line; a single point is drawn as a dot (a line through it draws nothing).
+fn line<'a>(name: &'a str, data: &'a [(f64, f64)], colour: Color) -> Dataset<'a> {
+    Dataset::default()
+        .name(name)
+        .marker(Marker::Braille)
+        .graph_type(if data.len() < 2 {
+            GraphType::Scatter
+        } else {
+            GraphType::Line
+        })
+        .style(Style::new().fg(colour))
+        .data(data)
 }

@@ -62,23 +62,23 @@ pub fn render(frame: &mut Frame, area: Rect, app: &App) {
 
 /// The per-class MSE table of the regression scenario.
 fn render_class_mse(frame: &mut Frame, area: Rect, s: &Snapshot) {
-    let header = Row::new(["class", "M", "STL", "SCMTL", "MCMTL"])
+    let header = Row::new(["c", "M", "STL", "SCMTL", "MCMTL"])
         .style(Style::new().add_modifier(Modifier::BOLD));
     let rows = s.class_mse.iter().map(|c| {
         Row::new(vec![
             Cell::from(format!("c{}", c.class + 1)),
             Cell::from(c.tasks.to_string()),
-            Cell::from(format!("{:.4}", c.stl)),
-            Cell::from(format!("{:.4}", c.scmtl)),
-            Cell::from(format!("{:.4}", c.mcmtl)),
+            Cell::from(format!("{:.3}", c.stl)),
+            Cell::from(format!("{:.3}", c.scmtl)),
+            Cell::from(format!("{:.3}", c.mcmtl)),
         ])
     });
     let widths = [
-        Constraint::Length(5),
+        Constraint::Length(2),
         Constraint::Length(3),
-        Constraint::Min(6),
-        Constraint::Min(6),
-        Constraint::Min(6),
+        Constraint::Length(5),
+        Constraint::Length(5),
+        Constraint::Length(5),
     ];
     frame.render_widget(
         Table::new(rows, widths)

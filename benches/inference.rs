@@ -1,9 +1,13 @@
 //! Criterion benchmarks of the inference hot loops (issue 2): one Gibbs sweep at d = 30,
 //! M = 100, K ≈ 4; one EM iteration at d = 30, M = 100; the sweep at d ∈ {10, 30, 60}.
+//!
+//! Two sweeps are measured: "cold", from a state whose weight caches are empty, so every
+//! (task, class) predictive is computed — the O(M·K·d²) cost, as after each EM step — and
+//! "settled", the steady state of a long chain whose classes no longer change.
 
 use bmtl::inference::{GibbsState, e_step, m_step, objective};
 use bmtl::model::{Hyperprior, TaskStats};
-use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
+use criterion::{BatchSize, BenchmarkId, Criterion, criterion_group, criterion_main};
 use nalgebra::{DMatrix, DVector};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -35,23 +39,37 @@ fn prior(d: usize) -> Hyperprior {
 }
 
 fn sweep(c: &mut Criterion) {
-    let mut group = c.benchmark_group("gibbs_sweep_M100_K4");
-    for d in [10, 30, 60] {
-        let mut rng = ChaCha8Rng::seed_from_u64(d as u64);
-        let p = prior(d);
-        let (w, n, q) = observations(d, &mut rng);
-        let truth: Vec<usize> = (0..TASKS).map(|m| m % CLASSES).collect();
-        let mut state = GibbsState::new(&p, w, n, q, &truth).expect("state");
-        group.bench_with_input(BenchmarkId::from_parameter(d), &d, |b, _| {
-            b.iter(|| state.sweep(2.0, &mut rng).expect("sweep"));
-        });
-        assert!(
-            (3..=5).contains(&state.num_classes()),
-            "K drifted to {}",
-            state.num_classes()
-        );
+    for (name, settled) in [
+        ("gibbs_sweep_cold_M100_K4", false),
+        ("gibbs_sweep_settled_M100_K4", true),
+    ] {
+        let mut group = c.benchmark_group(name);
+        for d in [10, 30, 60] {
+            let mut rng = ChaCha8Rng::seed_from_u64(d as u64);
+            let p = prior(d);
+            let (w, n, q) = observations(d, &mut rng);
+            let truth: Vec<usize> = (0..TASKS).map(|m| m % CLASSES).collect();
+            let fresh = GibbsState::new(&p, w, n, q, &truth).expect("state");
+            let mut state = fresh.clone();
+            group.bench_with_input(BenchmarkId::from_parameter(d), &d, |b, _| {
+                if settled {
+                    b.iter(|| state.sweep(2.0, &mut rng).expect("sweep"));
+                } else {
+                    b.iter_batched_ref(
+                        || fresh.clone(),
+                        |s| s.sweep(2.0, &mut rng).expect("sweep"),
+                        BatchSize::SmallInput,
+                    );
+                }
+            });
+            assert!(
+                (3..=5).contains(&state.num_classes()),
+                "K drifted to {}",
+                state.num_classes()
+            );
+        }
+        group.finish();
     }
-    group.finish();
 }
 
 fn em_iteration(c: &mut Criterion) {

@@ -8,17 +8,25 @@
 //! A task is not taken out of its class to weigh its options: the predictive under its own
 //! class without it follows from the class's current factor by the matrix-determinant lemma,
 //! so a step that keeps the class (the common case once classes settle) changes nothing.
+//!
+//! Every class state carries a stamp, renewed whenever it changes, and every task caches its
+//! weights per class stamp and the distribution drawn from: once the classes settle, a step
+//! recomputes nothing and costs one uniform draw. The cache only skips recomputing values
+//! that would come out bit-identical, so results do not depend on it.
 
 use nalgebra::DVector;
 use rand::Rng;
 
 use crate::error::{Error, Result};
-use crate::math::{ln_gamma, sample_ln_weights};
+use crate::math::{Categorical, ln_gamma};
 use crate::model::{ClassSums, Hyperprior, PredictiveTerms};
 
-/// Sweeps between rebuilds of every class posterior from its sums: bounds the round-off
-/// drift of repeated rank-one up/downdates at an amortised O(K·d³/16) per sweep.
-const REFRESH_INTERVAL: usize = 16;
+/// Rank-one up/downdates of a class posterior between rebuilds from its sums: bounds the
+/// round-off drift of repeated updates at an amortised O(d³/32) per move.
+const REFRESH_AFTER_UPDATES: usize = 32;
+
+/// A stamp no class state carries: marks a cache entry as never computed.
+const NO_STAMP: u64 = u64::MAX;
 
 /// One class in the sampler: its tasks' running sums, its conjugate posterior ψ_c, and the
 /// cached task-independent parts of the two predictives a step needs (see
@@ -37,10 +45,14 @@ struct ClassState {
     own_base: f64,
     /// `ln Γ(α' − n/2)` for the last n seen.
     memo_own: (f64, f64),
+    /// Unique per state of the class: renewed on every change.
+    stamp: u64,
+    /// Up/downdates since the posterior was last rebuilt from the sums.
+    updates: usize,
 }
 
 impl ClassState {
-    fn new(sums: ClassSums, posterior: Hyperprior) -> Self {
+    fn new(sums: ClassSums, posterior: Hyperprior, stamp: u64) -> Self {
         let terms = PredictiveTerms::new(&posterior);
         let mut state = ClassState {
             sums,
@@ -50,13 +62,16 @@ impl ClassState {
             memo_join: (f64::NAN, f64::NAN),
             own_base: f64::NAN,
             memo_own: (f64::NAN, f64::NAN),
+            stamp,
+            updates: 0,
         };
-        state.recache();
+        state.recache(stamp);
         state
     }
 
-    /// Recomputes the cached terms after `posterior` changed.
-    fn recache(&mut self) {
+    /// Recomputes the cached terms after `posterior` changed, under a new stamp.
+    fn recache(&mut self, stamp: u64) {
+        self.stamp = stamp;
         let post = &self.posterior;
         self.terms = PredictiveTerms::new(post);
         let count = self.sums.count as f64;
@@ -81,6 +96,32 @@ impl ClassState {
         self.memo_join.1
     }
 
+    /// The weight `ln M_{−m,c} + ln p(ŵ_m, R_m | ψ_{c,−m})` of a task with observations
+    /// `(w, n, q)`, inside the class if `own` (see [`GibbsState::ln_weights`]); `None` if the
+    /// in-place downdate is non-positive through round-off.
+    fn weight(&mut self, own: bool, w: &[f64], n: f64, q: f64, scratch: &mut [f64]) -> Option<f64> {
+        let post = &self.posterior;
+        let s = post
+            .scale_factor()
+            .mahalanobis_sq(w, post.mean().as_slice(), scratch);
+        if !own {
+            let lg = self.ln_gamma_join(n);
+            return Some(self.ln_count + self.terms.ln_predictive(s, n, q, lg));
+        }
+        if self.sums.count == 1 {
+            return Some(f64::NEG_INFINITY);
+        }
+        let k_full = post.strength();
+        let ratio = 1.0 - k_full / (k_full - 1.0) * s;
+        if ratio.is_nan() || ratio <= 0.0 {
+            return None;
+        }
+        let shape = post.shape() - n / 2.0;
+        let rate = post.rate() - q / 2.0;
+        let dof = post.dof() - 1.0;
+        Some(self.own_base + dof / 2.0 * ratio.ln() - self.ln_gamma_own(n) + shape * rate.ln())
+    }
+
     fn ln_gamma_own(&mut self, n: f64) -> f64 {
         if self.memo_own.0 != n {
             self.memo_own = (n, ln_gamma(self.posterior.shape() - n / 2.0));
@@ -102,8 +143,19 @@ pub struct GibbsState<'a> {
     assignment: Vec<Option<usize>>,
     classes: Vec<ClassState>,
     scratch: Vec<f64>,
-    ln_weights: Vec<f64>,
-    sweeps_since_refresh: usize,
+    caches: Vec<TaskCache>,
+    next_stamp: u64,
+}
+
+/// One task's cached weights: `weights[c]` is valid while class c carries `stamps[c]`;
+/// the last entry is the new-class weight under `tau`; `dist` is drawn from when valid.
+#[derive(Debug, Clone, Default)]
+struct TaskCache {
+    stamps: Vec<u64>,
+    weights: Vec<f64>,
+    tau: f64,
+    dist: Categorical,
+    dist_valid: bool,
 }
 
 impl<'a> GibbsState<'a> {
@@ -144,8 +196,8 @@ impl<'a> GibbsState<'a> {
             assignment: vec![None; m],
             classes: Vec::new(),
             scratch,
-            ln_weights: Vec::new(),
-            sweeps_since_refresh: 0,
+            caches: vec![TaskCache::default(); m],
+            next_stamp: 0,
         };
         let labels = canonical_labels(assignment);
         let k = labels.iter().copied().max().map_or(0, |v| v + 1);
@@ -156,9 +208,30 @@ impl<'a> GibbsState<'a> {
         }
         for s in sums {
             let posterior = prior.posterior(&s)?;
-            state.classes.push(ClassState::new(s, posterior));
+            let stamp = state.stamp();
+            state.classes.push(ClassState::new(s, posterior, stamp));
         }
         Ok(state)
+    }
+
+    /// A fresh stamp.
+    fn stamp(&mut self) -> u64 {
+        self.next_stamp += 1;
+        self.next_stamp
+    }
+
+    /// After an up/downdate of class `c`: rebuild from the sums if the update failed or
+    /// enough updates accumulated, then renew the cached terms and the stamp.
+    fn after_update(&mut self, c: usize, updated: bool) -> Result<()> {
+        let stamp = self.stamp();
+        let class = &mut self.classes[c];
+        class.updates += 1;
+        if !updated || class.updates >= REFRESH_AFTER_UPDATES {
+            class.posterior = self.prior.posterior(&class.sums)?;
+            class.updates = 0;
+        }
+        class.recache(stamp);
+        Ok(())
     }
 
     /// K, the number of non-empty classes.
@@ -209,33 +282,28 @@ impl<'a> GibbsState<'a> {
         let (w, n, q) = (&self.weights[m], self.samples[m], self.residuals[m]);
         let class = &mut self.classes[c];
         class.sums.remove(w, n, q);
-        if class.posterior.remove_task(w, n, q).is_err() {
-            class.posterior = self.prior.posterior(&class.sums)?;
-        }
-        class.recache();
-        Ok(())
+        let updated = class.posterior.remove_task(w, n, q).is_ok();
+        self.after_update(c, updated)
     }
 
     /// Puts the removed task `m` into class `c`, or into a new class for `None` (O(d²)).
     pub fn insert(&mut self, m: usize, class: Option<usize>) -> Result<()> {
-        let (w, n, q) = (&self.weights[m], self.samples[m], self.residuals[m]);
         let c = match class {
             Some(c) => c,
             None => {
                 let empty = ClassSums::empty(self.prior.dim());
+                let stamp = self.stamp();
                 self.classes
-                    .push(ClassState::new(empty, self.prior.clone()));
+                    .push(ClassState::new(empty, self.prior.clone(), stamp));
                 self.classes.len() - 1
             }
         };
+        let (w, n, q) = (&self.weights[m], self.samples[m], self.residuals[m]);
         let state = &mut self.classes[c];
         state.sums.add(w, n, q);
-        if state.posterior.add_task(w, n, q).is_err() {
-            state.posterior = self.prior.posterior(&state.sums)?;
-        }
-        state.recache();
+        let updated = state.posterior.add_task(w, n, q).is_ok();
         self.assignment[m] = Some(c);
-        Ok(())
+        self.after_update(c, updated)
     }
 
     /// The unnormalised log-probabilities of task `m` joining each class (current labels),
@@ -254,55 +322,58 @@ impl<'a> GibbsState<'a> {
     /// A class holding only `m` gets `−∞`: leaving it empty is the "new" option. Returns
     /// `None` if round-off makes `r` non-positive (the caller then removes `m` explicitly).
     pub fn ln_weights(&mut self, m: usize, tau: f64) -> Option<&[f64]> {
-        self.ln_weights.clear();
+        self.update_weights(m, tau)?;
+        Some(&self.caches[m].weights)
+    }
+
+    /// Brings task `m`'s cached weights up to date; `Some(true)` if any entry changed.
+    fn update_weights(&mut self, m: usize, tau: f64) -> Option<bool> {
+        let k = self.classes.len();
         let own = self.assignment[m];
         let (w, n, q) = (
             self.weights[m].as_slice(),
             self.samples[m],
             self.residuals[m],
         );
+        let cache = &mut self.caches[m];
+        let mut changed = cache.stamps.len() != k || cache.tau != tau;
+        cache.stamps.resize(k, NO_STAMP);
+        cache.weights.resize(k + 1, f64::NAN);
         for (c, class) in self.classes.iter_mut().enumerate() {
-            let post = &class.posterior;
-            let s =
-                post.scale_factor()
-                    .mahalanobis_sq(w, post.mean().as_slice(), &mut self.scratch);
-            let weight = if own != Some(c) {
-                let lg = class.ln_gamma_join(n);
-                class.ln_count + class.terms.ln_predictive(s, n, q, lg)
-            } else if class.sums.count == 1 {
-                f64::NEG_INFINITY
-            } else {
-                let k_full = post.strength();
-                let ratio = 1.0 - k_full / (k_full - 1.0) * s;
-                if ratio.is_nan() || ratio <= 0.0 {
-                    return None;
-                }
-                let shape = post.shape() - n / 2.0;
-                let rate = post.rate() - q / 2.0;
-                let dof = post.dof() - 1.0;
-                class.own_base + dof / 2.0 * ratio.ln() - class.ln_gamma_own(n) + shape * rate.ln()
-            };
-            self.ln_weights.push(weight);
+            if cache.stamps[c] != class.stamp {
+                cache.stamps[c] = NO_STAMP;
+                cache.weights[c] = class.weight(own == Some(c), w, n, q, &mut self.scratch)?;
+                cache.stamps[c] = class.stamp;
+                changed = true;
+            }
         }
-        self.ln_weights.push(tau.ln() + self.ln_new[m]);
-        Some(&self.ln_weights)
+        cache.weights[k] = tau.ln() + self.ln_new[m];
+        cache.tau = tau;
+        if changed {
+            cache.dist_valid = false;
+        }
+        Some(changed)
     }
 
     /// One Gibbs update of `c_m`.
     pub fn step(&mut self, m: usize, tau: f64, rng: &mut impl Rng) -> Result<()> {
-        if self.ln_weights(m, tau).is_none() {
+        if self.update_weights(m, tau).is_none() {
             self.remove(m)?;
+            if self.update_weights(m, tau).is_none() {
+                return Err(Error::non_finite(format!("Gibbs weights of task {m}")));
+            }
         }
         let own = self.assignment[m];
-        let weights = match self.ln_weights(m, tau) {
-            Some(w) => w,
-            None => return Err(Error::non_finite(format!("Gibbs weights of task {m}"))),
-        };
-        if weights.iter().any(|v| v.is_nan()) {
-            return Err(Error::non_finite(format!("Gibbs weights of task {m}")));
+        let cache = &mut self.caches[m];
+        if !cache.dist_valid {
+            if cache.weights.iter().any(|v| v.is_nan()) {
+                return Err(Error::non_finite(format!("Gibbs weights of task {m}")));
+            }
+            cache.dist.fill(&cache.weights);
+            cache.dist_valid = true;
         }
-        let k = weights.len() - 1;
-        let choice = sample_ln_weights(weights, rng);
+        let k = cache.weights.len() - 1;
+        let choice = cache.dist.sample(rng);
         let singleton = own.is_some_and(|c| self.classes[c].sums.count == 1);
         let stays = own == Some(choice) || (choice == k && singleton);
         if stays {
@@ -324,20 +395,6 @@ impl<'a> GibbsState<'a> {
         for m in 0..self.weights.len() {
             self.step(m, tau, rng)?;
         }
-        self.sweeps_since_refresh += 1;
-        if self.sweeps_since_refresh >= REFRESH_INTERVAL {
-            self.refresh()?;
-        }
-        Ok(())
-    }
-
-    /// Rebuilds every class posterior from its sums (removes accumulated round-off).
-    pub fn refresh(&mut self) -> Result<()> {
-        for class in &mut self.classes {
-            class.posterior = self.prior.posterior(&class.sums)?;
-            class.recache();
-        }
-        self.sweeps_since_refresh = 0;
         Ok(())
     }
 

@@ -6,6 +6,6 @@ mod sampling;
 mod spd;
 mod special;
 
-pub use sampling::{ln_sum_exp, sample_ln_weights};
+pub use sampling::{Categorical, ln_sum_exp, sample_ln_weights};
 pub use spd::{SpdFactor, pseudo_inverse_sym, symmetrize};
 pub use special::{ln_gamma, ln_multigamma};

@@ -11,24 +11,42 @@ pub fn ln_sum_exp(xs: &[f64]) -> f64 {
     max + xs.iter().map(|x| (x - max).exp()).sum::<f64>().ln()
 }
 
-/// Draws index `i` with probability `exp(w_i) / Σ exp(w_j)`.
-///
-/// Entries of `−∞` have probability zero. The caller guarantees at least one finite weight.
-pub fn sample_ln_weights(ln_weights: &[f64], rng: &mut impl Rng) -> usize {
-    let max = ln_weights.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-    let total: f64 = ln_weights.iter().map(|w| (w - max).exp()).sum();
-    let mut u = rng.random::<f64>() * total;
-    for (i, w) in ln_weights.iter().enumerate() {
-        u -= (w - max).exp();
-        if u < 0.0 {
-            return i;
+/// A discrete distribution built from unnormalised log-weights, kept for repeated draws:
+/// the cumulative sums of `exp(w_i − max w)`.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Categorical {
+    cumulative: Vec<f64>,
+}
+
+impl Categorical {
+    /// Rebuilds the distribution from `ln_weights` in place (reusing the buffer). Entries of
+    /// `−∞` get probability zero; the caller guarantees at least one finite weight.
+    pub fn fill(&mut self, ln_weights: &[f64]) {
+        let max = ln_weights.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        self.cumulative.clear();
+        let mut total = 0.0;
+        for w in ln_weights {
+            total += (w - max).exp();
+            self.cumulative.push(total);
         }
     }
-    // Round-off left u ≥ 0: return the last index with positive weight.
-    ln_weights
-        .iter()
-        .rposition(|w| (w - max).exp() > 0.0)
-        .unwrap_or(0)
+
+    /// Draws index `i` with probability `exp(w_i) / Σ exp(w_j)`, from one uniform.
+    pub fn sample(&self, rng: &mut impl Rng) -> usize {
+        let total = self.cumulative.last().copied().unwrap_or(0.0);
+        let u = rng.random::<f64>() * total;
+        self.cumulative
+            .iter()
+            .position(|&c| u < c)
+            .unwrap_or(self.cumulative.len().saturating_sub(1))
+    }
+}
+
+/// Draws index `i` with probability `exp(w_i) / Σ exp(w_j)` (see [`Categorical`]).
+pub fn sample_ln_weights(ln_weights: &[f64], rng: &mut impl Rng) -> usize {
+    let mut dist = Categorical::default();
+    dist.fill(ln_weights);
+    dist.sample(rng)
 }
 
 #[cfg(test)]

@@ -54,13 +54,13 @@ pub struct RegressionArgs {
     /// Which experiment(s) to run.
     #[arg(long, value_enum, default_value_t = ExperimentChoice::All)]
     pub experiment: ExperimentChoice,
-    /// Independent runs per cell [default: 100, or 8 with --quick].
+    /// Independent runs per cell [default: 100, or 10 with --quick].
     #[arg(long)]
     pub runs: Option<usize>,
     /// Samples per task N, comma-separated [default: 20,30,40,60,100, or 20,100 with --quick].
     #[arg(long, value_delimiter = ',')]
     pub grid_n: Option<Vec<usize>>,
-    /// Tasks M, comma-separated [default: 20,40,60,80,100, or 20,60 with --quick].
+    /// Tasks M, comma-separated [default: 20,40,60,80,100, or 20,40 with --quick].
     #[arg(long, value_delimiter = ',')]
     pub grid_m: Option<Vec<usize>>,
     /// Training tasks M of E3, comma-separated [default: 4,8,16,24,32, or 4,16,32 with --quick].
@@ -183,12 +183,12 @@ impl RegressionArgs {
     /// Resolves defaults (full or `--quick`), reads the classes, validates everything.
     pub fn plan(&self) -> Result<RegressionPlan> {
         let quick = self.quick;
-        let runs = self.runs.unwrap_or(if quick { 8 } else { 100 });
+        let runs = self.runs.unwrap_or(if quick { 10 } else { 100 });
         if runs == 0 {
             return Err(Error::invalid("--runs", "must be ≥ 1"));
         }
         let (n_default, m_default, t_default): (&[usize], &[usize], &[usize]) = if quick {
-            (&[20, 100], &[20, 60], &[4, 16, 32])
+            (&[20, 100], &[20, 40], &[4, 16, 32])
         } else {
             (
                 &[20, 30, 40, 60, 100],

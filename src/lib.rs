@@ -14,10 +14,12 @@
 //! it, and inference consumes nothing else.
 
 pub mod benchmark;
+pub mod env;
 pub mod error;
 pub mod experiment;
 pub mod inference;
 pub mod math;
 pub mod model;
+pub mod rl;
 
 pub use error::{Error, Result};

@@ -1,13 +1,14 @@
 //! `bmtl-tui` — the command line of bmtl: `fit` runs STL, SCMTL or MCMTL on tasks read
-//! from JSON; `reproduce regression` runs the paper's regression benchmark. Parsing and exit
-//! codes live here; the work is in the `bmtl` library.
+//! from JSON; `reproduce` runs the paper's experiments. Parsing and exit codes live here;
+//! the work is in the `bmtl` library.
 
 use std::io::Read;
 use std::process::ExitCode;
 
 use bmtl::Error;
 use bmtl::experiment::fit::{FitInput, Method, run_fit};
-use bmtl::experiment::regression::{RegressionArgs, reproduce};
+use bmtl::experiment::pendulum::{self, PendulumArgs};
+use bmtl::experiment::regression::{self, RegressionArgs};
 use bmtl::inference::{EmSettings, InitialAssignment, McmtlSettings};
 use clap::{Args, Parser, Subcommand, ValueEnum};
 
@@ -23,7 +24,7 @@ struct Cli {
 enum Command {
     /// Fit STL, SCMTL or MCMTL to tasks read from JSON; write the result as JSON on stdout.
     Fit(FitArgs),
-    /// Reproduce an experiment of the paper: Markdown tables on stdout, files with --out.
+    /// Reproduce an experiment of the paper.
     #[command(subcommand)]
     Reproduce(Reproduce),
 }
@@ -32,6 +33,8 @@ enum Command {
 enum Reproduce {
     /// The regression benchmark (paper §6.1): experiments E1, E2, E3.
     Regression(RegressionArgs),
+    /// Inverted pendulum, paper Fig. 5b/5c (SPEC §8).
+    Pendulum(PendulumArgs),
 }
 
 /// Flags of `bmtl-tui fit`.
@@ -143,19 +146,29 @@ fn fit(args: &FitArgs) -> Result<String, Failure> {
     })
 }
 
+fn reproduce_pendulum(args: &PendulumArgs) -> Result<String, Failure> {
+    let config = args.validate()?;
+    let report = pendulum::reproduce(&config)?;
+    if let Some(dir) = &args.out {
+        report.write(dir)?;
+    }
+    Ok(report.markdown())
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match &cli.command {
         Command::Fit(args) => fit(args),
-        // `reproduce` prints its own tables; nothing is left to print here.
-        Command::Reproduce(Reproduce::Regression(args)) => reproduce(args)
+        Command::Reproduce(Reproduce::Pendulum(args)) => reproduce_pendulum(args),
+        // `reproduce regression` prints its tables as it finishes; nothing is left to print.
+        Command::Reproduce(Reproduce::Regression(args)) => regression::reproduce(args)
             .map(|_| String::new())
             .map_err(Failure::from),
     };
     match result {
-        Ok(json) => {
-            if !json.is_empty() {
-                println!("{json}");
+        Ok(text) => {
+            if !text.is_empty() {
+                println!("{}", text.trim_end());
             }
             ExitCode::SUCCESS
         }

@@ -5,9 +5,9 @@
 //! Every run is a pure function of the configuration and its seed (derived from `--seed` and
 //! the run index), so the results do not depend on `--threads`.
 
-use std::collections::BTreeMap;
+use std::collections::BTreeSet;
 use std::fmt::Write as _;
-use std::io::{IsTerminal, Write as _};
+use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -313,7 +313,8 @@ pub fn run_cell(
         }
     }
     let truth: Vec<usize> = tasks.iter().map(|t| t.class).collect();
-    let fit = mcmtl_fit.ok_or_else(|| Error::non_finite("MCMTL fit missing"))?;
+    // Method::ALL includes MCMTL, whose result always carries its last fit.
+    let fit = mcmtl_fit.ok_or_else(|| Error::invalid("method", "MCMTL returned no fit"))?;
     let mut distinct = truth.clone();
     distinct.sort_unstable();
     distinct.dedup();
@@ -574,13 +575,12 @@ impl PendulumReport {
             s,
             "## MCMTL classes (last policy-iteration step) and log joint of fixed partitions (step 1)\n\nLast three columns: diagnostic with n = rank(C) instead of N (not what MCMTL uses); Σq is the one-class residual sum (β0 = 0.75).\n\n| M | N | true classes | K found | ARI | ln p(one class) | ln p(true) | ln p(singletons) | runs with true > one | Σq | ln p(one), n=rank | ln p(true), n=rank |\n|---|---|---|---|---|---|---|---|---|---|---|---|"
         );
-        let mut cells: BTreeMap<(usize, usize), ()> = BTreeMap::new();
-        for r in &self.runs {
-            for cell in &r.cells {
-                cells.insert((cell.tasks, cell.samples), ());
-            }
-        }
-        for &(m, n) in cells.keys() {
+        let cells: BTreeSet<(usize, usize)> = self
+            .runs
+            .iter()
+            .flat_map(|r| r.cells.iter().map(|c| (c.tasks, c.samples)))
+            .collect();
+        for &(m, n) in &cells {
             let f = |g: &dyn Fn(&CellResult) -> f64| MeanSe::of(&self.cell_values(m, n, g)).mean;
             let wins = self
                 .cell_values(m, n, |c| {
@@ -661,7 +661,6 @@ impl PendulumReport {
             std::fs::write(dir.join("fig5c.csv"), c).map_err(io)?;
         }
         std::fs::write(dir.join("cells.csv"), cells).map_err(io)?;
-        let _ = std::io::stdout().flush();
         Ok(())
     }
 }

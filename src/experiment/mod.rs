@@ -1,5 +1,12 @@
-//! Experiments on top of the library: configuration → validated settings, runners (sync,
-//! parallel over independent runs), and report types.
+//! Experiments and jobs on top of the library: raw configs → validated settings, runners
+//! (synchronous, parallel over independent runs), and the serialisable inputs, outputs and
+//! reports of the command line.
+//!
+//! - [`fit`] — `bmtl-tui fit`: STL, SCMTL or MCMTL on tasks read from JSON.
+//! - [`regression`] — the regression benchmark of the paper's §6.1 (`reproduce regression`).
+//! - [`pendulum`] — multi-task policy iteration on pendulum tasks, §6.2 (`reproduce pendulum`).
 
+pub mod fit;
 pub mod metrics;
 pub mod pendulum;
+pub mod regression;

@@ -7,6 +7,5 @@
 //! - [`pendulum`] — multi-task policy iteration on pendulum tasks, §6.2 (`reproduce pendulum`).
 
 pub mod fit;
-pub mod metrics;
 pub mod pendulum;
 pub mod regression;

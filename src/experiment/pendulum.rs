@@ -16,9 +16,9 @@ use std::time::Instant;
 use rand::Rng;
 use serde::{Deserialize, Serialize};
 
+use crate::benchmark::{MeanSe, adjusted_rand_index};
 use crate::env::{TaskClasses, default_classes};
 use crate::error::{Error, Result};
-use crate::experiment::metrics::adjusted_rand_index;
 use crate::inference::{GibbsState, NoObserver, mcmtl_with_assignment};
 use crate::model::TaskStats;
 use crate::rl::{
@@ -241,31 +241,6 @@ pub struct RunResult {
     pub cells: Vec<CellResult>,
 }
 
-/// Mean and standard error over runs.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct MeanSe {
-    /// Mean.
-    pub mean: f64,
-    /// Standard error `sd/√R` (0 for one run).
-    pub se: f64,
-}
-
-impl MeanSe {
-    fn of(values: &[f64]) -> Self {
-        let n = values.len() as f64;
-        let mean = values.iter().sum::<f64>() / n;
-        let var = if values.len() > 1 {
-            values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1.0)
-        } else {
-            0.0
-        };
-        MeanSe {
-            mean,
-            se: (var / n).sqrt(),
-        }
-    }
-}
-
 /// Everything a reproduction produced.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct PendulumReport {
@@ -323,7 +298,7 @@ pub fn run_cell(
         samples: tasks[0].samples.len(),
         balanced,
         mcmtl_classes: fit.classes.len(),
-        mcmtl_ari: adjusted_rand_index(&fit.assignment, &truth),
+        mcmtl_ari: adjusted_rand_index(&fit.assignment, &truth)?,
         true_classes: distinct.len(),
         log_joint: partition_log_joints(tasks, settings, seed, &truth)?,
     })

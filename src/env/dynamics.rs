@@ -50,6 +50,7 @@ impl PendulumParams {
 /// ```
 ///
 /// The denominator is positive for every valid parameter set, since `α m < 1`.
+#[inline]
 pub fn derivative(params: &PendulumParams, state: Vector2<f64>, force: f64) -> Vector2<f64> {
     let (theta, omega) = (state.x, state.y);
     let (m, l) = (params.pole_mass, params.pole_length);
@@ -67,6 +68,7 @@ pub fn derivative(params: &PendulumParams, state: Vector2<f64>, force: f64) -> V
 ///
 /// `k1 = f(s)`, `k2 = f(s + h k1/2)`, `k3 = f(s + h k2/2)`, `k4 = f(s + h k3)`,
 /// `s' = s + h (k1 + 2 k2 + 2 k3 + k4)/6`, `h = 0.1 s`, `f` = [`derivative`] at fixed `u`.
+#[inline]
 pub fn rk4_step(params: &PendulumParams, state: Vector2<f64>, force: f64) -> Vector2<f64> {
     let h = STEP_SECONDS;
     let k1 = derivative(params, state, force);
@@ -77,6 +79,7 @@ pub fn rk4_step(params: &PendulumParams, state: Vector2<f64>, force: f64) -> Vec
 }
 
 /// Whether a state has failed: `|θ| > π/2`.
+#[inline]
 pub fn has_failed(state: Vector2<f64>) -> bool {
     state.x.abs() > FAILURE_ANGLE
 }

@@ -39,6 +39,7 @@ pub type StateBlock = [f64; BLOCK_LEN];
 ///
 /// `exp(−‖s − c‖²/2) = exp(−(θ − c_θ)²/2) · exp(−(θ̇ − c_θ̇)²/2)`: 6 exponentials for the
 /// 9 RBFs (SPEC §8).
+#[inline]
 pub fn state_block(state: Vector2<f64>) -> StateBlock {
     let angle = ANGLE_CENTRES.map(|c| (-(state.x - c).powi(2) / 2.0).exp());
     let velocity = VELOCITY_CENTRES.map(|c| (-(state.y - c).powi(2) / 2.0).exp());

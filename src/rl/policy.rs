@@ -33,6 +33,7 @@ impl GreedyPolicy {
     }
 
     /// `Q(s, a) = φ(s, a)ᵀ w` for the three actions, from the state block of s.
+    #[inline]
     pub fn q_values(&self, block: &StateBlock) -> [f64; N_ACTIONS] {
         std::array::from_fn(|a| {
             let w = &self.weights[BLOCK_LEN * a..BLOCK_LEN * (a + 1)];
@@ -41,6 +42,7 @@ impl GreedyPolicy {
     }
 
     /// `argmax_a Q(s, a)`, ties to the lowest index.
+    #[inline]
     pub fn action(&self, block: &StateBlock) -> usize {
         let q = self.q_values(block);
         let mut best = 0;

@@ -15,7 +15,6 @@ pub mod config;
 pub mod fit;
 pub mod headless;
 pub mod jobs;
-pub mod metrics;
 pub mod pendulum;
 pub mod regression;
 pub mod snapshot;

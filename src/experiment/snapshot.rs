@@ -10,7 +10,7 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 
 use crate::experiment::config::JobConfig;
-use crate::experiment::metrics::adjusted_rand_index;
+use crate::benchmark::adjusted_rand_index;
 use crate::experiment::worker::Command;
 
 /// Version of the JSON layout; [`load`] rejects any other.
@@ -237,7 +237,7 @@ impl Snapshot {
             task.class = Some(class);
         }
         let truth: Vec<usize> = self.tasks.iter().map(|t| t.true_class).collect();
-        self.ari = Some(adjusted_rand_index(&truth, assignment));
+        self.ari = adjusted_rand_index(&truth, assignment).ok();
     }
 
     /// Number of classes K found (distinct current classes).

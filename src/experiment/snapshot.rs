@@ -9,8 +9,8 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
-use crate::experiment::config::JobConfig;
 use crate::benchmark::adjusted_rand_index;
+use crate::experiment::config::JobConfig;
 use crate::experiment::worker::Command;
 
 /// Version of the JSON layout; [`load`] rejects any other.

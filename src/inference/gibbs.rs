@@ -49,29 +49,40 @@ struct ClassState {
     stamp: u64,
     /// Up/downdates since the posterior was last rebuilt from the sums.
     updates: usize,
+    /// The class's terms of the log joint: `ln Γ(M_c)` and `ln p(data_c | ψ0)`.
+    ln_gamma_count: f64,
+    ln_evidence: f64,
 }
 
 impl ClassState {
-    fn new(sums: ClassSums, posterior: Hyperprior, stamp: u64) -> Self {
-        let terms = PredictiveTerms::new(&posterior);
+    fn new(sums: ClassSums, posterior: Hyperprior, stamp: u64, prior: &Hyperprior) -> Self {
         let mut state = ClassState {
+            terms: PredictiveTerms::new(&posterior),
             sums,
             posterior,
-            terms,
-            ln_count: 0.0,
+            ln_count: f64::NAN,
             memo_join: (f64::NAN, f64::NAN),
             own_base: f64::NAN,
             memo_own: (f64::NAN, f64::NAN),
             stamp,
             updates: 0,
+            ln_gamma_count: f64::NAN,
+            ln_evidence: f64::NAN,
         };
-        state.recache(stamp);
+        state.recache(stamp, prior);
         state
     }
 
     /// Recomputes the cached terms after `posterior` changed, under a new stamp.
-    fn recache(&mut self, stamp: u64) {
+    fn recache(&mut self, stamp: u64, prior: &Hyperprior) {
         self.stamp = stamp;
+        self.ln_gamma_count = ln_gamma(self.sums.count as f64);
+        self.ln_evidence = prior.ln_evidence(
+            self.sums.count,
+            self.posterior.scale_factor().ln_det(),
+            self.posterior.shape(),
+            self.posterior.rate(),
+        );
         let post = &self.posterior;
         self.terms = PredictiveTerms::new(post);
         let count = self.sums.count as f64;
@@ -209,7 +220,9 @@ impl<'a> GibbsState<'a> {
         for s in sums {
             let posterior = prior.posterior(&s)?;
             let stamp = state.stamp();
-            state.classes.push(ClassState::new(s, posterior, stamp));
+            state
+                .classes
+                .push(ClassState::new(s, posterior, stamp, prior));
         }
         Ok(state)
     }
@@ -230,7 +243,7 @@ impl<'a> GibbsState<'a> {
             class.posterior = self.prior.posterior(&class.sums)?;
             class.updates = 0;
         }
-        class.recache(stamp);
+        class.recache(stamp, self.prior);
         Ok(())
     }
 
@@ -293,8 +306,12 @@ impl<'a> GibbsState<'a> {
             None => {
                 let empty = ClassSums::empty(self.prior.dim());
                 let stamp = self.stamp();
-                self.classes
-                    .push(ClassState::new(empty, self.prior.clone(), stamp));
+                self.classes.push(ClassState::new(
+                    empty,
+                    self.prior.clone(),
+                    stamp,
+                    self.prior,
+                ));
                 self.classes.len() - 1
             }
         };
@@ -404,24 +421,8 @@ impl<'a> GibbsState<'a> {
         let m = self.weights.len() as f64;
         let k = self.classes.len() as f64;
         let crp = k * tau.ln() + ln_gamma(tau) - ln_gamma(tau + m)
-            + self
-                .classes
-                .iter()
-                .map(|c| ln_gamma(c.sums.count as f64))
-                .sum::<f64>();
-        crp + self
-            .classes
-            .iter()
-            .map(|c| {
-                let post = &c.posterior;
-                self.prior.ln_evidence(
-                    c.sums.count,
-                    post.scale_factor().ln_det(),
-                    post.shape(),
-                    post.rate(),
-                )
-            })
-            .sum::<f64>()
+            + self.classes.iter().map(|c| c.ln_gamma_count).sum::<f64>();
+        crp + self.classes.iter().map(|c| c.ln_evidence).sum::<f64>()
     }
 }
 

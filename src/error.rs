@@ -35,6 +35,15 @@ pub enum Error {
     Invalid(InvalidSetting),
     /// The run was cancelled by its observer.
     Cancelled,
+    /// Reading or writing a file or stream failed.
+    Io {
+        /// The file, directory or stream (`stdout`, `stdin`).
+        path: String,
+        /// The operating system's description of the failure.
+        source: String,
+    },
+    /// A bug: an invariant of bmtl itself was broken (a worker thread panicked, say).
+    Internal(String),
 }
 
 /// The crate's result type.
@@ -52,6 +61,22 @@ impl Error {
     /// An [`Error::Numerical`] for a matrix that is not SPD.
     pub fn not_spd(what: impl Into<String>) -> Self {
         Error::Numerical(NumericalError::NotPositiveDefinite { what: what.into() })
+    }
+
+    /// An [`Error::Io`] for `path`.
+    pub fn io(path: impl std::fmt::Display, source: &std::io::Error) -> Self {
+        Error::Io {
+            path: path.to_string(),
+            source: source.to_string(),
+        }
+    }
+
+    /// The exit code of the command line: 2 for bad input, 1 for every other failure.
+    pub fn exit_code(&self) -> u8 {
+        match self {
+            Error::Invalid(_) => 2,
+            _ => 1,
+        }
     }
 
     /// An [`Error::Numerical`] for a non-finite value.
@@ -74,6 +99,8 @@ impl fmt::Display for Error {
             }
             Error::Invalid(InvalidSetting { field, problem }) => write!(f, "{field}: {problem}"),
             Error::Cancelled => write!(f, "cancelled"),
+            Error::Io { path, source } => write!(f, "{path}: {source}"),
+            Error::Internal(what) => write!(f, "internal error (a bug in bmtl): {what}"),
         }
     }
 }

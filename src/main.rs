@@ -8,14 +8,14 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use bmtl::Error;
-use bmtl::experiment::config::{RunConfig, Scenario};
-use bmtl::experiment::fit::{FitInput, Method, run_fit};
-use bmtl::experiment::headless::{run_headless, summary};
+use bmtl::experiment::dashboard::config::{RunConfig, Scenario};
+use bmtl::experiment::dashboard::headless::{run_headless, summary};
+use bmtl::experiment::dashboard::snapshot::{self, RunState};
+use bmtl::experiment::dashboard::worker::WorkerHandle;
+use bmtl::experiment::fit::{FitInput, run_fit};
 use bmtl::experiment::pendulum::{self, PendulumArgs};
 use bmtl::experiment::regression::{self, RegressionArgs};
-use bmtl::experiment::snapshot::{self, RunState};
-use bmtl::experiment::worker::WorkerHandle;
-use bmtl::inference::{EmSettings, InitialAssignment, McmtlSettings};
+use bmtl::inference::{EmSettings, InitialAssignment, McmtlSettings, Method};
 use clap::{Args, Parser, Subcommand, ValueEnum};
 
 /// Bayesian multi-task reinforcement learning (Lazaric & Ghavamzadeh, ICML 2010).
@@ -240,7 +240,7 @@ fn dashboard(args: &DashboardArgs) -> Result<String, Failure> {
             args.out_dir.display()
         )));
     }
-    let job = bmtl::experiment::jobs::job_for(config.scenario)?;
+    let job = bmtl::experiment::dashboard::jobs::job_for(config.scenario)?;
     if args.headless {
         let outcome = run_headless(job, config, seed, &args.out_dir, &mut std::io::stderr())
             .map_err(|e| Failure {

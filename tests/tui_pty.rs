@@ -9,8 +9,8 @@ use std::process::{Command, Stdio};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
-use bmtl::experiment::snapshot::{self, RunState};
-use bmtl::experiment::worker::Command as WorkerCommand;
+use bmtl::experiment::dashboard::protocol::Command as WorkerCommand;
+use bmtl::experiment::dashboard::snapshot::{self, RunState};
 
 const BIN: &str = env!("CARGO_BIN_EXE_bmtl-tui");
 

@@ -11,20 +11,10 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
-use crate::inference::{ClassFit, GibbsTraceEntry, McmtlSettings, NoObserver, mcmtl, scmtl, stl};
+use crate::inference::{
+    ClassFit, GibbsTraceEntry, McmtlSettings, Method, NoObserver, mcmtl, scmtl, stl,
+};
 use crate::model::{Hyperprior, HyperpriorConfig, NoiseModel, TaskStats, Transitions};
-
-/// Which learner `fit` runs.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Method {
-    /// Each task alone.
-    Stl,
-    /// One shared class.
-    Scmtl,
-    /// A Dirichlet-process mixture of classes.
-    Mcmtl,
-}
 
 /// The raw JSON input of `fit`.
 #[derive(Debug, Clone, Deserialize)]

@@ -5,17 +5,12 @@
 //! - [`fit`] — `bmtl-tui fit`: STL, SCMTL or MCMTL on tasks read from JSON.
 //! - [`regression`] — the regression benchmark of the paper's §6.1 (`reproduce regression`).
 //! - [`pendulum`] — multi-task policy iteration on pendulum tasks, §6.2 (`reproduce pendulum`).
-//! - [`config`], [`snapshot`], [`worker`], [`jobs`], [`headless`] — the dashboard's settings,
-//!   cumulative snapshot (serde), worker thread with its command / snapshot channels, jobs,
-//!   and the `--headless` runner.
+//! - [`dashboard`] — the dashboard's settings, UI ↔ worker protocol, cumulative snapshot
+//!   (serde), worker thread with its channels, jobs, and the `--headless` runner.
 //!
 //! Only this layer knows threads and channels; it knows nothing about ratatui.
 
-pub mod config;
+pub mod dashboard;
 pub mod fit;
-pub mod headless;
-pub mod jobs;
 pub mod pendulum;
 pub mod regression;
-pub mod snapshot;
-pub mod worker;

@@ -8,6 +8,7 @@
 mod em;
 mod gibbs;
 mod mcmtl;
+mod method;
 mod transfer;
 
 pub use em::{ClassFit, EmReport, EmSettings, e_step, fit_class, m_step, objective, scmtl, stl};
@@ -16,4 +17,5 @@ pub use mcmtl::{
     Directive, GibbsTraceEntry, InitialAssignment, McmtlClass, McmtlFit, McmtlObserver,
     McmtlSettings, NoObserver, SweepInfo, mcmtl, mcmtl_with_assignment,
 };
+pub use method::{Method, scmtl_means, stl_means};
 pub use transfer::{TransferFit, transfer_mcmtl, transfer_scmtl};

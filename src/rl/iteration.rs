@@ -5,7 +5,6 @@
 //! Synchronous: a caller observes each step through an [`IterationObserver`] and MCMTL's
 //! sweeps through a [`McmtlObserver`]; either may cancel.
 
-use std::fmt;
 use std::ops::ControlFlow;
 
 use nalgebra::DVector;
@@ -13,41 +12,17 @@ use serde::{Deserialize, Serialize};
 
 use crate::env::{PendulumParams, TaskClasses};
 use crate::error::{Error, Result};
-use crate::inference::{EmSettings, McmtlFit, McmtlObserver, McmtlSettings, mcmtl, scmtl, stl};
+use crate::inference::{
+    EmSettings, McmtlFit, McmtlObserver, McmtlSettings, Method, mcmtl, scmtl_means, stl_means,
+};
 use crate::model::{Hyperprior, TaskStats};
+use crate::rl::evaluate::{EvaluationSettings, balanced_steps};
 use crate::rl::features::FEATURE_DIM;
 use crate::rl::lstd::{lstd_moments, next_actions};
 use crate::rl::mse::{MseReference, MseReport};
 use crate::rl::policy::{GreedyPolicy, Policy};
 use crate::rl::samples::{Transition, collect_samples};
 use crate::rl::streams::{Purpose, stream_rng};
-
-/// The learner used in each evaluation step.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Method {
-    /// Single-task learning: EM on each task alone.
-    Stl,
-    /// One shared class (EM, SPEC §4).
-    Scmtl,
-    /// Dirichlet-process classes (SPEC §5).
-    Mcmtl,
-}
-
-impl Method {
-    /// The three methods in table order.
-    pub const ALL: [Method; 3] = [Method::Stl, Method::Scmtl, Method::Mcmtl];
-}
-
-impl fmt::Display for Method {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(match self {
-            Method::Stl => "STL",
-            Method::Scmtl => "SCMTL",
-            Method::Mcmtl => "MCMTL",
-        })
-    }
-}
 
 /// One pendulum task: its parameters, true class and fixed training samples.
 #[derive(Debug, Clone)]
@@ -191,13 +166,192 @@ pub struct PolicyIterationResult {
     pub last_mcmtl: Option<McmtlFit>,
 }
 
-/// Runs policy iteration over all tasks with one method.
+/// Policy iteration of one method over all tasks, one step at a time: the one loop that
+/// `reproduce pendulum`, the dashboard and [`policy_iteration`] all step through.
 ///
 /// Step 1 evaluates the random policy (`a'` from each task's [`Purpose::RandomNextActions`]
 /// stream), step k ≥ 2 the greedy policy of step k − 1. MCMTL's sampler in step k uses the
-/// stream `(seed, k, Purpose::Mcmtl)`. With `references` (one per task), each step also
-/// reports the MSE against reference LSTD weights under the same policy, for the method and
-/// for STL on the same statistics.
+/// stream `(seed, k, Purpose::Mcmtl)`, so a run is a pure function of tasks, settings and
+/// seed, whoever drives it.
+#[derive(Debug, Clone)]
+pub struct PolicyIteration<'t> {
+    tasks: &'t [PendulumTask],
+    method: Method,
+    seed: u64,
+    policies: Vec<Policy>,
+    completed: usize,
+}
+
+/// The outcome of one policy-iteration step.
+#[derive(Debug, Clone)]
+pub struct Step {
+    /// The method that evaluated.
+    pub method: Method,
+    /// Step number, from 1.
+    pub iteration: usize,
+    /// The `lstd` statistics the step evaluated, one per task.
+    pub stats: Vec<TaskStats>,
+    /// The policies the step evaluated, one per task.
+    pub evaluated: Vec<Policy>,
+    /// ŵ_m of every task after the evaluation.
+    pub weights: Vec<DVector<f64>>,
+    /// Number of classes: M for STL, 1 for SCMTL, K found by MCMTL.
+    pub classes: usize,
+    /// MCMTL's fit (`None` for STL/SCMTL).
+    pub mcmtl: Option<McmtlFit>,
+}
+
+impl<'t> PolicyIteration<'t> {
+    /// Starts policy iteration of `method` on `tasks` (at least one) from the random policy.
+    pub fn new(tasks: &'t [PendulumTask], method: Method, seed: u64) -> Result<Self> {
+        if tasks.is_empty() {
+            return Err(Error::invalid("tasks", "need at least one task"));
+        }
+        Ok(PolicyIteration {
+            tasks,
+            method,
+            seed,
+            policies: vec![Policy::Random; tasks.len()],
+            completed: 0,
+        })
+    }
+
+    /// The method.
+    pub fn method(&self) -> Method {
+        self.method
+    }
+
+    /// Steps completed so far.
+    pub fn completed(&self) -> usize {
+        self.completed
+    }
+
+    /// The current policies: random before the first step, then greedy on the last step's
+    /// Q-functions.
+    pub fn policies(&self) -> &[Policy] {
+        &self.policies
+    }
+
+    /// Evaluates the current policies with `settings` (which may change between steps: the
+    /// dashboard's τ) and moves to the greedy policies of the result.
+    pub fn step(
+        &mut self,
+        settings: &PolicyIterationSettings,
+        mcmtl_observer: &mut impl McmtlObserver,
+    ) -> Result<Step> {
+        settings.validate()?;
+        let iteration = self.completed + 1;
+        let stats = self
+            .tasks
+            .iter()
+            .zip(&self.policies)
+            .enumerate()
+            .map(|(m, (task, policy))| task_stats(task, policy, self.seed, m, settings.gamma))
+            .collect::<Result<Vec<TaskStats>>>()?;
+        let (weights, classes, fit) = match self.method {
+            Method::Stl => (
+                stl_means(&stats, &settings.prior, &settings.em)?,
+                self.tasks.len(),
+                None,
+            ),
+            Method::Scmtl => (scmtl_means(&stats, &settings.prior, &settings.em)?, 1, None),
+            Method::Mcmtl => {
+                let mut rng = stream_rng(self.seed, iteration as u64, Purpose::Mcmtl);
+                let fit = mcmtl(
+                    &stats,
+                    &settings.prior,
+                    &settings.mcmtl,
+                    &mut rng,
+                    mcmtl_observer,
+                )?;
+                (fit.weights(), fit.classes.len(), Some(fit))
+            }
+        };
+        let greedy = weights
+            .iter()
+            .map(|w| GreedyPolicy::new(w).map(Policy::Greedy))
+            .collect::<Result<Vec<_>>>()?;
+        let evaluated = std::mem::replace(&mut self.policies, greedy);
+        self.completed = iteration;
+        Ok(Step {
+            method: self.method,
+            iteration,
+            stats,
+            evaluated,
+            weights,
+            classes,
+            mcmtl: fit,
+        })
+    }
+
+    /// Balanced steps of each task's current policy, averaged over tasks (docs/model.md
+    /// §8); task m's episodes use its [`Purpose::Evaluation`] stream, so every method
+    /// meets the same start states. The random policy before the first step scores 0.
+    pub fn mean_balanced_steps(&self, evaluation: &EvaluationSettings) -> f64 {
+        let total: f64 = self
+            .tasks
+            .iter()
+            .zip(&self.policies)
+            .enumerate()
+            .map(|(m, (task, policy))| match policy {
+                Policy::Greedy(greedy) => {
+                    let mut rng = stream_rng(self.seed, m as u64, Purpose::Evaluation);
+                    balanced_steps(&task.params, greedy, evaluation, &mut rng)
+                }
+                Policy::Random => 0.0,
+            })
+            .sum();
+        total / self.tasks.len() as f64
+    }
+}
+
+impl Step {
+    /// The MSE of this step's weights and of STL's on the same statistics against the
+    /// reference LSTD weights of the evaluated policies (docs/model.md §8).
+    ///
+    /// # Formula
+    ///
+    /// `improvement = (Σ_m MSE_STL,m − Σ_m MSE_method,m) / Σ_m MSE_STL,m`; the reported MSEs
+    /// are the task means.
+    pub fn mse(
+        &self,
+        references: &[MseReference],
+        settings: &PolicyIterationSettings,
+    ) -> Result<MseReport> {
+        if references.len() != self.weights.len() {
+            return Err(Error::invalid(
+                "references",
+                format!(
+                    "{} references for {} tasks",
+                    references.len(),
+                    self.weights.len()
+                ),
+            ));
+        }
+        let stl = match self.method {
+            Method::Stl => None,
+            _ => Some(stl_means(&self.stats, &settings.prior, &settings.em)?),
+        };
+        let stl = stl.as_ref().unwrap_or(&self.weights);
+        let (mut method_mse, mut stl_mse) = (0.0, 0.0);
+        for (m, reference) in references.iter().enumerate() {
+            let w_ref = reference.reference_weights(&self.evaluated[m], settings.gamma)?;
+            method_mse += reference.mse(&self.weights[m], &w_ref);
+            stl_mse += reference.mse(&stl[m], &w_ref);
+        }
+        let count = references.len() as f64;
+        Ok(MseReport {
+            method: method_mse / count,
+            stl: stl_mse / count,
+            improvement: (stl_mse - method_mse) / stl_mse,
+        })
+    }
+}
+
+/// Runs all `settings.iterations` steps of [`PolicyIteration`] with one method.
+///
+/// With `references` (one per task), each step also reports the MSE against reference LSTD
+/// weights under the same policy, for the method and for STL on the same statistics.
 pub fn policy_iteration(
     tasks: &[PendulumTask],
     method: Method,
@@ -207,93 +361,44 @@ pub fn policy_iteration(
     observer: &mut impl IterationObserver,
     mcmtl_observer: &mut impl McmtlObserver,
 ) -> Result<PolicyIterationResult> {
-    settings.validate()?;
-    if tasks.is_empty() {
-        return Err(Error::invalid("tasks", "need at least one task"));
-    }
-    if let Some(refs) = references
-        && refs.len() != tasks.len()
-    {
-        return Err(Error::invalid(
-            "references",
-            format!("{} references for {} tasks", refs.len(), tasks.len()),
-        ));
-    }
-    let mut policies: Vec<Policy> = vec![Policy::Random; tasks.len()];
+    let mut run = PolicyIteration::new(tasks, method, seed)?;
     let mut summaries = Vec::with_capacity(settings.iterations);
-    let mut weights = Vec::new();
-    let mut last_mcmtl = None;
-    for iteration in 1..=settings.iterations {
-        let stats = tasks
-            .iter()
-            .zip(&policies)
-            .enumerate()
-            .map(|(m, (task, policy))| task_stats(task, policy, seed, m, settings.gamma))
-            .collect::<Result<Vec<TaskStats>>>()?;
-        let (new_weights, classes) = match method {
-            Method::Stl => (stl_weights(&stats, settings)?, tasks.len()),
-            Method::Scmtl => {
-                let fit = scmtl(&stats, &settings.prior, &settings.em)?;
-                (fit.tasks.into_iter().map(|t| t.mean).collect(), 1)
-            }
-            Method::Mcmtl => {
-                let mut rng = stream_rng(seed, iteration as u64, Purpose::Mcmtl);
-                let fit = mcmtl(
-                    &stats,
-                    &settings.prior,
-                    &settings.mcmtl,
-                    &mut rng,
-                    mcmtl_observer,
-                )?;
-                let w = fit.weights();
-                let k = fit.classes.len();
-                last_mcmtl = Some(fit);
-                (w, k)
-            }
-        };
-        weights = new_weights;
-        let mse = match references {
-            Some(refs) => Some(mse_report(
-                &stats, &weights, method, &policies, refs, settings,
-            )?),
-            None => None,
-        };
+    let mut last = None;
+    for _ in 0..settings.iterations {
+        let step = run.step(settings, mcmtl_observer)?;
+        let mse = references.map(|r| step.mse(r, settings)).transpose()?;
         let report = IterationReport {
-            iteration,
+            iteration: step.iteration,
             iterations: settings.iterations,
             method,
-            weights: &weights,
-            assignment: last_mcmtl
-                .as_ref()
-                .filter(|_| method == Method::Mcmtl)
-                .map(|f| f.assignment.as_slice()),
+            weights: &step.weights,
+            assignment: step.mcmtl.as_ref().map(|f| f.assignment.as_slice()),
             mse,
         };
         if observer.on_iteration(&report).is_break() {
             return Err(Error::Cancelled);
         }
         summaries.push(IterationSummary {
-            iteration,
-            classes,
+            iteration: step.iteration,
+            classes: step.classes,
             mse,
         });
-        policies = weights
-            .iter()
-            .map(|w| GreedyPolicy::new(w).map(Policy::Greedy))
-            .collect::<Result<_>>()?;
+        last = Some(step);
     }
-    let policies = policies
-        .into_iter()
+    let last = last.ok_or_else(|| Error::invalid("iterations", "must be ≥ 1"))?;
+    let policies = run
+        .policies()
+        .iter()
         .filter_map(|p| match p {
-            Policy::Greedy(g) => Some(g),
+            Policy::Greedy(g) => Some(*g),
             Policy::Random => None,
         })
         .collect();
     Ok(PolicyIterationResult {
-        weights,
+        weights: last.weights,
         policies,
         summaries,
-        last_mcmtl,
+        last_mcmtl: last.mcmtl,
     })
 }
 
@@ -310,43 +415,6 @@ pub fn task_stats(
     let mut rng = stream_rng(seed, m as u64, Purpose::RandomNextActions);
     let next = next_actions(&task.samples, policy, &mut rng);
     lstd_moments(&task.samples, &next, gamma)?.stats()
-}
-
-fn stl_weights(
-    stats: &[TaskStats],
-    settings: &PolicyIterationSettings,
-) -> Result<Vec<DVector<f64>>> {
-    Ok(stl(stats, &settings.prior, &settings.em)?
-        .into_iter()
-        .map(|mut fit| fit.tasks.swap_remove(0).mean)
-        .collect())
-}
-
-fn mse_report(
-    stats: &[TaskStats],
-    weights: &[DVector<f64>],
-    method: Method,
-    policies: &[Policy],
-    refs: &[MseReference],
-    settings: &PolicyIterationSettings,
-) -> Result<MseReport> {
-    let stl_w = match method {
-        Method::Stl => weights.to_vec(),
-        _ => stl_weights(stats, settings)?,
-    };
-    let (mut method_mse, mut stl_mse) = (0.0, 0.0);
-    for (m, reference) in refs.iter().enumerate() {
-        let w_ref = reference.reference_weights(&policies[m], settings.gamma)?;
-        method_mse += reference.mse(&weights[m], &w_ref);
-        stl_mse += reference.mse(&stl_w[m], &w_ref);
-    }
-    let count = refs.len() as f64;
-    let (method_mse, stl_mse) = (method_mse / count, stl_mse / count);
-    Ok(MseReport {
-        method: method_mse,
-        stl: stl_mse,
-        improvement: (stl_mse - method_mse) / stl_mse,
-    })
 }
 
 #[cfg(test)]

@@ -13,13 +13,15 @@ mod policy;
 mod samples;
 mod streams;
 
+pub use crate::inference::Method;
 pub use evaluate::{EvaluationSettings, balanced_steps};
 pub use features::{
     BLOCK_LEN, FEATURE_DIM, N_RBF, RBF_CENTRES, StateBlock, feature_vector, state_block,
 };
 pub use iteration::{
-    IterationObserver, IterationReport, IterationSummary, Method, NoIterationObserver,
-    PendulumTask, PolicyIterationResult, PolicyIterationSettings, policy_iteration, task_stats,
+    IterationObserver, IterationReport, IterationSummary, NoIterationObserver, PendulumTask,
+    PolicyIteration, PolicyIterationResult, PolicyIterationSettings, Step, policy_iteration,
+    task_stats,
 };
 pub use lstd::{DISCOUNT, lstd_moments, lstd_weights, next_actions};
 pub use mse::{MseReference, MseReport, MseSettings};

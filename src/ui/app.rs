@@ -3,9 +3,9 @@
 
 use crossterm::event::KeyEvent;
 
-use crate::experiment::config::{SAMPLES_RANGE, TAU_RANGE};
-use crate::experiment::snapshot::{Event, RunState, Snapshot};
-use crate::experiment::worker::Command;
+use crate::experiment::dashboard::config::{SAMPLES_RANGE, TAU_RANGE};
+use crate::experiment::dashboard::protocol::Command;
+use crate::experiment::dashboard::snapshot::{Event, RunState, Snapshot};
 use crate::ui::keys::{self, Action, MIN_SAMPLES, SAMPLES_STEP, TAU_FACTOR};
 
 /// Where the dashboard's data comes from.
@@ -250,7 +250,7 @@ impl App {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::experiment::snapshot::tests::sample;
+    use crate::experiment::dashboard::snapshot::tests::sample;
     use crossterm::event::{KeyCode, KeyModifiers};
 
     fn key(c: char) -> Message {

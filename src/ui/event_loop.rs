@@ -9,8 +9,8 @@ use crossterm::event::{Event, KeyEventKind};
 use ratatui::Terminal;
 use ratatui::backend::Backend;
 
-use crate::experiment::snapshot::Snapshot;
-use crate::experiment::worker::WorkerHandle;
+use crate::experiment::dashboard::snapshot::Snapshot;
+use crate::experiment::dashboard::worker::WorkerHandle;
 use crate::ui::app::{App, Effect, Message};
 use crate::ui::panels;
 
@@ -93,7 +93,7 @@ pub fn run<B: Backend>(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::experiment::snapshot::tests::sample;
+    use crate::experiment::dashboard::snapshot::tests::sample;
     use crate::ui::app::Mode;
     use crate::ui::panels::tests::text;
     use crossterm::event::{KeyCode, KeyEvent, KeyModifiers};

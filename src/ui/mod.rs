@@ -13,8 +13,8 @@ pub mod theme;
 
 use std::io;
 
-use crate::experiment::snapshot::Snapshot;
-use crate::experiment::worker::WorkerHandle;
+use crate::experiment::dashboard::snapshot::Snapshot;
+use crate::experiment::dashboard::worker::WorkerHandle;
 use app::{App, Message, Mode};
 
 /// Opens the dashboard on a running worker until the user quits.

@@ -7,7 +7,7 @@ use ratatui::style::{Modifier, Style};
 use ratatui::text::Line;
 use ratatui::widgets::{Block, Cell, Paragraph, Row, Table};
 
-use crate::experiment::config::Scenario;
+use crate::experiment::dashboard::config::Scenario;
 use crate::ui::app::App;
 use crate::ui::theme::class_colour;
 

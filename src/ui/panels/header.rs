@@ -24,7 +24,7 @@ pub fn render(frame: &mut Frame, area: Rect, app: &App) {
         return;
     };
     let mut state = s.state.label().to_string();
-    if app.pause_requested && s.state == crate::experiment::snapshot::RunState::Running {
+    if app.pause_requested && s.state == crate::experiment::dashboard::snapshot::RunState::Running {
         state.push_str(" (pausing)");
     }
     let first = Line::from(vec![

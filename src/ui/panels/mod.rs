@@ -14,7 +14,7 @@ use ratatui::layout::{Constraint, Layout, Rect};
 use ratatui::style::{Color, Style};
 use ratatui::widgets::{Block, Clear, Paragraph, Wrap};
 
-use crate::experiment::snapshot::RunState;
+use crate::experiment::dashboard::snapshot::RunState;
 use crate::ui::app::App;
 use crate::ui::keys;
 
@@ -144,8 +144,8 @@ fn compact(v: f64) -> String {
 #[cfg(test)]
 pub(crate) mod tests {
     use super::*;
-    use crate::experiment::snapshot::tests::sample;
-    use crate::experiment::snapshot::{Improvement, MethodScores, TraceEntry};
+    use crate::experiment::dashboard::snapshot::tests::sample;
+    use crate::experiment::dashboard::snapshot::{Improvement, MethodScores, TraceEntry};
     use crate::ui::app::{Message, Mode};
     use ratatui::Terminal;
     use ratatui::backend::TestBackend;
@@ -273,7 +273,7 @@ pub(crate) mod tests {
             "{screen}"
         );
         let mut failed = sample();
-        failed.state = crate::experiment::snapshot::RunState::Error;
+        failed.state = crate::experiment::dashboard::snapshot::RunState::Error;
         failed.error = Some("numerical error: Λ is not SPD".into());
         let mut app = App::new(Mode::Live);
         app.update(Message::Snapshot(Box::new(failed)));
@@ -287,13 +287,13 @@ pub(crate) mod tests {
     #[test]
     fn regression_shows_mse_per_class_instead_of_balanced_steps() {
         let mut snapshot = sample();
-        snapshot.config.scenario = crate::experiment::config::Scenario::Regression;
+        snapshot.config.scenario = crate::experiment::dashboard::config::Scenario::Regression;
         for task in &mut snapshot.tasks {
             task.params = None;
         }
         snapshot
             .class_mse
-            .push(crate::experiment::snapshot::ClassMse {
+            .push(crate::experiment::dashboard::snapshot::ClassMse {
                 class: 0,
                 tasks: 2,
                 stl: 0.5,

@@ -8,8 +8,8 @@ use ratatui::style::{Modifier, Style};
 use ratatui::symbols::Marker;
 use ratatui::widgets::{Axis, Block, Cell, Chart, Dataset, GraphType, LegendPosition, Row, Table};
 
-use crate::experiment::config::Scenario;
-use crate::experiment::snapshot::{MethodScores, Snapshot};
+use crate::experiment::dashboard::config::Scenario;
+use crate::experiment::dashboard::snapshot::{MethodScores, Snapshot};
 use crate::ui::app::App;
 use crate::ui::panels::{end_labels, labels, x_range};
 use crate::ui::theme::METHOD_COLOURS;

@@ -11,31 +11,13 @@ use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
 use crossbeam_channel::{Receiver, Sender, TryRecvError, TrySendError};
-use serde::{Deserialize, Serialize};
 
-use crate::experiment::config::{JobConfig, check_samples, check_tau};
-use crate::experiment::snapshot::{self, Event, HistoryEntry, RunState, Snapshot, TraceEntry};
+use crate::experiment::dashboard::config::{JobConfig, check_samples, check_tau};
+use crate::experiment::dashboard::protocol::Command;
+use crate::experiment::dashboard::snapshot::{
+    self, Event, HistoryEntry, RunState, Snapshot, TraceEntry,
+};
 use crate::inference::{Directive, McmtlObserver, SweepInfo};
-
-/// What the UI asks of the worker.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Command {
-    /// Stop computing at the next sweep boundary.
-    Pause,
-    /// Continue after [`Command::Pause`].
-    Resume,
-    /// Set the DP concentration τ from the next sweep on.
-    SetTau(f64),
-    /// Restart policy iteration on the same tasks with N samples per task (keeps history).
-    SetSamples(usize),
-    /// Write the current snapshot to the output directory.
-    Export,
-    /// Start over with the next seed.
-    Restart,
-    /// Stop the worker.
-    Quit,
-}
 
 /// Why a job stopped before finishing.
 #[derive(Debug, Clone, PartialEq)]
@@ -133,7 +115,7 @@ impl Session {
     }
 
     /// Applies the pending commands at a Gibbs-sweep boundary: blocks while paused, logs
-    /// every command with [`crate::experiment::snapshot::Progress::gibbs_sweep`], publishes.
+    /// every command with [`crate::experiment::dashboard::snapshot::Progress::gibbs_sweep`], publishes.
     pub fn sweep_boundary(&mut self) -> Result<Control, Stop> {
         let mut control = Control::Continue;
         let mut paused_at: Option<Instant> = None;
@@ -426,7 +408,7 @@ fn fail(session: &mut Session, message: String) -> Stop {
 #[cfg(test)]
 pub(crate) mod fake {
     use super::*;
-    use crate::experiment::snapshot::{MethodScores, TaskParams, TaskRecord};
+    use crate::experiment::dashboard::snapshot::{MethodScores, TaskParams, TaskRecord};
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
 
@@ -508,8 +490,8 @@ pub(crate) mod fake {
 mod tests {
     use super::fake::{FakeJob, fast};
     use super::*;
-    use crate::experiment::config::RunConfig;
-    use crate::experiment::snapshot::{TaskParams, TaskRecord};
+    use crate::experiment::dashboard::config::RunConfig;
+    use crate::experiment::dashboard::snapshot::{TaskParams, TaskRecord};
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
 

@@ -4,9 +4,9 @@
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
-use crate::experiment::config::JobConfig;
-use crate::experiment::snapshot::{self, RunState, Snapshot};
-use crate::experiment::worker::{Job, WorkerHandle};
+use crate::experiment::dashboard::config::JobConfig;
+use crate::experiment::dashboard::snapshot::{self, RunState, Snapshot};
+use crate::experiment::dashboard::worker::{Job, WorkerHandle};
 
 /// The end of a headless run.
 #[derive(Debug)]
@@ -99,8 +99,8 @@ pub fn summary(s: &Snapshot) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::experiment::config::RunConfig;
-    use crate::experiment::worker::fake::fast;
+    use crate::experiment::dashboard::config::RunConfig;
+    use crate::experiment::dashboard::worker::fake::fast;
 
     #[test]
     fn headless_run_reports_progress_and_exports_the_final_snapshot() {

@@ -10,8 +10,8 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 
 use crate::benchmark::adjusted_rand_index;
-use crate::experiment::config::JobConfig;
-use crate::experiment::worker::Command;
+use crate::experiment::dashboard::config::JobConfig;
+use crate::experiment::dashboard::protocol::Command;
 
 /// Version of the JSON layout; [`load`] rejects any other.
 pub const SCHEMA_VERSION: u32 = 1;
@@ -370,7 +370,7 @@ pub fn load(path: &Path) -> Result<Snapshot, SnapshotError> {
 #[cfg(test)]
 pub(crate) mod tests {
     use super::*;
-    use crate::experiment::config::RunConfig;
+    use crate::experiment::dashboard::config::RunConfig;
 
     /// A small snapshot with two tasks, one class, one of everything.
     pub(crate) fn sample() -> Snapshot {

@@ -1,0 +1,194 @@
+//! The dashboard's jobs: [`PendulumJob`] (policy iteration with the three learners side by
+//! side, docs/model.md §8) and [`RegressionJob`] (the benchmark of docs/model.md §7 fitted
+//! once), and what they share.
+
+mod pendulum;
+mod regression;
+
+pub use pendulum::PendulumJob;
+pub use regression::RegressionJob;
+
+use crate::error::Result;
+use crate::experiment::dashboard::config::Scenario;
+use crate::experiment::dashboard::snapshot::ClassRecord;
+use crate::experiment::dashboard::worker::Job;
+
+/// The job of a scenario; errors name `--scenario` and what is available.
+pub fn job_for(scenario: Scenario) -> Result<Box<dyn Job>> {
+    match scenario {
+        Scenario::Pendulum => Ok(Box::new(PendulumJob::paper())),
+        Scenario::Regression => Ok(Box::new(RegressionJob { test_points: 1000 })),
+    }
+}
+
+/// The snapshot records of MCMTL's classes.
+pub(super) fn class_records(fit: &crate::inference::McmtlFit) -> Vec<ClassRecord> {
+    fit.classes
+        .iter()
+        .map(|c| ClassRecord {
+            members: c.members.clone(),
+            mu: c.fit.params.mean.iter().copied().collect(),
+            sigma2: c.fit.params.noise_var,
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::experiment::dashboard::config::RunConfig;
+    use crate::experiment::dashboard::protocol::Command;
+    use crate::experiment::dashboard::snapshot::{RunState, Snapshot};
+    use crate::experiment::dashboard::worker::WorkerHandle;
+    use crate::rl::{EvaluationSettings, MseSettings};
+    use std::time::Duration;
+
+    fn small_job() -> PendulumJob {
+        PendulumJob {
+            evaluation: EvaluationSettings {
+                episodes: 2,
+                max_steps: 100,
+            },
+            mse: MseSettings {
+                reference_samples: 300,
+                test_states: 20,
+            },
+        }
+    }
+
+    fn run(seed: u64, commands: &[Command]) -> Snapshot {
+        let (mut config, _) = RunConfig {
+            tasks: Some(3),
+            samples_per_task: Some(60),
+            ..RunConfig::default()
+        }
+        .validate()
+        .unwrap();
+        config.policy_iterations = 2;
+        config.n_outer = 1;
+        config.gibbs_per_task = 2;
+        let worker =
+            WorkerHandle::spawn(Box::new(small_job()), config, seed, std::env::temp_dir()).unwrap();
+        for command in commands {
+            worker.send(command.clone());
+        }
+        loop {
+            let snapshot = worker
+                .snapshots()
+                .recv_timeout(Duration::from_secs(20))
+                .expect("the small job finishes");
+            if matches!(snapshot.state, RunState::Done | RunState::Error) {
+                let mut snapshot = *snapshot;
+                snapshot.elapsed_seconds = 0.0;
+                return snapshot;
+            }
+        }
+    }
+
+    #[test]
+    fn pendulum_job_is_a_pure_function_of_its_seed() {
+        let a = run(4, &[]);
+        assert_eq!(a.state, RunState::Done, "{:?}", a.error);
+        assert_eq!(a, run(4, &[]));
+        assert_eq!(a.balanced_steps.len(), 2);
+        assert_eq!(a.mse_improvement.len(), 2);
+        // 2 policy iterations × 1 outer × gibbs_per_task 2 × M 3 sweeps.
+        assert_eq!(a.gibbs_trace.len(), 12);
+        assert!(
+            a.tasks
+                .iter()
+                .all(|t| t.class.is_some() && t.weights.len() == 30)
+        );
+        assert!(
+            a.balanced_steps
+                .iter()
+                .all(|b| (0.0..=100.0).contains(&b.mcmtl))
+        );
+        assert_ne!(a.tasks, run(5, &[]).tasks);
+    }
+
+    #[test]
+    fn tau_set_before_the_first_sweep_is_used_and_logged() {
+        let a = run(4, &[Command::SetTau(7.0)]);
+        assert_eq!(a.config.tau, 7.0);
+        assert_eq!(a.events[0].command, Command::SetTau(7.0));
+        assert_eq!(a.events[0].sweep, 0);
+    }
+
+    #[test]
+    fn a_new_sample_count_reruns_the_same_tasks_and_keeps_history() {
+        let (mut config, _) = RunConfig {
+            tasks: Some(3),
+            samples_per_task: Some(60),
+            ..RunConfig::default()
+        }
+        .validate()
+        .unwrap();
+        config.policy_iterations = 1;
+        config.n_outer = 1;
+        config.gibbs_per_task = 1;
+        let worker =
+            WorkerHandle::spawn(Box::new(small_job()), config, 2, std::env::temp_dir()).unwrap();
+        let wait_done = |n: usize| loop {
+            let s = worker
+                .snapshots()
+                .recv_timeout(Duration::from_secs(20))
+                .expect("the small job finishes");
+            if s.state == RunState::Done && s.config.samples_per_task == n {
+                return *s;
+            }
+        };
+        let first = wait_done(60);
+        worker.send(Command::SetSamples(110));
+        let second = wait_done(110);
+        let params = |s: &Snapshot| {
+            s.tasks
+                .iter()
+                .map(|t| (t.true_class, t.params))
+                .collect::<Vec<_>>()
+        };
+        assert_eq!(params(&first), params(&second), "same tasks for every N");
+        let ns: Vec<usize> = second.history.iter().map(|h| h.samples_per_task).collect();
+        assert_eq!(ns, [60, 110]);
+        assert_eq!(second.events[0].command, Command::SetSamples(110));
+    }
+
+    #[test]
+    fn regression_job_reports_mse_per_true_class() {
+        let (mut config, _) = RunConfig {
+            scenario: Some(Scenario::Regression),
+            tasks: Some(8),
+            samples_per_task: Some(20),
+            ..RunConfig::default()
+        }
+        .validate()
+        .unwrap();
+        assert_eq!((config.tau, config.policy_iterations), (3.0, 1));
+        config.n_outer = 2;
+        config.gibbs_per_task = 5;
+        let run = || {
+            let job = job_for(Scenario::Regression).unwrap();
+            let worker = WorkerHandle::spawn(job, config.clone(), 1, std::env::temp_dir()).unwrap();
+            loop {
+                let s = worker
+                    .snapshots()
+                    .recv_timeout(Duration::from_secs(20))
+                    .expect("the regression job finishes");
+                if matches!(s.state, RunState::Done | RunState::Error) {
+                    let mut s = *s;
+                    s.elapsed_seconds = 0.0;
+                    return s;
+                }
+            }
+        };
+        let a = run();
+        assert_eq!(a.state, RunState::Done, "{:?}", a.error);
+        assert_eq!(a, run(), "a pure function of the seed");
+        let counted: usize = a.class_mse.iter().map(|c| c.tasks).sum();
+        assert_eq!(counted, 8);
+        assert!(a.class_mse.iter().all(|c| c.stl >= 0.0 && c.mcmtl >= 0.0));
+        assert_eq!(a.gibbs_trace.len(), 2 * 5 * 8);
+        assert_eq!(a.mse_improvement.len(), 1);
+        assert!(a.tasks.iter().all(|t| t.params.is_none()));
+    }
+}

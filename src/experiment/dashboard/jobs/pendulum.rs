@@ -1,0 +1,130 @@
+//! [`PendulumJob`]: M pendulum tasks from the classes of docs/model.md §8, policy iteration
+//! in which every step evaluates STL, SCMTL and MCMTL side by side on the same samples, with
+//! balanced steps and the MSE improvement over STL after every step.
+
+use crate::env::default_classes;
+use crate::error::Error;
+use crate::experiment::dashboard::jobs::class_records;
+use crate::experiment::dashboard::snapshot::{Improvement, MethodScores, TaskParams, TaskRecord};
+use crate::experiment::dashboard::worker::{Job, Session, SessionObserver, Stop};
+use crate::inference::{EmSettings, McmtlSettings, Method, NoObserver};
+use crate::rl::{
+    EvaluationSettings, MseReference, MseSettings, PendulumTask, PolicyIteration,
+    PolicyIterationSettings,
+};
+
+/// Policy iteration on pendulum tasks with the three learners side by side.
+#[derive(Debug, Clone)]
+pub struct PendulumJob {
+    /// Balanced-steps evaluation (paper: 30 episodes of at most 3000 steps).
+    pub evaluation: EvaluationSettings,
+    /// Reference sample and test set of the MSE (SPEC §8: 20 000 transitions).
+    pub mse: MseSettings,
+}
+
+impl PendulumJob {
+    /// The paper's evaluation and the SPEC §8 MSE reference.
+    pub fn paper() -> Self {
+        PendulumJob {
+            evaluation: EvaluationSettings::default(),
+            mse: MseSettings::default(),
+        }
+    }
+}
+
+impl Job for PendulumJob {
+    fn run(&mut self, session: &mut Session) -> std::result::Result<(), Stop> {
+        let seed = session.seed();
+        let config = session.config().clone();
+        let prior = config.hyperprior.validate()?;
+        let classes = default_classes();
+        // Task m's parameters and samples come from its own streams: the same tasks for
+        // every N, and the first N samples are shared by every larger N (SPEC §9).
+        let tasks: Vec<PendulumTask> = (0..config.tasks)
+            .map(|m| PendulumTask::draw(&classes, seed, m as u64, config.samples_per_task))
+            .collect();
+        session.snapshot_mut().tasks = tasks
+            .iter()
+            .map(|t| TaskRecord {
+                true_class: t.class,
+                class: None,
+                params: Some(TaskParams {
+                    pole_mass: t.params.pole_mass,
+                    pole_length: t.params.pole_length,
+                    cart_mass: t.params.cart_mass,
+                    noise: t.params.noise,
+                }),
+                weights: Vec::new(),
+            })
+            .collect();
+        session.publish_now();
+        let references: Vec<MseReference> = tasks
+            .iter()
+            .enumerate()
+            .map(|(m, t)| MseReference::new(&t.params, &self.mse, seed, m as u64))
+            .collect();
+        let base = PolicyIterationSettings {
+            iterations: config.policy_iterations,
+            prior,
+            em: EmSettings::default(),
+            mcmtl: McmtlSettings {
+                tau: config.tau,
+                n_outer: config.n_outer,
+                gibbs_per_task: config.gibbs_per_task,
+                ..McmtlSettings::pendulum()
+            },
+            ..PolicyIterationSettings::paper()?
+        };
+        let [stl, scmtl, mcmtl] =
+            Method::ALL.map(|method| PolicyIteration::new(&tasks, method, seed));
+        let mut runs = [stl?, scmtl?, mcmtl?];
+        for k in 1..=config.policy_iterations {
+            let progress = &mut session.snapshot_mut().progress;
+            progress.policy_iteration = k;
+            progress.mcmtl_iteration = 0;
+            session.sweep_boundary()?;
+            let mut settings = base.clone();
+            settings.mcmtl.tau = session.config().tau;
+            let [stl, scmtl, mcmtl] = &mut runs;
+            stl.step(&settings, &mut NoObserver)?;
+            session.sweep_boundary()?;
+            let scmtl_step = scmtl.step(&settings, &mut NoObserver)?;
+            session.sweep_boundary()?;
+            settings.mcmtl.tau = session.config().tau;
+            let mut observer = SessionObserver::new(session, k);
+            let result = mcmtl.step(&settings, &mut observer);
+            let mcmtl_step = observer.finish(result)?;
+            let fit = mcmtl_step
+                .mcmtl
+                .as_ref()
+                .ok_or_else(|| Error::Internal("an MCMTL step returned no fit".into()))?;
+            let snapshot = session.snapshot_mut();
+            snapshot.set_assignment(&fit.assignment);
+            for (record, w) in snapshot.tasks.iter_mut().zip(&mcmtl_step.weights) {
+                record.weights = w.iter().copied().collect();
+            }
+            snapshot.classes = class_records(fit);
+            session.sweep_boundary()?;
+            let improvement = Improvement {
+                iteration: k,
+                scmtl: scmtl_step.mse(&references, &settings)?.improvement,
+                mcmtl: mcmtl_step.mse(&references, &settings)?.improvement,
+            };
+            let mut scores = [0.0; 3];
+            for (score, run) in scores.iter_mut().zip(&runs) {
+                *score = run.mean_balanced_steps(&self.evaluation);
+                session.sweep_boundary()?;
+            }
+            let snapshot = session.snapshot_mut();
+            snapshot.balanced_steps.push(MethodScores {
+                iteration: k,
+                stl: scores[Method::Stl.index()],
+                scmtl: scores[Method::Scmtl.index()],
+                mcmtl: scores[Method::Mcmtl.index()],
+            });
+            snapshot.mse_improvement.push(improvement);
+            session.publish_now();
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,100 @@
+//! [`RegressionJob`]: M tasks of the benchmark of docs/model.md §7 fitted once by STL, SCMTL
+//! and MCMTL, with the MSE against the true weights per true class.
+
+use crate::benchmark::{self, ClassChoice, MseMetric, TaskGenerator, relative_improvement};
+use crate::experiment::dashboard::jobs::class_records;
+use crate::experiment::dashboard::snapshot::{ClassMse, Improvement, TaskRecord};
+use crate::experiment::dashboard::worker::{Job, Session, SessionObserver, Stop};
+use crate::inference::{EmSettings, McmtlSettings, mcmtl, scmtl_means, stl_means};
+
+/// One fit of the regression benchmark (SPEC §7) by STL, SCMTL and MCMTL.
+#[derive(Debug, Clone)]
+pub struct RegressionJob {
+    /// Number of test inputs `x ~ U[−1, 1]` of the MSE.
+    pub test_points: usize,
+}
+
+impl Job for RegressionJob {
+    fn run(&mut self, session: &mut Session) -> std::result::Result<(), Stop> {
+        let seed = session.seed();
+        let config = session.config().clone();
+        let prior = config.hyperprior.validate()?;
+        let classes = benchmark::TaskClasses::spec_default()?;
+        let generator = TaskGenerator::new(&classes, seed, 0, 0, ClassChoice::Uniform)?;
+        let tasks = generator.tasks(config.tasks, config.samples_per_task);
+        let stats = benchmark::task_stats(&tasks)?;
+        session.snapshot_mut().tasks = tasks
+            .iter()
+            .map(|t| TaskRecord {
+                true_class: t.class,
+                class: None,
+                params: None,
+                weights: Vec::new(),
+            })
+            .collect();
+        session.snapshot_mut().progress.policy_iteration = 1;
+        session.sweep_boundary()?;
+        let em = EmSettings::default();
+        let stl_weights = stl_means(&stats, &prior, &em)?;
+        let scmtl_weights = scmtl_means(&stats, &prior, &em)?;
+        session.sweep_boundary()?;
+        let settings = McmtlSettings {
+            tau: session.config().tau,
+            n_outer: config.n_outer,
+            gibbs_per_task: config.gibbs_per_task,
+            ..McmtlSettings::regression()
+        };
+        let mut rng = benchmark::StreamId {
+            seed,
+            run: 0,
+            scope: 0,
+            purpose: benchmark::Purpose::Gibbs,
+            index: 0,
+        }
+        .rng();
+        let mut observer = SessionObserver::new(session, 1);
+        let result = mcmtl(&stats, &prior, &settings, &mut rng, &mut observer);
+        let fit = observer.finish(result)?;
+        let mcmtl_weights = fit.weights();
+        let metric = MseMetric::new(&benchmark::test_inputs(seed, 0, self.test_points))?;
+        let weights = [&stl_weights, &scmtl_weights, &mcmtl_weights];
+        let mean_mse = |members: &[usize]| -> [f64; 3] {
+            weights.map(|w| {
+                let total: f64 = members
+                    .iter()
+                    .map(|&m| metric.mse(&tasks[m].weights, &w[m]))
+                    .sum();
+                total / members.len().max(1) as f64
+            })
+        };
+        let snapshot = session.snapshot_mut();
+        snapshot.set_assignment(&fit.assignment);
+        for (record, w) in snapshot.tasks.iter_mut().zip(&mcmtl_weights) {
+            record.weights = w.iter().copied().collect();
+        }
+        snapshot.classes = class_records(&fit);
+        snapshot.class_mse = (0..classes.len())
+            .map(|c| {
+                let members: Vec<usize> =
+                    (0..tasks.len()).filter(|&m| tasks[m].class == c).collect();
+                let [stl, scmtl, mcmtl] = mean_mse(&members);
+                ClassMse {
+                    class: c,
+                    tasks: members.len(),
+                    stl,
+                    scmtl,
+                    mcmtl,
+                }
+            })
+            .collect();
+        let all: Vec<usize> = (0..tasks.len()).collect();
+        let [stl, scmtl, mcmtl] = mean_mse(&all);
+        snapshot.mse_improvement.push(Improvement {
+            iteration: 1,
+            scmtl: relative_improvement(stl, scmtl),
+            mcmtl: relative_improvement(stl, mcmtl),
+        });
+        session.publish_now();
+        Ok(())
+    }
+}

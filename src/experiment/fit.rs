@@ -350,12 +350,22 @@ mod tests {
             .unwrap();
             assert_eq!(out.tasks.len(), 2);
             assert_eq!(out.tasks[1].name, "task1");
-            let expect_classes = match method {
-                Method::Stl => 2,
-                Method::Scmtl => 1,
-                Method::Mcmtl => out.classes.len(),
-            };
-            assert_eq!(out.classes.len(), expect_classes);
+            match method {
+                Method::Stl => assert_eq!(out.classes.len(), 2),
+                Method::Scmtl => assert_eq!(out.classes.len(), 1),
+                // The classes partition the tasks and agree with each task's label.
+                Method::Mcmtl => {
+                    let mut members: Vec<usize> =
+                        out.classes.iter().flat_map(|c| c.members.clone()).collect();
+                    members.sort_unstable();
+                    assert_eq!(members, vec![0, 1]);
+                    for (c, class) in out.classes.iter().enumerate() {
+                        for &m in &class.members {
+                            assert_eq!(out.tasks[m].class, c);
+                        }
+                    }
+                }
+            }
             assert_eq!(out.gibbs_trace.is_empty(), method != Method::Mcmtl);
         }
     }

@@ -103,7 +103,7 @@ impl RunConfig {
     pub fn from_json(text: &str, origin: &str) -> Result<Self> {
         serde_json::from_str(text).map_err(|e| {
             Error::invalid(
-                format!("--config {origin}"),
+                origin,
                 format!("line {}, column {}: {e}", e.line(), e.column()),
             )
         })
@@ -130,8 +130,12 @@ impl RunConfig {
         let tasks = self.tasks.unwrap_or(10);
         if !TASKS_RANGE.contains(&tasks) {
             return Err(Error::invalid(
-                "--tasks (tasks)",
-                format!("{tasks} is outside the allowed range 2..=100"),
+                "tasks",
+                format!(
+                    "{tasks} is outside the allowed range {}..={}",
+                    TASKS_RANGE.start(),
+                    TASKS_RANGE.end()
+                ),
             ));
         }
         let samples = self.samples_per_task.unwrap_or(300);
@@ -171,8 +175,12 @@ pub fn check_samples(samples: usize) -> Result<()> {
         Ok(())
     } else {
         Err(Error::invalid(
-            "--samples (samples_per_task)",
-            format!("{samples} is outside the allowed range 10..=100000"),
+            "samples_per_task",
+            format!(
+                "{samples} is outside the allowed range {}..={}",
+                SAMPLES_RANGE.start(),
+                SAMPLES_RANGE.end()
+            ),
         ))
     }
 }
@@ -183,8 +191,12 @@ pub fn check_tau(tau: f64) -> Result<()> {
         Ok(())
     } else {
         Err(Error::invalid(
-            "--tau (tau)",
-            format!("{tau} is outside the allowed range 1e-6..=1e6"),
+            "tau",
+            format!(
+                "{tau} is outside the allowed range {:e}..={:e}",
+                TAU_RANGE.start(),
+                TAU_RANGE.end()
+            ),
         ))
     }
 }
@@ -211,14 +223,14 @@ mod tests {
         };
         let message = bad.validate().unwrap_err().to_string();
         assert!(
-            message.contains("--tasks") && message.contains("2..=100"),
+            message.starts_with("tasks: ") && message.contains("2..=100"),
             "{message}"
         );
         let bad = RunConfig {
             tau: Some(f64::NAN),
             ..RunConfig::default()
         };
-        assert!(bad.validate().unwrap_err().to_string().contains("--tau"));
+        assert!(bad.validate().unwrap_err().to_string().starts_with("tau: "));
         assert!(
             check_samples(9)
                 .unwrap_err()

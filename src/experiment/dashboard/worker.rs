@@ -458,7 +458,7 @@ pub(crate) mod fake {
                         policy_iteration: k,
                         outer: 1,
                         classes: 2,
-                        log_joint: -n * tau * rng.random::<f64>(),
+                        log_joint: -n * tau - rng.random::<f64>(),
                     });
                     let assignment: Vec<usize> = (0..tasks).map(|m| m % 2).collect();
                     snapshot.set_assignment(&assignment);
@@ -662,20 +662,26 @@ mod tests {
         worker.send(Command::SetTau(3.0));
         worker.send(Command::Resume);
         let after = wait_for(&worker, |s| {
-            s.config.tau == 3.0 && s.state == RunState::Running
+            s.config.tau == 3.0 && s.progress.gibbs_sweep > paused.progress.gibbs_sweep
         });
         let event = &after.events[1];
         assert_eq!(event.command, Command::SetTau(3.0));
         assert_eq!(event.sweep, paused.progress.gibbs_sweep);
         assert_eq!(event.outcome, "τ 2 → 3");
-        let next = after
-            .gibbs_trace
-            .iter()
-            .find(|e| e.sweep == paused.progress.gibbs_sweep + 1);
-        if let Some(entry) = next {
-            // The fake job's log joint is −N·τ·u, u ∈ [0, 1): the new τ is used from here.
-            assert!(entry.log_joint >= -300.0 * 3.0);
-        }
+        // The fake job's log joint is −N·τ − u, u ∈ [0, 1): the sweep at the pause used
+        // τ = 2, the next one the new τ = 3.
+        let log_joint_at = |sweep: usize| {
+            after
+                .gibbs_trace
+                .iter()
+                .find(|e| e.sweep == sweep)
+                .map(|e| e.log_joint)
+                .expect("the sweep is in the trace")
+        };
+        let before = log_joint_at(paused.progress.gibbs_sweep);
+        assert!((-601.0..=-600.0).contains(&before), "{before}");
+        let next = log_joint_at(paused.progress.gibbs_sweep + 1);
+        assert!((-901.0..=-900.0).contains(&next), "{next}");
         worker.send(Command::SetSamples(350));
         let restarted = wait_for(&worker, |s| s.config.samples_per_task == 350);
         assert_eq!(restarted.seed, 0, "same tasks");

@@ -1,0 +1,129 @@
+//! The dashboard's flags (the default action), `--headless`, and `replay FILE`.
+
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+
+use bmtl::experiment::dashboard::config::{RunConfig, Scenario};
+use bmtl::experiment::dashboard::headless::{run_headless, summary};
+use bmtl::experiment::dashboard::jobs::job_for;
+use bmtl::experiment::dashboard::snapshot::{self, RunState};
+use bmtl::experiment::dashboard::worker::WorkerHandle;
+use clap::Args;
+
+use crate::cli::Failure;
+
+/// Flags of the dashboard (the default action) and of `--headless`.
+#[derive(Debug, Args)]
+pub struct DashboardArgs {
+    /// Number of tasks M, 2..=100 [default: 10].
+    #[arg(long)]
+    tasks: Option<usize>,
+    /// Samples (transitions) per task N, 10..=100000 [default: 300].
+    #[arg(long)]
+    samples: Option<usize>,
+    /// DP concentration τ, 1e-6..=1e6 [default: 2].
+    #[arg(long, allow_negative_numbers = true)]
+    tau: Option<f64>,
+    /// Seed of the run; `r` in the dashboard moves to the next one [default: 0].
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Experiment: pendulum (docs/model.md §8) or regression (§7) [default: pendulum].
+    #[arg(long, value_enum)]
+    scenario: Option<Scenario>,
+    /// JSON file with the same settings (tasks, samples_per_task, tau, seed, scenario,
+    /// hyperprior); flags override it.
+    #[arg(long, value_name = "FILE")]
+    config: Option<PathBuf>,
+    /// Directory for exported snapshots.
+    #[arg(long, value_name = "DIR", default_value = ".")]
+    out_dir: PathBuf,
+    /// Run without the terminal UI: progress on stderr, final snapshot in --out-dir,
+    /// summary on stdout.
+    #[arg(long)]
+    headless: bool,
+}
+
+/// The flag that sets a field of [`RunConfig`] (the config file's key in parentheses).
+fn flag_of(field: &str) -> Option<&'static str> {
+    Some(match field {
+        "tasks" => "--tasks (tasks)",
+        "samples_per_task" => "--samples (samples_per_task)",
+        "tau" => "--tau (tau)",
+        _ => return None,
+    })
+}
+
+/// Both standard input and output must be a terminal for the dashboard.
+fn require_terminal(what: &str) -> Result<(), Failure> {
+    if std::io::stdout().is_terminal() && std::io::stdin().is_terminal() {
+        Ok(())
+    } else {
+        Err(Failure::bad_input(format!(
+            "{what} needs a terminal, but standard input or output is not one; \
+             use --headless (progress on stderr, final snapshot in --out-dir, summary on stdout)"
+        )))
+    }
+}
+
+/// Opens the dashboard, or runs headless.
+pub fn run(args: &DashboardArgs) -> Result<String, Failure> {
+    let file = match &args.config {
+        Some(path) => {
+            let origin = format!("--config {}", path.display());
+            let text = std::fs::read_to_string(path)
+                .map_err(|e| Failure::bad_input(format!("{origin}: {e}")))?;
+            RunConfig::from_json(&text, &origin)?
+        }
+        None => RunConfig::default(),
+    };
+    let flags = RunConfig {
+        scenario: args.scenario,
+        tasks: args.tasks,
+        samples_per_task: args.samples,
+        tau: args.tau,
+        seed: args.seed,
+        hyperprior: None,
+    };
+    let (config, seed) = file
+        .overridden_by(flags)
+        .validate()
+        .map_err(|e| Failure::from_error(e, flag_of))?;
+    if !args.out_dir.is_dir() {
+        return Err(Failure::bad_input(format!(
+            "--out-dir {}: not an existing directory",
+            args.out_dir.display()
+        )));
+    }
+    let job = job_for(config.scenario)?;
+    if args.headless {
+        let outcome = run_headless(job, config, seed, &args.out_dir, &mut std::io::stderr())
+            .map_err(|e| Failure::runtime(format!("headless run: {e}")))?;
+        let path = outcome
+            .export
+            .map_err(|e| Failure::runtime(format!("exporting the final snapshot: {e}")))?;
+        let text = format!(
+            "{}\nsnapshot: {}",
+            summary(&outcome.snapshot),
+            path.display()
+        );
+        if outcome.snapshot.state == RunState::Error {
+            println!("{text}");
+            return Err(Failure::runtime("the run failed (see the summary)"));
+        }
+        return Ok(text);
+    }
+    require_terminal("the dashboard")?;
+    let worker = WorkerHandle::spawn(job, config, seed, args.out_dir.clone())
+        .map_err(|e| Failure::runtime(format!("starting the worker thread: {e}")))?;
+    bmtl::ui::run_live(&worker).map_err(|e| Failure::runtime(format!("terminal: {e}")))?;
+    Ok(String::new())
+}
+
+/// Opens an exported snapshot read-only.
+pub fn replay(file: &Path) -> Result<String, Failure> {
+    let snapshot = snapshot::load(file).map_err(|e| Failure::bad_input(format!("replay: {e}")))?;
+    require_terminal("replay")?;
+    bmtl::ui::run_replay(snapshot, &file.display().to_string())
+        .map_err(|e| Failure::runtime(format!("terminal: {e}")))?;
+    Ok(String::new())
+}

@@ -1,0 +1,114 @@
+//! `bmtl-tui fit`: its flags and their mapping to [`McmtlSettings`]; reads the tasks' JSON
+//! (a file or standard input) and returns the fit as JSON.
+
+use std::io::Read;
+
+use bmtl::experiment::fit::{FitInput, run_fit};
+use bmtl::inference::{EmSettings, InitialAssignment, McmtlSettings, Method};
+use clap::{Args, ValueEnum};
+
+use crate::cli::Failure;
+
+/// Flags of `bmtl-tui fit`.
+#[derive(Debug, Args)]
+pub struct FitArgs {
+    /// Tasks as JSON (format in README, "fit"); `-` reads standard input.
+    #[arg(long, value_name = "FILE")]
+    data: String,
+    /// stl: each task alone; scmtl: one shared class (EM); mcmtl: Dirichlet-process classes.
+    #[arg(long, value_enum, default_value_t = MethodArg::Mcmtl)]
+    method: MethodArg,
+    /// τ > 0, the DP concentration (MCMTL); the paper's regression value is 3.
+    #[arg(long, default_value_t = 3.0, value_parser = positive_f64, allow_negative_numbers = true)]
+    tau: f64,
+    /// Seed of the Gibbs sampler (MCMTL); the run is a pure function of input and seed.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Gibbs sweeps per outer iteration = this × number of tasks (MCMTL), ≥ 1.
+    #[arg(long, default_value_t = 100, value_parser = clap::value_parser!(u64).range(1..))]
+    gibbs_per_task: u64,
+    /// EM/Gibbs alternations (MCMTL), ≥ 1.
+    #[arg(long, default_value_t = 10, value_parser = clap::value_parser!(u64).range(1..))]
+    outer: u64,
+    /// Initial assignment (MCMTL): every task its own class, or all in one.
+    #[arg(long, value_enum, default_value_t = InitArg::Singletons)]
+    init: InitArg,
+    /// EM stops when the objective's relative change is at most this (> 0).
+    #[arg(long, default_value_t = 1e-4, value_parser = positive_f64, allow_negative_numbers = true)]
+    tolerance: f64,
+    /// EM iteration cap, ≥ 1.
+    #[arg(long, default_value_t = 500, value_parser = clap::value_parser!(u64).range(1..))]
+    max_em_iterations: u64,
+}
+
+#[derive(Debug, Clone, Copy, ValueEnum)]
+enum MethodArg {
+    Stl,
+    Scmtl,
+    Mcmtl,
+}
+
+#[derive(Debug, Clone, Copy, ValueEnum)]
+enum InitArg {
+    Singletons,
+    One,
+}
+
+fn positive_f64(s: &str) -> Result<f64, String> {
+    let v: f64 = s.parse().map_err(|_| format!("'{s}' is not a number"))?;
+    if v.is_finite() && v > 0.0 {
+        Ok(v)
+    } else {
+        Err(format!("{v} must be > 0 and finite"))
+    }
+}
+
+/// The flag that sets a field of [`McmtlSettings`].
+fn flag_of(field: &str) -> Option<&'static str> {
+    Some(match field {
+        "tau" => "--tau",
+        "n_outer" => "--outer",
+        "gibbs_per_task" => "--gibbs-per-task",
+        "em.tolerance" => "--tolerance",
+        "em.max_iterations" => "--max-em-iterations",
+        _ => return None,
+    })
+}
+
+/// Runs `fit` and returns its JSON output.
+pub fn run(args: &FitArgs) -> Result<String, Failure> {
+    let mut text = String::new();
+    if args.data == "-" {
+        std::io::stdin()
+            .read_to_string(&mut text)
+            .map_err(|e| Failure::bad_input(format!("--data -: {e}")))?;
+    } else {
+        text = std::fs::read_to_string(&args.data)
+            .map_err(|e| Failure::bad_input(format!("--data {}: {e}", args.data)))?;
+    }
+    let input: FitInput = serde_json::from_str(&text)
+        .map_err(|e| Failure::bad_input(format!("--data {}: {e}", args.data)))?;
+    let data = input.validate()?;
+    let method = match args.method {
+        MethodArg::Stl => Method::Stl,
+        MethodArg::Scmtl => Method::Scmtl,
+        MethodArg::Mcmtl => Method::Mcmtl,
+    };
+    let settings = McmtlSettings {
+        tau: args.tau,
+        n_outer: args.outer as usize,
+        gibbs_per_task: args.gibbs_per_task as usize,
+        init: match args.init {
+            InitArg::Singletons => InitialAssignment::Singletons,
+            InitArg::One => InitialAssignment::One,
+        },
+        em: EmSettings {
+            tolerance: args.tolerance,
+            max_iterations: args.max_em_iterations as usize,
+        },
+    };
+    let output = run_fit(&data, method, &settings, args.seed)
+        .map_err(|e| Failure::from_error(e, flag_of))?;
+    serde_json::to_string_pretty(&output)
+        .map_err(|e| Failure::runtime(format!("serialising the result: {e}")))
+}

@@ -1,0 +1,132 @@
+//! The binary's command line: without a subcommand it opens the dashboard (or runs
+//! `--headless`); `replay FILE` opens an exported snapshot; `fit` runs STL, SCMTL or MCMTL
+//! on tasks read from JSON; `reproduce` runs the paper's experiments.
+//!
+//! The library validates settings and names fields (`tasks`, `tau`); this module owns the
+//! flags, maps field names back to flags in messages, and the exit codes: 2 for bad input,
+//! 1 for a runtime failure, 0 otherwise.
+
+mod dashboard;
+mod fit;
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use bmtl::Error;
+use bmtl::experiment::pendulum::{self, PendulumArgs};
+use bmtl::experiment::regression::{self, RegressionArgs};
+use clap::{Parser, Subcommand};
+
+/// Bayesian multi-task reinforcement learning (Lazaric & Ghavamzadeh, ICML 2010).
+#[derive(Debug, Parser)]
+#[command(name = "bmtl-tui", version, about, long_about = None)]
+#[command(args_conflicts_with_subcommands = true)]
+struct Cli {
+    #[command(subcommand)]
+    command: Option<Command>,
+    #[command(flatten)]
+    dashboard: dashboard::DashboardArgs,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Open an exported snapshot (bmtl-snapshot-<seed>-<k>.json) read-only in the dashboard.
+    Replay {
+        /// The snapshot file.
+        file: PathBuf,
+    },
+    /// Fit STL, SCMTL or MCMTL to tasks read from JSON; write the result as JSON on stdout.
+    Fit(fit::FitArgs),
+    /// Reproduce an experiment of the paper.
+    #[command(subcommand)]
+    Reproduce(Reproduce),
+}
+
+#[derive(Debug, Subcommand)]
+enum Reproduce {
+    /// The regression benchmark (paper §6.1): experiments E1, E2, E3.
+    Regression(RegressionArgs),
+    /// Inverted pendulum, paper Fig. 5b/5c (docs/model.md §8).
+    Pendulum(PendulumArgs),
+}
+
+/// A failure of the command, with its message and exit code.
+struct Failure {
+    message: String,
+    code: u8,
+}
+
+impl Failure {
+    /// Bad input: exit code 2.
+    fn bad_input(message: impl Into<String>) -> Self {
+        Failure {
+            message: message.into(),
+            code: 2,
+        }
+    }
+
+    /// A runtime failure: exit code 1.
+    fn runtime(message: impl Into<String>) -> Self {
+        Failure {
+            message: message.into(),
+            code: 1,
+        }
+    }
+
+    /// A library error, its field named by `flag_of` (a flag, or the field itself).
+    fn from_error(error: Error, flag_of: impl Fn(&str) -> Option<&'static str>) -> Self {
+        let code = error.exit_code();
+        let message = match error {
+            Error::Invalid(bmtl::error::InvalidSetting { field, problem }) => {
+                match flag_of(&field) {
+                    Some(flag) => format!("{flag}: {problem}"),
+                    None => format!("{field}: {problem}"),
+                }
+            }
+            other => other.to_string(),
+        };
+        Failure { message, code }
+    }
+}
+
+impl From<Error> for Failure {
+    fn from(error: Error) -> Self {
+        Failure::from_error(error, |_| None)
+    }
+}
+
+fn reproduce_pendulum(args: &PendulumArgs) -> Result<String, Failure> {
+    let config = args.validate()?;
+    let report = pendulum::reproduce(&config)?;
+    if let Some(dir) = &args.out {
+        report.write(dir)?;
+    }
+    Ok(report.markdown())
+}
+
+/// Parses the command line, runs it and prints its output (stdout) or error (stderr).
+pub fn run() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match &cli.command {
+        Some(Command::Fit(args)) => fit::run(args),
+        Some(Command::Reproduce(Reproduce::Pendulum(args))) => reproduce_pendulum(args),
+        // `reproduce regression` prints its tables as it finishes; nothing is left to print.
+        Some(Command::Reproduce(Reproduce::Regression(args))) => regression::reproduce(args)
+            .map(|_| String::new())
+            .map_err(Failure::from),
+        Some(Command::Replay { file }) => dashboard::replay(file),
+        None => dashboard::run(&cli.dashboard),
+    };
+    match result {
+        Ok(text) => {
+            if !text.is_empty() {
+                println!("{}", text.trim_end());
+            }
+            ExitCode::SUCCESS
+        }
+        Err(failure) => {
+            eprintln!("error: {}", failure.message);
+            ExitCode::from(failure.code)
+        }
+    }
+}

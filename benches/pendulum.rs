@@ -5,10 +5,11 @@
 use std::hint::black_box;
 
 use bmtl::env::{PendulumParams, default_classes, step};
-use bmtl::experiment::pendulum::run_cell;
+use bmtl::experiment::paper;
+use bmtl::experiment::reproduce::pendulum::run_cell;
 use bmtl::rl::{
-    EvaluationSettings, FEATURE_DIM, GreedyPolicy, PendulumTask, PolicyIterationSettings, Purpose,
-    random_start, state_block, stream_rng,
+    EvaluationSettings, FEATURE_DIM, GreedyPolicy, PendulumTask, Purpose, random_start,
+    state_block, stream_rng,
 };
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use nalgebra::DVector;
@@ -41,7 +42,7 @@ fn greedy_steps(c: &mut Criterion) {
 }
 
 fn fig5b_largest_cell(c: &mut Criterion) {
-    let settings = PolicyIterationSettings::paper().expect("paper settings are valid");
+    let settings = paper::pendulum_policy_iteration().expect("paper settings are valid");
     let classes = default_classes();
     let seed = 2010;
     let tasks: Vec<PendulumTask> = (0..10)

@@ -21,6 +21,8 @@ pub mod inference;
 pub mod math;
 pub mod model;
 pub mod rl;
+#[cfg(test)]
+pub(crate) mod testing;
 pub mod ui;
 
 pub use error::{Error, Result};

@@ -11,12 +11,12 @@ use bmtl::Error;
 use bmtl::experiment::config::{RunConfig, Scenario};
 use bmtl::experiment::fit::{FitInput, Method, run_fit};
 use bmtl::experiment::headless::{run_headless, summary};
-use bmtl::experiment::pendulum::{self, PendulumArgs};
-use bmtl::experiment::regression::{self, RegressionArgs};
 use bmtl::experiment::snapshot::{self, RunState};
 use bmtl::experiment::worker::WorkerHandle;
 use bmtl::inference::{EmSettings, InitialAssignment, McmtlSettings};
 use clap::{Args, Parser, Subcommand, ValueEnum};
+
+mod cli;
 
 /// Bayesian multi-task reinforcement learning (Lazaric & Ghavamzadeh, ICML 2010).
 #[derive(Debug, Parser)]
@@ -71,15 +71,7 @@ enum Command {
     Fit(FitArgs),
     /// Reproduce an experiment of the paper.
     #[command(subcommand)]
-    Reproduce(Reproduce),
-}
-
-#[derive(Debug, Subcommand)]
-enum Reproduce {
-    /// The regression benchmark (paper §6.1): experiments E1, E2, E3.
-    Regression(RegressionArgs),
-    /// Inverted pendulum, paper Fig. 5b/5c (SPEC §8).
-    Pendulum(PendulumArgs),
+    Reproduce(cli::reproduce::Reproduce),
 }
 
 /// Flags of `bmtl-tui fit`.
@@ -191,15 +183,6 @@ fn fit(args: &FitArgs) -> Result<String, Failure> {
     })
 }
 
-fn reproduce_pendulum(args: &PendulumArgs) -> Result<String, Failure> {
-    let config = args.validate()?;
-    let report = pendulum::reproduce(&config)?;
-    if let Some(dir) = &args.out {
-        report.write(dir)?;
-    }
-    Ok(report.markdown())
-}
-
 /// Both standard input and output must be a terminal for the dashboard.
 fn require_terminal(what: &str) -> Result<(), Failure> {
     if std::io::stdout().is_terminal() && std::io::stdin().is_terminal() {
@@ -295,11 +278,13 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match &cli.command {
         Some(Command::Fit(args)) => fit(args),
-        Some(Command::Reproduce(Reproduce::Pendulum(args))) => reproduce_pendulum(args),
-        // `reproduce regression` prints its tables as it finishes; nothing is left to print.
-        Some(Command::Reproduce(Reproduce::Regression(args))) => regression::reproduce(args)
-            .map(|_| String::new())
-            .map_err(Failure::from),
+        // `reproduce` prints its tables itself; nothing is left to print.
+        Some(Command::Reproduce(command)) => cli::reproduce::run(command)
+            .map(|()| String::new())
+            .map_err(|e| Failure {
+                message: e.to_string(),
+                code: e.exit_code(),
+            }),
         Some(Command::Replay { file }) => replay(file),
         None => dashboard(&cli.dashboard),
     };

@@ -1,75 +1,80 @@
-//! End-to-end checks of the regression benchmark (SPEC §7) through the public API and the
+//! End-to-end checks of the regression benchmark (docs/model.md §7) through the public API and the
 //! `bmtl-tui reproduce regression` binary: the paper's qualitative claims on small fixed-seed
 //! problems, reproducibility across thread counts and grids, and clear errors.
 
-use bmtl::experiment::regression::{ExperimentChoice, RegressionArgs, RegressionReport, run_plan};
+use bmtl::experiment::reproduce::Report;
+use bmtl::experiment::reproduce::regression::{
+    CellKey, ClassScope, Experiment, Metric, RegressionConfig, RegressionReport, run,
+};
 
-fn args(experiment: ExperimentChoice) -> RegressionArgs {
-    RegressionArgs {
-        experiment,
+fn args(experiments: &[Experiment]) -> RegressionConfig {
+    RegressionConfig {
+        experiments: experiments.to_vec(),
         runs: Some(3),
-        grid_n: None,
-        grid_m: None,
-        grid_m_transfer: None,
         seed: 11,
         threads: Some(2),
-        out: None,
-        quick: false,
-        classes: None,
-        gibbs_per_task: None,
-        transfer_tasks: None,
+        ..RegressionConfig::default()
     }
 }
 
-fn report(args: &RegressionArgs) -> RegressionReport {
-    let plan = args.plan().unwrap();
-    let outputs = run_plan(&plan, |_, _| {}).unwrap();
-    RegressionReport::new(&plan.config, &outputs, 0.0)
+fn report(config: &RegressionConfig) -> RegressionReport {
+    run(&config.validate().unwrap(), |_, _| {}).unwrap()
+}
+
+fn values(
+    r: &RegressionReport,
+    experiment: Experiment,
+    class: ClassScope,
+    (n, m): (usize, usize),
+    metric: Metric,
+) -> &[f64] {
+    let key = CellKey {
+        experiment,
+        class,
+        n,
+        m,
+        metric,
+    };
+    &r.find(&key).unwrap().values
 }
 
 #[test]
 fn scmtl_beats_stl_on_one_class_data() {
-    let mut a = args(ExperimentChoice::E1);
+    let mut a = args(&[Experiment::E1]);
     a.grid_n = Some(vec![20]);
     a.grid_m = Some(vec![40]);
     let r = report(&a);
     for class in ["c1", "c2", "c3", "c4"] {
-        let row = r.find("e1", class, 20, 40, "scmtl").unwrap();
+        let scope = ClassScope::One(class.into());
+        let v = values(&r, Experiment::E1, scope, (20, 40), Metric::Scmtl);
         // Every run, not just on average: with 40 tasks of one class the shared prior is
         // far better than STL's vague one (quick runs give 60–90 %).
-        assert!(
-            row.values.iter().all(|&v| v > 0.3),
-            "{class}: {:?}",
-            row.values
-        );
+        assert!(v.iter().all(|&v| v > 0.3), "{class}: {v:?}");
     }
 }
 
 #[test]
 fn mcmtl_beats_scmtl_and_recovers_the_classes() {
-    let mut a = args(ExperimentChoice::E2);
+    let mut a = args(&[Experiment::E2]);
     a.grid_n = Some(vec![60]);
     a.grid_m = Some(vec![32]);
     // 20 sweeps per task and outer iteration keep the test short; the four classes are far
     // apart at N = 60, so the chain settles within a few sweeps.
     a.gibbs_per_task = Some(20);
     let r = report(&a);
-    let mcmtl = &r.find("e2", "all", 60, 32, "mcmtl").unwrap().values;
-    let scmtl = &r.find("e2", "all", 60, 32, "scmtl").unwrap().values;
-    let ari = &r.find("e2", "all", 60, 32, "ari").unwrap().values;
+    let cell = |metric| values(&r, Experiment::E2, ClassScope::All, (60, 32), metric);
+    let (mcmtl, scmtl, ari) = (cell(Metric::Mcmtl), cell(Metric::Scmtl), cell(Metric::Ari));
     for run in 0..3 {
         assert!(mcmtl[run] > scmtl[run], "run {run}: {mcmtl:?} vs {scmtl:?}");
         assert!(ari[run] > 0.8, "run {run}: ARI {ari:?}");
     }
-    let oracle_gap = &r
-        .find("e2", "all", 60, 32, "oracle_minus_mcmtl")
-        .unwrap()
-        .summary;
-    assert!(oracle_gap.mean.abs() < 0.05, "{oracle_gap:?}");
+    let gap = cell(Metric::OracleMinusMcmtl);
+    let oracle_gap = gap.iter().sum::<f64>() / gap.len() as f64;
+    assert!(oracle_gap.abs() < 0.05, "{gap:?}");
 }
 
-fn small_all(threads: usize) -> RegressionArgs {
-    let mut a = args(ExperimentChoice::All);
+fn small_all(threads: usize) -> RegressionConfig {
+    let mut a = args(&Experiment::ALL);
     a.grid_n = Some(vec![20, 40]);
     a.grid_m = Some(vec![8, 16]);
     a.grid_m_transfer = Some(vec![4, 8]);
@@ -95,10 +100,8 @@ fn growing_the_grid_does_not_change_existing_cells() {
     bigger.grid_m = Some(vec![8, 12, 16]);
     bigger.runs = Some(3);
     let bigger = report(&bigger);
-    for row in base.rows.iter().filter(|r| r.experiment != "e3") {
-        let other = bigger
-            .find(&row.experiment, &row.class, row.n, row.m, &row.metric)
-            .unwrap();
+    for row in base.rows.iter().filter(|r| r.experiment != Experiment::E3) {
+        let other = bigger.find(&row.key()).unwrap();
         // Same tasks, samples and Gibbs streams: the first 2 runs agree exactly.
         assert_eq!(
             row.values[..],
@@ -113,8 +116,9 @@ fn growing_the_grid_does_not_change_existing_cells() {
 #[test]
 fn outputs_record_the_configuration_and_seed() {
     let r = report(&small_all(2));
-    let dir = std::env::temp_dir().join(format!("bmtl-regression-out-{}", std::process::id()));
-    r.write_files(&dir).unwrap();
+    let temp = tempfile::tempdir().unwrap();
+    let dir = temp.path();
+    r.write(dir).unwrap();
     let json: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("results.json")).unwrap()).unwrap();
     assert_eq!(json["config"]["seed"], 11);
@@ -124,15 +128,14 @@ fn outputs_record_the_configuration_and_seed() {
     assert!(csv.starts_with("experiment,class,n,m,metric,mean,se,runs\n"));
     assert_eq!(csv.lines().count(), r.rows.len() + 1);
     let md = std::fs::read_to_string(dir.join("results.md")).unwrap();
+    assert_eq!(md, r.markdown());
     assert!(md.contains("## E1") && md.contains("## E2") && md.contains("## E3"));
-    std::fs::remove_dir_all(&dir).unwrap();
 }
 
 #[test]
 fn the_binary_rejects_a_bad_classes_file_naming_the_field() {
-    let dir = std::env::temp_dir().join(format!("bmtl-regression-bad-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let path = dir.join("classes.json");
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("classes.json");
     let text = bmtl::benchmark::DEFAULT_CLASSES_JSON.replace(
         "\"noise_var\": 4.0 },\n    { \"name\": \"c3\"",
         "\"noise_var\": \"4\" },\n    { \"name\": \"c3\"",
@@ -151,5 +154,4 @@ fn the_binary_rejects_a_bad_classes_file_naming_the_field() {
         "{stderr}"
     );
     assert!(output.stdout.is_empty());
-    std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -5,7 +5,7 @@
 //! 64-bit ChaCha stream number holds the task index. So task m's class, weights and samples
 //! do not depend on how many other tasks are drawn, and because a task's samples are drawn
 //! one after the other from its own stream, its first N samples are the same for every
-//! larger N. Used by the regression experiments ([`crate::experiment::regression`]).
+//! larger N. Used by the regression experiments ([`crate::experiment::reproduce::regression`]).
 
 use nalgebra::DVector;
 use rand::{Rng, SeedableRng};

@@ -3,8 +3,9 @@
 //! reports of the command line.
 //!
 //! - [`fit`] — `bmtl-tui fit`: STL, SCMTL or MCMTL on tasks read from JSON.
-//! - [`regression`] — the regression benchmark of the paper's §6.1 (`reproduce regression`).
-//! - [`pendulum`] — multi-task policy iteration on pendulum tasks, §6.2 (`reproduce pendulum`).
+//! - [`reproduce`] — the paper's experiments: the regression benchmark of §6.1 and
+//!   multi-task policy iteration on pendulum tasks, §6.2; [`paper`] holds their settings
+//!   (Tables 1 and 2, grids) and [`parallel`] the parallel map both run on.
 //! - [`config`], [`snapshot`], [`worker`], [`jobs`], [`headless`] — the dashboard's settings,
 //!   cumulative snapshot (serde), worker thread with its command / snapshot channels, jobs,
 //!   and the `--headless` runner.
@@ -15,7 +16,8 @@ pub mod config;
 pub mod fit;
 pub mod headless;
 pub mod jobs;
-pub mod pendulum;
-pub mod regression;
+pub mod paper;
+pub mod parallel;
+pub mod reproduce;
 pub mod snapshot;
 pub mod worker;

@@ -1,6 +1,6 @@
-//! The units of work of the regression experiments (SPEC §7): one job is one run of E1 for
+//! The units of work of the regression experiments (docs/model.md §7): one job is one run of E1 for
 //! one class and one N, one run of E2 for one N, or one run of E3. A job reads only the
-//! random streams derived from `(seed, run, …)` (SPEC §9), so its output does not depend on
+//! random streams derived from `(seed, run, …)` (docs/model.md §9), so its output does not depend on
 //! which thread runs it or in what order.
 
 use nalgebra::DVector;
@@ -108,14 +108,26 @@ pub struct TransferCell {
     pub joined_true_class: f64,
 }
 
-/// What a job produces, one entry per M of its grid.
+/// What a job produces, with the cell keys of its job: one cell per M of its grid.
 #[derive(Debug, Clone, PartialEq)]
 pub enum JobOutput {
     /// From [`Job::OneClass`].
-    OneClass(Vec<OneClassCell>),
+    OneClass {
+        /// Class index.
+        class: usize,
+        /// Samples per task.
+        n: usize,
+        /// One cell per M of the E1/E2 grid.
+        cells: Vec<OneClassCell>,
+    },
     /// From [`Job::FourClasses`].
-    FourClasses(Vec<FourClassCell>),
-    /// From [`Job::Transfer`].
+    FourClasses {
+        /// Samples per task.
+        n: usize,
+        /// One cell per M of the E1/E2 grid.
+        cells: Vec<FourClassCell>,
+    },
+    /// From [`Job::Transfer`]: one cell per M of the transfer grid.
     Transfer(Vec<TransferCell>),
 }
 
@@ -203,7 +215,7 @@ fn one_class(ctx: &JobContext<'_>, class: usize, run: usize, n: usize) -> Result
             })
         })
         .collect::<Result<Vec<_>>>()?;
-    Ok(JobOutput::OneClass(cells))
+    Ok(JobOutput::OneClass { class, n, cells })
 }
 
 fn four_classes(ctx: &JobContext<'_>, run: usize, n: usize) -> Result<JobOutput> {
@@ -239,7 +251,7 @@ fn four_classes(ctx: &JobContext<'_>, run: usize, n: usize) -> Result<JobOutput>
             })
         })
         .collect::<Result<Vec<_>>>()?;
-    Ok(JobOutput::FourClasses(cells))
+    Ok(JobOutput::FourClasses { n, cells })
 }
 
 /// The true class held by most members of each fitted class (ties to the lowest label).
@@ -343,7 +355,9 @@ mod tests {
     #[test]
     fn one_class_job_improves_on_stl_and_is_reproducible() {
         let classes = TaskClasses::spec_default().unwrap();
-        let prior = Hyperprior::isotropic(6, 1.0, 6.0, 10.0, 2.0, 1.0).unwrap();
+        let prior = crate::experiment::paper::REGRESSION_PRIOR
+            .hyperprior()
+            .unwrap();
         let grid = [10];
         let ctx = JobContext {
             classes: &classes,
@@ -367,7 +381,7 @@ mod tests {
         };
         let out = job.run(&ctx).unwrap();
         assert_eq!(out, job.run(&ctx).unwrap());
-        let JobOutput::OneClass(cells) = out else {
+        let JobOutput::OneClass { cells, .. } = out else {
             panic!("wrong output kind")
         };
         assert!(cells[0].scmtl > 0.0, "{:?}", cells);

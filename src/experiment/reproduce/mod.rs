@@ -1,0 +1,198 @@
+//! `bmtl-tui reproduce`: the paper's two experiments, each a validated configuration → a
+//! parallel run over independent jobs ([`crate::experiment::parallel`]) → a [`Report`].
+//!
+//! - [`regression`] — the regression benchmark of the paper's §6.1 (docs/model.md §7).
+//! - [`pendulum`] — multi-task policy iteration on pendulum tasks, §6.2 (docs/model.md §8).
+//!
+//! Both reports print the same way (Markdown) and write the same files: `results.json`
+//! (configuration, seed and every run), CSV tables and `results.md`, each atomically.
+//! The progress bar of both runners is [`ProgressBar`].
+
+pub mod pendulum;
+pub mod regression;
+
+use std::io::{IsTerminal, Write};
+use std::path::Path;
+
+use serde::Serialize;
+
+use crate::benchmark::MeanSe;
+use crate::error::{Error, Result};
+
+/// What a reproduction produced: a serialisable record with a Markdown summary and CSV
+/// tables.
+pub trait Report: Serialize {
+    /// The Markdown summary (printed on stdout and written as `results.md`).
+    fn markdown(&self) -> String;
+
+    /// The CSV tables: `(file name, contents)`.
+    fn csv_files(&self) -> Vec<(&'static str, String)>;
+
+    /// Writes `results.json`, the CSV tables and `results.md` into `dir` (created if
+    /// missing), each through [`write_atomic`].
+    fn write(&self, dir: &Path) -> Result<()> {
+        std::fs::create_dir_all(dir).map_err(|e| Error::io(dir.display(), &e))?;
+        let json = serde_json::to_string_pretty(self)
+            .map_err(|e| Error::Internal(format!("cannot serialise the report: {e}")))?;
+        write_atomic(&dir.join("results.json"), &json)?;
+        for (name, text) in self.csv_files() {
+            write_atomic(&dir.join(name), &text)?;
+        }
+        write_atomic(&dir.join("results.md"), &self.markdown())
+    }
+}
+
+/// Writes `contents` to `path` through a temporary file in the same directory, flushed and
+/// then renamed over `path`: a reader sees the old file or the new one, never a partial
+/// file, and a failure leaves no temporary file behind.
+pub fn write_atomic(path: &Path, contents: &str) -> Result<()> {
+    let name = path
+        .file_name()
+        .ok_or_else(|| Error::Internal(format!("{} names no file", path.display())))?;
+    let temp = path.with_file_name(format!(
+        ".{}.tmp-{}",
+        name.to_string_lossy(),
+        std::process::id()
+    ));
+    let write = || -> std::io::Result<()> {
+        let mut file = std::fs::File::create(&temp)?;
+        file.write_all(contents.as_bytes())?;
+        file.sync_all()?;
+        std::fs::rename(&temp, path)
+    };
+    write().map_err(|e| {
+        // The temporary file may not exist (creation failed); nothing else to clean.
+        let _ = std::fs::remove_file(&temp);
+        Error::io(path.display(), &e)
+    })
+}
+
+/// The progress bar of both runners: one line on stderr, drawn only when stderr is a
+/// terminal.
+pub struct ProgressBar(indicatif::ProgressBar);
+
+impl ProgressBar {
+    /// A bar labelled `name`, counting `unit`s (`jobs`, `runs`).
+    pub fn stderr(name: &str, unit: &str) -> Self {
+        if !std::io::stderr().is_terminal() {
+            return ProgressBar(indicatif::ProgressBar::hidden());
+        }
+        let template = format!(
+            "{name}: [{{bar:30}}] {{pos}}/{{len}} {unit}, {{elapsed}} elapsed, ~{{eta}} left"
+        );
+        let style = indicatif::ProgressStyle::with_template(&template)
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
+            .progress_chars("#>.");
+        let bar = indicatif::ProgressBar::new(0);
+        bar.set_style(style);
+        ProgressBar(bar)
+    }
+
+    /// `done` of `total` finished; the bar stays on screen once `done == total`.
+    pub fn update(&self, done: usize, total: usize) {
+        self.0.set_length(total as u64);
+        self.0.set_position(done as u64);
+        if done == total {
+            self.0.finish();
+        }
+    }
+}
+
+/// Sorts and de-duplicates a grid; field `field` must hold at least one value, each ≥ 1.
+pub(crate) fn grid(values: Option<&[usize]>, default: &[usize], field: &str) -> Result<Vec<usize>> {
+    let mut grid = values.unwrap_or(default).to_vec();
+    grid.sort_unstable();
+    grid.dedup();
+    if grid.is_empty() {
+        return Err(Error::invalid(field, "needs at least one value"));
+    }
+    if grid[0] == 0 {
+        return Err(Error::invalid(field, "values must be ≥ 1"));
+    }
+    Ok(grid)
+}
+
+/// `value`, which field `field` requires to be ≥ 1.
+pub(crate) fn at_least_one(value: usize, field: &str) -> Result<usize> {
+    if value == 0 {
+        Err(Error::invalid(field, "must be ≥ 1"))
+    } else {
+        Ok(value)
+    }
+}
+
+/// `mean ± se` with `decimals` digits after scaling by `scale`; just the mean when the
+/// standard error is undefined (a single run).
+pub(crate) fn format_mean_se(s: &MeanSe, decimals: usize, scale: f64) -> String {
+    if s.se.is_finite() {
+        format!(
+            "{:.decimals$} ± {:.decimals$}",
+            s.mean * scale,
+            s.se * scale
+        )
+    } else {
+        format!("{:.decimals$}", s.mean * scale)
+    }
+}
+
+/// A CSV cell: the number, or empty when it is undefined (NaN, the s.e. of a single run).
+pub(crate) fn csv_number(x: f64) -> String {
+    if x.is_finite() {
+        x.to_string()
+    } else {
+        String::new()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::testing::temp_dir;
+
+    #[test]
+    fn a_failed_write_leaves_no_partial_file() {
+        let dir = temp_dir();
+        let target = dir.path().join("results.csv");
+        // A directory in the way makes the final rename fail after the data was written.
+        std::fs::create_dir(&target).unwrap();
+        let err = write_atomic(&target, "a,b\n1,2\n").unwrap_err();
+        assert!(matches!(&err, Error::Io { path, .. } if path.ends_with("results.csv")));
+        assert_eq!(err.exit_code(), 1);
+        let names: Vec<_> = std::fs::read_dir(dir.path())
+            .unwrap()
+            .map(|e| e.unwrap().file_name())
+            .collect();
+        assert_eq!(names, ["results.csv"]);
+        assert!(target.is_dir());
+    }
+
+    #[test]
+    fn a_write_replaces_the_whole_file() {
+        let dir = temp_dir();
+        let target = dir.path().join("results.md");
+        std::fs::write(&target, "an older, longer report\n").unwrap();
+        write_atomic(&target, "new\n").unwrap();
+        assert_eq!(std::fs::read_to_string(&target).unwrap(), "new\n");
+        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
+    }
+
+    #[test]
+    fn a_single_run_has_no_spread() {
+        let one = MeanSe::of(&[0.25]);
+        assert_eq!(format_mean_se(&one, 1, 100.0), "25.0");
+        assert_eq!(csv_number(one.se), "");
+        let two = MeanSe::of(&[1.0, 3.0]);
+        assert_eq!(format_mean_se(&two, 2, 1.0), "2.00 ± 1.00");
+        assert_eq!(csv_number(two.mean), "2");
+    }
+
+    #[test]
+    fn grids_are_sorted_deduplicated_and_positive() {
+        assert_eq!(grid(Some(&[30, 20, 20]), &[1], "grid_n").unwrap(), [20, 30]);
+        assert_eq!(grid(None, &[5, 4], "grid_n").unwrap(), [4, 5]);
+        for bad in [&[][..], &[0, 20][..]] {
+            let err = grid(Some(bad), &[1], "grid_m").unwrap_err().to_string();
+            assert!(err.starts_with("grid_m:"), "{err}");
+        }
+    }
+}

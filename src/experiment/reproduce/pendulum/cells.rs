@@ -1,0 +1,225 @@
+//! One run of the pendulum reproduction (docs/model.md §8): the run's tasks, and per (M, N)
+//! cell policy iteration with STL, SCMTL and MCMTL, the balanced-steps evaluation and the log
+//! joint of fixed partitions (a diagnostic). Used by [`super::run`] and the benchmarks.
+
+use rand::Rng;
+use serde::{Deserialize, Serialize};
+
+use crate::benchmark::adjusted_rand_index;
+use crate::error::{Error, Result};
+use crate::experiment::paper;
+use crate::experiment::reproduce::pendulum::PendulumSettings;
+use crate::inference::{GibbsState, NoObserver, mcmtl_with_assignment};
+use crate::model::TaskStats;
+use crate::rl::{
+    EvaluationSettings, Method, NoIterationObserver, PendulumTask, Policy, PolicyIterationSettings,
+    Purpose, balanced_steps, lstd_moments, next_actions, policy_iteration, stream_rng,
+};
+
+/// The seed of run `run`.
+pub fn run_seed(seed: u64, run: usize) -> u64 {
+    stream_rng(seed, run as u64, Purpose::Run).random()
+}
+
+/// The log joint (docs/model.md §5, Gibbs trace) of fixed partitions of a cell's tasks, computed on
+/// the statistics of policy-iteration step 1 (random policy, the same for every method), with
+/// ŵ from EM per class of that partition — the quantity MCMTL's Gibbs sampler compares.
+///
+/// The `*_rank_n` fields are a diagnostic only, not what MCMTL uses: the same log joints with
+/// each task's `n` replaced by `rank(C)` (≤ d = 30), the number of directions the `lstd`
+/// projector `P⁻¹` keeps. With `n = N` the σ² part of the evidence sees N observations whose
+/// residual `q` lives in at most d dimensions (see README, "Why MCMTL does not separate the classes").
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct PartitionLogJoint {
+    /// All tasks in one class.
+    pub one_class: f64,
+    /// The true classes.
+    pub true_classes: f64,
+    /// Every task alone.
+    pub singletons: f64,
+    /// All tasks in one class, `n = rank(C)`.
+    pub one_class_rank_n: f64,
+    /// The true classes, `n = rank(C)`.
+    pub true_classes_rank_n: f64,
+    /// Mean over tasks of Σ q_m(ŵ_m) under the one-class partition (compare with β0).
+    pub residual_one_class: f64,
+}
+
+/// One (M, N) cell of one run.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct CellResult {
+    /// M.
+    pub tasks: usize,
+    /// N.
+    pub samples: usize,
+    /// Balanced steps averaged over tasks, for STL, SCMTL, MCMTL.
+    pub balanced: [f64; 3],
+    /// K found by MCMTL in the last policy-iteration step.
+    pub mcmtl_classes: usize,
+    /// ARI of MCMTL's last assignment against the true classes.
+    pub mcmtl_ari: f64,
+    /// True classes present among the M tasks.
+    pub true_classes: usize,
+    /// Log joints of fixed partitions at step 1.
+    pub log_joint: PartitionLogJoint,
+}
+
+/// One run: its seed and cells.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct RunResult {
+    /// Run index.
+    pub run: usize,
+    /// The run's seed.
+    pub seed: u64,
+    /// Its cells, in [`PendulumSettings::cells`] order.
+    pub cells: Vec<CellResult>,
+}
+
+impl CellResult {
+    /// The balanced steps of `method`.
+    pub fn balanced(&self, method: Method) -> f64 {
+        // The order of Method::ALL, in which `run_cell` fills the array.
+        let slot = match method {
+            Method::Stl => 0,
+            Method::Scmtl => 1,
+            Method::Mcmtl => 2,
+        };
+        self.balanced[slot]
+    }
+}
+
+/// Runs one (M, N) cell: policy iteration with each method on the first M tasks with their
+/// first N samples, then the balanced-steps evaluation (each task's own stream, the same for
+/// every method).
+pub fn run_cell(
+    tasks: &[PendulumTask],
+    settings: &PolicyIterationSettings,
+    evaluation: &EvaluationSettings,
+    seed: u64,
+) -> Result<CellResult> {
+    let mut balanced = [0.0; 3];
+    let mut mcmtl_fit = None;
+    for (slot, method) in Method::ALL.iter().enumerate() {
+        let result = policy_iteration(
+            tasks,
+            *method,
+            settings,
+            seed,
+            None,
+            &mut NoIterationObserver,
+            &mut NoObserver,
+        )?;
+        let total: f64 = tasks
+            .iter()
+            .zip(&result.policies)
+            .enumerate()
+            .map(|(m, (task, policy))| {
+                let mut rng = stream_rng(seed, m as u64, Purpose::Evaluation);
+                balanced_steps(&task.params, policy, evaluation, &mut rng)
+            })
+            .sum();
+        balanced[slot] = total / tasks.len() as f64;
+        if *method == Method::Mcmtl {
+            mcmtl_fit = result.last_mcmtl;
+        }
+    }
+    let truth: Vec<usize> = tasks.iter().map(|t| t.class).collect();
+    // Method::ALL includes MCMTL, whose result always carries its last fit.
+    let fit = mcmtl_fit
+        .ok_or_else(|| Error::Internal("policy iteration with MCMTL returned no fit".into()))?;
+    let mut distinct = truth.clone();
+    distinct.sort_unstable();
+    distinct.dedup();
+    Ok(CellResult {
+        tasks: tasks.len(),
+        samples: tasks[0].samples.len(),
+        balanced,
+        mcmtl_classes: fit.classes.len(),
+        mcmtl_ari: adjusted_rand_index(&fit.assignment, &truth)?,
+        true_classes: distinct.len(),
+        log_joint: partition_log_joints(tasks, settings, seed, &truth)?,
+    })
+}
+
+/// See [`PartitionLogJoint`].
+fn partition_log_joints(
+    tasks: &[PendulumTask],
+    settings: &PolicyIterationSettings,
+    seed: u64,
+    truth: &[usize],
+) -> Result<PartitionLogJoint> {
+    let mut stats = Vec::with_capacity(tasks.len());
+    let mut ranks = Vec::with_capacity(tasks.len());
+    for (m, task) in tasks.iter().enumerate() {
+        let mut rng = stream_rng(seed, m as u64, Purpose::RandomNextActions);
+        let next = next_actions(&task.samples, &Policy::Random, &mut rng);
+        let moments = lstd_moments(&task.samples, &next, settings.gamma)?;
+        ranks.push(symmetric_rank(&moments.c));
+        stats.push(moments.stats()?);
+    }
+    let rank_stats: Vec<TaskStats> = stats
+        .iter()
+        .zip(&ranks)
+        .map(|(s, &rank)| TaskStats {
+            n: rank,
+            ..s.clone()
+        })
+        .collect();
+    let of = |stats: &[TaskStats], assignment: &[usize]| -> Result<(f64, f64)> {
+        let fit = mcmtl_with_assignment(stats, &settings.prior, assignment, &settings.mcmtl.em)?;
+        let weights = fit.weights();
+        let residuals: Vec<f64> = stats
+            .iter()
+            .zip(&weights)
+            .map(|(s, w)| s.residual(w))
+            .collect();
+        let total_q = residuals.iter().sum();
+        let samples = stats.iter().map(|s| s.n as f64).collect();
+        let state = GibbsState::new(&settings.prior, weights, samples, residuals, assignment)?;
+        Ok((state.log_joint(settings.mcmtl.tau), total_q))
+    };
+    let one = vec![0; tasks.len()];
+    let singletons: Vec<usize> = (0..tasks.len()).collect();
+    let (one_class, residual_one_class) = of(&stats, &one)?;
+    Ok(PartitionLogJoint {
+        one_class,
+        true_classes: of(&stats, truth)?.0,
+        singletons: of(&stats, &singletons)?.0,
+        one_class_rank_n: of(&rank_stats, &one)?.0,
+        true_classes_rank_n: of(&rank_stats, truth)?.0,
+        residual_one_class,
+    })
+}
+
+/// Numerical rank of a symmetric PSD matrix, with the threshold of
+/// [`crate::math::pseudo_inverse_sym`] (`d · ε · max λ`).
+fn symmetric_rank(c: &nalgebra::DMatrix<f64>) -> usize {
+    let eig = nalgebra::SymmetricEigen::new(c.clone());
+    let max = eig.eigenvalues.iter().fold(0.0_f64, |m, &v| m.max(v.abs()));
+    let tol = c.nrows() as f64 * f64::EPSILON * max;
+    eig.eigenvalues.iter().filter(|&&v| v > tol).count()
+}
+
+/// One run: draws the largest task set once and evaluates every cell on its prefixes
+/// (docs/model.md §9: a task's first N samples do not depend on N, nor its draw on M).
+pub fn run_one(config: &PendulumSettings, run: usize) -> Result<RunResult> {
+    let seed = run_seed(config.seed, run);
+    let settings = PolicyIterationSettings {
+        iterations: config.iterations,
+        ..paper::pendulum_policy_iteration()?
+    };
+    let cells = config.cells();
+    let max_m = cells.iter().map(|c| c.0).max().unwrap_or(1);
+    let max_n = cells.iter().map(|c| c.1).max().unwrap_or(1);
+    let all: Vec<PendulumTask> = (0..max_m)
+        .map(|m| PendulumTask::draw(&config.classes, seed, m as u64, max_n))
+        .collect();
+    let cells = cells
+        .iter()
+        .map(|&(m, n)| {
+            let tasks: Vec<PendulumTask> = all[..m].iter().map(|t| t.truncated(n)).collect();
+            run_cell(&tasks, &settings, &config.evaluation, seed)
+        })
+        .collect::<Result<Vec<_>>>()?;
+    Ok(RunResult { run, seed, cells })
+}

@@ -1,0 +1,361 @@
+//! `reproduce pendulum` (docs/model.md §8, paper Fig. 5b/5c): runs of multi-task policy
+//! iteration with STL, SCMTL and MCMTL on the same tasks and samples, in parallel over runs.
+//!
+//! Flow: [`PendulumConfig`] (raw, defaults from [`crate::experiment::paper`]) →
+//! [`PendulumConfig::validate`] → [`PendulumSettings`] (recorded in every output) → [`run`]
+//! (parallel over runs, [`run_one`] each) → [`PendulumReport`].
+//!
+//! Every run is a pure function of the settings and its seed (derived from the master seed
+//! and the run index), so the results do not depend on the thread count.
+
+mod cells;
+mod report;
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use serde::{Deserialize, Serialize};
+
+use crate::env::{TaskClasses, default_classes};
+use crate::error::{Error, Result};
+use crate::experiment::paper;
+use crate::experiment::parallel::{ordered_map, resolve_threads};
+use crate::experiment::reproduce::{at_least_one, grid};
+use crate::rl::EvaluationSettings;
+
+pub use cells::{CellResult, PartitionLogJoint, RunResult, run_cell, run_one, run_seed};
+pub use report::PendulumReport;
+
+/// Which figure(s) to reproduce.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Figure {
+    /// Balanced steps vs N at fixed M.
+    Fig5b,
+    /// Area ratio vs M.
+    Fig5c,
+    /// Both.
+    All,
+}
+
+impl Figure {
+    /// Whether Fig. 5b is part of it.
+    pub fn has_5b(self) -> bool {
+        self != Figure::Fig5c
+    }
+
+    /// Whether Fig. 5c is part of it.
+    pub fn has_5c(self) -> bool {
+        self != Figure::Fig5b
+    }
+}
+
+/// The raw configuration; `None` takes the paper's value ([`paper::PENDULUM_FULL`], or
+/// [`paper::PENDULUM_QUICK`] when `quick`). Errors of [`PendulumConfig::validate`] name
+/// these fields.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PendulumConfig {
+    /// Figure(s).
+    pub figure: Figure,
+    /// Independent runs.
+    pub runs: Option<usize>,
+    /// Tasks M of Fig. 5b.
+    pub tasks: Option<usize>,
+    /// Samples per task N (at least two values: the area of Fig. 5c spans them).
+    pub samples: Option<Vec<usize>>,
+    /// Task counts M of Fig. 5c.
+    pub task_counts: Option<Vec<usize>>,
+    /// Master seed; run r uses a seed derived from (seed, r).
+    pub seed: u64,
+    /// Policy-iteration steps.
+    pub iterations: Option<usize>,
+    /// Worker threads (all cores when `None`); results do not depend on it.
+    pub threads: Option<usize>,
+    /// The reduced defaults of [`paper::PENDULUM_QUICK`].
+    pub quick: bool,
+    /// A task-classes JSON file instead of the paper's two classes.
+    pub task_classes: Option<PathBuf>,
+}
+
+impl Default for PendulumConfig {
+    /// Both figures at paper scale, seed [`paper::SEED`].
+    fn default() -> Self {
+        PendulumConfig {
+            figure: Figure::All,
+            runs: None,
+            tasks: None,
+            samples: None,
+            task_counts: None,
+            seed: paper::SEED,
+            iterations: None,
+            threads: None,
+            quick: false,
+            task_classes: None,
+        }
+    }
+}
+
+/// The validated configuration of a reproduction, recorded in every output.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct PendulumSettings {
+    /// Figure(s).
+    pub figure: Figure,
+    /// Runs.
+    pub runs: usize,
+    /// M of Fig. 5b.
+    pub tasks: usize,
+    /// N values, ascending.
+    pub samples: Vec<usize>,
+    /// M values of Fig. 5c, ascending.
+    pub task_counts: Vec<usize>,
+    /// Master seed.
+    pub seed: u64,
+    /// Policy-iteration steps.
+    pub iterations: usize,
+    /// Worker threads used.
+    pub threads: usize,
+    /// The task classes.
+    pub classes: TaskClasses,
+    /// Evaluation episodes and cap.
+    pub evaluation: EvaluationSettings,
+}
+
+impl PendulumConfig {
+    /// Resolves the defaults, reads the classes and checks every field.
+    pub fn validate(&self) -> Result<PendulumSettings> {
+        let scale = if self.quick {
+            paper::PENDULUM_QUICK
+        } else {
+            paper::PENDULUM_FULL
+        };
+        let runs = at_least_one(self.runs.unwrap_or(scale.runs), "runs")?;
+        let iterations = at_least_one(
+            self.iterations.unwrap_or(paper::POLICY_ITERATIONS),
+            "iterations",
+        )?;
+        let tasks = at_least_one(self.tasks.unwrap_or(paper::PENDULUM_TASKS), "tasks")?;
+        let samples = grid(self.samples.as_deref(), scale.samples, "samples")?;
+        if samples.len() < 2 {
+            return Err(Error::invalid(
+                "samples",
+                "needs at least two values (the area spans the N range)",
+            ));
+        }
+        let task_counts = grid(
+            self.task_counts.as_deref(),
+            scale.task_counts,
+            "task_counts",
+        )?;
+        let threads = resolve_threads(self.threads)?;
+        let classes = match &self.task_classes {
+            Some(path) => {
+                let text = std::fs::read_to_string(path).map_err(|e| {
+                    Error::invalid(
+                        "task_classes",
+                        format!("cannot read {}: {e}", path.display()),
+                    )
+                })?;
+                TaskClasses::from_json(&text, &path.display().to_string())?
+            }
+            None => default_classes(),
+        };
+        Ok(PendulumSettings {
+            figure: self.figure,
+            runs,
+            tasks,
+            samples,
+            task_counts,
+            seed: self.seed,
+            iterations,
+            threads,
+            classes,
+            evaluation: EvaluationSettings::default(),
+        })
+    }
+}
+
+impl PendulumSettings {
+    /// The (M, N) cells a run must compute, M then N ascending.
+    pub fn cells(&self) -> Vec<(usize, usize)> {
+        let mut ms: Vec<usize> = Vec::new();
+        if self.figure.has_5b() {
+            ms.push(self.tasks);
+        }
+        if self.figure.has_5c() {
+            ms.extend(&self.task_counts);
+        }
+        ms.sort_unstable();
+        ms.dedup();
+        ms.iter()
+            .flat_map(|&m| self.samples.iter().map(move |&n| (m, n)))
+            .collect()
+    }
+}
+
+/// Runs every run on `settings.threads` workers; `progress(done, total)` follows the runs.
+/// The report is identical for every thread count (timing aside).
+pub fn run(
+    settings: &PendulumSettings,
+    progress: impl FnMut(usize, usize) + Send,
+) -> Result<PendulumReport> {
+    let start = Instant::now();
+    let runs: Vec<usize> = (0..settings.runs).collect();
+    let runs = ordered_map(
+        &runs,
+        settings.threads,
+        |_| 0,
+        |&run| run_one(settings, run),
+        progress,
+    )?;
+    Ok(PendulumReport {
+        config: settings.clone(),
+        wall_seconds: start.elapsed().as_secs_f64(),
+        runs,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::experiment::reproduce::Report;
+    use crate::testing::temp_dir;
+
+    fn tiny(runs: usize, threads: usize) -> PendulumSettings {
+        let mut settings = PendulumConfig {
+            figure: Figure::All,
+            runs: Some(runs),
+            tasks: Some(2),
+            samples: Some(vec![20, 40]),
+            task_counts: Some(vec![2]),
+            seed: 9,
+            iterations: Some(1),
+            threads: Some(threads),
+            ..PendulumConfig::default()
+        }
+        .validate()
+        .unwrap();
+        settings.evaluation = EvaluationSettings {
+            episodes: 2,
+            max_steps: 200,
+        };
+        settings
+    }
+
+    #[test]
+    fn results_do_not_depend_on_the_thread_count() {
+        let one = run(&tiny(2, 1), |_, _| {}).unwrap();
+        let two = run(&tiny(2, 2), |_, _| {}).unwrap();
+        let cells = |r: &PendulumReport| serde_json::to_string(&r.runs).unwrap();
+        assert_eq!(cells(&one), cells(&two));
+        assert!(one.markdown().contains("| 40 |"));
+    }
+
+    #[test]
+    fn a_single_run_prints_no_spread_and_leaves_the_cell_empty() {
+        let report = run(&tiny(1, 1), |_, _| {}).unwrap();
+        let markdown = report.markdown();
+        assert!(!markdown.contains("NaN"), "{markdown}");
+        let rows = markdown.lines().filter(|l| l.starts_with("| 2"));
+        assert!(rows.clone().count() >= 4, "{markdown}");
+        assert!(rows.clone().all(|l| !l.contains('±')), "{markdown}");
+        let dir = temp_dir();
+        report.write(dir.path()).unwrap();
+        for name in ["fig5b.csv", "fig5c.csv"] {
+            let csv = std::fs::read_to_string(dir.path().join(name)).unwrap();
+            assert!(!csv.contains("NaN"), "{name}: {csv}");
+            // Every data line ends with an empty standard-error cell.
+            assert!(
+                csv.lines().skip(2).all(|l| l.ends_with(',')),
+                "{name}: {csv}"
+            );
+        }
+        let json = std::fs::read_to_string(dir.path().join("results.json")).unwrap();
+        let json: serde_json::Value = serde_json::from_str(&json).unwrap();
+        assert_eq!(json["config"]["seed"], 9);
+        assert_eq!(json["runs"].as_array().unwrap().len(), 1);
+    }
+
+    #[test]
+    fn defaults_are_the_paper_scale_and_quick_is_smaller() {
+        let full = PendulumConfig::default().validate().unwrap();
+        assert_eq!((full.runs, full.tasks, full.iterations), (100, 10, 10));
+        assert_eq!(full.samples, [100, 200, 300, 400, 500]);
+        assert_eq!(
+            full.task_counts,
+            (1..=10).map(|k| 2 * k).collect::<Vec<_>>()
+        );
+        assert_eq!(full.seed, 2010);
+        let quick = PendulumConfig {
+            quick: true,
+            ..PendulumConfig::default()
+        }
+        .validate()
+        .unwrap();
+        assert!(quick.runs < full.runs);
+    }
+
+    #[test]
+    fn bad_fields_are_rejected_with_the_field_name() {
+        let base = PendulumConfig {
+            quick: true,
+            ..PendulumConfig::default()
+        };
+        for (config, field) in [
+            (
+                PendulumConfig {
+                    runs: Some(0),
+                    ..base.clone()
+                },
+                "runs",
+            ),
+            (
+                PendulumConfig {
+                    samples: Some(vec![100]),
+                    ..base.clone()
+                },
+                "samples",
+            ),
+            (
+                PendulumConfig {
+                    task_counts: Some(vec![0, 2]),
+                    ..base.clone()
+                },
+                "task_counts",
+            ),
+            (
+                PendulumConfig {
+                    iterations: Some(0),
+                    ..base.clone()
+                },
+                "iterations",
+            ),
+            (
+                PendulumConfig {
+                    tasks: Some(0),
+                    ..base.clone()
+                },
+                "tasks",
+            ),
+            (
+                PendulumConfig {
+                    threads: Some(0),
+                    ..base.clone()
+                },
+                "threads",
+            ),
+            (
+                PendulumConfig {
+                    task_classes: Some("/nonexistent/classes.json".into()),
+                    ..base.clone()
+                },
+                "task_classes",
+            ),
+        ] {
+            let err = config.validate().unwrap_err();
+            assert!(
+                matches!(&err, Error::Invalid(s) if s.field == field),
+                "{field}: {err}"
+            );
+        }
+    }
+}

@@ -296,61 +296,24 @@ mod tests {
 
     #[test]
     fn bad_fields_are_rejected_with_the_field_name() {
-        let base = PendulumConfig {
-            quick: true,
-            ..PendulumConfig::default()
-        };
-        for (config, field) in [
-            (
-                PendulumConfig {
-                    runs: Some(0),
-                    ..base.clone()
-                },
-                "runs",
-            ),
-            (
-                PendulumConfig {
-                    samples: Some(vec![100]),
-                    ..base.clone()
-                },
-                "samples",
-            ),
-            (
-                PendulumConfig {
-                    task_counts: Some(vec![0, 2]),
-                    ..base.clone()
-                },
-                "task_counts",
-            ),
-            (
-                PendulumConfig {
-                    iterations: Some(0),
-                    ..base.clone()
-                },
-                "iterations",
-            ),
-            (
-                PendulumConfig {
-                    tasks: Some(0),
-                    ..base.clone()
-                },
-                "tasks",
-            ),
-            (
-                PendulumConfig {
-                    threads: Some(0),
-                    ..base.clone()
-                },
-                "threads",
-            ),
-            (
-                PendulumConfig {
-                    task_classes: Some("/nonexistent/classes.json".into()),
-                    ..base.clone()
-                },
-                "task_classes",
-            ),
-        ] {
+        type Spoil = fn(&mut PendulumConfig);
+        let cases: [(&str, Spoil); 7] = [
+            ("runs", |c| c.runs = Some(0)),
+            ("samples", |c| c.samples = Some(vec![100])),
+            ("task_counts", |c| c.task_counts = Some(vec![0, 2])),
+            ("iterations", |c| c.iterations = Some(0)),
+            ("tasks", |c| c.tasks = Some(0)),
+            ("threads", |c| c.threads = Some(0)),
+            ("task_classes", |c| {
+                c.task_classes = Some("/nonexistent/classes.json".into())
+            }),
+        ];
+        for (field, spoil) in cases {
+            let mut config = PendulumConfig {
+                quick: true,
+                ..PendulumConfig::default()
+            };
+            spoil(&mut config);
             let err = config.validate().unwrap_err();
             assert!(
                 matches!(&err, Error::Invalid(s) if s.field == field),

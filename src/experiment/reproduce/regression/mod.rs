@@ -351,58 +351,21 @@ mod tests {
 
     #[test]
     fn bad_fields_are_rejected_with_the_field_name() {
-        let base = RegressionConfig::default();
-        for (config, field) in [
-            (
-                RegressionConfig {
-                    runs: Some(0),
-                    ..base.clone()
-                },
-                "runs",
-            ),
-            (
-                RegressionConfig {
-                    grid_m: Some(vec![0, 20]),
-                    ..base.clone()
-                },
-                "grid_m",
-            ),
-            (
-                RegressionConfig {
-                    threads: Some(0),
-                    ..base.clone()
-                },
-                "threads",
-            ),
-            (
-                RegressionConfig {
-                    transfer_tasks: Some(0),
-                    ..base.clone()
-                },
-                "transfer_tasks",
-            ),
-            (
-                RegressionConfig {
-                    gibbs_per_task: Some(0),
-                    ..base.clone()
-                },
-                "gibbs_per_task",
-            ),
-            (
-                RegressionConfig {
-                    experiments: Vec::new(),
-                    ..base.clone()
-                },
-                "experiments",
-            ),
-            (
-                RegressionConfig {
-                    classes: Some("/nonexistent/classes.json".into()),
-                    ..base.clone()
-                },
-                "classes",
-            ),
-        ] {
+        type Spoil = fn(&mut RegressionConfig);
+        let cases: [(&str, Spoil); 7] = [
+            ("runs", |c| c.runs = Some(0)),
+            ("grid_m", |c| c.grid_m = Some(vec![0, 20])),
+            ("threads", |c| c.threads = Some(0)),
+            ("transfer_tasks", |c| c.transfer_tasks = Some(0)),
+            ("gibbs_per_task", |c| c.gibbs_per_task = Some(0)),
+            ("experiments", |c| c.experiments.clear()),
+            ("classes", |c| {
+                c.classes = Some("/nonexistent/classes.json".into())
+            }),
+        ];
+        for (field, spoil) in cases {
+            let mut config = RegressionConfig::default();
+            spoil(&mut config);
             let err = config.validate().unwrap_err();
             assert!(
                 matches!(&err, Error::Invalid(s) if s.field == field),

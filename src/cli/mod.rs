@@ -8,13 +8,12 @@
 
 mod dashboard;
 mod fit;
+mod reproduce;
 
 use std::path::PathBuf;
 use std::process::ExitCode;
 
 use bmtl::Error;
-use bmtl::experiment::pendulum::{self, PendulumArgs};
-use bmtl::experiment::regression::{self, RegressionArgs};
 use clap::{Parser, Subcommand};
 
 /// Bayesian multi-task reinforcement learning (Lazaric & Ghavamzadeh, ICML 2010).
@@ -39,15 +38,7 @@ enum Command {
     Fit(fit::FitArgs),
     /// Reproduce an experiment of the paper.
     #[command(subcommand)]
-    Reproduce(Reproduce),
-}
-
-#[derive(Debug, Subcommand)]
-enum Reproduce {
-    /// The regression benchmark (paper §6.1): experiments E1, E2, E3.
-    Regression(RegressionArgs),
-    /// Inverted pendulum, paper Fig. 5b/5c (docs/model.md §8).
-    Pendulum(PendulumArgs),
+    Reproduce(reproduce::Reproduce),
 }
 
 /// A failure of the command, with its message and exit code.
@@ -95,24 +86,14 @@ impl From<Error> for Failure {
     }
 }
 
-fn reproduce_pendulum(args: &PendulumArgs) -> Result<String, Failure> {
-    let config = args.validate()?;
-    let report = pendulum::reproduce(&config)?;
-    if let Some(dir) = &args.out {
-        report.write(dir)?;
-    }
-    Ok(report.markdown())
-}
-
 /// Parses the command line, runs it and prints its output (stdout) or error (stderr).
 pub fn run() -> ExitCode {
     let cli = Cli::parse();
     let result = match &cli.command {
         Some(Command::Fit(args)) => fit::run(args),
-        Some(Command::Reproduce(Reproduce::Pendulum(args))) => reproduce_pendulum(args),
-        // `reproduce regression` prints its tables as it finishes; nothing is left to print.
-        Some(Command::Reproduce(Reproduce::Regression(args))) => regression::reproduce(args)
-            .map(|_| String::new())
+        // `reproduce` prints its tables itself; nothing is left to print.
+        Some(Command::Reproduce(command)) => reproduce::run(command)
+            .map(|()| String::new())
             .map_err(Failure::from),
         Some(Command::Replay { file }) => dashboard::replay(file),
         None => dashboard::run(&cli.dashboard),

@@ -3,8 +3,9 @@
 //! reports of the command line.
 //!
 //! - [`fit`] — `bmtl-tui fit`: STL, SCMTL or MCMTL on tasks read from JSON.
-//! - [`regression`] — the regression benchmark of the paper's §6.1 (`reproduce regression`).
-//! - [`pendulum`] — multi-task policy iteration on pendulum tasks, §6.2 (`reproduce pendulum`).
+//! - [`reproduce`] — the paper's experiments: the regression benchmark of §6.1 and
+//!   multi-task policy iteration on pendulum tasks, §6.2; [`paper`] holds their settings
+//!   (Tables 1 and 2, grids) and [`parallel`] the parallel map both run on.
 //! - [`dashboard`] — the dashboard's settings, UI ↔ worker protocol, cumulative snapshot
 //!   (serde), worker thread with its channels, jobs, and the `--headless` runner.
 //!
@@ -12,5 +13,6 @@
 
 pub mod dashboard;
 pub mod fit;
-pub mod pendulum;
-pub mod regression;
+pub mod paper;
+pub mod parallel;
+pub mod reproduce;

@@ -1,7 +1,11 @@
-//! Helpers shared by the crate's unit tests: self-deleting temporary directories and a
-//! bounded wait for a condition (worker threads, files appearing).
+//! Helpers shared by the crate's unit tests: self-deleting temporary directories, a
+//! bounded wait for a condition (worker threads, files appearing), and a bounded wait for a
+//! dashboard worker's snapshot.
 
 use std::time::{Duration, Instant};
+
+use crate::experiment::dashboard::snapshot::Snapshot;
+use crate::experiment::dashboard::worker::WorkerHandle;
 
 /// A fresh, empty directory under the system's temporary directory, deleted when dropped
 /// (also when the test fails).
@@ -25,6 +29,31 @@ pub(crate) fn wait_for(timeout: Duration, mut condition: impl FnMut() -> bool) -
         }
         std::thread::sleep(Duration::from_millis(1));
     }
+}
+
+/// Receives `worker`'s snapshots until one satisfies `done`; panics after `timeout`.
+pub(crate) fn wait_for_snapshot(
+    worker: &WorkerHandle,
+    timeout: Duration,
+    done: impl Fn(&Snapshot) -> bool,
+) -> Snapshot {
+    let deadline = Instant::now() + timeout;
+    loop {
+        let left = deadline.saturating_duration_since(Instant::now());
+        let snapshot = worker
+            .snapshots()
+            .recv_timeout(left)
+            .unwrap_or_else(|_| panic!("no matching snapshot within {timeout:?}"));
+        if done(&snapshot) {
+            return *snapshot;
+        }
+    }
+}
+
+/// Whether a worker's run has ended (done or failed).
+pub(crate) fn finished(snapshot: &Snapshot) -> bool {
+    use crate::experiment::dashboard::snapshot::RunState;
+    matches!(snapshot.state, RunState::Done | RunState::Error)
 }
 
 #[cfg(test)]

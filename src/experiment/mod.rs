@@ -12,6 +12,7 @@
 //! Only this layer knows threads and channels; it knows nothing about ratatui.
 
 pub mod dashboard;
+pub mod files;
 pub mod fit;
 pub mod paper;
 pub mod parallel;

@@ -74,19 +74,6 @@ pub struct PolicyIterationSettings {
 }
 
 impl PolicyIterationSettings {
-    /// The paper's settings (Table 2, SPEC §8): 10 iterations, γ = 0.9, `μ0 = 0 ∈ R^30`,
-    /// `k0 = 1, ν0 = 30, Σ0 = 30·I, α0 = 1.1, β0 = 0.75`, τ = 2, ε_EM = 1e-4, n_outer = 10,
-    /// gibbs_per_task = 20.
-    pub fn paper() -> Result<Self> {
-        Ok(PolicyIterationSettings {
-            iterations: 10,
-            gamma: crate::rl::DISCOUNT,
-            prior: Hyperprior::isotropic(FEATURE_DIM, 1.0, 30.0, 30.0, 1.1, 0.75)?,
-            em: EmSettings::default(),
-            mcmtl: McmtlSettings::pendulum(),
-        })
-    }
-
     /// Checks every field; errors name it and the allowed range.
     pub fn validate(&self) -> Result<()> {
         if self.iterations == 0 {
@@ -423,6 +410,18 @@ mod tests {
     use crate::inference::NoObserver;
     use crate::rl::{EvaluationSettings, MseSettings, balanced_steps};
 
+    /// The paper's Table 2 settings, written out here because rl sits below the
+    /// experiment layer that owns the presets (`experiment::paper` pins the same numbers).
+    fn table_2() -> PolicyIterationSettings {
+        PolicyIterationSettings {
+            iterations: 10,
+            gamma: crate::rl::DISCOUNT,
+            prior: Hyperprior::isotropic(FEATURE_DIM, 1.0, 30.0, 30.0, 1.1, 0.75).unwrap(),
+            em: EmSettings::default(),
+            mcmtl: McmtlSettings::pendulum(),
+        }
+    }
+
     fn nominal_task(n: usize, seed: u64) -> PendulumTask {
         let params = PendulumParams::NOMINAL;
         PendulumTask {
@@ -436,7 +435,7 @@ mod tests {
     /// samples finds a policy that balances for (close to) the full 3000 steps.
     #[test]
     fn stl_policy_iteration_balances_the_nominal_task() {
-        let settings = PolicyIterationSettings::paper().unwrap();
+        let settings = table_2();
         let tasks = [nominal_task(2000, 11)];
         let result = policy_iteration(
             &tasks,
@@ -458,7 +457,7 @@ mod tests {
     }
 
     fn small_settings() -> PolicyIterationSettings {
-        let mut settings = PolicyIterationSettings::paper().unwrap();
+        let mut settings = table_2();
         settings.iterations = 3;
         settings.mcmtl.n_outer = 2;
         settings.mcmtl.gibbs_per_task = 2;

@@ -4,6 +4,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
+use crate::experiment::paper;
 use crate::model::HyperpriorConfig;
 
 /// Which experiment the worker runs.
@@ -73,31 +74,6 @@ pub struct JobConfig {
     pub hyperprior: HyperpriorConfig,
 }
 
-/// The paper's pendulum hyper-prior (SPEC §8, Table 2): `μ0 = 0 ∈ R^30, k0 = 1, ν0 = 30,
-/// Σ0 = 30·I, α0 = 1.1, β0 = 0.75`.
-pub fn pendulum_hyperprior() -> HyperpriorConfig {
-    isotropic(crate::rl::FEATURE_DIM, 1.0, 30.0, 30.0, 1.1, 0.75)
-}
-
-/// The paper's regression hyper-prior (SPEC §7, Table 1), as `reproduce regression` uses
-/// it: `μ0 = 0 ∈ R^d, k0 = 1, ν0 = 6, Σ0 = 10·I, α0 = 2, β0 = 1`.
-pub fn regression_hyperprior() -> HyperpriorConfig {
-    isotropic(crate::benchmark::FEATURE_DIM, 1.0, 6.0, 10.0, 2.0, 1.0)
-}
-
-fn isotropic(d: usize, k0: f64, nu0: f64, scale: f64, alpha0: f64, beta0: f64) -> HyperpriorConfig {
-    HyperpriorConfig {
-        mu0: vec![0.0; d],
-        k0,
-        nu0,
-        sigma0: (0..d)
-            .map(|i| (0..d).map(|j| if i == j { scale } else { 0.0 }).collect())
-            .collect(),
-        alpha0,
-        beta0,
-    }
-}
-
 impl RunConfig {
     /// Parses `--config FILE` text; a malformed file names the line and column.
     pub fn from_json(text: &str, origin: &str) -> Result<Self> {
@@ -140,18 +116,17 @@ impl RunConfig {
         }
         let samples = self.samples_per_task.unwrap_or(300);
         check_samples(samples)?;
-        let (tau, policy_iterations, gibbs_per_task, prior) = match scenario {
-            Scenario::Pendulum => (2.0, 10, 20, pendulum_hyperprior as fn() -> HyperpriorConfig),
-            Scenario::Regression => (
-                3.0,
-                1,
-                100,
-                regression_hyperprior as fn() -> HyperpriorConfig,
+        let (mcmtl, policy_iterations, prior) = match scenario {
+            Scenario::Pendulum => (
+                paper::pendulum_mcmtl(),
+                paper::POLICY_ITERATIONS,
+                paper::PENDULUM_PRIOR,
             ),
+            Scenario::Regression => (paper::regression_mcmtl(), 1, paper::REGRESSION_PRIOR),
         };
-        let tau = self.tau.unwrap_or(tau);
+        let tau = self.tau.unwrap_or(mcmtl.tau);
         check_tau(tau)?;
-        let hyperprior = self.hyperprior.clone().unwrap_or_else(prior);
+        let hyperprior = self.hyperprior.clone().unwrap_or_else(|| prior.config());
         hyperprior.validate()?;
         Ok((
             JobConfig {
@@ -160,8 +135,8 @@ impl RunConfig {
                 samples_per_task: samples,
                 tau,
                 policy_iterations,
-                n_outer: 10,
-                gibbs_per_task,
+                n_outer: mcmtl.n_outer,
+                gibbs_per_task: mcmtl.gibbs_per_task,
                 hyperprior,
             },
             self.seed.unwrap_or(0),

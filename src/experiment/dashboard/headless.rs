@@ -104,11 +104,11 @@ mod tests {
 
     #[test]
     fn headless_run_reports_progress_and_exports_the_final_snapshot() {
-        let dir = std::env::temp_dir().join(format!("bmtl-headless-{}", std::process::id()));
-        std::fs::create_dir_all(&dir).unwrap();
+        let temp = crate::testing::temp_dir();
+        let dir = temp.path();
         let (config, _) = RunConfig::default().validate().unwrap();
         let mut lines = Vec::new();
-        let outcome = run_headless(Box::new(fast(3, 4)), config, 9, &dir, &mut lines).unwrap();
+        let outcome = run_headless(Box::new(fast(3, 4)), config, 9, dir, &mut lines).unwrap();
         assert_eq!(outcome.snapshot.state, RunState::Done);
         let path = outcome.export.unwrap();
         assert_eq!(path, dir.join("bmtl-snapshot-9-3.json"));
@@ -120,6 +120,5 @@ mod tests {
             summary.contains("seed 9") && summary.contains("MCMTL 302.0"),
             "{summary}"
         );
-        std::fs::remove_dir_all(&dir).unwrap();
     }
 }

@@ -4,10 +4,12 @@
 
 use std::fmt;
 use std::fs;
-use std::io::{self, Write};
+use std::io;
 use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
+
+use crate::experiment::files;
 
 use crate::benchmark::adjusted_rand_index;
 use crate::experiment::dashboard::config::JobConfig;
@@ -314,30 +316,17 @@ impl std::error::Error for SnapshotError {}
 
 /// Writes `snapshot` atomically as `dir/bmtl-snapshot-<seed>-<k>.json` and returns the path.
 ///
-/// The JSON goes to a temporary file in `dir`, is flushed to disk, then renamed over the
-/// target, so a reader never sees a partial file; on failure the temporary file is removed.
+/// Through [`files::write_atomic`]: a reader never sees a partial file, and a failure
+/// leaves no file behind.
 pub fn export(snapshot: &Snapshot, dir: &Path) -> Result<PathBuf, SnapshotError> {
     let path = dir.join(snapshot.file_name());
-    let temp = dir.join(format!(
-        ".{}.tmp-{}",
-        snapshot.file_name(),
-        std::process::id()
-    ));
-    let write = || -> io::Result<()> {
-        let json = serde_json::to_vec_pretty(snapshot).map_err(io::Error::other)?;
-        let mut file = fs::File::create(&temp)?;
-        file.write_all(&json)?;
-        file.sync_all()?;
-        fs::rename(&temp, &path)
-    };
-    write().map_err(|source| {
-        // The temporary file may not exist (creation failed); nothing else to clean.
-        let _ = fs::remove_file(&temp);
-        SnapshotError::Io {
+    serde_json::to_vec_pretty(snapshot)
+        .map_err(io::Error::other)
+        .and_then(|json| files::write_atomic(&path, &json))
+        .map_err(|source| SnapshotError::Io {
             path: path.clone(),
             source,
-        }
-    })?;
+        })?;
     Ok(path)
 }
 
@@ -414,10 +403,9 @@ pub(crate) mod tests {
 
     #[test]
     fn export_round_trips() {
-        let dir = std::env::temp_dir().join(format!("bmtl-snap-rt-{}", std::process::id()));
-        fs::create_dir_all(&dir).unwrap();
+        let dir = crate::testing::temp_dir();
         let snapshot = sample();
-        let path = export(&snapshot, &dir).unwrap();
+        let path = export(&snapshot, dir.path()).unwrap();
         assert_eq!(path.file_name().unwrap(), "bmtl-snapshot-0-1.json");
         assert_eq!(load(&path).unwrap(), snapshot);
         let json: serde_json::Value = serde_json::from_slice(&fs::read(&path).unwrap()).unwrap();
@@ -434,30 +422,27 @@ pub(crate) mod tests {
         assert_eq!(json["state"], "RUNNING");
         assert_eq!(json["events"][0]["command"]["set_tau"], 3.0);
         assert_eq!(json["tasks"][0]["params"]["pole_mass"], 1.0);
-        fs::remove_dir_all(&dir).unwrap();
     }
 
     #[test]
     fn failed_export_names_the_path_and_leaves_nothing() {
         // Tests may run as root, which ignores permissions: make the parent a regular file.
-        let base = std::env::temp_dir().join(format!("bmtl-snap-fail-{}", std::process::id()));
-        fs::create_dir_all(&base).unwrap();
-        let not_a_dir = base.join("file");
+        let base = crate::testing::temp_dir();
+        let not_a_dir = base.path().join("file");
         fs::write(&not_a_dir, b"x").unwrap();
         let error = export(&sample(), &not_a_dir).unwrap_err();
         assert!(
             error.to_string().contains("bmtl-snapshot-0-1.json"),
             "{error}"
         );
-        let left: Vec<_> = fs::read_dir(&base).unwrap().collect();
+        let left: Vec<_> = fs::read_dir(base.path()).unwrap().collect();
         assert_eq!(left.len(), 1, "only the blocking file remains");
-        fs::remove_dir_all(&base).unwrap();
     }
 
     #[test]
     fn load_reports_line_and_version() {
-        let dir = std::env::temp_dir().join(format!("bmtl-snap-load-{}", std::process::id()));
-        fs::create_dir_all(&dir).unwrap();
+        let temp = crate::testing::temp_dir();
+        let dir = temp.path();
         let bad = dir.join("bad.json");
         fs::write(&bad, "{\n  \"schema_version\": 1,\n  \"seed\": x\n}").unwrap();
         let message = load(&bad).unwrap_err().to_string();
@@ -469,6 +454,5 @@ pub(crate) mod tests {
         fs::write(&old, "{\"schema_version\": 99}").unwrap();
         let message = load(&old).unwrap_err().to_string();
         assert!(message.contains("schema_version 99"), "{message}");
-        fs::remove_dir_all(&dir).unwrap();
     }
 }

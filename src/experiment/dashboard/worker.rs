@@ -594,17 +594,7 @@ mod tests {
 
     /// Receives snapshots until one satisfies `done` (2 s timeout).
     fn wait_for(worker: &WorkerHandle, done: impl Fn(&Snapshot) -> bool) -> Snapshot {
-        let deadline = Instant::now() + Duration::from_secs(2);
-        loop {
-            let left = deadline.saturating_duration_since(Instant::now());
-            let snapshot = worker
-                .snapshots()
-                .recv_timeout(left)
-                .expect("a matching snapshot within 2 s");
-            if done(&snapshot) {
-                return *snapshot;
-            }
-        }
+        crate::testing::wait_for_snapshot(worker, Duration::from_secs(2), done)
     }
 
     #[test]
@@ -726,8 +716,8 @@ mod tests {
 
     #[test]
     fn export_is_logged_and_a_failure_does_not_stop_the_run() {
-        let dir = std::env::temp_dir().join(format!("bmtl-worker-export-{}", std::process::id()));
-        std::fs::create_dir_all(&dir).unwrap();
+        let temp = crate::testing::temp_dir();
+        let dir = temp.path().to_path_buf();
         let (config, _) = RunConfig::default().validate().unwrap();
         let job = Box::new(fast(1, 2));
         let worker = WorkerHandle::spawn(job, config.clone(), 5, dir.clone()).unwrap();
@@ -742,6 +732,5 @@ mod tests {
         worker.send(Command::Export);
         let failed = wait_for(&worker, |s| !s.events.is_empty());
         assert!(failed.events[0].outcome.starts_with("export failed: "));
-        std::fs::remove_dir_all(&dir).unwrap();
     }
 }

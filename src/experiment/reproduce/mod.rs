@@ -11,13 +11,14 @@
 pub mod pendulum;
 pub mod regression;
 
-use std::io::{IsTerminal, Write};
+use std::io::IsTerminal;
 use std::path::Path;
 
 use serde::Serialize;
 
 use crate::benchmark::MeanSe;
 use crate::error::{Error, Result};
+use crate::experiment::files;
 
 /// What a reproduction produced: a serialisable record with a Markdown summary and CSV
 /// tables.
@@ -42,29 +43,9 @@ pub trait Report: Serialize {
     }
 }
 
-/// Writes `contents` to `path` through a temporary file in the same directory, flushed and
-/// then renamed over `path`: a reader sees the old file or the new one, never a partial
-/// file, and a failure leaves no temporary file behind.
+/// [`files::write_atomic`] with a failure as [`Error::Io`] naming `path`.
 pub fn write_atomic(path: &Path, contents: &str) -> Result<()> {
-    let name = path
-        .file_name()
-        .ok_or_else(|| Error::Internal(format!("{} names no file", path.display())))?;
-    let temp = path.with_file_name(format!(
-        ".{}.tmp-{}",
-        name.to_string_lossy(),
-        std::process::id()
-    ));
-    let write = || -> std::io::Result<()> {
-        let mut file = std::fs::File::create(&temp)?;
-        file.write_all(contents.as_bytes())?;
-        file.sync_all()?;
-        std::fs::rename(&temp, path)
-    };
-    write().map_err(|e| {
-        // The temporary file may not exist (creation failed); nothing else to clean.
-        let _ = std::fs::remove_file(&temp);
-        Error::io(path.display(), &e)
-    })
+    files::write_atomic(path, contents.as_bytes()).map_err(|e| Error::io(path.display(), &e))
 }
 
 /// The progress bar of both runners: one line on stderr, drawn only when stderr is a

@@ -12,12 +12,15 @@ use crate::error::Result;
 use crate::experiment::dashboard::config::Scenario;
 use crate::experiment::dashboard::snapshot::ClassRecord;
 use crate::experiment::dashboard::worker::Job;
+use crate::experiment::paper;
 
 /// The job of a scenario; errors name `--scenario` and what is available.
 pub fn job_for(scenario: Scenario) -> Result<Box<dyn Job>> {
     match scenario {
         Scenario::Pendulum => Ok(Box::new(PendulumJob::paper())),
-        Scenario::Regression => Ok(Box::new(RegressionJob { test_points: 1000 })),
+        Scenario::Regression => Ok(Box::new(RegressionJob {
+            test_points: paper::TEST_POINTS,
+        })),
     }
 }
 
@@ -41,6 +44,7 @@ mod tests {
     use crate::experiment::dashboard::snapshot::{RunState, Snapshot};
     use crate::experiment::dashboard::worker::WorkerHandle;
     use crate::rl::{EvaluationSettings, MseSettings};
+    use crate::testing::{finished, wait_for_snapshot};
     use std::time::Duration;
 
     fn small_job() -> PendulumJob {
@@ -72,17 +76,9 @@ mod tests {
         for command in commands {
             worker.send(command.clone());
         }
-        loop {
-            let snapshot = worker
-                .snapshots()
-                .recv_timeout(Duration::from_secs(20))
-                .expect("the small job finishes");
-            if matches!(snapshot.state, RunState::Done | RunState::Error) {
-                let mut snapshot = *snapshot;
-                snapshot.elapsed_seconds = 0.0;
-                return snapshot;
-            }
-        }
+        let mut snapshot = wait_for_snapshot(&worker, Duration::from_secs(20), finished);
+        snapshot.elapsed_seconds = 0.0;
+        snapshot
     }
 
     #[test]
@@ -129,14 +125,10 @@ mod tests {
         config.gibbs_per_task = 1;
         let worker =
             WorkerHandle::spawn(Box::new(small_job()), config, 2, std::env::temp_dir()).unwrap();
-        let wait_done = |n: usize| loop {
-            let s = worker
-                .snapshots()
-                .recv_timeout(Duration::from_secs(20))
-                .expect("the small job finishes");
-            if s.state == RunState::Done && s.config.samples_per_task == n {
-                return *s;
-            }
+        let wait_done = |n: usize| {
+            wait_for_snapshot(&worker, Duration::from_secs(20), |s| {
+                s.state == RunState::Done && s.config.samples_per_task == n
+            })
         };
         let first = wait_done(60);
         worker.send(Command::SetSamples(110));
@@ -169,17 +161,9 @@ mod tests {
         let run = || {
             let job = job_for(Scenario::Regression).unwrap();
             let worker = WorkerHandle::spawn(job, config.clone(), 1, std::env::temp_dir()).unwrap();
-            loop {
-                let s = worker
-                    .snapshots()
-                    .recv_timeout(Duration::from_secs(20))
-                    .expect("the regression job finishes");
-                if matches!(s.state, RunState::Done | RunState::Error) {
-                    let mut s = *s;
-                    s.elapsed_seconds = 0.0;
-                    return s;
-                }
-            }
+            let mut s = wait_for_snapshot(&worker, Duration::from_secs(20), finished);
+            s.elapsed_seconds = 0.0;
+            s
         };
         let a = run();
         assert_eq!(a.state, RunState::Done, "{:?}", a.error);

@@ -7,6 +7,7 @@ use crate::error::Error;
 use crate::experiment::dashboard::jobs::class_records;
 use crate::experiment::dashboard::snapshot::{Improvement, MethodScores, TaskParams, TaskRecord};
 use crate::experiment::dashboard::worker::{Job, Session, SessionObserver, Stop};
+use crate::experiment::paper;
 use crate::inference::{EmSettings, McmtlSettings, Method, NoObserver};
 use crate::rl::{
     EvaluationSettings, MseReference, MseSettings, PendulumTask, PolicyIteration,
@@ -73,7 +74,7 @@ impl Job for PendulumJob {
                 gibbs_per_task: config.gibbs_per_task,
                 ..McmtlSettings::pendulum()
             },
-            ..PolicyIterationSettings::paper()?
+            ..paper::pendulum_policy_iteration()?
         };
         let [stl, scmtl, mcmtl] =
             Method::ALL.map(|method| PolicyIteration::new(&tasks, method, seed));

@@ -183,6 +183,7 @@ fn fit(args: &FitArgs) -> Result<String, Failure> {
             tolerance: args.tolerance,
             max_iterations: args.max_em_iterations as usize,
         },
+        model: bmtl::model::ModelSettings::paper(),
     };
     let output = run_fit(&data, method, &settings, args.seed)?;
     serde_json::to_string_pretty(&output).map_err(|e| Failure {

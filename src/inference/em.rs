@@ -1,9 +1,16 @@
 //! EM for the MAP class parameters of one class of tasks (SCMTL, SPEC §4), and STL as the
-//! same EM run on one task at a time.
+//! same EM run on one task at a time; under the paper's model ([`fit_class`]) or any
+//! [`ModelSettings`] of docs/model.md §10 ([`fit_class_model`], [`scmtl_with`], [`stl_with`]).
+
+use nalgebra::DMatrix;
 
 use crate::error::{Error, Result};
+use crate::inference::empirical::{ResolvedPrior, resolve_prior};
 use crate::math::symmetrize;
-use crate::model::{ClassParams, Hyperprior, PreparedClass, TaskPosterior, TaskStats};
+use crate::model::{
+    ClassCov, ClassParams, Hyperprior, ModelPrior, ModelSettings, NoiseScope, PreparedClass,
+    TaskPosterior, TaskStats,
+};
 
 /// Settings of the EM of SPEC §4.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -60,12 +67,17 @@ impl EmReport {
 /// The result of EM on one class: θ, the posteriors of its tasks given θ, the report.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ClassFit {
-    /// The MAP class parameters θ.
+    /// The MAP class parameters θ. Under task noise `params.noise_var` is the mean of
+    /// `task_noise` (a summary; the E-step uses each task's own σ²_m).
     pub params: ClassParams,
     /// Posterior of each task's weights given `params`, in input order.
     pub tasks: Vec<TaskPosterior>,
     /// Iterations, convergence, objective trace.
     pub report: EmReport,
+    /// σ²_m of each task, in input order, under noise scope `task`; `None` under `class`.
+    pub task_noise: Option<Vec<f64>>,
+    /// The empirical-Bayes scale s of the hyper-prior used, `None` when fixed.
+    pub prior_scale: Option<f64>,
 }
 
 /// EM for the MAP estimate of θ given the tasks of one class (SPEC §4).
@@ -106,7 +118,218 @@ pub fn fit_class(stats: &[&TaskStats], prior: &Hyperprior, em: &EmSettings) -> R
             converged,
             objective_trace: trace,
         },
+        task_noise: None,
+        prior_scale: None,
     })
+}
+
+/// EM for the MAP class parameters under any model (docs/model.md §10): the paper's
+/// [`fit_class`] (bit-identical) for a full covariance with class noise, otherwise the same
+/// loop with the family's [`m_step_model`] and objective [`objective_model`]. Under task
+/// noise every task has its own σ²_m, initialised at the mode `β0/(α0+1)`.
+pub fn fit_class_model(
+    stats: &[&TaskStats],
+    prior: &ModelPrior,
+    em: &EmSettings,
+) -> Result<ClassFit> {
+    let model = prior.settings();
+    if model.class_cov == ClassCov::Full && model.noise_scope == NoiseScope::Class {
+        return fit_class(stats, prior.niw(), em);
+    }
+    if stats.is_empty() {
+        return Err(Error::invalid("tasks", "a class needs at least one task"));
+    }
+    let mut params = prior.mode();
+    let mut noise = vec![params.noise_var; stats.len()];
+    let mut prepared = params.prepare()?;
+    let mut tasks = e_step_model(stats, &prepared, &noise)?;
+    let mut trace = vec![objective_model(&tasks, prior, &prepared, &noise)];
+    let mut converged = false;
+    let mut iterations = 0;
+    while iterations < em.max_iterations {
+        (params, noise) = m_step_model(stats, &tasks, prior);
+        prepared = params.prepare()?;
+        tasks = e_step_model(stats, &prepared, &noise)?;
+        let value = objective_model(&tasks, prior, &prepared, &noise);
+        if !value.is_finite() {
+            return Err(Error::non_finite("EM objective L(θ)"));
+        }
+        iterations += 1;
+        let previous = trace[trace.len() - 1];
+        trace.push(value);
+        if (value - previous).abs() <= em.tolerance * previous.abs() {
+            converged = true;
+            break;
+        }
+    }
+    let task_noise = (model.noise_scope == NoiseScope::Task).then_some(noise);
+    Ok(ClassFit {
+        params,
+        tasks,
+        report: EmReport {
+            iterations,
+            converged,
+            objective_trace: trace,
+        },
+        task_noise,
+        prior_scale: None,
+    })
+}
+
+/// E-step with one noise variance per task (`noise[m]` is σ²_m; docs/model.md §10.1).
+pub fn e_step_model(
+    stats: &[&TaskStats],
+    class: &PreparedClass,
+    noise: &[f64],
+) -> Result<Vec<TaskPosterior>> {
+    stats
+        .iter()
+        .zip(noise)
+        .map(|(s, &s2)| class.posterior_with_noise(s, s2))
+        .collect()
+}
+
+/// M-step under any model: the exact maximiser of the expected complete-data log posterior.
+/// Returns θ and the noise variance of every task (all equal under class noise).
+///
+/// # Formula
+///
+/// `μ = (k0 μ0 + Σ μ_wm)/(k0 + M)`; with `S = Σ_m (Σ_wm + (μ_wm−μ)(μ_wm−μ)ᵀ)` and
+/// `e_m = q_m(μ_wm) + tr(G_m Σ_wm)` (docs/model.md §10.1, §10.2):
+/// - full: `Σ = [Σ0 + k0 (μ−μ0)(μ−μ0)ᵀ + S] / (ν0 + M + d + 2)`;
+/// - diag: `v_j = (b_vj + ½ (S_jj + k0 (μ_j − μ0j)²)) / (a_v + 1 + (M + 1)/2)`;
+/// - iso: `v = (b_v + ½ Σ_j (S_jj + k0 (μ_j − μ0j)²)) / (a_v + 1 + d(M + 1)/2)`;
+/// - class noise: `σ² = (β0 + ½ Σ_m e_m) / (α0 + 1 + ½ Σ_m n_m)`;
+/// - task noise: `σ²_m = (β0 + ½ e_m) / (α0 + 1 + ½ n_m)`.
+pub fn m_step_model(
+    stats: &[&TaskStats],
+    tasks: &[TaskPosterior],
+    prior: &ModelPrior,
+) -> (ClassParams, Vec<f64>) {
+    let niw = prior.niw();
+    let m = tasks.len() as f64;
+    let d = niw.dim();
+    let df = d as f64;
+    let k0 = niw.strength();
+    let mut mean = niw.mean() * k0;
+    for t in tasks {
+        mean += &t.mean;
+    }
+    mean /= k0 + m;
+    let dev0 = &mean - niw.mean();
+    let mut scatter = &dev0 * dev0.transpose() * k0;
+    let mut expected_residual = Vec::with_capacity(tasks.len());
+    for (s, t) in stats.iter().zip(tasks) {
+        let dev = &t.mean - &mean;
+        scatter += &t.cov;
+        scatter.ger(1.0, &dev, &dev, 1.0);
+        expected_residual.push(s.residual(&t.mean) + s.gram.component_mul(&t.cov).sum());
+    }
+    let variance = prior.variance();
+    let cov = match prior.settings().class_cov {
+        ClassCov::Full => symmetrize((niw.scale() + scatter) / (niw.dof() + m + df + 2.0)),
+        ClassCov::Diag => {
+            let denominator = variance.shape + 1.0 + (m + 1.0) / 2.0;
+            let v = (&variance.rates + scatter.diagonal() * 0.5) / denominator;
+            DMatrix::from_diagonal(&v)
+        }
+        ClassCov::Iso => {
+            let denominator = variance.shape + 1.0 + df * (m + 1.0) / 2.0;
+            let v = (variance.rates[0] + 0.5 * scatter.trace()) / denominator;
+            DMatrix::identity(d, d) * v
+        }
+    };
+    let (alpha, beta) = (niw.shape(), niw.rate());
+    let noise: Vec<f64> = match prior.settings().noise_scope {
+        NoiseScope::Class => {
+            let samples: f64 = stats.iter().map(|s| s.n as f64).sum();
+            let total: f64 = expected_residual.iter().sum();
+            vec![(beta + 0.5 * total) / (alpha + 1.0 + 0.5 * samples); tasks.len()]
+        }
+        NoiseScope::Task => stats
+            .iter()
+            .zip(&expected_residual)
+            .map(|(s, e)| (beta + 0.5 * e) / (alpha + 1.0 + 0.5 * s.n as f64))
+            .collect(),
+    };
+    let noise_var = noise.iter().sum::<f64>() / noise.len().max(1) as f64;
+    (
+        ClassParams {
+            mean,
+            cov,
+            noise_var,
+        },
+        noise,
+    )
+}
+
+/// The EM objective under any model: `Σ_m ln p(R_m | θ, σ²_m) + ln p(μ, Σ | ψ0)` plus the
+/// noise prior, `ln IG(σ²; α0, β0)` once (class noise) or per task (task noise).
+pub fn objective_model(
+    tasks: &[TaskPosterior],
+    prior: &ModelPrior,
+    class: &PreparedClass,
+    noise: &[f64],
+) -> f64 {
+    let noise_prior = match prior.settings().noise_scope {
+        NoiseScope::Class => prior.ln_density_noise(class.params().noise_var),
+        NoiseScope::Task => noise.iter().map(|&s2| prior.ln_density_noise(s2)).sum(),
+    };
+    tasks.iter().map(|t| t.ln_marginal).sum::<f64>()
+        + prior.ln_density_mean_cov(class)
+        + noise_prior
+}
+
+/// SCMTL under `model` (docs/model.md §10): the hyper-prior is resolved first (an empirical
+/// scale is chosen from these tasks' STL estimates and recorded in `prior_scale`).
+pub fn scmtl_with(
+    stats: &[TaskStats],
+    prior: &Hyperprior,
+    model: &ModelSettings,
+    em: &EmSettings,
+) -> Result<ClassFit> {
+    let resolved = resolve_prior(stats, prior, model, em)?;
+    scmtl_resolved(stats, &resolved, em)
+}
+
+/// SCMTL under an already resolved prior.
+pub fn scmtl_resolved(
+    stats: &[TaskStats],
+    resolved: &ResolvedPrior,
+    em: &EmSettings,
+) -> Result<ClassFit> {
+    let refs: Vec<&TaskStats> = stats.iter().collect();
+    let mut fit = fit_class_model(&refs, &resolved.prior, em)?;
+    fit.prior_scale = resolved.scale;
+    Ok(fit)
+}
+
+/// STL under `model`: the hyper-prior is resolved once over all tasks (as for SCMTL and
+/// MCMTL, so the three methods share one prior), then EM runs on each task alone.
+pub fn stl_with(
+    stats: &[TaskStats],
+    prior: &Hyperprior,
+    model: &ModelSettings,
+    em: &EmSettings,
+) -> Result<Vec<ClassFit>> {
+    let resolved = resolve_prior(stats, prior, model, em)?;
+    stl_resolved(stats, &resolved, em)
+}
+
+/// STL under an already resolved prior.
+pub fn stl_resolved(
+    stats: &[TaskStats],
+    resolved: &ResolvedPrior,
+    em: &EmSettings,
+) -> Result<Vec<ClassFit>> {
+    stats
+        .iter()
+        .map(|s| {
+            let mut fit = fit_class_model(&[s], &resolved.prior, em)?;
+            fit.prior_scale = resolved.scale;
+            Ok(fit)
+        })
+        .collect()
 }
 
 /// SCMTL: all tasks in one class (SPEC §4).
@@ -293,6 +516,172 @@ mod tests {
             }
             assert_eq!(fit.report.objective_trace.len(), fit.report.iterations + 1);
         }
+    }
+
+    const ALL_MODELS: [(ClassCov, NoiseScope); 6] = [
+        (ClassCov::Full, NoiseScope::Class),
+        (ClassCov::Full, NoiseScope::Task),
+        (ClassCov::Diag, NoiseScope::Class),
+        (ClassCov::Diag, NoiseScope::Task),
+        (ClassCov::Iso, NoiseScope::Class),
+        (ClassCov::Iso, NoiseScope::Task),
+    ];
+
+    fn model_prior(d: usize, cov: ClassCov, noise: NoiseScope) -> ModelPrior {
+        let settings = ModelSettings {
+            class_cov: cov,
+            noise_scope: noise,
+            ..ModelSettings::paper()
+        };
+        ModelPrior::new(&prior(d), settings).unwrap()
+    }
+
+    /// `Q(θ, σ²) = E_w[ln p(R, w | θ, σ²)] + ln p(θ, σ²)` under any model, up to constants,
+    /// computed densely (explicit inverse and traces) as an independent check.
+    fn expected_complete_model(
+        stats: &[&TaskStats],
+        post: &[TaskPosterior],
+        theta: &ClassParams,
+        noise: &[f64],
+        p: &ModelPrior,
+    ) -> f64 {
+        let c = theta.prepare().unwrap();
+        let inv = theta.cov.clone().try_inverse().unwrap();
+        let ln_det = theta.cov.determinant().ln();
+        let mut q = p.ln_density_mean_cov(&c);
+        q += match p.settings().noise_scope {
+            NoiseScope::Class => p.ln_density_noise(noise[0]),
+            NoiseScope::Task => noise.iter().map(|&s2| p.ln_density_noise(s2)).sum(),
+        };
+        for ((s, t), &s2) in stats.iter().zip(post).zip(noise) {
+            let r = s.energy - 2.0 * s.cross.dot(&t.mean) + t.mean.dot(&(&s.gram * &t.mean));
+            let eq = r + (&s.gram * &t.cov).trace();
+            q += -(s.n as f64) / 2.0 * s2.ln() - eq / (2.0 * s2);
+            let dev = &t.mean - &theta.mean;
+            q += -0.5 * ln_det - 0.5 * (dev.dot(&(&inv * &dev)) + (&inv * &t.cov).trace());
+        }
+        q
+    }
+
+    #[test]
+    fn every_models_m_step_maximises_expected_complete_log_posterior() {
+        let stats = tasks(5, 12, 3, 33);
+        let refs: Vec<&TaskStats> = stats.iter().collect();
+        for (cov, scope) in ALL_MODELS {
+            let p = model_prior(3, cov, scope);
+            let start = p.mode().prepare().unwrap();
+            let post = e_step_model(&refs, &start, &[0.7, 1.1, 0.9, 1.3, 0.5]).unwrap();
+            let (theta, noise) = m_step_model(&refs, &post, &p);
+            let best = expected_complete_model(&refs, &post, &theta, &noise, &p);
+            for eps in [1e-3, -1e-3] {
+                let mut others = Vec::new();
+                let mut a = theta.clone();
+                a.mean[0] += eps;
+                others.push((a, noise.clone()));
+                let mut b = theta.clone();
+                match cov {
+                    ClassCov::Iso => b.cov *= 1.0 + eps,
+                    ClassCov::Full | ClassCov::Diag => b.cov[(1, 1)] *= 1.0 + eps,
+                }
+                others.push((b, noise.clone()));
+                if cov == ClassCov::Full {
+                    let mut c = theta.clone();
+                    c.cov[(0, 2)] += eps * 0.1;
+                    c.cov[(2, 0)] += eps * 0.1;
+                    others.push((c, noise.clone()));
+                }
+                let mut n = noise.clone();
+                match scope {
+                    NoiseScope::Class => n.iter_mut().for_each(|v| *v *= 1.0 + eps),
+                    NoiseScope::Task => n[1] *= 1.0 + eps,
+                }
+                others.push((theta.clone(), n));
+                for (other, n) in others {
+                    let value = expected_complete_model(&refs, &post, &other, &n, &p);
+                    assert!(value < best, "{cov:?}/{scope:?}: {value} ≥ {best}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn every_models_em_objective_never_decreases() {
+        for (cov, scope) in ALL_MODELS {
+            for seed in 0..3 {
+                let stats = tasks(8, 6, 4, 60 + seed);
+                let refs: Vec<&TaskStats> = stats.iter().collect();
+                let fit = fit_class_model(
+                    &refs,
+                    &model_prior(4, cov, scope),
+                    &EmSettings {
+                        tolerance: 1e-10,
+                        max_iterations: 300,
+                    },
+                )
+                .unwrap();
+                assert!(fit.report.iterations > 2, "{cov:?}/{scope:?}");
+                for pair in fit.report.objective_trace.windows(2) {
+                    assert!(
+                        pair[1] >= pair[0] - 1e-9 * pair[0].abs(),
+                        "{cov:?}/{scope:?}: {} → {}",
+                        pair[0],
+                        pair[1]
+                    );
+                }
+                assert_eq!(fit.task_noise.is_some(), scope == NoiseScope::Task);
+            }
+        }
+    }
+
+    #[test]
+    fn task_noise_m_step_is_the_per_task_formula() {
+        // σ²_m = (β0 + ½ (q_m(μ_wm) + tr(G_m Σ_wm))) / (α0 + 1 + ½ n_m), tasks of unequal n.
+        let mut stats = tasks(3, 10, 3, 34);
+        stats[2] = tasks(1, 25, 3, 35).remove(0);
+        let refs: Vec<&TaskStats> = stats.iter().collect();
+        let p = model_prior(3, ClassCov::Diag, NoiseScope::Task);
+        let post = e_step_model(&refs, &p.mode().prepare().unwrap(), &[1.0; 3]).unwrap();
+        let (_, noise) = m_step_model(&refs, &post, &p);
+        for ((s, t), got) in refs.iter().zip(&post).zip(&noise) {
+            let q = s.energy - 2.0 * s.cross.dot(&t.mean) + t.mean.dot(&(&s.gram * &t.mean));
+            let expected =
+                (1.0 + 0.5 * (q + (&s.gram * &t.cov).trace())) / (2.0 + 1.0 + 0.5 * s.n as f64);
+            assert!((got - expected).abs() < 1e-12, "{got} vs {expected}");
+        }
+        assert!(
+            (noise[0] - noise[2]).abs() > 1e-6,
+            "tasks must get their own σ²"
+        );
+    }
+
+    #[test]
+    fn paper_model_em_is_the_paper_em_bit_for_bit() {
+        let stats = tasks(5, 9, 3, 36);
+        let refs: Vec<&TaskStats> = stats.iter().collect();
+        let em = EmSettings::default();
+        let paper = ModelPrior::new(&prior(3), ModelSettings::paper()).unwrap();
+        assert_eq!(
+            fit_class_model(&refs, &paper, &em).unwrap(),
+            fit_class(&refs, &prior(3), &em).unwrap()
+        );
+        assert_eq!(
+            scmtl_with(&stats, &prior(3), &ModelSettings::paper(), &em).unwrap(),
+            scmtl(&stats, &prior(3), &em).unwrap()
+        );
+    }
+
+    #[test]
+    fn empirical_scale_is_recorded_by_stl_and_scmtl() {
+        let stats = tasks(6, 9, 3, 37);
+        let model = ModelSettings {
+            hyperprior_scale: crate::model::HyperpriorScale::Empirical,
+            ..ModelSettings::extended()
+        };
+        let em = EmSettings::default();
+        let sc = scmtl_with(&stats, &prior(3), &model, &em).unwrap();
+        let st = stl_with(&stats, &prior(3), &model, &em).unwrap();
+        let s = sc.prior_scale.unwrap();
+        assert!(s > 0.0 && st.iter().all(|f| f.prior_scale == Some(s)));
     }
 
     #[test]

@@ -1,14 +1,24 @@
 //! MCMTL (SPEC §5, paper Fig. 2): a Dirichlet-process mixture of classes, fitted by EM per
-//! class alternated with collapsed Gibbs sampling over the task→class assignments.
+//! class alternated with collapsed Gibbs sampling over the task→class assignments, under the
+//! paper's model or an extension of docs/model.md §10 ([`McmtlSettings::model`]).
+//!
+//! Sampler choice: the paper's optimised [`GibbsState`] for a full covariance without
+//! split–merge moves (under task noise it sees `n = q = 0`, which removes exactly the class
+//! IG factor), the generic [`FamilyGibbs`] otherwise.
 
 use nalgebra::DVector;
 use rand::Rng;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
-use crate::inference::em::{ClassFit, EmSettings, fit_class};
+use crate::inference::em::{ClassFit, EmSettings, fit_class_model};
+use crate::inference::empirical::{ResolvedPrior, resolve_prior};
+use crate::inference::family_gibbs::FamilyGibbs;
 use crate::inference::gibbs::{GibbsState, canonical_labels};
-use crate::model::{Hyperprior, TaskPosterior, TaskStats};
+use crate::model::{
+    ClassCov, FullFamily, Hyperprior, ModelPrior, ModelSettings, TaskPosterior, TaskStats,
+    VarianceFamily,
+};
 
 /// Where the first EM step starts (SPEC §5 step 1).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
@@ -34,6 +44,8 @@ pub struct McmtlSettings {
     pub init: InitialAssignment,
     /// EM settings for each class.
     pub em: EmSettings,
+    /// The model (paper or extension); also the model of STL and SCMTL in a comparison.
+    pub model: ModelSettings,
 }
 
 impl McmtlSettings {
@@ -45,6 +57,7 @@ impl McmtlSettings {
             gibbs_per_task: 100,
             init: InitialAssignment::Singletons,
             em: EmSettings::default(),
+            model: ModelSettings::paper(),
         }
     }
 
@@ -71,7 +84,8 @@ impl McmtlSettings {
         if self.gibbs_per_task == 0 {
             return Err(Error::invalid("gibbs_per_task", "must be ≥ 1"));
         }
-        self.em.validate()
+        self.em.validate()?;
+        self.model.validate()
     }
 }
 
@@ -154,6 +168,8 @@ pub struct McmtlFit {
     pub trace: Vec<GibbsTraceEntry>,
     /// The final τ (an observer may change it); `None` for a fixed assignment.
     pub tau: Option<f64>,
+    /// The empirical-Bayes hyper-prior scale s used, `None` when fixed.
+    pub prior_scale: Option<f64>,
 }
 
 impl McmtlFit {
@@ -188,6 +204,8 @@ pub fn mcmtl(
     if m == 0 {
         return Err(Error::invalid("tasks", "need at least one task"));
     }
+    let resolved = resolve_prior(stats, prior, &settings.model, &settings.em)?;
+    let families = Families::new(&resolved.prior);
     let mut assignment: Vec<usize> = match settings.init {
         InitialAssignment::Singletons => (0..m).collect(),
         InitialAssignment::One => vec![0; m],
@@ -198,22 +216,26 @@ pub fn mcmtl(
     let mut trace = Vec::with_capacity(sweeps_total);
     let samples: Vec<f64> = stats.iter().map(|s| s.n as f64).collect();
     for outer in 1..=settings.n_outer {
-        let fit = mcmtl_with_assignment(stats, prior, &assignment, &settings.em)?;
+        let fit = mcmtl_with_assignment_resolved(stats, &resolved, &assignment, &settings.em)?;
         let weights = fit.weights();
-        let residuals = stats
+        let residuals: Vec<f64> = stats
             .iter()
             .zip(&weights)
             .map(|(s, w)| s.residual(w))
             .collect();
-        let mut gibbs = GibbsState::new(prior, weights, samples.clone(), residuals, &assignment)?;
+        let noise_factor = task_noise_factor(&resolved.prior, &samples, &residuals);
+        let mut gibbs = families.sampler(weights, &samples, &residuals, &assignment)?;
         for _ in 0..sweeps_per_outer {
             gibbs.sweep(tau, rng)?;
+            for _ in 0..settings.model.split_merge {
+                gibbs.split_merge(tau, rng)?;
+            }
             assignment = gibbs.assignment();
             let entry = GibbsTraceEntry {
                 sweep: trace.len() + 1,
                 outer,
                 classes: gibbs.num_classes(),
-                log_joint: gibbs.log_joint(tau),
+                log_joint: gibbs.log_joint(tau) + noise_factor,
             };
             if !entry.log_joint.is_finite() {
                 return Err(Error::non_finite(format!(
@@ -246,17 +268,162 @@ pub fn mcmtl(
             }
         }
     }
-    let mut fit = mcmtl_with_assignment(stats, prior, &assignment, &settings.em)?;
+    let mut fit = mcmtl_with_assignment_resolved(stats, &resolved, &assignment, &settings.em)?;
     fit.trace = trace;
     fit.tau = Some(tau);
     Ok(fit)
 }
 
-/// EM per class for a fixed assignment (SPEC §5 step 2); also the "oracle" MCMTL given the
-/// true classes. Labels are compacted by first appearance.
+/// The sum over tasks of their own noise factor in the log joint (0 under class noise;
+/// docs/model.md §10.1): the same for every partition, so the sampler leaves it out.
+fn task_noise_factor(prior: &ModelPrior, samples: &[f64], residuals: &[f64]) -> f64 {
+    samples
+        .iter()
+        .zip(residuals)
+        .map(|(&n, &q)| prior.ln_task_noise_evidence(n, q))
+        .sum()
+}
+
+/// The component families of a resolved prior, built once so that samplers can borrow them.
+struct Families<'p> {
+    prior: &'p ModelPrior,
+    full: FullFamily<'p>,
+    variance: VarianceFamily,
+}
+
+/// The sampler of a model: the paper's fast path or the generic one.
+enum Sampler<'a> {
+    Paper(GibbsState<'a>),
+    Full(FamilyGibbs<'a, FullFamily<'a>>),
+    Variance(FamilyGibbs<'a, VarianceFamily>),
+}
+
+impl<'p> Families<'p> {
+    fn new(prior: &'p ModelPrior) -> Self {
+        Families {
+            prior,
+            full: FullFamily::new(prior.niw()),
+            variance: prior.variance_family(),
+        }
+    }
+
+    /// A sampler over the observations `(ŵ_m, n_m, q_m)` (the class sees `n = q = 0` under
+    /// task noise).
+    fn sampler(
+        &self,
+        weights: Vec<DVector<f64>>,
+        samples: &[f64],
+        residuals: &[f64],
+        assignment: &[usize],
+    ) -> Result<Sampler<'_>> {
+        let obs: Vec<_> = weights
+            .into_iter()
+            .zip(samples.iter().zip(residuals))
+            .map(|(w, (&n, &q))| self.prior.class_obs(w, n, q))
+            .collect();
+        let model = self.prior.settings();
+        Ok(match model.class_cov {
+            ClassCov::Full if model.split_merge == 0 => {
+                let (n, q) = obs.iter().map(|o| (o.n, o.q)).unzip();
+                let w = obs.into_iter().map(|o| o.w).collect();
+                Sampler::Paper(GibbsState::new(self.prior.niw(), w, n, q, assignment)?)
+            }
+            ClassCov::Full => Sampler::Full(FamilyGibbs::new(&self.full, obs, assignment)?),
+            ClassCov::Diag | ClassCov::Iso => {
+                Sampler::Variance(FamilyGibbs::new(&self.variance, obs, assignment)?)
+            }
+        })
+    }
+}
+
+impl Sampler<'_> {
+    fn sweep(&mut self, tau: f64, rng: &mut impl Rng) -> Result<()> {
+        match self {
+            Sampler::Paper(g) => g.sweep(tau, rng),
+            Sampler::Full(g) => g.sweep(tau, rng),
+            Sampler::Variance(g) => g.sweep(tau, rng),
+        }
+    }
+
+    /// One split–merge attempt; the paper's sampler has none (it is only chosen when
+    /// `split_merge = 0`).
+    fn split_merge(&mut self, tau: f64, rng: &mut impl Rng) -> Result<bool> {
+        match self {
+            Sampler::Paper(_) => Ok(false),
+            Sampler::Full(g) => g.split_merge(tau, rng),
+            Sampler::Variance(g) => g.split_merge(tau, rng),
+        }
+    }
+
+    fn assignment(&self) -> Vec<usize> {
+        match self {
+            Sampler::Paper(g) => g.assignment(),
+            Sampler::Full(g) => g.assignment(),
+            Sampler::Variance(g) => g.assignment(),
+        }
+    }
+
+    fn num_classes(&self) -> usize {
+        match self {
+            Sampler::Paper(g) => g.num_classes(),
+            Sampler::Full(g) => g.num_classes(),
+            Sampler::Variance(g) => g.num_classes(),
+        }
+    }
+
+    fn log_joint(&self, tau: f64) -> f64 {
+        match self {
+            Sampler::Paper(g) => g.log_joint(tau),
+            Sampler::Full(g) => g.log_joint(tau),
+            Sampler::Variance(g) => g.log_joint(tau),
+        }
+    }
+}
+
+/// The log joint `ln p({c}) + Σ_c ln p(data_c | ψ0)` (plus the tasks' own noise factors under
+/// task noise) of a fixed partition, with ŵ from EM per class of that partition: the quantity
+/// the sampler follows, for comparing partitions (e.g. one class vs the true classes).
+pub fn partition_log_joint(
+    stats: &[TaskStats],
+    resolved: &ResolvedPrior,
+    assignment: &[usize],
+    em: &EmSettings,
+    tau: f64,
+) -> Result<f64> {
+    let fit = mcmtl_with_assignment_resolved(stats, resolved, assignment, em)?;
+    let weights = fit.weights();
+    let samples: Vec<f64> = stats.iter().map(|s| s.n as f64).collect();
+    let residuals: Vec<f64> = stats
+        .iter()
+        .zip(&weights)
+        .map(|(s, w)| s.residual(w))
+        .collect();
+    let noise_factor = task_noise_factor(&resolved.prior, &samples, &residuals);
+    let families = Families::new(&resolved.prior);
+    let sampler = families.sampler(weights, &samples, &residuals, &fit.assignment)?;
+    Ok(sampler.log_joint(tau) + noise_factor)
+}
+
+/// EM per class for a fixed assignment (SPEC §5 step 2) under the paper's model; also the
+/// "oracle" MCMTL given the true classes. Labels are compacted by first appearance.
 pub fn mcmtl_with_assignment(
     stats: &[TaskStats],
     prior: &Hyperprior,
+    assignment: &[usize],
+    em: &EmSettings,
+) -> Result<McmtlFit> {
+    let resolved = ResolvedPrior {
+        prior: ModelPrior::new(prior, ModelSettings::paper())?,
+        scale: None,
+    };
+    mcmtl_with_assignment_resolved(stats, &resolved, assignment, em)
+}
+
+/// [`mcmtl_with_assignment`] under a resolved model prior (docs/model.md §10); records its
+/// scale in `prior_scale`.
+pub fn mcmtl_with_assignment_resolved(
+    stats: &[TaskStats],
+    resolved: &ResolvedPrior,
     assignment: &[usize],
     em: &EmSettings,
 ) -> Result<McmtlFit> {
@@ -272,7 +439,10 @@ pub fn mcmtl_with_assignment(
         .map(|c| {
             let members: Vec<usize> = (0..stats.len()).filter(|&t| labels[t] == c).collect();
             let refs: Vec<&TaskStats> = members.iter().map(|&t| &stats[t]).collect();
-            fit_class(&refs, prior, em).map(|fit| McmtlClass { members, fit })
+            fit_class_model(&refs, &resolved.prior, em).map(|mut fit| {
+                fit.prior_scale = resolved.scale;
+                McmtlClass { members, fit }
+            })
         })
         .collect::<Result<Vec<_>>>()?;
     Ok(McmtlFit {
@@ -280,6 +450,7 @@ pub fn mcmtl_with_assignment(
         classes,
         trace: Vec::new(),
         tau: None,
+        prior_scale: resolved.scale,
     })
 }
 
@@ -324,6 +495,7 @@ mod tests {
             gibbs_per_task: 5,
             init: InitialAssignment::Singletons,
             em: EmSettings::default(),
+            model: ModelSettings::paper(),
         }
     }
 

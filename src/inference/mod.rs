@@ -6,14 +6,27 @@
 //! the statistics came from.
 
 mod em;
+mod empirical;
+mod family_gibbs;
 mod gibbs;
 mod mcmtl;
+mod split_merge;
 mod transfer;
 
-pub use em::{ClassFit, EmReport, EmSettings, e_step, fit_class, m_step, objective, scmtl, stl};
+pub use em::{
+    ClassFit, EmReport, EmSettings, e_step, e_step_model, fit_class, fit_class_model, m_step,
+    m_step_model, objective, objective_model, scmtl, scmtl_resolved, scmtl_with, stl, stl_resolved,
+    stl_with,
+};
+pub use empirical::{
+    LN_SCALE_RANGE, LN_SCALE_TOLERANCE, ResolvedPrior, empirical_scale, resolve_prior,
+};
+pub use family_gibbs::FamilyGibbs;
 pub use gibbs::GibbsState;
 pub use mcmtl::{
     Directive, GibbsTraceEntry, InitialAssignment, McmtlClass, McmtlFit, McmtlObserver,
     McmtlSettings, NoObserver, SweepInfo, mcmtl, mcmtl_with_assignment,
+    mcmtl_with_assignment_resolved, partition_log_joint,
 };
+pub use split_merge::LAUNCH_SCANS;
 pub use transfer::{TransferFit, transfer_mcmtl, transfer_scmtl};

@@ -2,11 +2,14 @@
 
 use rand::Rng;
 
-use crate::error::Result;
+use crate::error::{Error, Result};
 use crate::inference::em::fit_class;
 use crate::inference::mcmtl::{McmtlFit, McmtlSettings};
 use crate::math::sample_ln_weights;
-use crate::model::{ClassParams, ClassSums, Hyperprior, TaskPosterior, TaskStats};
+use crate::model::{
+    ClassCov, ClassParams, ClassSums, Hyperprior, HyperpriorScale, NoiseScope, TaskPosterior,
+    TaskStats,
+};
 
 /// SCMTL transfer: the learned θ is the new task's prior; its posterior is SPEC §3 under θ.
 pub fn transfer_scmtl(params: &ClassParams, stats: &TaskStats) -> Result<TaskPosterior> {
@@ -35,6 +38,16 @@ pub fn transfer_mcmtl(
     rng: &mut impl Rng,
 ) -> Result<TransferFit> {
     settings.validate()?;
+    let model = &settings.model;
+    if model.class_cov != ClassCov::Full
+        || model.noise_scope != NoiseScope::Class
+        || model.hyperprior_scale != HyperpriorScale::Fixed
+    {
+        return Err(Error::invalid(
+            "model",
+            "MCMTL transfer supports the paper's model only (full covariance, class noise, fixed hyper-prior)",
+        ));
+    }
     let weights = fit.weights();
     let class_priors = fit
         .classes
@@ -110,6 +123,7 @@ mod tests {
             gibbs_per_task: 5,
             init: InitialAssignment::Singletons,
             em: EmSettings::default(),
+            model: crate::model::ModelSettings::paper(),
         };
         let fit = mcmtl(&train, &p, &settings, &mut rng, &mut NoObserver).unwrap();
         let (mut err_mc, mut err_stl, mut err_sc) = (0.0, 0.0, 0.0);

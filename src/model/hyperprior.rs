@@ -325,6 +325,11 @@ impl Hyperprior {
     /// `ln p(θ | ψ) = ln N(μ; μ0, Σ/k0) + ln IW(Σ; ν0, Σ0) + ln IG(σ²; α0, β0)`, with all
     /// normalising constants.
     pub fn ln_density(&self, class: &PreparedClass) -> f64 {
+        self.ln_density_niw(class) + self.ln_density_noise(class.params().noise_var)
+    }
+
+    /// `ln N(μ; μ0, Σ/k0) + ln IW(Σ; ν0, Σ0)`, the NIW part of [`Hyperprior::ln_density`].
+    pub fn ln_density_niw(&self, class: &PreparedClass) -> f64 {
         let d = self.dim() as f64;
         let u = &class.params().mean - &self.mean;
         let ln_det_sigma = class.ln_det_cov();
@@ -337,12 +342,15 @@ impl Hyperprior {
             - ln_multigamma(self.dof / 2.0, self.dim())
             - (self.dof + d + 1.0) / 2.0 * ln_det_sigma
             - 0.5 * trace;
-        let s2 = class.params().noise_var;
-        let inv_gamma = self.shape * self.rate.ln()
+        normal + inv_wishart
+    }
+
+    /// `ln IG(σ²; α0, β0)`, the noise part of [`Hyperprior::ln_density`].
+    pub fn ln_density_noise(&self, noise_var: f64) -> f64 {
+        self.shape * self.rate.ln()
             - ln_gamma(self.shape)
-            - (self.shape + 1.0) * s2.ln()
-            - self.rate / s2;
-        normal + inv_wishart + inv_gamma
+            - (self.shape + 1.0) * noise_var.ln()
+            - self.rate / noise_var
     }
 }
 

@@ -4,10 +4,17 @@
 //!
 //! Nothing here loops over EM iterations or Gibbs sweeps; see [`crate::inference`].
 
+mod family;
 mod hyperprior;
 mod params;
+mod settings;
 mod stats;
 
+pub use family::{
+    ComponentFamily, FullComponent, FullFamily, ModelPrior, TaskObs, VarianceFamily, VariancePrior,
+    VarianceSums, set_evidence,
+};
 pub use hyperprior::{ClassSums, Hyperprior, HyperpriorConfig, PredictiveTerms};
 pub use params::{ClassParams, PreparedClass, TaskPosterior};
+pub use settings::{ClassCov, HyperpriorScale, MAX_SPLIT_MERGE, ModelSettings, NoiseScope};
 pub use stats::{LstdMoments, NoiseModel, TaskStats, Transitions};

@@ -83,7 +83,13 @@ impl PreparedClass {
     ///
     /// Cost: one d×d Cholesky factorisation, O(d³).
     pub fn posterior(&self, stats: &TaskStats) -> Result<TaskPosterior> {
-        let s2 = self.params.noise_var;
+        self.posterior_with_noise(stats, self.params.noise_var)
+    }
+
+    /// [`PreparedClass::posterior`] with the task's own noise variance `noise_var` in place
+    /// of the class's σ² (docs/model.md §10.1: noise scope `task`).
+    pub fn posterior_with_noise(&self, stats: &TaskStats, noise_var: f64) -> Result<TaskPosterior> {
+        let s2 = noise_var;
         let precision = &stats.gram / s2 + &self.cov_inv;
         let factor = SpdFactor::new(precision, "posterior precision Λ")?;
         let h = &stats.cross / s2 + &self.cov_inv_mean;

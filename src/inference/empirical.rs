@@ -1,0 +1,163 @@
+//! Resolving a [`ModelSettings`] into the hyper-prior every learner uses: the paper's ψ0
+//! mapped to the chosen covariance family and, under `hyperprior_scale = empirical`, its
+//! scale chosen by type-II maximum likelihood on the tasks' STL estimates
+//! (docs/model.md §10.3).
+//!
+//! The learners ([`crate::inference::stl_with`], [`crate::inference::scmtl_with`],
+//! [`crate::inference::mcmtl`]) call [`resolve_prior`] on every call, so a policy-iteration
+//! loop recomputes the scale at every step.
+
+use nalgebra::DVector;
+
+use crate::error::{Error, Result};
+use crate::inference::em::{EmSettings, fit_class_model};
+use crate::model::{Hyperprior, HyperpriorScale, ModelPrior, ModelSettings, TaskStats};
+
+/// The search interval of `ln s`: `[ln 1e-6, ln 1e6]`.
+pub const LN_SCALE_RANGE: (f64, f64) = (-13.815_510_557_964_274, 13.815_510_557_964_274);
+
+/// Golden-section stops when the bracket of `ln s` is narrower than this: s is then known
+/// to a relative 1e-6, far below the ±10 % at which the evidence is tested to be lower.
+pub const LN_SCALE_TOLERANCE: f64 = 1e-6;
+
+/// A model's hyper-prior ready for inference, and the empirical scale s it was built with.
+#[derive(Debug, Clone)]
+pub struct ResolvedPrior {
+    /// The prior.
+    pub prior: ModelPrior,
+    /// The chosen s (`Σ0 = s·I` or `b_v = s`); `None` under a fixed scale.
+    pub scale: Option<f64>,
+}
+
+/// Resolves `model` over the tasks `stats` (docs/model.md §10.3).
+///
+/// # Formula
+///
+/// Fixed: `ModelPrior::new(ψ0, model)`. Empirical: `ŵ_m` = STL estimates (EM on each task
+/// alone under the fixed prior of the same family and noise scope), then
+/// `s* = argmax_s ln p({ŵ_m} | one class, Σ0 = s·I or b_v = s)` (the weights' evidence
+/// only; the noise factor does not depend on s) by golden-section search on `ln s` over
+/// [`LN_SCALE_RANGE`] to [`LN_SCALE_TOLERANCE`]. The evidence is unimodal in `ln s`: its
+/// derivative, `Σ_j (a_v − a' s/(s + c_j))` (diag) or `ν0 d/2 − (ν'/2) Σ_i s/(s + λ_i)` (full,
+/// `λ_i` the eigenvalues of the scatter), decreases in s.
+pub fn resolve_prior(
+    stats: &[TaskStats],
+    prior: &Hyperprior,
+    model: &ModelSettings,
+    em: &EmSettings,
+) -> Result<ResolvedPrior> {
+    let fixed = ModelPrior::new(prior, *model)?;
+    if model.hyperprior_scale == HyperpriorScale::Fixed {
+        return Ok(ResolvedPrior {
+            prior: fixed,
+            scale: None,
+        });
+    }
+    if stats.is_empty() {
+        return Err(Error::invalid("tasks", "need at least one task"));
+    }
+    let weights = stats
+        .iter()
+        .map(|s| fit_class_model(&[s], &fixed, em).map(|mut fit| fit.tasks.swap_remove(0).mean))
+        .collect::<Result<Vec<DVector<f64>>>>()?;
+    let scale = empirical_scale(&fixed, &weights)?;
+    Ok(ResolvedPrior {
+        prior: fixed.with_scale(scale)?,
+        scale: Some(scale),
+    })
+}
+
+/// The scale s maximising `ln p(weights | one class)` under `prior.with_scale(s)`.
+pub fn empirical_scale(prior: &ModelPrior, weights: &[DVector<f64>]) -> Result<f64> {
+    let evidence = |ln_s: f64| -> Result<f64> {
+        let value = prior.with_scale(ln_s.exp())?.ln_weights_evidence(weights)?;
+        if value.is_nan() {
+            return Err(Error::non_finite(format!(
+                "weights' evidence at hyper-prior scale {}",
+                ln_s.exp()
+            )));
+        }
+        Ok(value)
+    };
+    let ratio = (5f64.sqrt() - 1.0) / 2.0;
+    let (mut lo, mut hi) = LN_SCALE_RANGE;
+    let mut x1 = hi - ratio * (hi - lo);
+    let mut x2 = lo + ratio * (hi - lo);
+    let (mut f1, mut f2) = (evidence(x1)?, evidence(x2)?);
+    while hi - lo > LN_SCALE_TOLERANCE {
+        if f1 >= f2 {
+            hi = x2;
+            (x2, f2) = (x1, f1);
+            x1 = hi - ratio * (hi - lo);
+            f1 = evidence(x1)?;
+        } else {
+            lo = x1;
+            (x1, f1) = (x2, f2);
+            x2 = lo + ratio * (hi - lo);
+            f2 = evidence(x2)?;
+        }
+    }
+    Ok(((lo + hi) / 2.0).exp())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::{ClassCov, NoiseScope};
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+    use rand_distr::StandardNormal;
+
+    fn weights(m: usize, d: usize, spread: f64, seed: u64) -> Vec<DVector<f64>> {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        (0..m)
+            .map(|_| DVector::from_fn(d, |_, _| spread * rng.sample::<f64, _>(StandardNormal)))
+            .collect()
+    }
+
+    fn settings(cov: ClassCov) -> ModelSettings {
+        ModelSettings {
+            noise_scope: NoiseScope::Task,
+            class_cov: cov,
+            hyperprior_scale: HyperpriorScale::Empirical,
+            split_merge: 0,
+        }
+    }
+
+    #[test]
+    fn chosen_scale_is_a_maximum_of_the_evidence_for_every_family() {
+        let d = 4;
+        let p = Hyperprior::isotropic(d, 1.0, d as f64 + 2.0, 30.0, 1.1, 0.75).unwrap();
+        let w = weights(8, d, 0.3, 5);
+        for cov in [ClassCov::Full, ClassCov::Diag, ClassCov::Iso] {
+            let prior = ModelPrior::new(&p, settings(cov)).unwrap();
+            let s = empirical_scale(&prior, &w).unwrap();
+            let at = |s: f64| {
+                prior
+                    .with_scale(s)
+                    .unwrap()
+                    .ln_weights_evidence(&w)
+                    .unwrap()
+            };
+            let best = at(s);
+            assert!(at(s * 1.1) < best && at(s / 1.1) < best, "{cov:?}: s = {s}");
+            // Far from the 30 of the fixed prior: the weights' spread is 0.3.
+            assert!(s < 3.0, "{cov:?}: s = {s}");
+        }
+    }
+
+    #[test]
+    fn scale_grows_with_the_spread_of_the_weights() {
+        let d = 3;
+        let p = Hyperprior::isotropic(d, 1.0, d as f64 + 2.0, 1.0, 2.0, 1.0).unwrap();
+        let prior = ModelPrior::new(&p, settings(ClassCov::Diag)).unwrap();
+        let narrow = empirical_scale(&prior, &weights(10, d, 0.1, 6)).unwrap();
+        let wide = empirical_scale(&prior, &weights(10, d, 1.0, 6)).unwrap();
+        // Same draws scaled by 10: the optimal b_v scales by 100 exactly (the evidence
+        // depends on the scatter through b_v + scatter/2); μ0 = 0 keeps it exact.
+        assert!(
+            (wide / narrow / 100.0 - 1.0).abs() < 1e-4,
+            "{narrow} {wide}"
+        );
+    }
+}

@@ -1,0 +1,147 @@
+//! Which model every learner (STL, SCMTL, MCMTL) uses: the paper's (SPEC §1–§6) or one of
+//! the extensions of docs/model.md §10 — the scope of the noise variance, the family of the
+//! class covariance, how the hyper-prior's scale is set, and split–merge moves in the
+//! Gibbs sampler.
+//!
+//! One [`ModelSettings`] is shared by all methods of a comparison, so that they differ in
+//! the sharing of classes only.
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::{Error, Result};
+
+/// Who owns the noise variance σ² (docs/model.md §10.1).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum NoiseScope {
+    /// One σ² per class (the paper).
+    #[default]
+    Class,
+    /// One σ²_m per task, `σ²_m ~ IG(α0, β0)`.
+    Task,
+}
+
+/// The family of the class covariance Σ_c and its hyper-prior (docs/model.md §10.2).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ClassCov {
+    /// Full Σ_c under the Normal-inverse-Wishart prior (the paper).
+    #[default]
+    Full,
+    /// `Σ_c = diag(v_c1, …, v_cd)`, a Normal-inverse-Gamma prior per dimension.
+    Diag,
+    /// `Σ_c = v_c·I`, one Normal-inverse-Gamma prior for the class.
+    Iso,
+}
+
+/// How the hyper-prior's scale is set (docs/model.md §10.3).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum HyperpriorScale {
+    /// As given (the paper).
+    #[default]
+    Fixed,
+    /// `Σ0 = s·I` (full) or `b_v = s` (diag, iso), `s` maximising the one-class evidence of
+    /// the STL estimates, recomputed on every call of a learner.
+    Empirical,
+}
+
+/// The model shared by every learner of a run; [`ModelSettings::paper`] is the default.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ModelSettings {
+    /// Who owns σ².
+    pub noise_scope: NoiseScope,
+    /// The class-covariance family.
+    pub class_cov: ClassCov,
+    /// Fixed or empirical-Bayes hyper-prior scale.
+    pub hyperprior_scale: HyperpriorScale,
+    /// Split–merge attempts after every Gibbs sweep (docs/model.md §10.4); 0 = off.
+    pub split_merge: usize,
+}
+
+/// The largest accepted `split_merge`: each attempt costs about one sweep.
+pub const MAX_SPLIT_MERGE: usize = 1000;
+
+impl ModelSettings {
+    /// The paper's model: class noise, full covariance, fixed hyper-prior, no split–merge.
+    pub const fn paper() -> Self {
+        ModelSettings {
+            noise_scope: NoiseScope::Class,
+            class_cov: ClassCov::Full,
+            hyperprior_scale: HyperpriorScale::Fixed,
+            split_merge: 0,
+        }
+    }
+
+    /// The extension that recovers the pendulum's two classes: per-task noise, diagonal
+    /// class covariance, empirical-Bayes scale, one split–merge attempt per sweep.
+    ///
+    /// Why (measured on the pendulum, M = 10, N ∈ {100, 300, 500}, seeds 0..10; see the
+    /// `pendulum_model_variants` evidence test in `rl::iteration`): per-task noise removes
+    /// the merging bonus of the class σ² evidence, which no other change overcomes; with it,
+    /// the full NIW covariance still merges the classes at any single scale, whereas a
+    /// per-dimension variance with its scale fitted to the STL estimates makes the true
+    /// partition the most probable one. Split–merge lets the chain leave a merged state in
+    /// one move instead of moving tasks one by one through low-probability states.
+    pub const fn extended() -> Self {
+        ModelSettings {
+            noise_scope: NoiseScope::Task,
+            class_cov: ClassCov::Diag,
+            hyperprior_scale: HyperpriorScale::Empirical,
+            split_merge: 1,
+        }
+    }
+
+    /// True for the paper's model (the default).
+    pub fn is_paper(&self) -> bool {
+        *self == Self::paper()
+    }
+
+    /// Checks `split_merge ≤ MAX_SPLIT_MERGE`; errors name `model.split_merge`.
+    pub fn validate(&self) -> Result<()> {
+        if self.split_merge > MAX_SPLIT_MERGE {
+            return Err(Error::invalid(
+                "model.split_merge",
+                format!("{} must be ≤ {MAX_SPLIT_MERGE}", self.split_merge),
+            ));
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn serde_uses_lowercase_names_and_defaults_to_the_paper() {
+        let json = serde_json::to_string(&ModelSettings::extended()).unwrap();
+        assert_eq!(
+            json,
+            r#"{"noise_scope":"task","class_cov":"diag","hyperprior_scale":"empirical","split_merge":1}"#
+        );
+        let back: ModelSettings = serde_json::from_str(&json).unwrap();
+        assert_eq!(back, ModelSettings::extended());
+        let default: ModelSettings = serde_json::from_str("{}").unwrap();
+        assert!(default.is_paper() && ModelSettings::default().is_paper());
+        let iso: ModelSettings = serde_json::from_str(r#"{"class_cov":"iso"}"#).unwrap();
+        assert_eq!(iso.class_cov, ClassCov::Iso);
+        assert!(serde_json::from_str::<ModelSettings>(r#"{"class_cov":"Full"}"#).is_err());
+    }
+
+    #[test]
+    fn validate_names_the_field() {
+        let bad = ModelSettings {
+            split_merge: MAX_SPLIT_MERGE + 1,
+            ..ModelSettings::paper()
+        };
+        assert!(
+            bad.validate()
+                .unwrap_err()
+                .to_string()
+                .starts_with("model.split_merge")
+        );
+        assert!(ModelSettings::extended().validate().is_ok());
+    }
+}

@@ -391,7 +391,24 @@ pub fn partition_log_joint(
     tau: f64,
 ) -> Result<f64> {
     let fit = mcmtl_with_assignment_resolved(stats, resolved, assignment, em)?;
-    let weights = fit.weights();
+    log_joint_given_weights(stats, resolved, fit.weights(), &fit.assignment, tau)
+}
+
+/// The log joint of a partition (as [`partition_log_joint`]) with the observations' weights
+/// `ŵ_m` given, e.g. the STL estimates the first Gibbs phase from singletons sees.
+pub fn log_joint_given_weights(
+    stats: &[TaskStats],
+    resolved: &ResolvedPrior,
+    weights: Vec<DVector<f64>>,
+    assignment: &[usize],
+    tau: f64,
+) -> Result<f64> {
+    if weights.len() != stats.len() {
+        return Err(Error::invalid(
+            "weights",
+            format!("{} weight vectors for {} tasks", weights.len(), stats.len()),
+        ));
+    }
     let samples: Vec<f64> = stats.iter().map(|s| s.n as f64).collect();
     let residuals: Vec<f64> = stats
         .iter()
@@ -400,7 +417,7 @@ pub fn partition_log_joint(
         .collect();
     let noise_factor = task_noise_factor(&resolved.prior, &samples, &residuals);
     let families = Families::new(&resolved.prior);
-    let sampler = families.sampler(weights, &samples, &residuals, &fit.assignment)?;
+    let sampler = families.sampler(weights, &samples, &residuals, assignment)?;
     Ok(sampler.log_joint(tau) + noise_factor)
 }
 

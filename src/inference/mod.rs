@@ -25,7 +25,7 @@ pub use family_gibbs::FamilyGibbs;
 pub use gibbs::GibbsState;
 pub use mcmtl::{
     Directive, GibbsTraceEntry, InitialAssignment, McmtlClass, McmtlFit, McmtlObserver,
-    McmtlSettings, NoObserver, SweepInfo, mcmtl, mcmtl_with_assignment,
+    McmtlSettings, NoObserver, SweepInfo, log_joint_given_weights, mcmtl, mcmtl_with_assignment,
     mcmtl_with_assignment_resolved, partition_log_joint,
 };
 pub use split_merge::LAUNCH_SCANS;

@@ -13,7 +13,9 @@ use serde::{Deserialize, Serialize};
 
 use crate::env::{PendulumParams, TaskClasses};
 use crate::error::{Error, Result};
-use crate::inference::{EmSettings, McmtlFit, McmtlObserver, McmtlSettings, mcmtl, scmtl, stl};
+use crate::inference::{
+    EmSettings, McmtlFit, McmtlObserver, McmtlSettings, mcmtl, scmtl_with, stl_with,
+};
 use crate::model::{Hyperprior, TaskStats};
 use crate::rl::features::FEATURE_DIM;
 use crate::rl::lstd::{lstd_moments, next_actions};
@@ -94,7 +96,8 @@ pub struct PolicyIterationSettings {
     pub prior: Hyperprior,
     /// EM settings of STL and SCMTL.
     pub em: EmSettings,
-    /// MCMTL settings (its own EM settings inside).
+    /// MCMTL settings (its own EM settings inside); `mcmtl.model` is the model of every
+    /// method (STL and SCMTL too), so that they differ only in how classes are shared.
     pub mcmtl: McmtlSettings,
 }
 
@@ -176,6 +179,10 @@ pub struct IterationSummary {
     pub classes: usize,
     /// MSE against the references, if given.
     pub mse: Option<MseReport>,
+    /// The empirical-Bayes hyper-prior scale chosen in this step (docs/model.md §10.3);
+    /// `None` under a fixed hyper-prior.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub prior_scale: Option<f64>,
 }
 
 /// The outcome of policy iteration.
@@ -230,11 +237,18 @@ pub fn policy_iteration(
             .enumerate()
             .map(|(m, (task, policy))| task_stats(task, policy, seed, m, settings.gamma))
             .collect::<Result<Vec<TaskStats>>>()?;
-        let (new_weights, classes) = match method {
-            Method::Stl => (stl_weights(&stats, settings)?, tasks.len()),
+        let model = &settings.mcmtl.model;
+        let (new_weights, classes, prior_scale) = match method {
+            Method::Stl => {
+                let fits = stl_with(&stats, &settings.prior, model, &settings.em)?;
+                let scale = fits.first().and_then(|f| f.prior_scale);
+                let w = fits.into_iter().map(|mut f| f.tasks.swap_remove(0).mean);
+                (w.collect(), tasks.len(), scale)
+            }
             Method::Scmtl => {
-                let fit = scmtl(&stats, &settings.prior, &settings.em)?;
-                (fit.tasks.into_iter().map(|t| t.mean).collect(), 1)
+                let fit = scmtl_with(&stats, &settings.prior, model, &settings.em)?;
+                let scale = fit.prior_scale;
+                (fit.tasks.into_iter().map(|t| t.mean).collect(), 1, scale)
             }
             Method::Mcmtl => {
                 let mut rng = stream_rng(seed, iteration as u64, Purpose::Mcmtl);
@@ -247,8 +261,9 @@ pub fn policy_iteration(
                 )?;
                 let w = fit.weights();
                 let k = fit.classes.len();
+                let scale = fit.prior_scale;
                 last_mcmtl = Some(fit);
-                (w, k)
+                (w, k, scale)
             }
         };
         weights = new_weights;
@@ -276,6 +291,7 @@ pub fn policy_iteration(
             iteration,
             classes,
             mse,
+            prior_scale,
         });
         policies = weights
             .iter()
@@ -316,10 +332,12 @@ fn stl_weights(
     stats: &[TaskStats],
     settings: &PolicyIterationSettings,
 ) -> Result<Vec<DVector<f64>>> {
-    Ok(stl(stats, &settings.prior, &settings.em)?
-        .into_iter()
-        .map(|mut fit| fit.tasks.swap_remove(0).mean)
-        .collect())
+    Ok(
+        stl_with(stats, &settings.prior, &settings.mcmtl.model, &settings.em)?
+            .into_iter()
+            .map(|mut fit| fit.tasks.swap_remove(0).mean)
+            .collect(),
+    )
 }
 
 fn mse_report(

@@ -107,6 +107,24 @@ fn variants() -> Vec<(&'static str, ModelSettings, f64, f64)> {
             0.01,
             129.0,
         ),
+        (
+            "task-diag-emp-sm",
+            model(Task, Diag, Empirical, 1),
+            1.0,
+            30.0,
+        ),
+        (
+            "nu0=59 task-diag-emp-sm",
+            model(Task, Diag, Empirical, 1),
+            1.0,
+            59.0,
+        ),
+        (
+            "task-full-emp-sm",
+            model(Task, Full, Empirical, 1),
+            1.0,
+            30.0,
+        ),
     ];
     match std::env::var("BMTL_VARIANTS") {
         Ok(names) => {

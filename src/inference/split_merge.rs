@@ -207,3 +207,214 @@ fn ln_sigmoid(x: f64) -> f64 {
 fn accept(ln_accept: f64, rng: &mut impl Rng) -> bool {
     ln_accept >= 0.0 || rng.random::<f64>().ln() < ln_accept
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::{
+        ClassCov, FullFamily, Hyperprior, ModelPrior, ModelSettings, NoiseScope, TaskObs,
+    };
+    use nalgebra::DVector;
+    use rand::SeedableRng;
+    use rand_chacha::ChaCha8Rng;
+    use std::collections::HashMap;
+
+    /// Every set partition of `0..m`, as canonical label vectors.
+    fn all_partitions(m: usize) -> Vec<Vec<usize>> {
+        let mut out = vec![vec![0]];
+        for _ in 1..m {
+            out = out
+                .into_iter()
+                .flat_map(|p| {
+                    let k = p.iter().max().map_or(0, |v| v + 1);
+                    (0..=k).map(move |c| {
+                        let mut q = p.clone();
+                        q.push(c);
+                        q
+                    })
+                })
+                .collect();
+        }
+        out
+    }
+
+    /// Four tasks in two loose pairs (as the paper sampler's enumeration test).
+    fn four_tasks() -> Vec<TaskObs> {
+        let w = [[0.0, 0.2], [0.4, 0.0], [1.6, 1.2], [1.9, 1.7]];
+        let n = [6.0, 8.0, 6.0, 10.0];
+        let q = [5.0, 9.0, 4.0, 12.0];
+        (0..4)
+            .map(|t| TaskObs {
+                w: DVector::from_row_slice(&w[t]),
+                n: n[t],
+                q: q[t],
+            })
+            .collect()
+    }
+
+    /// Total variation between the chain's visits and the exact posterior over the 15
+    /// partitions; `sweeps` Gibbs sweeps per draw (0 = split–merge only), `moves`
+    /// split–merge attempts per draw.
+    fn tv_to_exact<F: ComponentFamily>(family: &F, sweeps: usize, moves: usize, seed: u64) -> f64 {
+        let obs = four_tasks();
+        let tau = 1.3;
+        let partitions = all_partitions(4);
+        assert_eq!(partitions.len(), 15);
+        let ln_joint: Vec<f64> = partitions
+            .iter()
+            .map(|a| {
+                FamilyGibbs::new(family, obs.clone(), a)
+                    .unwrap()
+                    .log_joint(tau)
+            })
+            .collect();
+        let z = crate::math::ln_sum_exp(&ln_joint);
+        let exact: Vec<f64> = ln_joint.iter().map(|l| (l - z).exp()).collect();
+        assert!(
+            exact.iter().cloned().fold(0.0, f64::max) < 0.6,
+            "posterior too peaked to test: {exact:?}"
+        );
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let mut g = FamilyGibbs::new(family, obs, &[0, 0, 0, 0]).unwrap();
+        let (burn_in, draws) = (500, 40_000);
+        let mut counts: HashMap<Vec<usize>, usize> = HashMap::new();
+        for s in 0..burn_in + draws {
+            for _ in 0..sweeps {
+                g.sweep(tau, &mut rng).unwrap();
+            }
+            for _ in 0..moves {
+                g.split_merge(tau, &mut rng).unwrap();
+            }
+            if s >= burn_in {
+                *counts.entry(g.assignment()).or_default() += 1;
+            }
+        }
+        partitions
+            .iter()
+            .zip(&exact)
+            .map(|(a, pr)| (counts.get(a).copied().unwrap_or(0) as f64 / draws as f64 - pr).abs())
+            .sum::<f64>()
+            / 2.0
+    }
+
+    fn diag_prior(p: &Hyperprior) -> ModelPrior {
+        let settings = ModelSettings {
+            class_cov: ClassCov::Diag,
+            noise_scope: NoiseScope::Class,
+            ..ModelSettings::paper()
+        };
+        ModelPrior::new(p, settings).unwrap()
+    }
+
+    #[test]
+    fn gibbs_with_split_merge_matches_exact_posterior_by_enumeration() {
+        // 40 000 draws; the Monte Carlo TV over 15 states is ≈ 0.01 for independent draws.
+        let p = Hyperprior::isotropic(2, 1.0, 3.0, 1.0, 2.0, 1.0).unwrap();
+        let diag = diag_prior(&p);
+        let tv_diag = tv_to_exact(&diag.variance_family(), 1, 1, 101);
+        assert!(tv_diag < 0.03, "diag: total variation {tv_diag}");
+        let tv_full = tv_to_exact(&FullFamily::new(&p), 1, 1, 102);
+        assert!(tv_full < 0.03, "full: total variation {tv_full}");
+    }
+
+    #[test]
+    fn split_merge_alone_matches_exact_posterior_by_enumeration() {
+        // Without Gibbs sweeps the chain moves by split and merge only: this checks the
+        // Metropolis–Hastings ratio itself (a wrong proposal probability biases it).
+        let p = Hyperprior::isotropic(2, 1.0, 3.0, 1.0, 2.0, 1.0).unwrap();
+        let diag = diag_prior(&p);
+        let tv = tv_to_exact(&diag.variance_family(), 0, 3, 103);
+        assert!(tv < 0.03, "total variation {tv}");
+    }
+
+    /// Twelve tasks in three tight, well-separated clusters of weights (d = 3).
+    fn three_clusters() -> Vec<TaskObs> {
+        let centres = [[4.0, 0.0, -4.0], [-4.0, 4.0, 0.0], [0.0, -4.0, 4.0]];
+        (0..12)
+            .map(|t| TaskObs {
+                w: DVector::from_fn(3, |i, _| {
+                    centres[t % 3][i] + 0.05 * ((t * 7 + i * 3) % 5) as f64
+                }),
+                n: 0.0,
+                q: 0.0,
+            })
+            .collect()
+    }
+
+    /// Sweeps until K = 3 from the one-class state (`None` if not within `limit`).
+    fn sweeps_to_three<F: ComponentFamily>(
+        family: &F,
+        moves: usize,
+        seed: u64,
+        limit: usize,
+    ) -> Option<usize> {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let mut g = FamilyGibbs::new(family, three_clusters(), &[0; 12]).unwrap();
+        for sweep in 1..=limit {
+            g.sweep(1.0, &mut rng).unwrap();
+            for _ in 0..moves {
+                g.split_merge(1.0, &mut rng).unwrap();
+            }
+            if g.num_classes() == 3 {
+                return Some(sweep);
+            }
+        }
+        None
+    }
+
+    #[test]
+    fn split_merge_leaves_the_one_class_state() {
+        // Σ0 = 0.1·I, k0 = 1e-6: tight classes with free means, so the three clusters are
+        // overwhelmingly more probable than one class (checked below). Plain Gibbs must move
+        // tasks one by one into a new class, whose predictive under ψ0 (class mean spread
+        // ≈ 1e5) is tiny next to the merged class's; split–merge proposes the split directly.
+        // Measured (seeds 0..5, diag and full): with 5 attempts per sweep K = 3 after 1–2
+        // sweeps; plain Gibbs stays at K = 1 for all 200 sweeps.
+        let p = Hyperprior::isotropic(3, 1e-6, 4.0, 0.1, 2.0, 1.0).unwrap();
+        let truth: Vec<usize> = (0..12).map(|t| t % 3).collect();
+        let diag = diag_prior(&p).variance_family();
+        let full = FullFamily::new(&p);
+        for (one, three) in [
+            (
+                FamilyGibbs::new(&diag, three_clusters(), &[0; 12])
+                    .unwrap()
+                    .log_joint(1.0),
+                FamilyGibbs::new(&diag, three_clusters(), &truth)
+                    .unwrap()
+                    .log_joint(1.0),
+            ),
+            (
+                FamilyGibbs::new(&full, three_clusters(), &[0; 12])
+                    .unwrap()
+                    .log_joint(1.0),
+                FamilyGibbs::new(&full, three_clusters(), &truth)
+                    .unwrap()
+                    .log_joint(1.0),
+            ),
+        ] {
+            assert!(three > one + 20.0, "{three} vs {one}");
+        }
+        for family_kind in 0..2 {
+            for seed in 0..5 {
+                let (with, without) = if family_kind == 0 {
+                    let f = diag_prior(&p).variance_family();
+                    (
+                        sweeps_to_three(&f, 5, seed, 30),
+                        sweeps_to_three(&f, 0, seed, 200),
+                    )
+                } else {
+                    let f = FullFamily::new(&p);
+                    (
+                        sweeps_to_three(&f, 5, seed, 30),
+                        sweeps_to_three(&f, 0, seed, 200),
+                    )
+                };
+                println!(
+                    "family {family_kind} seed {seed}: split–merge {with:?}, Gibbs {without:?}"
+                );
+                assert!(with.is_some_and(|s| s <= 5), "split–merge: {with:?}");
+                assert!(without.is_none(), "plain Gibbs: {without:?}");
+            }
+        }
+    }
+}

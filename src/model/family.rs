@@ -441,11 +441,15 @@ impl ComponentFamily for VarianceFamily {
 
     /// # Formula
     ///
-    /// With the class's posterior `k, a, μ_j, b_j` (docs/model.md §10.2), a Student-t per
-    /// dimension (diag): `Σ_j [ln Γ(a + ½) − ln Γ(a) + a ln b_j − (a + ½) ln(b_j + k(x_j − μ_j)²/(2(k+1)))
-    /// + ½ ln(k/(k+1))] − (d/2) ln 2π`; a multivariate t (iso): `ln Γ(a + d/2) − ln Γ(a)
-    /// + a ln b − (a + d/2) ln(b + k‖x − μ‖²/(2(k+1))) + (d/2) ln(k/(k+1)) − (d/2) ln 2π`;
-    /// plus the noise ratio `ln Γ(α' + n/2) − ln Γ(α') + α' ln β' − (α' + n/2) ln(β' + q/2)`.
+    /// With the class's posterior `k, a, μ_j, b_j` (docs/model.md §10.2):
+    ///
+    /// ```text
+    /// diag: Σ_j [ln Γ(a + ½) − ln Γ(a) + a ln b_j − (a + ½) ln(b_j + k(x_j − μ_j)²/(2(k+1)))
+    ///            + ½ ln(k/(k+1))] − (d/2) ln 2π                  (a Student-t per dimension)
+    /// iso:  ln Γ(a + d/2) − ln Γ(a) + a ln b − (a + d/2) ln(b + k‖x − μ‖²/(2(k+1)))
+    ///       + (d/2) ln(k/(k+1)) − (d/2) ln 2π                    (a multivariate t)
+    /// noise: + ln Γ(α' + n/2) − ln Γ(α') + α' ln β' − (α' + n/2) ln(β' + q/2)
+    /// ```
     fn ln_predictive(&self, class: &VarianceSums, obs: &TaskObs) -> f64 {
         let d = self.mean.len();
         let df = d as f64;
@@ -480,8 +484,8 @@ impl ComponentFamily for VarianceFamily {
     /// # Formula
     ///
     /// `k' = k0 + K`; diag: `a' = a_v + K/2`, `ln p = Σ_j [ln Γ(a') − ln Γ(a_v) + a_v ln b_vj
-    /// − a' ln b'_j + ½ ln(k0/k')] − (Kd/2) ln 2π` with `b'_j = b_vj + ½ Σ(ŵ_j − x̄_j)²
-    /// + k0 K (x̄_j − μ0j)²/(2k')`; iso: `a' = a_v + Kd/2`, `b' = b_v + Σ_j (b'_j − b_v)`,
+    /// − a' ln b'_j + ½ ln(k0/k')] − (Kd/2) ln 2π` with
+    /// `b'_j = b_vj + ½ Σ(ŵ_j − x̄_j)² + k0 K (x̄_j − μ0j)²/(2k')`; iso: `a' = a_v + Kd/2`, `b' = b_v + Σ_j (b'_j − b_v)`,
     /// `ln p = ln Γ(a') − ln Γ(a_v) + a_v ln b_v − a' ln b' + (d/2) ln(k0/k') − (Kd/2) ln 2π`;
     /// plus the noise part `ln Γ(α0 + ½Σn) − ln Γ(α0) + α0 ln β0 − α' ln β'`
     /// (docs/model.md §10.2).

@@ -74,16 +74,18 @@ impl ModelSettings {
         }
     }
 
-    /// The extension that recovers the pendulum's two classes: per-task noise, diagonal
-    /// class covariance, empirical-Bayes scale, one split–merge attempt per sweep.
+    /// The extension closest to separating the pendulum's classes: per-task noise,
+    /// diagonal class covariance, empirical-Bayes scale, one split–merge attempt per sweep.
     ///
-    /// Why (measured on the pendulum, M = 10, N ∈ {100, 300, 500}, seeds 0..10; see the
-    /// `pendulum_model_variants` evidence test in `rl::iteration`): per-task noise removes
-    /// the merging bonus of the class σ² evidence, which no other change overcomes; with it,
-    /// the full NIW covariance still merges the classes at any single scale, whereas a
-    /// per-dimension variance with its scale fitted to the STL estimates makes the true
-    /// partition the most probable one. Split–merge lets the chain leave a merged state in
-    /// one move instead of moving tasks one by one through low-probability states.
+    /// Evidence (pendulum, M = 10, N ∈ {100, 300, 500}, seeds 0..10; the ignored tests of
+    /// `tests/model_variants.rs`): no variant makes MCMTL find the two classes — K = 1 in
+    /// every run and step. Per-task noise removes the σ² merging bonus (the true − one gap at
+    /// step 1 goes from −300…−1060 nats to −45…−100); the diagonal family with its scale fitted
+    /// to the STL estimates is the only one under which the true partition wins at later
+    /// policy-iteration steps (N = 500: in 33 of 100 steps), but the Gibbs chain, whose ŵ come
+    /// from EM on the merged class, still stays merged. It also shrinks much harder than the
+    /// paper's prior: balanced steps fall (N = 100: 35 vs 513; N = 300: 736 vs 2233; N = 500: 662 vs 2418). Use it
+    /// to study the class structure, not as the default.
     pub const fn extended() -> Self {
         ModelSettings {
             noise_scope: NoiseScope::Task,

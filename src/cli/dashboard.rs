@@ -11,6 +11,7 @@ use bmtl::experiment::dashboard::worker::WorkerHandle;
 use clap::Args;
 
 use crate::cli::Failure;
+use crate::cli::model::{self, ModelArgs};
 
 /// Flags of the dashboard (the default action) and of `--headless`.
 #[derive(Debug, Args)]
@@ -41,6 +42,8 @@ pub struct DashboardArgs {
     /// summary on stdout.
     #[arg(long)]
     headless: bool,
+    #[command(flatten)]
+    model: ModelArgs,
 }
 
 /// The flag that sets a field of [`RunConfig`] (the config file's key in parentheses).
@@ -49,7 +52,7 @@ fn flag_of(field: &str) -> Option<&'static str> {
         "tasks" => "--tasks (tasks)",
         "samples_per_task" => "--samples (samples_per_task)",
         "tau" => "--tau (tau)",
-        _ => return None,
+        other => return model::flag_of(other),
     })
 }
 
@@ -83,6 +86,7 @@ pub fn run(args: &DashboardArgs) -> Result<String, Failure> {
         tau: args.tau,
         seed: args.seed,
         hyperprior: None,
+        model: args.model.given().then(|| args.model.settings()),
     };
     let (config, seed) = file
         .overridden_by(flags)

@@ -8,6 +8,7 @@ use bmtl::inference::{EmSettings, InitialAssignment, McmtlSettings, Method};
 use clap::{Args, ValueEnum};
 
 use crate::cli::Failure;
+use crate::cli::model::{self, ModelArgs};
 
 /// Flags of `bmtl-tui fit`.
 #[derive(Debug, Args)]
@@ -39,6 +40,8 @@ pub struct FitArgs {
     /// EM iteration cap, ≥ 1.
     #[arg(long, default_value_t = 500, value_parser = clap::value_parser!(u64).range(1..))]
     max_em_iterations: u64,
+    #[command(flatten)]
+    model: ModelArgs,
 }
 
 #[derive(Debug, Clone, Copy, ValueEnum)]
@@ -71,7 +74,7 @@ fn flag_of(field: &str) -> Option<&'static str> {
         "gibbs_per_task" => "--gibbs-per-task",
         "em.tolerance" => "--tolerance",
         "em.max_iterations" => "--max-em-iterations",
-        _ => return None,
+        other => return model::flag_of(other),
     })
 }
 
@@ -106,6 +109,7 @@ pub fn run(args: &FitArgs) -> Result<String, Failure> {
             tolerance: args.tolerance,
             max_iterations: args.max_em_iterations as usize,
         },
+        model: args.model.settings(),
     };
     let output = run_fit(&data, method, &settings, args.seed)
         .map_err(|e| Failure::from_error(e, flag_of))?;

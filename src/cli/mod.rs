@@ -8,6 +8,7 @@
 
 mod dashboard;
 mod fit;
+mod model;
 mod reproduce;
 
 use std::path::PathBuf;

@@ -12,9 +12,11 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
 use crate::inference::{
-    ClassFit, GibbsTraceEntry, McmtlSettings, Method, NoObserver, mcmtl, scmtl, stl,
+    ClassFit, GibbsTraceEntry, McmtlSettings, Method, NoObserver, mcmtl, scmtl_with, stl_with,
 };
-use crate::model::{Hyperprior, HyperpriorConfig, NoiseModel, TaskStats, Transitions};
+use crate::model::{
+    Hyperprior, HyperpriorConfig, ModelSettings, NoiseModel, TaskStats, Transitions,
+};
 
 /// The raw JSON input of `fit`.
 #[derive(Debug, Clone, Deserialize)]
@@ -189,6 +191,12 @@ pub struct FitOutput {
     /// τ, for MCMTL.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub tau: Option<f64>,
+    /// The model (docs/model.md §10); omitted for the paper's model.
+    #[serde(default, skip_serializing_if = "ModelSettings::is_paper")]
+    pub model: ModelSettings,
+    /// The empirical-Bayes hyper-prior scale s (docs/model.md §10.3); omitted when fixed.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub prior_scale: Option<f64>,
     /// Per task: posterior mean and covariance of the weights, and its class.
     pub tasks: Vec<TaskOutput>,
     /// Per class: members and parameters θ = (μ, Σ, σ²), with its EM report.
@@ -215,6 +223,9 @@ pub struct TaskOutput {
     pub cov: Vec<Vec<f64>>,
     /// Index into `classes`.
     pub class: usize,
+    /// The task's own σ²_m under noise scope `task` (docs/model.md §10.1).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sigma2: Option<f64>,
 }
 
 /// One class of the output.
@@ -244,9 +255,10 @@ pub fn run_fit(
     seed: u64,
 ) -> Result<FitOutput> {
     settings.validate()?;
+    let model = &settings.model;
     let (fits, tau, trace): (Vec<(Vec<usize>, ClassFit)>, _, _) = match method {
         Method::Stl => {
-            let fits = stl(&data.stats, &data.prior, &settings.em)?;
+            let fits = stl_with(&data.stats, &data.prior, model, &settings.em)?;
             (
                 fits.into_iter()
                     .enumerate()
@@ -259,7 +271,10 @@ pub fn run_fit(
         Method::Scmtl => {
             let all = (0..data.stats.len()).collect();
             (
-                vec![(all, scmtl(&data.stats, &data.prior, &settings.em)?)],
+                vec![(
+                    all,
+                    scmtl_with(&data.stats, &data.prior, model, &settings.em)?,
+                )],
                 None,
                 Vec::new(),
             )
@@ -281,11 +296,13 @@ pub fn run_fit(
             (classes, fit.tau, fit.trace)
         }
     };
+    let prior_scale = fits.first().and_then(|(_, fit)| fit.prior_scale);
     let mut tasks: Vec<Option<TaskOutput>> = vec![None; data.stats.len()];
     let mut classes = Vec::new();
     for (c, (members, fit)) in fits.iter().enumerate() {
-        for (&m, post) in members.iter().zip(&fit.tasks) {
+        for (i, (&m, post)) in members.iter().zip(&fit.tasks).enumerate() {
             tasks[m] = Some(TaskOutput {
+                sigma2: fit.task_noise.as_ref().map(|noise| noise[i]),
                 name: data.names[m].clone(),
                 mean: post.mean.iter().copied().collect(),
                 cov: rows(&post.cov),
@@ -306,6 +323,8 @@ pub fn run_fit(
         method,
         seed,
         tau,
+        model: *model,
+        prior_scale,
         tasks: tasks.into_iter().flatten().collect(),
         objective: classes.iter().map(|c| c.objective).sum(),
         em_iterations: classes.iter().map(|c| c.em_iterations).max().unwrap_or(0),

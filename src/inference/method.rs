@@ -7,8 +7,8 @@ use nalgebra::DVector;
 use serde::{Deserialize, Serialize};
 
 use crate::error::Result;
-use crate::inference::em::{ClassFit, EmSettings, scmtl, stl};
-use crate::model::{Hyperprior, TaskStats};
+use crate::inference::em::{ClassFit, EmSettings, scmtl_with, stl_with};
+use crate::model::{Hyperprior, ModelSettings, TaskStats};
 
 /// A learner: STL, SCMTL or MCMTL.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
@@ -49,25 +49,27 @@ impl ClassFit {
     }
 }
 
-/// STL's posterior means `μ_wm`, each task fitted alone.
+/// STL's posterior means `μ_wm` under `model`, each task fitted alone.
 pub fn stl_means(
     stats: &[TaskStats],
     prior: &Hyperprior,
+    model: &ModelSettings,
     em: &EmSettings,
 ) -> Result<Vec<DVector<f64>>> {
-    Ok(stl(stats, prior, em)?
+    Ok(stl_with(stats, prior, model, em)?
         .into_iter()
         .flat_map(ClassFit::means)
         .collect())
 }
 
-/// SCMTL's posterior means `μ_wm`, all tasks in one class.
+/// SCMTL's posterior means `μ_wm` under `model`, all tasks in one class.
 pub fn scmtl_means(
     stats: &[TaskStats],
     prior: &Hyperprior,
+    model: &ModelSettings,
     em: &EmSettings,
 ) -> Result<Vec<DVector<f64>>> {
-    Ok(scmtl(stats, prior, em)?.means())
+    Ok(scmtl_with(stats, prior, model, em)?.means())
 }
 
 #[cfg(test)]

@@ -13,7 +13,8 @@ use serde::{Deserialize, Serialize};
 use crate::env::{PendulumParams, TaskClasses};
 use crate::error::{Error, Result};
 use crate::inference::{
-    EmSettings, McmtlFit, McmtlObserver, McmtlSettings, Method, mcmtl, scmtl_means, stl_means,
+    ClassFit, EmSettings, McmtlFit, McmtlObserver, McmtlSettings, Method, mcmtl, scmtl_with,
+    stl_with,
 };
 use crate::model::{Hyperprior, TaskStats};
 use crate::rl::evaluate::{EvaluationSettings, balanced_steps};
@@ -69,7 +70,8 @@ pub struct PolicyIterationSettings {
     pub prior: Hyperprior,
     /// EM settings of STL and SCMTL.
     pub em: EmSettings,
-    /// MCMTL settings (its own EM settings inside).
+    /// MCMTL settings (its own EM settings inside); `mcmtl.model` is the model of every
+    /// method (STL and SCMTL too), so that they differ only in how classes are shared.
     pub mcmtl: McmtlSettings,
 }
 
@@ -138,6 +140,10 @@ pub struct IterationSummary {
     pub classes: usize,
     /// MSE against the references, if given.
     pub mse: Option<MseReport>,
+    /// The empirical-Bayes hyper-prior scale chosen in this step (docs/model.md §10.3);
+    /// `None` under a fixed hyper-prior.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub prior_scale: Option<f64>,
 }
 
 /// The outcome of policy iteration.
@@ -184,6 +190,9 @@ pub struct Step {
     pub weights: Vec<DVector<f64>>,
     /// Number of classes: M for STL, 1 for SCMTL, K found by MCMTL.
     pub classes: usize,
+    /// The empirical-Bayes hyper-prior scale s chosen for this step (docs/model.md §10.3),
+    /// `None` under a fixed hyper-prior.
+    pub prior_scale: Option<f64>,
     /// MCMTL's fit (`None` for STL/SCMTL).
     pub mcmtl: Option<McmtlFit>,
 }
@@ -235,13 +244,19 @@ impl<'t> PolicyIteration<'t> {
             .enumerate()
             .map(|(m, (task, policy))| task_stats(task, policy, self.seed, m, settings.gamma))
             .collect::<Result<Vec<TaskStats>>>()?;
-        let (weights, classes, fit) = match self.method {
-            Method::Stl => (
-                stl_means(&stats, &settings.prior, &settings.em)?,
-                self.tasks.len(),
-                None,
-            ),
-            Method::Scmtl => (scmtl_means(&stats, &settings.prior, &settings.em)?, 1, None),
+        let model = &settings.mcmtl.model;
+        let (weights, classes, prior_scale, fit) = match self.method {
+            Method::Stl => {
+                let fits = stl_with(&stats, &settings.prior, model, &settings.em)?;
+                let scale = fits.first().and_then(|f| f.prior_scale);
+                let means = fits.into_iter().flat_map(ClassFit::means).collect();
+                (means, self.tasks.len(), scale, None)
+            }
+            Method::Scmtl => {
+                let fit = scmtl_with(&stats, &settings.prior, model, &settings.em)?;
+                let scale = fit.prior_scale;
+                (fit.means(), 1, scale, None)
+            }
             Method::Mcmtl => {
                 let mut rng = stream_rng(self.seed, iteration as u64, Purpose::Mcmtl);
                 let fit = mcmtl(
@@ -251,7 +266,7 @@ impl<'t> PolicyIteration<'t> {
                     &mut rng,
                     mcmtl_observer,
                 )?;
-                (fit.weights(), fit.classes.len(), Some(fit))
+                (fit.weights(), fit.classes.len(), fit.prior_scale, Some(fit))
             }
         };
         let greedy = weights
@@ -267,6 +282,7 @@ impl<'t> PolicyIteration<'t> {
             evaluated,
             weights,
             classes,
+            prior_scale,
             mcmtl: fit,
         })
     }
@@ -317,7 +333,17 @@ impl Step {
         }
         let stl = match self.method {
             Method::Stl => None,
-            _ => Some(stl_means(&self.stats, &settings.prior, &settings.em)?),
+            _ => Some(
+                stl_with(
+                    &self.stats,
+                    &settings.prior,
+                    &settings.mcmtl.model,
+                    &settings.em,
+                )?
+                .into_iter()
+                .flat_map(ClassFit::means)
+                .collect(),
+            ),
         };
         let stl = stl.as_ref().unwrap_or(&self.weights);
         let (mut method_mse, mut stl_mse) = (0.0, 0.0);
@@ -369,6 +395,7 @@ pub fn policy_iteration(
             iteration: step.iteration,
             classes: step.classes,
             mse,
+            prior_scale: step.prior_scale,
         });
         last = Some(step);
     }

@@ -5,7 +5,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
 use crate::experiment::paper;
-use crate::model::HyperpriorConfig;
+use crate::model::{HyperpriorConfig, ModelSettings};
 
 /// Which experiment the worker runs.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
@@ -50,6 +50,8 @@ pub struct RunConfig {
     pub seed: Option<u64>,
     /// Hyper-prior ψ; default: the paper's Table 2 for the pendulum.
     pub hyperprior: Option<HyperpriorConfig>,
+    /// The model (`--model` and its option flags); default: the paper's.
+    pub model: Option<ModelSettings>,
 }
 
 /// The validated settings of one run (without the seed, which the snapshot records apart).
@@ -72,6 +74,9 @@ pub struct JobConfig {
     pub gibbs_per_task: usize,
     /// Hyper-prior ψ.
     pub hyperprior: HyperpriorConfig,
+    /// The model of every learner (docs/model.md §10); omitted for the paper's model.
+    #[serde(default, skip_serializing_if = "ModelSettings::is_paper")]
+    pub model: ModelSettings,
 }
 
 impl RunConfig {
@@ -94,6 +99,7 @@ impl RunConfig {
             tau: other.tau.or(self.tau),
             seed: other.seed.or(self.seed),
             hyperprior: other.hyperprior.or(self.hyperprior),
+            model: other.model.or(self.model),
         }
     }
 
@@ -127,7 +133,23 @@ impl RunConfig {
         let tau = self.tau.unwrap_or(mcmtl.tau);
         check_tau(tau)?;
         let hyperprior = self.hyperprior.clone().unwrap_or_else(|| prior.config());
-        hyperprior.validate()?;
+        let prior = hyperprior.validate()?;
+        let expected = match scenario {
+            Scenario::Pendulum => paper::PENDULUM_PRIOR.dim,
+            Scenario::Regression => paper::REGRESSION_PRIOR.dim,
+        };
+        if prior.dim() != expected {
+            return Err(Error::invalid(
+                "hyperprior.mu0",
+                format!(
+                    "has {} entries; the {} scenario has {expected} features",
+                    prior.dim(),
+                    scenario.name()
+                ),
+            ));
+        }
+        let model = self.model.unwrap_or_default();
+        model.validate()?;
         Ok((
             JobConfig {
                 scenario,
@@ -138,6 +160,7 @@ impl RunConfig {
                 n_outer: mcmtl.n_outer,
                 gibbs_per_task: mcmtl.gibbs_per_task,
                 hyperprior,
+                model,
             },
             self.seed.unwrap_or(0),
         ))

@@ -72,6 +72,7 @@ impl Job for PendulumJob {
                 tau: config.tau,
                 n_outer: config.n_outer,
                 gibbs_per_task: config.gibbs_per_task,
+                model: config.model,
                 ..McmtlSettings::pendulum()
             },
             ..paper::pendulum_policy_iteration()?

@@ -35,13 +35,14 @@ impl Job for RegressionJob {
         session.snapshot_mut().progress.policy_iteration = 1;
         session.sweep_boundary()?;
         let em = EmSettings::default();
-        let stl_weights = stl_means(&stats, &prior, &em)?;
-        let scmtl_weights = scmtl_means(&stats, &prior, &em)?;
+        let stl_weights = stl_means(&stats, &prior, &config.model, &em)?;
+        let scmtl_weights = scmtl_means(&stats, &prior, &config.model, &em)?;
         session.sweep_boundary()?;
         let settings = McmtlSettings {
             tau: session.config().tau,
             n_outer: config.n_outer,
             gibbs_per_task: config.gibbs_per_task,
+            model: config.model,
             ..McmtlSettings::regression()
         };
         let mut rng = benchmark::StreamId {

@@ -11,8 +11,8 @@ use crate::benchmark::{
 };
 use crate::error::Result;
 use crate::inference::{
-    EmSettings, McmtlSettings, NoObserver, mcmtl, mcmtl_with_assignment, scmtl, stl,
-    transfer_mcmtl, transfer_scmtl,
+    EmSettings, McmtlSettings, NoObserver, mcmtl, mcmtl_with_assignment, scmtl, scmtl_means,
+    stl_means, transfer_mcmtl, transfer_scmtl,
 };
 use crate::model::{Hyperprior, TaskStats};
 
@@ -162,18 +162,11 @@ fn truths(tasks: &[RegressionTask]) -> Vec<&DVector<f64>> {
 }
 
 fn stl_weights(ctx: &JobContext<'_>, stats: &[TaskStats]) -> Result<Vec<DVector<f64>>> {
-    Ok(stl(stats, ctx.prior, &ctx.em)?
-        .into_iter()
-        .map(|mut fit| fit.tasks.remove(0).mean)
-        .collect())
+    stl_means(stats, ctx.prior, &ctx.mcmtl.model, &ctx.em)
 }
 
 fn scmtl_weights(ctx: &JobContext<'_>, stats: &[TaskStats]) -> Result<Vec<DVector<f64>>> {
-    Ok(scmtl(stats, ctx.prior, &ctx.em)?
-        .tasks
-        .into_iter()
-        .map(|t| t.mean)
-        .collect())
+    scmtl_means(stats, ctx.prior, &ctx.mcmtl.model, &ctx.em)
 }
 
 fn max_m(grid: &[usize]) -> usize {

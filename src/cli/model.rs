@@ -1,0 +1,144 @@
+//! The model flags shared by `fit`, `reproduce` and the dashboard: a preset
+//! (`--model paper|extended`) and one flag per option of docs/model.md §10, each overriding
+//! the preset, so a user can mix them.
+
+use bmtl::model::{ClassCov, HyperpriorScale, ModelSettings, NoiseScope};
+use clap::{Args, ValueEnum};
+
+/// Model flags; every one is optional and overrides the preset.
+#[derive(Debug, Clone, Default, Args)]
+pub struct ModelArgs {
+    /// The model preset: paper (docs/model.md §1–§6 exactly) or extended (§10: per-task
+    /// noise, diagonal class covariance, empirical hyper-prior scale, split–merge 1)
+    /// [default: paper].
+    #[arg(long, value_enum)]
+    model: Option<Preset>,
+    /// Who owns the noise variance σ²: one per class (paper) or one per task (§10.1).
+    #[arg(long, value_enum)]
+    noise_scope: Option<NoiseScopeArg>,
+    /// Class covariance family: full (paper), diag or iso (§10.2).
+    #[arg(long, value_enum)]
+    class_cov: Option<ClassCovArg>,
+    /// Hyper-prior scale: fixed (paper) or empirical (type-II ML, §10.3).
+    #[arg(long, value_enum)]
+    hyperprior_scale: Option<ScaleArg>,
+    /// Split–merge attempts after every Gibbs sweep, 0..=1000; 0 = off (§10.4).
+    #[arg(long, value_name = "N")]
+    split_merge: Option<usize>,
+}
+
+#[derive(Debug, Clone, Copy, ValueEnum)]
+enum Preset {
+    Paper,
+    Extended,
+}
+
+#[derive(Debug, Clone, Copy, ValueEnum)]
+enum NoiseScopeArg {
+    Class,
+    Task,
+}
+
+#[derive(Debug, Clone, Copy, ValueEnum)]
+enum ClassCovArg {
+    Full,
+    Diag,
+    Iso,
+}
+
+#[derive(Debug, Clone, Copy, ValueEnum)]
+enum ScaleArg {
+    Fixed,
+    Empirical,
+}
+
+impl ModelArgs {
+    /// The preset with every given flag applied.
+    pub fn settings(&self) -> ModelSettings {
+        let mut model = match self.model {
+            Some(Preset::Extended) => ModelSettings::extended(),
+            Some(Preset::Paper) | None => ModelSettings::paper(),
+        };
+        if let Some(scope) = self.noise_scope {
+            model.noise_scope = match scope {
+                NoiseScopeArg::Class => NoiseScope::Class,
+                NoiseScopeArg::Task => NoiseScope::Task,
+            };
+        }
+        if let Some(cov) = self.class_cov {
+            model.class_cov = match cov {
+                ClassCovArg::Full => ClassCov::Full,
+                ClassCovArg::Diag => ClassCov::Diag,
+                ClassCovArg::Iso => ClassCov::Iso,
+            };
+        }
+        if let Some(scale) = self.hyperprior_scale {
+            model.hyperprior_scale = match scale {
+                ScaleArg::Fixed => HyperpriorScale::Fixed,
+                ScaleArg::Empirical => HyperpriorScale::Empirical,
+            };
+        }
+        if let Some(n) = self.split_merge {
+            model.split_merge = n;
+        }
+        model
+    }
+
+    /// Whether any model flag was given (a config file's model is kept otherwise).
+    pub fn given(&self) -> bool {
+        self.model.is_some()
+            || self.noise_scope.is_some()
+            || self.class_cov.is_some()
+            || self.hyperprior_scale.is_some()
+            || self.split_merge.is_some()
+    }
+}
+
+/// The flag of a [`ModelSettings`] field in error messages.
+pub fn flag_of(field: &str) -> Option<&'static str> {
+    Some(match field {
+        "model.split_merge" => "--split-merge",
+        "model" => "--model",
+        _ => return None,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::Parser;
+
+    #[derive(Debug, Parser)]
+    struct Cli {
+        #[command(flatten)]
+        model: ModelArgs,
+    }
+
+    fn parse(args: &[&str]) -> ModelSettings {
+        Cli::try_parse_from(std::iter::once("x").chain(args.iter().copied()))
+            .unwrap()
+            .model
+            .settings()
+    }
+
+    #[test]
+    fn presets_and_flags_mix() {
+        assert!(parse(&[]).is_paper());
+        assert_eq!(parse(&["--model", "extended"]), ModelSettings::extended());
+        let mixed = parse(&[
+            "--model",
+            "extended",
+            "--class-cov",
+            "iso",
+            "--split-merge",
+            "0",
+        ]);
+        assert_eq!(mixed.class_cov, ClassCov::Iso);
+        assert_eq!(mixed.split_merge, 0);
+        assert_eq!(mixed.noise_scope, NoiseScope::Task);
+        let task = parse(&["--noise-scope", "task"]);
+        assert_eq!(task.noise_scope, NoiseScope::Task);
+        assert_eq!(task.class_cov, ClassCov::Full);
+        assert!(Cli::try_parse_from(["x", "--model", "magic"]).is_err());
+    }
+}

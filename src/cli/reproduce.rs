@@ -6,6 +6,7 @@
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
+use crate::cli::model::ModelArgs;
 use bmtl::Error;
 use bmtl::error::InvalidSetting;
 use bmtl::experiment::paper;
@@ -75,6 +76,8 @@ pub struct RegressionArgs {
     /// Gibbs sweeps per task and outer iteration [default: 100, the paper's Table 1].
     #[arg(long)]
     pub gibbs_per_task: Option<usize>,
+    #[command(flatten)]
+    pub model: ModelArgs,
 }
 
 /// Which pendulum figure(s) to reproduce.
@@ -127,6 +130,8 @@ pub struct PendulumArgs {
     /// Task classes JSON [default: the paper's two classes, assets/pendulum-classes.json].
     #[arg(long, value_name = "FILE")]
     pub task_classes: Option<PathBuf>,
+    #[command(flatten)]
+    pub model: ModelArgs,
 }
 
 /// Config fields of `reproduce regression` and their flags.
@@ -140,6 +145,7 @@ const REGRESSION_FLAGS: &[(&str, &str)] = &[
     ("classes", "--classes"),
     ("transfer_tasks", "--transfer-tasks"),
     ("gibbs_per_task", "--gibbs-per-task"),
+    ("model.split_merge", "--split-merge"),
 ];
 
 /// Config fields of `reproduce pendulum` and their flags.
@@ -151,6 +157,7 @@ const PENDULUM_FLAGS: &[(&str, &str)] = &[
     ("iterations", "--iterations"),
     ("threads", "--threads"),
     ("task_classes", "--task-classes"),
+    ("model.split_merge", "--split-merge"),
 ];
 
 impl RegressionArgs {
@@ -174,6 +181,7 @@ impl RegressionArgs {
             classes: self.classes.clone(),
             transfer_tasks: self.transfer_tasks,
             gibbs_per_task: self.gibbs_per_task,
+            model: self.model.settings(),
         }
     }
 }
@@ -196,6 +204,7 @@ impl PendulumArgs {
             threads: self.threads,
             quick: self.quick,
             task_classes: self.task_classes.clone(),
+            model: self.model.settings(),
         }
     }
 }

@@ -9,11 +9,13 @@ use crate::benchmark::adjusted_rand_index;
 use crate::error::{Error, Result};
 use crate::experiment::paper;
 use crate::experiment::reproduce::pendulum::PendulumSettings;
-use crate::inference::{GibbsState, NoObserver, mcmtl_with_assignment};
+use crate::inference::{
+    GibbsState, NoObserver, mcmtl_with_assignment, partition_log_joint, resolve_prior,
+};
 use crate::model::TaskStats;
 use crate::rl::{
-    EvaluationSettings, Method, NoIterationObserver, PendulumTask, Policy, PolicyIterationSettings,
-    Purpose, balanced_steps, lstd_moments, next_actions, policy_iteration, stream_rng,
+    EvaluationSettings, Method, PendulumTask, Policy, PolicyIteration, PolicyIterationSettings,
+    Purpose, lstd_moments, next_actions, stream_rng,
 };
 
 /// The seed of run `run`.
@@ -43,6 +45,10 @@ pub struct PartitionLogJoint {
     pub true_classes_rank_n: f64,
     /// Mean over tasks of Σ q_m(ŵ_m) under the one-class partition (compare with β0).
     pub residual_one_class: f64,
+    /// The empirical-Bayes hyper-prior scale s the partitions were scored under
+    /// (docs/model.md §10.3); omitted under a fixed hyper-prior.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub prior_scale: Option<f64>,
 }
 
 /// One (M, N) cell of one run.
@@ -62,6 +68,10 @@ pub struct CellResult {
     pub true_classes: usize,
     /// Log joints of fixed partitions at step 1.
     pub log_joint: PartitionLogJoint,
+    /// The empirical-Bayes scale s of MCMTL's last step (docs/model.md §10.3); omitted
+    /// under a fixed hyper-prior.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub prior_scale: Option<f64>,
 }
 
 /// One run: its seed and cells.
@@ -98,31 +108,20 @@ pub fn run_cell(
     seed: u64,
 ) -> Result<CellResult> {
     let mut balanced = [0.0; 3];
-    let mut mcmtl_fit = None;
-    for (slot, method) in Method::ALL.iter().enumerate() {
-        let result = policy_iteration(
-            tasks,
-            *method,
-            settings,
-            seed,
-            None,
-            &mut NoIterationObserver,
-            &mut NoObserver,
-        )?;
-        let total: f64 = tasks
-            .iter()
-            .zip(&result.policies)
-            .enumerate()
-            .map(|(m, (task, policy))| {
-                let mut rng = stream_rng(seed, m as u64, Purpose::Evaluation);
-                balanced_steps(&task.params, policy, evaluation, &mut rng)
-            })
-            .sum();
-        balanced[slot] = total / tasks.len() as f64;
-        if *method == Method::Mcmtl {
-            mcmtl_fit = result.last_mcmtl;
+    let mut last_mcmtl = None;
+    for method in Method::ALL {
+        let mut run = PolicyIteration::new(tasks, method, seed)?;
+        let mut last = None;
+        for _ in 0..settings.iterations {
+            last = Some(run.step(settings, &mut NoObserver)?);
+        }
+        balanced[method.index()] = run.mean_balanced_steps(evaluation);
+        if method == Method::Mcmtl {
+            last_mcmtl = last;
         }
     }
+    let prior_scale = last_mcmtl.as_ref().and_then(|step| step.prior_scale);
+    let mcmtl_fit = last_mcmtl.and_then(|step| step.mcmtl);
     let truth: Vec<usize> = tasks.iter().map(|t| t.class).collect();
     // Method::ALL includes MCMTL, whose result always carries its last fit.
     let fit = mcmtl_fit
@@ -138,6 +137,7 @@ pub fn run_cell(
         mcmtl_ari: adjusted_rand_index(&fit.assignment, &truth)?,
         true_classes: distinct.len(),
         log_joint: partition_log_joints(tasks, settings, seed, &truth)?,
+        prior_scale,
     })
 }
 
@@ -165,6 +165,9 @@ fn partition_log_joints(
             ..s.clone()
         })
         .collect();
+    if !settings.mcmtl.model.is_paper() {
+        return model_partition_log_joints(&stats, &rank_stats, settings, truth);
+    }
     let of = |stats: &[TaskStats], assignment: &[usize]| -> Result<(f64, f64)> {
         let fit = mcmtl_with_assignment(stats, &settings.prior, assignment, &settings.mcmtl.em)?;
         let weights = fit.weights();
@@ -188,6 +191,42 @@ fn partition_log_joints(
         one_class_rank_n: of(&rank_stats, &one)?.0,
         true_classes_rank_n: of(&rank_stats, truth)?.0,
         residual_one_class,
+        prior_scale: None,
+    })
+}
+
+/// [`PartitionLogJoint`] under an extended model (docs/model.md §10): the hyper-prior is
+/// resolved once from the step-1 statistics (the empirical scale, if any, is recorded), then
+/// each partition is fitted by EM per class and scored as the sampler scores it.
+fn model_partition_log_joints(
+    stats: &[TaskStats],
+    rank_stats: &[TaskStats],
+    settings: &PolicyIterationSettings,
+    truth: &[usize],
+) -> Result<PartitionLogJoint> {
+    let (model, em, tau) = (
+        &settings.mcmtl.model,
+        &settings.mcmtl.em,
+        settings.mcmtl.tau,
+    );
+    let resolved = resolve_prior(stats, &settings.prior, model, em)?;
+    let rank_resolved = resolve_prior(rank_stats, &settings.prior, model, em)?;
+    let one = vec![0; stats.len()];
+    let singletons: Vec<usize> = (0..stats.len()).collect();
+    let one_fit = crate::inference::mcmtl_with_assignment_resolved(stats, &resolved, &one, em)?;
+    let residual_one_class = stats
+        .iter()
+        .zip(one_fit.weights())
+        .map(|(s, w)| s.residual(&w))
+        .sum();
+    Ok(PartitionLogJoint {
+        one_class: partition_log_joint(stats, &resolved, &one, em, tau)?,
+        true_classes: partition_log_joint(stats, &resolved, truth, em, tau)?,
+        singletons: partition_log_joint(stats, &resolved, &singletons, em, tau)?,
+        one_class_rank_n: partition_log_joint(rank_stats, &rank_resolved, &one, em, tau)?,
+        true_classes_rank_n: partition_log_joint(rank_stats, &rank_resolved, truth, em, tau)?,
+        residual_one_class,
+        prior_scale: resolved.scale,
     })
 }
 
@@ -204,10 +243,11 @@ fn symmetric_rank(c: &nalgebra::DMatrix<f64>) -> usize {
 /// (docs/model.md §9: a task's first N samples do not depend on N, nor its draw on M).
 pub fn run_one(config: &PendulumSettings, run: usize) -> Result<RunResult> {
     let seed = run_seed(config.seed, run);
-    let settings = PolicyIterationSettings {
+    let mut settings = PolicyIterationSettings {
         iterations: config.iterations,
         ..paper::pendulum_policy_iteration()?
     };
+    settings.mcmtl.model = config.model;
     let cells = config.cells();
     let max_m = cells.iter().map(|c| c.0).max().unwrap_or(1);
     let max_n = cells.iter().map(|c| c.1).max().unwrap_or(1);

@@ -21,6 +21,7 @@ use crate::error::{Error, Result};
 use crate::experiment::paper;
 use crate::experiment::parallel::{ordered_map, resolve_threads};
 use crate::experiment::reproduce::{at_least_one, grid};
+use crate::model::ModelSettings;
 use crate::rl::EvaluationSettings;
 
 pub use cells::{CellResult, PartitionLogJoint, RunResult, run_cell, run_one, run_seed};
@@ -75,6 +76,8 @@ pub struct PendulumConfig {
     pub quick: bool,
     /// A task-classes JSON file instead of the paper's two classes.
     pub task_classes: Option<PathBuf>,
+    /// The model of every learner (docs/model.md §10).
+    pub model: ModelSettings,
 }
 
 impl Default for PendulumConfig {
@@ -91,6 +94,7 @@ impl Default for PendulumConfig {
             threads: None,
             quick: false,
             task_classes: None,
+            model: ModelSettings::paper(),
         }
     }
 }
@@ -118,6 +122,9 @@ pub struct PendulumSettings {
     pub classes: TaskClasses,
     /// Evaluation episodes and cap.
     pub evaluation: EvaluationSettings,
+    /// The model of every learner; omitted for the paper's model.
+    #[serde(default, skip_serializing_if = "ModelSettings::is_paper")]
+    pub model: ModelSettings,
 }
 
 impl PendulumConfig {
@@ -170,6 +177,10 @@ impl PendulumConfig {
             threads,
             classes,
             evaluation: EvaluationSettings::default(),
+            model: {
+                self.model.validate()?;
+                self.model
+            },
         })
     }
 }

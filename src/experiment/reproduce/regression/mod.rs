@@ -28,7 +28,7 @@ use crate::experiment::paper;
 use crate::experiment::parallel::{ordered_map, resolve_threads};
 use crate::experiment::reproduce::{at_least_one, grid};
 use crate::inference::{EmSettings, InitialAssignment, McmtlSettings};
-use crate::model::{Hyperprior, HyperpriorConfig};
+use crate::model::{Hyperprior, HyperpriorConfig, ModelSettings};
 
 pub use jobs::{FourClassCell, Job, JobContext, JobOutput, OneClassCell, TransferCell};
 pub use report::{CellKey, ClassScope, Metric, RegressionReport, ResultRow};
@@ -87,6 +87,8 @@ pub struct RegressionConfig {
     pub transfer_tasks: Option<usize>,
     /// Gibbs sweeps per task and outer iteration.
     pub gibbs_per_task: Option<usize>,
+    /// The model of every learner (docs/model.md §10).
+    pub model: ModelSettings,
 }
 
 impl Default for RegressionConfig {
@@ -104,6 +106,7 @@ impl Default for RegressionConfig {
             classes: None,
             transfer_tasks: None,
             gibbs_per_task: None,
+            model: ModelSettings::paper(),
         }
     }
 }
@@ -119,6 +122,9 @@ pub struct McmtlConfig {
     pub gibbs_per_task: usize,
     /// The initial assignment.
     pub init: InitialAssignment,
+    /// The model of every learner; omitted for the paper's model.
+    #[serde(skip_serializing_if = "ModelSettings::is_paper")]
+    pub model: ModelSettings,
 }
 
 /// EM settings as recorded in outputs.
@@ -220,7 +226,14 @@ impl RegressionConfig {
         if let Some(g) = self.gibbs_per_task {
             mcmtl.gibbs_per_task = g;
         }
+        mcmtl.model = self.model;
         mcmtl.validate()?;
+        if !self.model.is_paper() && experiments.contains(&Experiment::E3) {
+            return Err(Error::invalid(
+                "experiments",
+                "E3 (transfer) is implemented for the paper's model only; choose E1 or E2",
+            ));
+        }
         Ok(RegressionSettings {
             experiments,
             runs,
@@ -241,6 +254,7 @@ impl RegressionConfig {
                 n_outer: mcmtl.n_outer,
                 gibbs_per_task: mcmtl.gibbs_per_task,
                 init: mcmtl.init,
+                model: mcmtl.model,
             },
             em: EmConfig {
                 tolerance: mcmtl.em.tolerance,

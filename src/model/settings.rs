@@ -95,6 +95,33 @@ impl ModelSettings {
         }
     }
 
+    /// A short name for headers and logs: `paper`, `extended`, or the options that
+    /// differ from the paper's (`task·diag·empirical·sm1`).
+    pub fn label(&self) -> String {
+        if self.is_paper() {
+            return "paper".into();
+        }
+        if *self == Self::extended() {
+            return "extended".into();
+        }
+        let mut parts = Vec::new();
+        if self.noise_scope == NoiseScope::Task {
+            parts.push("task-noise".to_string());
+        }
+        match self.class_cov {
+            ClassCov::Full => {}
+            ClassCov::Diag => parts.push("diag".into()),
+            ClassCov::Iso => parts.push("iso".into()),
+        }
+        if self.hyperprior_scale == HyperpriorScale::Empirical {
+            parts.push("empirical".into());
+        }
+        if self.split_merge > 0 {
+            parts.push(format!("sm{}", self.split_merge));
+        }
+        parts.join("·")
+    }
+
     /// True for the paper's model (the default).
     pub fn is_paper(&self) -> bool {
         *self == Self::paper()
@@ -145,5 +172,17 @@ mod tests {
                 .starts_with("model.split_merge")
         );
         assert!(ModelSettings::extended().validate().is_ok());
+    }
+
+    #[test]
+    fn labels_name_the_preset_or_the_options() {
+        assert_eq!(ModelSettings::paper().label(), "paper");
+        assert_eq!(ModelSettings::extended().label(), "extended");
+        let mixed = ModelSettings {
+            class_cov: ClassCov::Iso,
+            split_merge: 3,
+            ..ModelSettings::paper()
+        };
+        assert_eq!(mixed.label(), "iso·sm3");
     }
 }

@@ -241,6 +241,11 @@ impl App {
                 self.message = "restarting with the next seed…".into();
                 Command::Restart
             }
+            Action::ToggleModel => {
+                self.pause_requested = false;
+                self.message = "restarting with the other model…".into();
+                Command::ToggleModel
+            }
             Action::Quit | Action::Help | Action::ToggleTrace => return Effect::None,
         };
         Effect::Send(command)

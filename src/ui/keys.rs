@@ -20,6 +20,8 @@ pub enum Action {
     Export,
     /// Restart with the next seed.
     Restart,
+    /// Restart on the same tasks and samples with the other model.
+    ToggleModel,
     /// Switch the Gibbs trace between the full and the recent view.
     ToggleTrace,
     /// Show or hide the help overlay.
@@ -112,6 +114,13 @@ pub const BINDINGS: &[Binding] = &[
         hint: "restart",
         help: "restart with the next seed (keeps the history)",
         action: Action::Restart,
+    },
+    Binding {
+        keys: &[Key::Plain(KeyCode::Char('m'))],
+        label: "m",
+        hint: "model",
+        help: "restart on the same tasks with the other model: paper ↔ extended (keeps the history)",
+        action: Action::ToggleModel,
     },
     Binding {
         keys: &[Key::Plain(KeyCode::Char('t'))],

@@ -19,6 +19,9 @@ pub enum Command {
     Export,
     /// Start over with the next seed.
     Restart,
+    /// Restart on the same tasks and samples with the other model: the paper's if the run
+    /// uses an extended one, else `extended` (docs/model.md §10); keeps the history.
+    ToggleModel,
     /// Stop the worker.
     Quit,
 }

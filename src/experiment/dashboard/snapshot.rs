@@ -10,6 +10,7 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 
 use crate::experiment::files;
+use crate::model::ModelSettings;
 
 use crate::benchmark::adjusted_rand_index;
 use crate::experiment::dashboard::config::JobConfig;
@@ -166,6 +167,9 @@ pub struct HistoryEntry {
     pub samples_per_task: usize,
     /// DP concentration τ at the end of the run.
     pub tau: f64,
+    /// The model of the run; omitted for the paper's model.
+    #[serde(default, skip_serializing_if = "ModelSettings::is_paper")]
+    pub model: ModelSettings,
     /// Final balanced steps of each method.
     pub balanced_steps: MethodScores,
     /// Adjusted Rand index of the final MCMTL classes vs the true classes.

@@ -18,6 +18,7 @@ use crate::experiment::dashboard::snapshot::{
     self, Event, HistoryEntry, RunState, Snapshot, TraceEntry,
 };
 use crate::inference::{Directive, McmtlObserver, SweepInfo};
+use crate::model::ModelSettings;
 
 /// Why a job stopped before finishing.
 #[derive(Debug, Clone, PartialEq)]
@@ -28,6 +29,8 @@ pub enum Stop {
     Restart,
     /// Start again on the same tasks with this many samples per task.
     Resample(usize),
+    /// Start again on the same tasks and samples with this model.
+    Remodel(ModelSettings),
     /// The computation failed; the message is shown in the error panel.
     Failed(String),
 }
@@ -194,6 +197,19 @@ impl Session {
                 let next = self.snapshot.seed.wrapping_add(1);
                 self.log(Command::Restart, format!("restarting with seed {next}"));
                 Err(Stop::Restart)
+            }
+            Command::ToggleModel => {
+                let old = self.snapshot.config.model;
+                let new = if old.is_paper() {
+                    ModelSettings::extended()
+                } else {
+                    ModelSettings::paper()
+                };
+                self.log(
+                    Command::ToggleModel,
+                    format!("model {} → {}, restarting", old.label(), new.label()),
+                );
+                Err(Stop::Remodel(new))
             }
             Command::Quit => Err(Stop::Quit),
             Command::Pause | Command::Resume => Ok(None),
@@ -362,6 +378,7 @@ fn run_worker(job: &mut dyn Job, session: &mut Session) {
                         seed: snapshot.seed,
                         samples_per_task: snapshot.config.samples_per_task,
                         tau: snapshot.config.tau,
+                        model: snapshot.config.model,
                         balanced_steps: last.clone(),
                         ari: snapshot.ari,
                     });
@@ -387,6 +404,7 @@ fn run_worker(job: &mut dyn Job, session: &mut Session) {
             Stop::Quit => return,
             Stop::Restart => seed = seed.wrapping_add(1),
             Stop::Resample(n) => config.samples_per_task = n,
+            Stop::Remodel(model) => config.model = model,
             Stop::Failed(_) => {}
         }
         let events = std::mem::take(&mut session.snapshot.events);
@@ -677,6 +695,29 @@ mod tests {
         assert_eq!(restarted.seed, 0, "same tasks");
         assert_eq!(restarted.config.tau, 3.0);
         assert_eq!(restarted.events[0].command, Command::SetSamples(350));
+    }
+
+    #[test]
+    fn toggling_the_model_reruns_the_same_tasks_and_keeps_both_in_history() {
+        let worker = spawn(fast(2, 3), 4);
+        wait_for(&worker, |s| s.state == RunState::Done);
+        worker.send(Command::ToggleModel);
+        let extended = wait_for(&worker, |s| {
+            s.state == RunState::Done && s.config.model == ModelSettings::extended()
+        });
+        assert_eq!(extended.seed, 4, "same tasks and samples");
+        assert_eq!(extended.events[0].command, Command::ToggleModel);
+        assert_eq!(
+            extended.events[0].outcome,
+            "model paper → extended, restarting"
+        );
+        let models: Vec<ModelSettings> = extended.history.iter().map(|h| h.model).collect();
+        assert_eq!(models, [ModelSettings::paper(), ModelSettings::extended()]);
+        worker.send(Command::ToggleModel);
+        let back = wait_for(&worker, |s| {
+            s.state == RunState::Done && s.history.len() == 3
+        });
+        assert!(back.config.model.is_paper());
     }
 
     #[test]

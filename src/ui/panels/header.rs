@@ -1,4 +1,4 @@
-//! Header panel: scenario, seed, state, progress, τ, N, M and elapsed time.
+//! Header panel: scenario, model, seed, state, progress, τ, N, M and elapsed time.
 
 use ratatui::Frame;
 use ratatui::layout::Rect;
@@ -28,7 +28,12 @@ pub fn render(frame: &mut Frame, area: Rect, app: &App) {
         state.push_str(" (pausing)");
     }
     let first = Line::from(vec![
-        Span::raw(format!("{} · seed {} · ", s.config.scenario.name(), s.seed)),
+        Span::raw(format!(
+            "{} · model {} · seed {} · ",
+            s.config.scenario.name(),
+            s.config.model.label(),
+            s.seed
+        )),
         Span::styled(
             state,
             Style::new()

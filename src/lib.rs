@@ -4,10 +4,10 @@
 //! hierarchical Bayesian prior:
 //!
 //! - [`inference::stl`] — single-task learning, each task alone (the baseline);
-//! - [`inference::scmtl`] — one shared class, EM for the MAP class parameters (SPEC §4);
+//! - [`inference::scmtl`] — one shared class, EM for the MAP class parameters (docs/model.md §4);
 //! - [`inference::mcmtl`] — an unknown number of classes, a Dirichlet-process mixture
-//!   fitted by EM per class alternated with collapsed Gibbs sampling (SPEC §5);
-//! - [`inference::transfer`] — transfer of what was learned to a new task (SPEC §6).
+//!   fitted by EM per class alternated with collapsed Gibbs sampling (docs/model.md §5);
+//! - [`inference::transfer`] — transfer of what was learned to a new task (docs/model.md §6).
 //!
 //! Layers point downward: `experiment → inference → model → math`. The seam between data and inference
 //! is [`model::TaskStats`]: the regression benchmark and the pendulum learner both produce

@@ -1,4 +1,4 @@
-//! The task classes of the regression benchmark (SPEC §7), read from JSON.
+//! The task classes of the regression benchmark (docs/model.md §7), read from JSON.
 //!
 //! The default classes live in `assets/regression-classes.json` and are embedded in the
 //! binary, so a fresh checkout needs nothing else; `bmtl-tui reproduce regression --classes
@@ -45,7 +45,7 @@ pub struct TaskClasses {
 }
 
 impl TaskClasses {
-    /// The classes of SPEC §7 (the embedded default file).
+    /// The classes of docs/model.md §7 (the embedded default file).
     pub fn spec_default() -> Result<Self> {
         Self::from_json(DEFAULT_CLASSES_JSON)
     }
@@ -231,7 +231,7 @@ mod tests {
         assert_eq!(c3.mean, [-10.0, -10.0, 10.0, 20.0, 0.0, -10.0]);
         assert!(c3.var.iter().all(|v| *v == 0.01));
         assert_eq!(c3.noise_var, 4.0);
-        assert!(classes.description.contains("SPEC"));
+        assert!(classes.description.contains("docs/model.md §7"));
     }
 
     #[test]

@@ -1,4 +1,4 @@
-//! Polynomial features of the regression benchmark (SPEC §7): `φ(x) = (1, x, …, x⁵)`.
+//! Polynomial features of the regression benchmark (docs/model.md §7): `φ(x) = (1, x, …, x⁵)`.
 //!
 //! Used by task generation ([`crate::benchmark::tasks`]) and the MSE metric.
 
@@ -14,7 +14,7 @@ pub const FEATURE_DIM: usize = DEGREE + 1;
 ///
 /// # Formula
 ///
-/// `φ(x) = (1, x, x², x³, x⁴, x⁵)ᵀ` (SPEC §7).
+/// `φ(x) = (1, x, x², x³, x⁴, x⁵)ᵀ` (docs/model.md §7).
 pub fn polynomial_features(x: f64) -> DVector<f64> {
     let mut power = 1.0;
     DVector::from_fn(FEATURE_DIM, |_, _| {

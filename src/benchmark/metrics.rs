@@ -1,4 +1,4 @@
-//! Metrics of the regression benchmark (SPEC §7): the MSE of a weight estimate over test
+//! Metrics of the regression benchmark (docs/model.md §7): the MSE of a weight estimate over test
 //! inputs, the relative improvement over STL, the adjusted Rand index of a clustering, and
 //! mean ± standard error over runs.
 
@@ -57,7 +57,7 @@ impl MseMetric {
 ///
 /// # Formula
 ///
-/// `(MSE_STL − MSE_X) / MSE_STL` (SPEC §7); 1 is perfect, 0 no better than STL, < 0 worse.
+/// `(MSE_STL − MSE_X) / MSE_STL` (docs/model.md §7); 1 is perfect, 0 no better than STL, < 0 worse.
 pub fn relative_improvement(mse_stl: f64, mse_method: f64) -> f64 {
     (mse_stl - mse_method) / mse_stl
 }

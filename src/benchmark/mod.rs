@@ -1,6 +1,6 @@
-//! The regression benchmark of the paper's §6.1 (SPEC §7): task classes read from
+//! The regression benchmark of the paper's §6.1 (docs/model.md §7): task classes read from
 //! `assets/`, polynomial features, task generation with prefix-stable random streams
-//! (SPEC §9), and the metrics (MSE, relative improvement, adjusted Rand index, mean ± s.e.).
+//! (docs/model.md §9), and the metrics (MSE, relative improvement, adjusted Rand index, mean ± s.e.).
 //!
 //! It produces [`crate::model::TaskStats`] for inference and knows nothing about RL.
 

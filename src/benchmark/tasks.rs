@@ -1,7 +1,7 @@
-//! Regression tasks drawn from the classes of SPEC §7, with prefix-stable random streams.
+//! Regression tasks drawn from the classes of docs/model.md §7, with prefix-stable random streams.
 //!
 //! Every random quantity comes from its own ChaCha8 stream, identified by
-//! `(seed, run, scope, purpose, index)` (SPEC §9): the key holds the first four, the
+//! `(seed, run, scope, purpose, index)` (docs/model.md §9): the key holds the first four, the
 //! 64-bit ChaCha stream number holds the task index. So task m's class, weights and samples
 //! do not depend on how many other tasks are drawn, and because a task's samples are drawn
 //! one after the other from its own stream, its first N samples are the same for every
@@ -47,7 +47,7 @@ impl Purpose {
     }
 }
 
-/// The identity of one independent random stream (SPEC §9).
+/// The identity of one independent random stream (docs/model.md §9).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct StreamId {
     /// The experiment's seed.
@@ -99,7 +99,7 @@ pub struct RegressionTask {
 }
 
 impl RegressionTask {
-    /// The white-noise statistics of the task's samples (SPEC §1, γ = 0).
+    /// The white-noise statistics of the task's samples (docs/model.md §1, γ = 0).
     pub fn stats(&self) -> Result<TaskStats> {
         TaskStats::from_regression(
             &design_matrix(&self.inputs),
@@ -160,7 +160,7 @@ impl<'a> TaskGenerator<'a> {
     /// # Formula
     ///
     /// `c ~ U{classes}` (or fixed), `w = mean_c + diag(var_c)^{1/2} z`, `z ~ N(0, I)`;
-    /// `x_n ~ U[−1, 1]`, `y_n = φ(x_n)ᵀw + sqrt(noise_var_c) ε_n`, `ε_n ~ N(0, 1)` (SPEC §7).
+    /// `x_n ~ U[−1, 1]`, `y_n = φ(x_n)ᵀw + sqrt(noise_var_c) ε_n`, `ε_n ~ N(0, 1)` (docs/model.md §7).
     pub fn task(&self, index: usize, n_samples: usize) -> RegressionTask {
         let class = match self.choice {
             ClassChoice::Fixed(c) => c,

@@ -1,5 +1,5 @@
 //! Pendulum dynamics: the pure state derivative, a classical RK4 step, and one noisy
-//! control step with failure and reward (SPEC §8).
+//! control step with failure and reward (docs/model.md §8).
 
 use nalgebra::Vector2;
 use rand::Rng;
@@ -43,7 +43,7 @@ impl PendulumParams {
 ///
 /// # Formula
 ///
-/// With `α = 1/(m + M_c)` (SPEC §8):
+/// With `α = 1/(m + M_c)` (docs/model.md §8):
 ///
 /// ```text
 /// θ̈ = [ g sin θ − α m l θ̇² sin(2θ)/2 − α cos θ · u ] / [ 4l/3 − α m l cos²θ ]
@@ -96,7 +96,7 @@ pub struct StepOutcome {
 }
 
 /// One control step: the action's force plus noise `U[−η, η)`, drawn once and held over the
-/// step, integrated by [`rk4_step`]; reward −1 and failure if `|θ'| > π/2` (SPEC §8).
+/// step, integrated by [`rk4_step`]; reward −1 and failure if `|θ'| > π/2` (docs/model.md §8).
 ///
 /// `action` must be `< N_ACTIONS` (it indexes [`ACTION_FORCES`]).
 pub fn step(
@@ -123,7 +123,7 @@ mod tests {
     use rand::SeedableRng;
     use rand_chacha::ChaCha8Rng;
 
-    /// θ̈ written out independently from SPEC §8, with sin(2θ) taken literally.
+    /// θ̈ written out independently from docs/model.md §8, with sin(2θ) taken literally.
     fn accel(p: &PendulumParams, theta: f64, omega: f64, u: f64) -> f64 {
         let a = 1.0 / (p.pole_mass + p.cart_mass);
         (9.8 * theta.sin()

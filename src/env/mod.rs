@@ -1,4 +1,4 @@
-//! The inverted pendulum on a cart (SPEC §8; Lagoudakis & Parr 2003): pure dynamics, one
+//! The inverted pendulum on a cart (docs/model.md §8; Lagoudakis & Parr 2003): pure dynamics, one
 //! RK4 step per control interval, and the task classes tasks are drawn from.
 //!
 //! Used by [`crate::rl`] (sample collection, evaluation); knows nothing about learning.

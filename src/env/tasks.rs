@@ -1,4 +1,4 @@
-//! Task classes of the pendulum experiment (SPEC §8): each class gives a Gaussian
+//! Task classes of the pendulum experiment (docs/model.md §8): each class gives a Gaussian
 //! (mean, variance) per physical parameter; a task draws its class uniformly, then each
 //! parameter, clamped to physically valid values.
 //!
@@ -56,7 +56,7 @@ pub struct TaskClasses {
     pub classes: Vec<TaskClass>,
 }
 
-/// The paper's two classes c1, c2 (SPEC §8 table), from the embedded asset.
+/// The paper's two classes c1, c2 (docs/model.md §8 table), from the embedded asset.
 pub fn default_classes() -> TaskClasses {
     // The asset is part of the crate and covered by a test; failing here is a build bug.
     TaskClasses::from_json(DEFAULT_CLASSES_JSON, "embedded pendulum-classes.json")

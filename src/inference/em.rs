@@ -1,4 +1,4 @@
-//! EM for the MAP class parameters of one class of tasks (SCMTL, SPEC §4), and STL as the
+//! EM for the MAP class parameters of one class of tasks (SCMTL, docs/model.md §4), and STL as the
 //! same EM run on one task at a time; under the paper's model ([`fit_class`]) or any
 //! [`ModelSettings`] of docs/model.md §10 ([`fit_class_model`], [`scmtl_with`], [`stl_with`]).
 
@@ -12,7 +12,7 @@ use crate::model::{
     TaskPosterior, TaskStats,
 };
 
-/// Settings of the EM of SPEC §4.
+/// Settings of the EM of docs/model.md §4.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct EmSettings {
     /// ε_EM: stop when `|L_t − L_{t−1}| ≤ ε |L_{t−1}|`.
@@ -80,7 +80,7 @@ pub struct ClassFit {
     pub prior_scale: Option<f64>,
 }
 
-/// EM for the MAP estimate of θ given the tasks of one class (SPEC §4).
+/// EM for the MAP estimate of θ given the tasks of one class (docs/model.md §4).
 ///
 /// Starts at the hyper-prior mode, alternates [`e_step`] and [`m_step`], and stops on the
 /// relative-change rule or the cap. The returned posteriors match the returned θ.
@@ -332,23 +332,23 @@ pub fn stl_resolved(
         .collect()
 }
 
-/// SCMTL: all tasks in one class (SPEC §4).
+/// SCMTL: all tasks in one class (docs/model.md §4).
 pub fn scmtl(stats: &[TaskStats], prior: &Hyperprior, em: &EmSettings) -> Result<ClassFit> {
     let refs: Vec<&TaskStats> = stats.iter().collect();
     fit_class(&refs, prior, em)
 }
 
-/// STL: the EM of SPEC §4 on one task at a time; one [`ClassFit`] per task.
+/// STL: the EM of docs/model.md §4 on one task at a time; one [`ClassFit`] per task.
 pub fn stl(stats: &[TaskStats], prior: &Hyperprior, em: &EmSettings) -> Result<Vec<ClassFit>> {
     stats.iter().map(|s| fit_class(&[s], prior, em)).collect()
 }
 
-/// E-step: the posterior of every task's weights given θ (SPEC §3).
+/// E-step: the posterior of every task's weights given θ (docs/model.md §3).
 pub fn e_step(stats: &[&TaskStats], class: &PreparedClass) -> Result<Vec<TaskPosterior>> {
     stats.iter().map(|s| class.posterior(s)).collect()
 }
 
-/// M-step: the exact maximiser of the expected complete-data log posterior (SPEC §4).
+/// M-step: the exact maximiser of the expected complete-data log posterior (docs/model.md §4).
 ///
 /// # Formula
 ///
@@ -382,7 +382,7 @@ pub fn m_step(stats: &[&TaskStats], tasks: &[TaskPosterior], prior: &Hyperprior)
     }
 }
 
-/// The EM objective `L(θ) = Σ_m ln p(R_m | θ) + ln p(θ | ψ0)` (SPEC §4), from the E-step's
+/// The EM objective `L(θ) = Σ_m ln p(R_m | θ) + ln p(θ | ψ0)` (docs/model.md §4), from the E-step's
 /// marginals.
 pub fn objective(tasks: &[TaskPosterior], prior: &Hyperprior, class: &PreparedClass) -> f64 {
     tasks.iter().map(|t| t.ln_marginal).sum::<f64>() + prior.ln_density(class)

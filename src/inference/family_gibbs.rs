@@ -89,7 +89,7 @@ impl<'f, F: ComponentFamily> FamilyGibbs<'f, F> {
     }
 
     /// The unnormalised log-probabilities of the removed task `m` joining each class, then a
-    /// new one: `ln M_c + ln p(obs_m | class c)`, `ln τ + ln p(obs_m | ψ0)` (SPEC §5).
+    /// new one: `ln M_c + ln p(obs_m | class c)`, `ln τ + ln p(obs_m | ψ0)` (docs/model.md §5).
     fn weights_removed(&self, m: usize, tau: f64) -> Vec<f64> {
         let mut w: Vec<f64> = self
             .classes
@@ -150,7 +150,7 @@ impl<'f, F: ComponentFamily> FamilyGibbs<'f, F> {
         Ok(())
     }
 
-    /// The log joint `ln p({c}) + Σ_c ln p(data_c | ψ0)` (SPEC §5), with the CRP prior
+    /// The log joint `ln p({c}) + Σ_c ln p(data_c | ψ0)` (docs/model.md §5), with the CRP prior
     /// `K ln τ + ln Γ(τ) − ln Γ(τ+M) + Σ_c ln Γ(M_c)`.
     pub fn log_joint(&self, tau: f64) -> f64 {
         let m = self.obs.len() as f64;

@@ -1,5 +1,5 @@
 //! Collapsed Gibbs sampling over task→class assignments under a Dirichlet process
-//! (Neal 2000, Algorithm 3; SPEC §5).
+//! (Neal 2000, Algorithm 3; docs/model.md §5).
 //!
 //! Each class keeps running sums and its conjugate posterior ψ_c with a Cholesky factor of
 //! Σ', so removing or inserting a task is a rank-one update, O(d²), and one predictive is a
@@ -333,7 +333,7 @@ impl<'a> GibbsState<'a> {
     /// If `m` is in class c (current ψ' = (μ', k', ν', Σ', α', β')), ψ_{c,−m} has
     /// `k = k'−1, ν = ν'−1, α = α' − n/2, β = β' − q/2`, its `Σ⁺` is `Σ'`, and
     /// `ln|Σ| = ln|Σ'| + ln r`, `r = 1 − (k'/k) s'`, `s' = (ŵ−μ')ᵀΣ'⁻¹(ŵ−μ')` (downdate by
-    /// the determinant lemma, since `ŵ − μ = (k'/k)(ŵ − μ')`). The predictive of SPEC §5 is then
+    /// the determinant lemma, since `ŵ − μ = (k'/k)(ŵ − μ')`). The predictive of docs/model.md §5 is then
     /// `[−(d/2) ln π + (d/2) ln(k/k') − ½ ln|Σ'| + ln Γ(ν'/2) − ln Γ((ν'−d)/2) + ln Γ(α') − α' ln β']`
     /// `+ (ν/2) ln r − ln Γ(α) + α ln β`, the bracket cached per class.
     /// A class holding only `m` gets `−∞`: leaving it empty is the "new" option. Returns
@@ -415,7 +415,7 @@ impl<'a> GibbsState<'a> {
         Ok(())
     }
 
-    /// The log joint `ln p({c}) + Σ_c ln p(data_c | ψ0)` of the current assignment (SPEC §5,
+    /// The log joint `ln p({c}) + Σ_c ln p(data_c | ψ0)` of the current assignment (docs/model.md §5,
     /// Gibbs trace), with the CRP prior `K ln τ + ln Γ(τ) − ln Γ(τ+M) + Σ_c ln Γ(M_c)`.
     pub fn log_joint(&self, tau: f64) -> f64 {
         let m = self.weights.len() as f64;

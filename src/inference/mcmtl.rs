@@ -1,4 +1,4 @@
-//! MCMTL (SPEC §5, paper Fig. 2): a Dirichlet-process mixture of classes, fitted by EM per
+//! MCMTL (docs/model.md §5, paper Fig. 2): a Dirichlet-process mixture of classes, fitted by EM per
 //! class alternated with collapsed Gibbs sampling over the task→class assignments, under the
 //! paper's model or an extension of docs/model.md §10 ([`McmtlSettings::model`]).
 //!
@@ -20,7 +20,7 @@ use crate::model::{
     VarianceFamily,
 };
 
-/// Where the first EM step starts (SPEC §5 step 1).
+/// Where the first EM step starts (docs/model.md §5 step 1).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum InitialAssignment {
@@ -188,7 +188,7 @@ impl McmtlFit {
     }
 }
 
-/// MCMTL (SPEC §5): alternates EM per class and `gibbs_per_task × M` collapsed Gibbs sweeps,
+/// MCMTL (docs/model.md §5): alternates EM per class and `gibbs_per_task × M` collapsed Gibbs sweeps,
 /// `n_outer` times, then EM once more on the final assignment.
 ///
 /// The observer sees every sweep and may change τ or cancel ([`Error::Cancelled`]).
@@ -421,7 +421,7 @@ pub fn log_joint_given_weights(
     Ok(sampler.log_joint(tau) + noise_factor)
 }
 
-/// EM per class for a fixed assignment (SPEC §5 step 2) under the paper's model; also the
+/// EM per class for a fixed assignment (docs/model.md §5 step 2) under the paper's model; also the
 /// "oracle" MCMTL given the true classes. Labels are compacted by first appearance.
 pub fn mcmtl_with_assignment(
     stats: &[TaskStats],

@@ -1,4 +1,4 @@
-//! Inference over tasks' sufficient statistics (SPEC §3–§6): STL, SCMTL (EM for one shared
+//! Inference over tasks' sufficient statistics (docs/model.md §3–§6): STL, SCMTL (EM for one shared
 //! class), MCMTL (Dirichlet-process mixture: EM per class alternated with collapsed Gibbs
 //! sampling over assignments), and transfer to a new task.
 //!

@@ -1,4 +1,4 @@
-//! Transfer to a new task — asymmetric learning (SPEC §6).
+//! Transfer to a new task — asymmetric learning (docs/model.md §6).
 
 use rand::Rng;
 
@@ -11,7 +11,7 @@ use crate::model::{
     TaskStats,
 };
 
-/// SCMTL transfer: the learned θ is the new task's prior; its posterior is SPEC §3 under θ.
+/// SCMTL transfer: the learned θ is the new task's prior; its posterior is docs/model.md §3 under θ.
 pub fn transfer_scmtl(params: &ClassParams, stats: &TaskStats) -> Result<TaskPosterior> {
     params.prepare()?.posterior(stats)
 }
@@ -25,7 +25,7 @@ pub struct TransferFit {
     pub posterior: TaskPosterior,
 }
 
-/// MCMTL transfer (SPEC §6): the training tasks' classes and ŵ stay fixed; alternate,
+/// MCMTL transfer (docs/model.md §6): the training tasks' classes and ŵ stay fixed; alternate,
 /// `settings.n_outer` times, (a) a Gibbs draw of the new task's class given its current ŵ,
 /// and (b) its weights — EM for the new task alone under ψ_c, the posterior of ψ0 given
 /// class c's tasks, or STL under ψ0 if it opens a new class. Starts from STL.

@@ -1,5 +1,5 @@
 //! A Cholesky factor of a symmetric positive-definite matrix, used for every solve and
-//! log-determinant in bmtl (SPEC §3: "factor once, solve from the factor").
+//! log-determinant in bmtl (docs/model.md §3: "factor once, solve from the factor").
 
 use nalgebra::{Cholesky, DMatrix, DVector, Dyn, SymmetricEigen};
 

@@ -277,7 +277,7 @@ pub fn set_evidence<F: ComponentFamily>(family: &F, obs: &[TaskObs]) -> Result<f
     Ok(family.ln_evidence(&class))
 }
 
-/// The paper's NIW × IG family (SPEC §5), for the generic sampler and split–merge moves.
+/// The paper's NIW × IG family (docs/model.md §5), for the generic sampler and split–merge moves.
 #[derive(Debug, Clone, Copy)]
 pub struct FullFamily<'a> {
     prior: &'a Hyperprior,

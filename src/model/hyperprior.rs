@@ -1,6 +1,6 @@
 //! The Normal-inverse-Wishart × inverse-Gamma hyper-prior ψ = (μ0, k0, ν0, Σ0, α0, β0),
 //! its conjugate update given a set of tasks, the evidence of a set and the predictive of
-//! one more task (SPEC §2, §5).
+//! one more task (docs/model.md §2, §5).
 
 use nalgebra::{DMatrix, DVector};
 use serde::{Deserialize, Serialize};
@@ -14,7 +14,7 @@ use crate::model::params::PreparedClass;
 ///
 /// # Formula
 ///
-/// `p(θ | ψ) = N(μ; μ0, Σ/k0) · IW(Σ; ν0, Σ0) · IG(σ²; α0, β0)` (SPEC §2).
+/// `p(θ | ψ) = N(μ; μ0, Σ/k0) · IW(Σ; ν0, Σ0) · IG(σ²; α0, β0)` (docs/model.md §2).
 ///
 /// Invariants (checked by [`Hyperprior::new`]): `k0 > 0`, `ν0 > d − 1`, `Σ0` SPD,
 /// `α0 > 0`, `β0 > 0`, everything finite.
@@ -199,7 +199,7 @@ impl Hyperprior {
         &self.scale_factor
     }
 
-    /// The mode of `p(θ | ψ)`, EM's starting point (SPEC §4):
+    /// The mode of `p(θ | ψ)`, EM's starting point (docs/model.md §4):
     /// `μ = μ0, Σ = Σ0/(ν0+d+2), σ² = β0/(α0+1)`.
     pub fn mode(&self) -> crate::model::ClassParams {
         let d = self.dim() as f64;
@@ -210,7 +210,7 @@ impl Hyperprior {
         }
     }
 
-    /// The conjugate posterior `ψ'` given the tasks summarised in `sums` (SPEC §5).
+    /// The conjugate posterior `ψ'` given the tasks summarised in `sums` (docs/model.md §5).
     ///
     /// # Formula
     ///
@@ -236,7 +236,7 @@ impl Hyperprior {
     }
 
     /// `ln p(ŵ, R | ψ)`, the predictive of one more task with weights `w`, `n` samples and
-    /// residual `q = q(ŵ)` (SPEC §5). The terms `−(n/2) ln 2π − ½ ln|P|` are dropped.
+    /// residual `q = q(ŵ)` (docs/model.md §5). The terms `−(n/2) ln 2π − ½ ln|P|` are dropped.
     pub fn ln_predictive(&self, w: &DVector<f64>, n: f64, q: f64) -> f64 {
         let mut scratch = vec![0.0; self.dim()];
         self.ln_predictive_with(w.as_slice(), n, q, &mut scratch)
@@ -257,7 +257,7 @@ impl Hyperprior {
     /// # Formula
     ///
     /// `Σ⁺ = Σ + (k/(k+1))(ŵ−μ)(ŵ−μ)ᵀ`, `μ⁺ = (kμ + ŵ)/(k+1)`, `k⁺ = k+1`, `ν⁺ = ν+1`,
-    /// `α⁺ = α + n/2`, `β⁺ = β + q/2` (SPEC §5).
+    /// `α⁺ = α + n/2`, `β⁺ = β + q/2` (docs/model.md §5).
     pub fn add_task(&mut self, w: &DVector<f64>, n: f64, q: f64) -> Result<()> {
         let u = w - &self.mean;
         let c = self.strength / (self.strength + 1.0);
@@ -293,7 +293,7 @@ impl Hyperprior {
     }
 
     /// `ln p(data_S | ψ)`, the evidence of a set of tasks: the chain of predictives in
-    /// closed form, with `post = self.posterior(sums)` (SPEC §5, Gibbs trace).
+    /// closed form, with `post = self.posterior(sums)` (docs/model.md §5, Gibbs trace).
     ///
     /// # Formula
     ///
@@ -354,7 +354,7 @@ impl Hyperprior {
     }
 }
 
-/// The predictive `ln p(ŵ, R | ψ)` of SPEC §5, split into the terms that depend on ψ only
+/// The predictive `ln p(ŵ, R | ψ)` of docs/model.md §5, split into the terms that depend on ψ only
 /// (computed once per class state and cached by the Gibbs sampler) and those of the task.
 ///
 /// # Formula

@@ -1,4 +1,4 @@
-//! The probabilistic model (SPEC §1–§3, §5): per-task sufficient statistics, the
+//! The probabilistic model (docs/model.md §1–§3, §5): per-task sufficient statistics, the
 //! Normal-inverse-Wishart × inverse-Gamma hyper-prior and its conjugate posterior, class
 //! parameters, and the Gaussian posterior / marginal likelihood of one task's weights.
 //!

@@ -1,5 +1,5 @@
 //! Class parameters θ = (μ, Σ, σ²), and the Gaussian posterior and marginal likelihood of
-//! one task's weights given θ (SPEC §3, §4).
+//! one task's weights given θ (docs/model.md §3, §4).
 
 use nalgebra::{DMatrix, DVector};
 
@@ -74,7 +74,7 @@ impl PreparedClass {
         self.cov_factor.ln_det()
     }
 
-    /// The posterior of one task's weights and its marginal likelihood (SPEC §3, §4).
+    /// The posterior of one task's weights and its marginal likelihood (docs/model.md §3, §4).
     ///
     /// # Formula
     ///

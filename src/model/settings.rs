@@ -1,4 +1,4 @@
-//! Which model every learner (STL, SCMTL, MCMTL) uses: the paper's (SPEC §1–§6) or one of
+//! Which model every learner (STL, SCMTL, MCMTL) uses: the paper's (docs/model.md §1–§6) or one of
 //! the extensions of docs/model.md §10 — the scope of the noise variance, the family of the
 //! class covariance, how the hyper-prior's scale is set, and split–merge moves in the
 //! Gibbs sampler.

@@ -1,4 +1,4 @@
-//! Sufficient statistics of one task — the one seam between data and inference (SPEC §1).
+//! Sufficient statistics of one task — the one seam between data and inference (docs/model.md §1).
 //!
 //! Both the regression benchmark and the pendulum learner produce [`TaskStats`]; inference
 //! consumes nothing else. No N×N matrix is ever formed.
@@ -9,7 +9,7 @@ use serde::{Deserialize, Serialize};
 use crate::error::{Error, Result};
 use crate::math::{pseudo_inverse_sym, symmetrize};
 
-/// The noise-correlation model `P_m` of SPEC §1.
+/// The noise-correlation model `P_m` of docs/model.md §1.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum NoiseModel {
@@ -23,7 +23,7 @@ pub enum NoiseModel {
 ///
 /// # Formula
 ///
-/// `G = Ψᵀ P⁻¹ Ψ` (d×d), `g = Ψᵀ P⁻¹ R` (d), `ρ = Rᵀ P⁻¹ R`, `n = N` (SPEC §1).
+/// `G = Ψᵀ P⁻¹ Ψ` (d×d), `g = Ψᵀ P⁻¹ R` (d), `ρ = Rᵀ P⁻¹ R`, `n = N` (docs/model.md §1).
 #[derive(Debug, Clone, PartialEq)]
 pub struct TaskStats {
     /// `G = Ψᵀ P⁻¹ Ψ`, d×d, symmetric positive semi-definite.
@@ -179,7 +179,7 @@ impl TaskStats {
     }
 }
 
-/// The LSTD moments of one task, from which the `lstd` statistics follow (SPEC §1).
+/// The LSTD moments of one task, from which the `lstd` statistics follow (docs/model.md §1).
 ///
 /// # Formula
 ///

@@ -1,4 +1,4 @@
-//! Balanced-steps evaluation of a greedy policy (SPEC §8).
+//! Balanced-steps evaluation of a greedy policy (docs/model.md §8).
 
 use rand::Rng;
 

@@ -1,4 +1,4 @@
-//! The 30 features of the pendulum Q-function (SPEC §8): one block of 10 per action, a
+//! The 30 features of the pendulum Q-function (docs/model.md §8): one block of 10 per action, a
 //! constant then 9 Gaussian RBFs of the state.
 
 use nalgebra::{DVector, Vector2};
@@ -38,7 +38,7 @@ pub type StateBlock = [f64; BLOCK_LEN];
 /// # Formula
 ///
 /// `exp(−‖s − c‖²/2) = exp(−(θ − c_θ)²/2) · exp(−(θ̇ − c_θ̇)²/2)`: 6 exponentials for the
-/// 9 RBFs (SPEC §8).
+/// 9 RBFs (docs/model.md §8).
 #[inline]
 pub fn state_block(state: Vector2<f64>) -> StateBlock {
     let angle = ANGLE_CENTRES.map(|c| (-(state.x - c).powi(2) / 2.0).exp());

@@ -1,4 +1,4 @@
-//! Multi-task policy iteration (SPEC §8): every step evaluates each task's current policy
+//! Multi-task policy iteration (docs/model.md §8): every step evaluates each task's current policy
 //! on the same fixed samples, building the `lstd` statistics and running STL, SCMTL or
 //! MCMTL over all tasks; the next policies are greedy on the resulting Q-functions.
 //!
@@ -458,7 +458,7 @@ mod tests {
         }
     }
 
-    /// SPEC §8 / LSPI: on the nominal task, policy iteration from 2000 random-episode
+    /// docs/model.md §8 / LSPI: on the nominal task, policy iteration from 2000 random-episode
     /// samples finds a policy that balances for (close to) the full 3000 steps.
     #[test]
     fn stl_policy_iteration_balances_the_nominal_task() {

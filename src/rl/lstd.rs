@@ -1,4 +1,4 @@
-//! LSTD statistics of a task's samples under the policy being evaluated (SPEC §1, §8).
+//! LSTD statistics of a task's samples under the policy being evaluated (docs/model.md §1, §8).
 //!
 //! φ(s, a) has only one active block of 10, so each sample touches a 10×10 block of `C`
 //! and at most two 10×10 blocks of `A`; the moments are accumulated in fixed-size arrays.
@@ -12,7 +12,7 @@ use crate::rl::features::{BLOCK_LEN, FEATURE_DIM, state_block};
 use crate::rl::policy::Policy;
 use crate::rl::samples::Transition;
 
-/// The discount γ = 0.9 of the pendulum experiment (SPEC §8).
+/// The discount γ = 0.9 of the pendulum experiment (docs/model.md §8).
 pub const DISCOUNT: f64 = 0.9;
 
 /// Singular values below this fraction of the largest are dropped by [`lstd_weights`].
@@ -32,7 +32,7 @@ pub fn next_actions(samples: &[Transition], policy: &Policy, rng: &mut impl Rng)
 /// # Formula
 ///
 /// `ψ_n = φ(s_n, a_n) − γ φ(s'_n, a'_n)`, or `φ(s_n, a_n)` when `s'_n` is absorbing
-/// (SPEC §1); `C = Σ φ_n φ_nᵀ`, `A = Σ φ_n ψ_nᵀ`, `b = Σ φ_n r_n`.
+/// (docs/model.md §1); `C = Σ φ_n φ_nᵀ`, `A = Σ φ_n ψ_nᵀ`, `b = Σ φ_n r_n`.
 pub fn lstd_moments(samples: &[Transition], next: &[usize], gamma: f64) -> Result<LstdMoments> {
     if next.len() != samples.len() {
         return Err(Error::invalid(

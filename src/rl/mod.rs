@@ -1,4 +1,4 @@
-//! Reinforcement learning on pendulum tasks (SPEC §8, §9): features, transitions and their
+//! Reinforcement learning on pendulum tasks (docs/model.md §8, §9): features, transitions and their
 //! prefix-stable collection, policies, LSTD statistics, balanced-steps evaluation and
 //! multi-task policy iteration whose evaluation step is STL, SCMTL or MCMTL.
 //!

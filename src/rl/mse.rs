@@ -1,4 +1,4 @@
-//! The "MSE improvement" of SPEC §8: each task's Q-function against a reference from LSTD on
+//! The "MSE improvement" of docs/model.md §8: each task's Q-function against a reference from LSTD on
 //! a large independent sample of that task under the same policy, over fixed test
 //! state–action pairs.
 
@@ -61,7 +61,7 @@ pub struct MseReport {
     pub method: f64,
     /// Mean over tasks of STL's MSE on the same statistics.
     pub stl: f64,
-    /// `(MSE_STL − MSE_method) / MSE_STL` (SPEC §7).
+    /// `(MSE_STL − MSE_method) / MSE_STL` (docs/model.md §7).
     pub improvement: f64,
 }
 

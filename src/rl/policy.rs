@@ -1,5 +1,5 @@
 //! Policies over the three pendulum actions: uniformly random, and greedy on
-//! `Q(s, a) = φ(s, a)ᵀ w` with ties broken towards the lowest action index (SPEC §8).
+//! `Q(s, a) = φ(s, a)ᵀ w` with ties broken towards the lowest action index (docs/model.md §8).
 
 use nalgebra::DVector;
 use rand::Rng;

@@ -1,5 +1,5 @@
-//! Transitions and their collection from random-action episodes (SPEC §8), prefix-stable
-//! (SPEC §9): episodes come from one stream until N transitions, the last one truncated, so a
+//! Transitions and their collection from random-action episodes (docs/model.md §8), prefix-stable
+//! (docs/model.md §9): episodes come from one stream until N transitions, the last one truncated, so a
 //! task's first N samples are the same for every larger N.
 
 use nalgebra::Vector2;
@@ -72,10 +72,10 @@ mod tests {
         assert_eq!(&long[..37], &short[..]);
     }
 
-    /// SPEC §8 expects ~8–9 transitions per random episode. Measured on 20 000 transitions
+    /// docs/model.md §8 expects ~8–9 transitions per random episode. Measured on 20 000 transitions
     /// of the nominal task (≈ 2 300 episodes, seeds 1–3): mean 8.58–8.64, per-episode standard
     /// deviation 2.7, so the standard error of the mean is ≈ 0.055. The window [8.0, 9.3]
-    /// covers SPEC's range and lies more than 10 standard errors from the measured mean on
+    /// covers that range and lies more than 10 standard errors from the measured mean on
     /// either side, so the fixed seed cannot flip the test while a physics change that
     /// moves the mean by ~0.6 transitions (7 %) is caught.
     #[test]

@@ -1,4 +1,4 @@
-//! Independent random streams per task and per purpose (SPEC §9), so that changing M or N
+//! Independent random streams per task and per purpose (docs/model.md §9), so that changing M or N
 //! does not reshuffle another task's draws.
 
 use rand::SeedableRng;

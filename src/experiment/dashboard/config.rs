@@ -1,5 +1,5 @@
 //! Settings of one dashboard / headless run: the raw [`RunConfig`] read from `--config FILE`
-//! and the command line, and the validated [`JobConfig`] the worker runs (SPEC §8, §9).
+//! and the command line, and the validated [`JobConfig`] the worker runs (docs/model.md §8, §9).
 
 use serde::{Deserialize, Serialize};
 
@@ -11,9 +11,9 @@ use crate::model::{HyperpriorConfig, ModelSettings};
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "snake_case")]
 pub enum Scenario {
-    /// Inverted-pendulum policy iteration with STL, SCMTL and MCMTL (SPEC §8).
+    /// Inverted-pendulum policy iteration with STL, SCMTL and MCMTL (docs/model.md §8).
     Pendulum,
-    /// The regression benchmark (SPEC §7).
+    /// The regression benchmark (docs/model.md §7).
     Regression,
 }
 
@@ -66,11 +66,11 @@ pub struct JobConfig {
     pub samples_per_task: usize,
     /// DP concentration τ.
     pub tau: f64,
-    /// Number of policy-iteration steps (SPEC §8: 10).
+    /// Number of policy-iteration steps (docs/model.md §8: 10).
     pub policy_iterations: usize,
-    /// Outer MCMTL iterations n_outer (SPEC §8 Table 2: 10).
+    /// Outer MCMTL iterations n_outer (docs/model.md §8 Table 2: 10).
     pub n_outer: usize,
-    /// Gibbs sweeps per task (SPEC §8 Table 2: 20).
+    /// Gibbs sweeps per task (docs/model.md §8 Table 2: 20).
     pub gibbs_per_task: usize,
     /// Hyper-prior ψ.
     pub hyperprior: HyperpriorConfig,
@@ -104,8 +104,8 @@ impl RunConfig {
     }
 
     /// Checks every field against its range, filling defaults (M = 10, N = 300, seed 0;
-    /// pendulum: τ = 2, Table 2 prior, 10 policy iterations, 20 sweeps per task, SPEC §8;
-    /// regression: τ = 3, Table 1 prior, one fit, 100 sweeps per task, SPEC §7), and returns
+    /// pendulum: τ = 2, Table 2 prior, 10 policy iterations, 20 sweeps per task, docs/model.md §8;
+    /// regression: τ = 3, Table 1 prior, one fit, 100 sweeps per task, docs/model.md §7), and returns
     /// the job settings and the seed.
     pub fn validate(&self) -> Result<(JobConfig, u64)> {
         let scenario = self.scenario.unwrap_or(Scenario::Pendulum);

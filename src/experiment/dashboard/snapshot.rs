@@ -1,6 +1,6 @@
 //! The self-contained, cumulative [`Snapshot`] of a run: what the worker sends to the
 //! dashboard, what `e` and `--headless` export as `bmtl-snapshot-<seed>-<k>.json`, and what
-//! `replay FILE` loads. Every snapshot carries its seed and configuration (SPEC §9).
+//! `replay FILE` loads. Every snapshot carries its seed and configuration (docs/model.md §9).
 
 use std::fmt;
 use std::fs;
@@ -56,7 +56,7 @@ pub struct Progress {
     pub gibbs_sweep: usize,
 }
 
-/// Physical parameters of a pendulum task (SPEC §8); same field names as `env::PendulumParams`.
+/// Physical parameters of a pendulum task (docs/model.md §8); same field names as `env::PendulumParams`.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct TaskParams {
     /// Pole mass m (kg).
@@ -104,11 +104,11 @@ pub struct TraceEntry {
     pub outer: usize,
     /// Number of classes K after the sweep.
     pub classes: usize,
-    /// Log joint `ln p(w, c | ψ, τ)` after the sweep (SPEC §5).
+    /// Log joint `ln p(w, c | ψ, τ)` after the sweep (docs/model.md §5).
     pub log_joint: f64,
 }
 
-/// Balanced steps of each method's greedy policy after one policy iteration (SPEC §8).
+/// Balanced steps of each method's greedy policy after one policy iteration (docs/model.md §8).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct MethodScores {
     /// Policy iteration k (1-based).
@@ -121,7 +121,7 @@ pub struct MethodScores {
     pub mcmtl: f64,
 }
 
-/// Relative MSE improvement over STL after one policy iteration (SPEC §7, §8).
+/// Relative MSE improvement over STL after one policy iteration (docs/model.md §7, §8).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Improvement {
     /// Policy iteration k (1-based).
@@ -132,7 +132,7 @@ pub struct Improvement {
     pub mcmtl: f64,
 }
 
-/// Mean MSE of the tasks of one true class (regression scenario, SPEC §7).
+/// Mean MSE of the tasks of one true class (regression scenario, docs/model.md §7).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ClassMse {
     /// True class (0-based).

@@ -1,4 +1,4 @@
-//! MSE-improvement panel: SCMTL and MCMTL over STL per policy iteration (SPEC §8).
+//! MSE-improvement panel: SCMTL and MCMTL over STL per policy iteration (docs/model.md §8).
 
 use ratatui::Frame;
 use ratatui::layout::{Constraint, Rect};

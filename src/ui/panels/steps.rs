@@ -1,6 +1,6 @@
 //! Balanced-steps panel: STL, SCMTL and MCMTL per policy iteration; once runs with another
-//! N have finished, also the final balanced steps vs N (the paper's Fig. 5b, SPEC §8). In
-//! the regression scenario it gives way to the MSE of each method per true class (SPEC §7).
+//! N have finished, also the final balanced steps vs N (the paper's Fig. 5b, docs/model.md §8). In
+//! the regression scenario it gives way to the MSE of each method per true class (docs/model.md §7).
 
 use ratatui::Frame;
 use ratatui::layout::{Constraint, Layout, Rect};

@@ -19,12 +19,12 @@ use crate::rl::{
 pub struct PendulumJob {
     /// Balanced-steps evaluation (paper: 30 episodes of at most 3000 steps).
     pub evaluation: EvaluationSettings,
-    /// Reference sample and test set of the MSE (SPEC §8: 20 000 transitions).
+    /// Reference sample and test set of the MSE (docs/model.md §8: 20 000 transitions).
     pub mse: MseSettings,
 }
 
 impl PendulumJob {
-    /// The paper's evaluation and the SPEC §8 MSE reference.
+    /// The paper's evaluation and the docs/model.md §8 MSE reference.
     pub fn paper() -> Self {
         PendulumJob {
             evaluation: EvaluationSettings::default(),
@@ -40,7 +40,7 @@ impl Job for PendulumJob {
         let prior = config.hyperprior.validate()?;
         let classes = default_classes();
         // Task m's parameters and samples come from its own streams: the same tasks for
-        // every N, and the first N samples are shared by every larger N (SPEC §9).
+        // every N, and the first N samples are shared by every larger N (docs/model.md §9).
         let tasks: Vec<PendulumTask> = (0..config.tasks)
             .map(|m| PendulumTask::draw(&classes, seed, m as u64, config.samples_per_task))
             .collect();

@@ -7,7 +7,7 @@ use crate::experiment::dashboard::snapshot::{ClassMse, Improvement, TaskRecord};
 use crate::experiment::dashboard::worker::{Job, Session, SessionObserver, Stop};
 use crate::inference::{EmSettings, McmtlSettings, mcmtl, scmtl_means, stl_means};
 
-/// One fit of the regression benchmark (SPEC §7) by STL, SCMTL and MCMTL.
+/// One fit of the regression benchmark (docs/model.md §7) by STL, SCMTL and MCMTL.
 #[derive(Debug, Clone)]
 pub struct RegressionJob {
     /// Number of test inputs `x ~ U[−1, 1]` of the MSE.

@@ -345,7 +345,7 @@ impl RegressionReport {
             (
                 "Oracle MCMTL (true assignment) vs STL",
                 Metric::Oracle,
-                "Paper: differs from MCMTL significantly only at N = 20 (at most ~0.08 at M = 20; the OCR lost the digits).",
+                "Paper: differs from MCMTL significantly only at N = 20 (Fig. 4b).",
             ),
             (
                 "MCMTL − SCMTL, paired per run (percentage points; * = more than 2 s.e. from 0)",

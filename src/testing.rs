@@ -50,6 +50,26 @@ pub(crate) fn wait_for_snapshot(
     }
 }
 
+/// Every set partition of `0..m`, as canonical label vectors (the enumeration tests of the
+/// Gibbs samplers); there are Bell(m) of them.
+pub(crate) fn all_partitions(m: usize) -> Vec<Vec<usize>> {
+    let mut out = vec![vec![0]];
+    for _ in 1..m {
+        out = out
+            .into_iter()
+            .flat_map(|p| {
+                let k = p.iter().max().map_or(0, |v| v + 1);
+                (0..=k).map(move |c| {
+                    let mut q = p.clone();
+                    q.push(c);
+                    q
+                })
+            })
+            .collect();
+    }
+    out
+}
+
 /// Whether a worker's run has ended (done or failed).
 pub(crate) fn finished(snapshot: &Snapshot) -> bool {
     use crate::experiment::dashboard::snapshot::RunState;
@@ -61,6 +81,12 @@ mod tests {
     use super::*;
     use std::sync::Arc;
     use std::sync::atomic::{AtomicBool, Ordering};
+
+    #[test]
+    fn partitions_are_counted_by_the_bell_numbers() {
+        let counts: Vec<usize> = (1..=5).map(|m| all_partitions(m).len()).collect();
+        assert_eq!(counts, [1, 2, 5, 15, 52]);
+    }
 
     #[test]
     fn temporary_directories_are_distinct_and_removed() {

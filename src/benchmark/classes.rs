@@ -16,7 +16,7 @@
 use serde::Serialize;
 use serde_json::{Map, Value};
 
-use crate::benchmark::features::FEATURE_DIM;
+use crate::benchmark::features::POLYNOMIAL_DIM;
 use crate::error::{Error, Result};
 
 /// The default classes file, embedded at compile time.
@@ -37,14 +37,14 @@ pub struct TaskClass {
 
 /// A validated, non-empty set of task classes with unique names.
 #[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct TaskClasses {
+pub struct RegressionClasses {
     /// Free text describing where the classes come from.
     pub description: String,
     /// The classes, in file order; a class's index is its label.
     pub classes: Vec<TaskClass>,
 }
 
-impl TaskClasses {
+impl RegressionClasses {
     /// The classes of docs/model.md §7 (the embedded default file).
     pub fn spec_default() -> Result<Self> {
         Self::from_json(DEFAULT_CLASSES_JSON)
@@ -80,7 +80,7 @@ impl TaskClasses {
             }
             classes.push(class);
         }
-        Ok(TaskClasses {
+        Ok(RegressionClasses {
             description,
             classes,
         })
@@ -117,7 +117,7 @@ fn parse_class(value: &Value, path: &str) -> Result<TaskClass> {
     let var = match object.get("var") {
         None => return Err(Error::invalid(var_path, "missing")),
         Some(Value::Number(_)) => {
-            vec![number(&object["var"], &var_path)?; FEATURE_DIM]
+            vec![number(&object["var"], &var_path)?; POLYNOMIAL_DIM]
         }
         Some(v) => number_vector(v, &var_path)?,
     };
@@ -181,14 +181,14 @@ fn number_vector(value: &Value, path: &str) -> Result<Vec<f64>> {
     let Value::Array(items) = value else {
         return Err(wrong_type(
             path,
-            &format!("an array of {FEATURE_DIM} numbers"),
+            &format!("an array of {POLYNOMIAL_DIM} numbers"),
             value,
         ));
     };
-    if items.len() != FEATURE_DIM {
+    if items.len() != POLYNOMIAL_DIM {
         return Err(Error::invalid(
             path,
-            format!("expected {FEATURE_DIM} numbers, got {}", items.len()),
+            format!("expected {POLYNOMIAL_DIM} numbers, got {}", items.len()),
         ));
     }
     items
@@ -215,7 +215,7 @@ mod tests {
     use super::*;
 
     fn error_of(text: &str) -> String {
-        TaskClasses::from_json(text).unwrap_err().to_string()
+        RegressionClasses::from_json(text).unwrap_err().to_string()
     }
 
     const GOOD: &str = r#"{"classes": [
@@ -224,7 +224,7 @@ mod tests {
 
     #[test]
     fn default_file_holds_the_spec_classes() {
-        let classes = TaskClasses::spec_default().unwrap();
+        let classes = RegressionClasses::spec_default().unwrap();
         assert_eq!(classes.len(), 4);
         let c3 = &classes.classes[2];
         assert_eq!(c3.name, "c3");
@@ -236,7 +236,7 @@ mod tests {
 
     #[test]
     fn scalar_and_vector_variances_are_accepted() {
-        let classes = TaskClasses::from_json(GOOD).unwrap();
+        let classes = RegressionClasses::from_json(GOOD).unwrap();
         assert_eq!(classes.classes[0].var, vec![0.5; 6]);
         assert_eq!(classes.classes[1].var[5], 6.0);
     }

@@ -8,7 +8,7 @@ use nalgebra::{DMatrix, DVector};
 pub const DEGREE: usize = 5;
 
 /// The feature dimension `d = DEGREE + 1`.
-pub const FEATURE_DIM: usize = DEGREE + 1;
+pub const POLYNOMIAL_DIM: usize = DEGREE + 1;
 
 /// The feature vector of one input.
 ///
@@ -17,7 +17,7 @@ pub const FEATURE_DIM: usize = DEGREE + 1;
 /// `φ(x) = (1, x, x², x³, x⁴, x⁵)ᵀ` (docs/model.md §7).
 pub fn polynomial_features(x: f64) -> DVector<f64> {
     let mut power = 1.0;
-    DVector::from_fn(FEATURE_DIM, |_, _| {
+    DVector::from_fn(POLYNOMIAL_DIM, |_, _| {
         let value = power;
         power *= x;
         value
@@ -26,7 +26,7 @@ pub fn polynomial_features(x: f64) -> DVector<f64> {
 
 /// The design matrix of a set of inputs: N×d, row n is `φ(x_n)ᵀ`.
 pub fn design_matrix(inputs: &[f64]) -> DMatrix<f64> {
-    let mut design = DMatrix::zeros(inputs.len(), FEATURE_DIM);
+    let mut design = DMatrix::zeros(inputs.len(), POLYNOMIAL_DIM);
     for (row, &x) in inputs.iter().enumerate() {
         design
             .row_mut(row)
@@ -49,7 +49,7 @@ mod tests {
     #[test]
     fn design_rows_are_feature_vectors() {
         let design = design_matrix(&[0.5, -1.0]);
-        assert_eq!(design.shape(), (2, FEATURE_DIM));
+        assert_eq!(design.shape(), (2, POLYNOMIAL_DIM));
         assert_eq!(design.row(1).transpose(), polynomial_features(-1.0));
         assert!((design[(0, 5)] - 0.03125).abs() < 1e-15);
     }

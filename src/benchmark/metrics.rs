@@ -7,7 +7,7 @@ use std::collections::HashMap;
 use nalgebra::{DMatrix, DVector};
 use serde::{Deserialize, Serialize};
 
-use crate::benchmark::features::{FEATURE_DIM, polynomial_features};
+use crate::benchmark::features::{POLYNOMIAL_DIM, polynomial_features};
 use crate::error::{Error, Result};
 
 /// The MSE of `φ(x)ᵀ(w − ŵ)` over a fixed set of test inputs.
@@ -27,7 +27,7 @@ impl MseMetric {
         if test_inputs.is_empty() {
             return Err(Error::invalid("test_inputs", "must not be empty"));
         }
-        let mut second_moment = DMatrix::zeros(FEATURE_DIM, FEATURE_DIM);
+        let mut second_moment = DMatrix::zeros(POLYNOMIAL_DIM, POLYNOMIAL_DIM);
         for &x in test_inputs {
             let phi = polynomial_features(x);
             second_moment.ger(1.0, &phi, &phi, 1.0);

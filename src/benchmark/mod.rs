@@ -9,9 +9,10 @@ pub mod features;
 pub mod metrics;
 pub mod tasks;
 
-pub use classes::{DEFAULT_CLASSES_JSON, TaskClass, TaskClasses};
-pub use features::{DEGREE, FEATURE_DIM, design_matrix, polynomial_features};
+pub use classes::{DEFAULT_CLASSES_JSON, RegressionClasses, TaskClass};
+pub use features::{DEGREE, POLYNOMIAL_DIM, design_matrix, polynomial_features};
 pub use metrics::{MeanSe, MseMetric, adjusted_rand_index, relative_improvement};
 pub use tasks::{
-    ClassChoice, Purpose, RegressionTask, StreamId, TaskGenerator, task_stats, test_inputs,
+    ClassChoice, RegressionTask, StreamId, StreamPurpose, TaskGenerator, regression_stats,
+    test_inputs,
 };

@@ -12,14 +12,14 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::StandardNormal;
 
-use crate::benchmark::classes::TaskClasses;
-use crate::benchmark::features::{FEATURE_DIM, design_matrix, polynomial_features};
+use crate::benchmark::classes::RegressionClasses;
+use crate::benchmark::features::{POLYNOMIAL_DIM, design_matrix, polynomial_features};
 use crate::error::{Error, Result};
 use crate::model::TaskStats;
 
 /// What a random stream is used for; part of the stream's identity.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Purpose {
+pub enum StreamPurpose {
     /// A task's class label.
     ClassLabel,
     /// A task's true weights.
@@ -34,15 +34,15 @@ pub enum Purpose {
     Transfer,
 }
 
-impl Purpose {
+impl StreamPurpose {
     fn tag(self) -> u64 {
         match self {
-            Purpose::ClassLabel => 1,
-            Purpose::Weights => 2,
-            Purpose::Samples => 3,
-            Purpose::TestPoints => 4,
-            Purpose::Gibbs => 5,
-            Purpose::Transfer => 6,
+            StreamPurpose::ClassLabel => 1,
+            StreamPurpose::Weights => 2,
+            StreamPurpose::Samples => 3,
+            StreamPurpose::TestPoints => 4,
+            StreamPurpose::Gibbs => 5,
+            StreamPurpose::Transfer => 6,
         }
     }
 }
@@ -57,7 +57,7 @@ pub struct StreamId {
     /// Which family of tasks or fits within the run (an experiment and class, say).
     pub scope: u64,
     /// What the numbers are for.
-    pub purpose: Purpose,
+    pub purpose: StreamPurpose,
     /// The task (or fit) index within the scope.
     pub index: u64,
 }
@@ -111,7 +111,7 @@ impl RegressionTask {
 /// Draws the tasks of one scope of one run.
 #[derive(Debug, Clone, Copy)]
 pub struct TaskGenerator<'a> {
-    classes: &'a TaskClasses,
+    classes: &'a RegressionClasses,
     seed: u64,
     run: u64,
     scope: u64,
@@ -121,7 +121,7 @@ pub struct TaskGenerator<'a> {
 impl<'a> TaskGenerator<'a> {
     /// A generator of the tasks of `(seed, run, scope)`; errors if a fixed class is out of range.
     pub fn new(
-        classes: &'a TaskClasses,
+        classes: &'a RegressionClasses,
         seed: u64,
         run: u64,
         scope: u64,
@@ -144,7 +144,7 @@ impl<'a> TaskGenerator<'a> {
         })
     }
 
-    fn stream(&self, purpose: Purpose, index: usize) -> ChaCha8Rng {
+    fn stream(&self, purpose: StreamPurpose, index: usize) -> ChaCha8Rng {
         StreamId {
             seed: self.seed,
             run: self.run,
@@ -165,17 +165,17 @@ impl<'a> TaskGenerator<'a> {
         let class = match self.choice {
             ClassChoice::Fixed(c) => c,
             ClassChoice::Uniform => self
-                .stream(Purpose::ClassLabel, index)
+                .stream(StreamPurpose::ClassLabel, index)
                 .random_range(0..self.classes.len()),
         };
         let spec = &self.classes.classes[class];
-        let mut weight_rng = self.stream(Purpose::Weights, index);
-        let weights = DVector::from_fn(FEATURE_DIM, |j, _| {
+        let mut weight_rng = self.stream(StreamPurpose::Weights, index);
+        let weights = DVector::from_fn(POLYNOMIAL_DIM, |j, _| {
             let z: f64 = weight_rng.sample(StandardNormal);
             spec.mean[j] + spec.var[j].sqrt() * z
         });
         let noise_sd = spec.noise_var.sqrt();
-        let mut sample_rng = self.stream(Purpose::Samples, index);
+        let mut sample_rng = self.stream(StreamPurpose::Samples, index);
         let mut inputs = Vec::with_capacity(n_samples);
         let mut targets = Vec::with_capacity(n_samples);
         for _ in 0..n_samples {
@@ -204,7 +204,7 @@ pub fn test_inputs(seed: u64, run: u64, count: usize) -> Vec<f64> {
         seed,
         run,
         scope: 0,
-        purpose: Purpose::TestPoints,
+        purpose: StreamPurpose::TestPoints,
         index: 0,
     }
     .rng();
@@ -212,7 +212,7 @@ pub fn test_inputs(seed: u64, run: u64, count: usize) -> Vec<f64> {
 }
 
 /// The statistics of a set of tasks.
-pub fn task_stats(tasks: &[RegressionTask]) -> Result<Vec<TaskStats>> {
+pub fn regression_stats(tasks: &[RegressionTask]) -> Result<Vec<TaskStats>> {
     tasks.iter().map(RegressionTask::stats).collect()
 }
 
@@ -220,8 +220,8 @@ pub fn task_stats(tasks: &[RegressionTask]) -> Result<Vec<TaskStats>> {
 mod tests {
     use super::*;
 
-    fn classes() -> TaskClasses {
-        TaskClasses::spec_default().unwrap()
+    fn classes() -> RegressionClasses {
+        RegressionClasses::spec_default().unwrap()
     }
 
     #[test]

@@ -10,4 +10,6 @@ pub use dynamics::{
     ACTION_FORCES, FAILURE_ANGLE, GRAVITY, N_ACTIONS, PendulumParams, STEP_SECONDS, StepOutcome,
     derivative, has_failed, rk4_step, step,
 };
-pub use tasks::{MIN_LENGTH, MIN_MASS, ParamDistribution, TaskClass, TaskClasses, default_classes};
+pub use tasks::{
+    MIN_LENGTH, MIN_MASS, ParamDistribution, PendulumClasses, TaskClass, default_classes,
+};

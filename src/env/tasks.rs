@@ -51,22 +51,22 @@ pub struct TaskClass {
 /// A validated, non-empty set of task classes.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct TaskClasses {
+pub struct PendulumClasses {
     /// The classes; a task's class is drawn uniformly among them.
     pub classes: Vec<TaskClass>,
 }
 
 /// The paper's two classes c1, c2 (docs/model.md §8 table), from the embedded asset.
-pub fn default_classes() -> TaskClasses {
+pub fn default_classes() -> PendulumClasses {
     // The asset is part of the crate and covered by a test; failing here is a build bug.
-    TaskClasses::from_json(DEFAULT_CLASSES_JSON, "embedded pendulum-classes.json")
+    PendulumClasses::from_json(DEFAULT_CLASSES_JSON, "embedded pendulum-classes.json")
         .expect("the embedded pendulum-classes.json is valid")
 }
 
-impl TaskClasses {
+impl PendulumClasses {
     /// Parses and validates classes from JSON text; `origin` names the source in errors.
     pub fn from_json(text: &str, origin: &str) -> Result<Self> {
-        let classes: TaskClasses = serde_json::from_str(text)
+        let classes: PendulumClasses = serde_json::from_str(text)
             .map_err(|e| Error::invalid(format!("task classes ({origin})"), e.to_string()))?;
         classes.validate()?;
         Ok(classes)
@@ -184,18 +184,18 @@ mod tests {
 
     #[test]
     fn bad_class_files_are_rejected_with_the_field_named() {
-        let err = TaskClasses::from_json(r#"{"classes": []}"#, "t").unwrap_err();
+        let err = PendulumClasses::from_json(r#"{"classes": []}"#, "t").unwrap_err();
         assert!(err.to_string().starts_with("classes:"), "{err}");
         let negative_var = DEFAULT_CLASSES_JSON.replacen("\"var\": 0.1", "\"var\": -0.1", 1);
-        let err = TaskClasses::from_json(&negative_var, "t").unwrap_err();
+        let err = PendulumClasses::from_json(&negative_var, "t").unwrap_err();
         assert!(err.to_string().starts_with("classes[0].noise.var"), "{err}");
         let missing = r#"{"classes": [{"name": "x", "pole_mass": {"mean": 1, "var": 0}}]}"#;
-        let err = TaskClasses::from_json(missing, "t").unwrap_err();
+        let err = PendulumClasses::from_json(missing, "t").unwrap_err();
         assert!(err.to_string().contains("pole_length"), "{err}");
         let typo = DEFAULT_CLASSES_JSON.replacen("\"cart_mass\"", "\"cart_mas\"", 1);
-        let err = TaskClasses::from_json(&typo, "t").unwrap_err();
+        let err = PendulumClasses::from_json(&typo, "t").unwrap_err();
         assert!(err.to_string().contains("cart_mas"), "{err}");
-        let err = TaskClasses::from_file(Path::new("/nonexistent/classes.json")).unwrap_err();
+        let err = PendulumClasses::from_file(Path::new("/nonexistent/classes.json")).unwrap_err();
         assert!(
             err.to_string().starts_with("task-classes: cannot read"),
             "{err}"

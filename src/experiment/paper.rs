@@ -66,7 +66,7 @@ impl IsotropicPrior {
 
 /// Table 1 (regression): `μ0 = 0 ∈ R^6, k0 = 1, ν0 = 6, Σ0 = 10·I, α0 = 2, β0 = 1`.
 pub const REGRESSION_PRIOR: IsotropicPrior = IsotropicPrior {
-    dim: crate::benchmark::FEATURE_DIM,
+    dim: crate::benchmark::POLYNOMIAL_DIM,
     k0: 1.0,
     nu0: 6.0,
     sigma0_scale: 10.0,

@@ -444,6 +444,7 @@ pub fn canonical_labels(assignment: &[usize]) -> Vec<usize> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::testing::all_partitions;
     use rand::SeedableRng;
     use rand_chacha::ChaCha8Rng;
     use std::collections::HashMap;
@@ -629,24 +630,5 @@ mod tests {
     #[test]
     fn canonical_labels_relabel_by_first_appearance() {
         assert_eq!(canonical_labels(&[5, 2, 5, 7]), vec![0, 1, 0, 2]);
-    }
-
-    /// Every set partition of `0..m`, as canonical label vectors.
-    fn all_partitions(m: usize) -> Vec<Vec<usize>> {
-        let mut out = vec![vec![0]];
-        for _ in 1..m {
-            out = out
-                .into_iter()
-                .flat_map(|p| {
-                    let k = p.iter().max().map_or(0, |v| v + 1);
-                    (0..=k).map(move |c| {
-                        let mut q = p.clone();
-                        q.push(c);
-                        q
-                    })
-                })
-                .collect();
-        }
-        out
     }
 }

@@ -214,29 +214,11 @@ mod tests {
     use crate::model::{
         ClassCov, FullFamily, Hyperprior, ModelPrior, ModelSettings, NoiseScope, TaskObs,
     };
+    use crate::testing::all_partitions;
     use nalgebra::DVector;
     use rand::SeedableRng;
     use rand_chacha::ChaCha8Rng;
     use std::collections::HashMap;
-
-    /// Every set partition of `0..m`, as canonical label vectors.
-    fn all_partitions(m: usize) -> Vec<Vec<usize>> {
-        let mut out = vec![vec![0]];
-        for _ in 1..m {
-            out = out
-                .into_iter()
-                .flat_map(|p| {
-                    let k = p.iter().max().map_or(0, |v| v + 1);
-                    (0..=k).map(move |c| {
-                        let mut q = p.clone();
-                        q.push(c);
-                        q
-                    })
-                })
-                .collect();
-        }
-        out
-    }
 
     /// Four tasks in two loose pairs (as the paper sampler's enumeration test).
     fn four_tasks() -> Vec<TaskObs> {

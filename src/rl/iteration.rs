@@ -10,7 +10,7 @@ use std::ops::ControlFlow;
 use nalgebra::DVector;
 use serde::{Deserialize, Serialize};
 
-use crate::env::{PendulumParams, TaskClasses};
+use crate::env::{PendulumClasses, PendulumParams};
 use crate::error::{Error, Result};
 use crate::inference::{
     ClassFit, EmSettings, McmtlFit, McmtlObserver, McmtlSettings, Method, mcmtl, scmtl_with,
@@ -40,7 +40,7 @@ impl PendulumTask {
     /// Task `index` of a run: class and parameters from its [`Purpose::TaskDraw`] stream,
     /// `n` samples from its [`Purpose::Samples`] stream (so tasks and their sample prefixes
     /// do not depend on M or N).
-    pub fn draw(classes: &TaskClasses, seed: u64, index: u64, n: usize) -> Self {
+    pub fn draw(classes: &PendulumClasses, seed: u64, index: u64, n: usize) -> Self {
         let (class, params) = classes.draw(&mut stream_rng(seed, index, Purpose::TaskDraw));
         let samples = collect_samples(&params, n, &mut stream_rng(seed, index, Purpose::Samples));
         PendulumTask {

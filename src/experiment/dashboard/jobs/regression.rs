@@ -19,10 +19,10 @@ impl Job for RegressionJob {
         let seed = session.seed();
         let config = session.config().clone();
         let prior = config.hyperprior.validate()?;
-        let classes = benchmark::TaskClasses::spec_default()?;
+        let classes = benchmark::RegressionClasses::spec_default()?;
         let generator = TaskGenerator::new(&classes, seed, 0, 0, ClassChoice::Uniform)?;
         let tasks = generator.tasks(config.tasks, config.samples_per_task);
-        let stats = benchmark::task_stats(&tasks)?;
+        let stats = benchmark::regression_stats(&tasks)?;
         session.snapshot_mut().tasks = tasks
             .iter()
             .map(|t| TaskRecord {
@@ -49,7 +49,7 @@ impl Job for RegressionJob {
             seed,
             run: 0,
             scope: 0,
-            purpose: benchmark::Purpose::Gibbs,
+            purpose: benchmark::StreamPurpose::Gibbs,
             index: 0,
         }
         .rng();

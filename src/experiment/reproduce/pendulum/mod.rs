@@ -16,7 +16,7 @@ use std::time::Instant;
 
 use serde::{Deserialize, Serialize};
 
-use crate::env::{TaskClasses, default_classes};
+use crate::env::{PendulumClasses, default_classes};
 use crate::error::{Error, Result};
 use crate::experiment::paper;
 use crate::experiment::parallel::{ordered_map, resolve_threads};
@@ -119,7 +119,7 @@ pub struct PendulumSettings {
     /// Worker threads used.
     pub threads: usize,
     /// The task classes.
-    pub classes: TaskClasses,
+    pub classes: PendulumClasses,
     /// Evaluation episodes and cap.
     pub evaluation: EvaluationSettings,
     /// The model of every learner; omitted for the paper's model.
@@ -162,7 +162,7 @@ impl PendulumConfig {
                         format!("cannot read {}: {e}", path.display()),
                     )
                 })?;
-                TaskClasses::from_json(&text, &path.display().to_string())?
+                PendulumClasses::from_json(&text, &path.display().to_string())?
             }
             None => default_classes(),
         };

@@ -6,8 +6,8 @@
 use nalgebra::DVector;
 
 use crate::benchmark::{
-    ClassChoice, MseMetric, Purpose, RegressionTask, StreamId, TaskClasses, TaskGenerator,
-    adjusted_rand_index, relative_improvement, task_stats, test_inputs,
+    ClassChoice, MseMetric, RegressionClasses, RegressionTask, StreamId, StreamPurpose,
+    TaskGenerator, adjusted_rand_index, regression_stats, relative_improvement, test_inputs,
 };
 use crate::error::Result;
 use crate::inference::{
@@ -27,7 +27,7 @@ const E3_NEW_SCOPE: u64 = 2000;
 #[derive(Debug, Clone)]
 pub struct JobContext<'a> {
     /// The task classes.
-    pub classes: &'a TaskClasses,
+    pub classes: &'a RegressionClasses,
     /// The hyper-prior ψ0.
     pub prior: &'a Hyperprior,
     /// EM settings (STL, SCMTL, oracle).
@@ -178,7 +178,7 @@ fn gibbs_stream(ctx: &JobContext<'_>, run: usize, n: usize, m: usize) -> StreamI
         seed: ctx.seed,
         run: run as u64,
         scope: E2_SCOPE,
-        purpose: Purpose::Gibbs,
+        purpose: StreamPurpose::Gibbs,
         index: ((n as u64) << 32) | m as u64,
     }
 }
@@ -192,7 +192,7 @@ fn one_class(ctx: &JobContext<'_>, class: usize, run: usize, n: usize) -> Result
         ClassChoice::Fixed(class),
     )?;
     let tasks = generator.tasks(max_m(ctx.grid_m), n);
-    let stats = task_stats(&tasks)?;
+    let stats = regression_stats(&tasks)?;
     let metric = metric(ctx, run)?;
     let truth = truths(&tasks);
     // STL treats each task alone, so one fit per task serves every M.
@@ -220,7 +220,7 @@ fn four_classes(ctx: &JobContext<'_>, run: usize, n: usize) -> Result<JobOutput>
         ClassChoice::Uniform,
     )?;
     let tasks = generator.tasks(max_m(ctx.grid_m), n);
-    let stats = task_stats(&tasks)?;
+    let stats = regression_stats(&tasks)?;
     let labels: Vec<usize> = tasks.iter().map(|t| t.class).collect();
     let metric = metric(ctx, run)?;
     let truth = truths(&tasks);
@@ -267,7 +267,7 @@ fn transfer(ctx: &JobContext<'_>, run: usize) -> Result<JobOutput> {
         ClassChoice::Uniform,
     )?;
     let train = train_generator.tasks(max_m(ctx.grid_m_transfer), n);
-    let train_stats = task_stats(&train)?;
+    let train_stats = regression_stats(&train)?;
     let labels: Vec<usize> = train.iter().map(|t| t.class).collect();
     let new_generator = TaskGenerator::new(
         ctx.classes,
@@ -277,7 +277,7 @@ fn transfer(ctx: &JobContext<'_>, run: usize) -> Result<JobOutput> {
         ClassChoice::Uniform,
     )?;
     let new_tasks = new_generator.tasks(ctx.transfer_tasks, n);
-    let new_stats = task_stats(&new_tasks)?;
+    let new_stats = regression_stats(&new_tasks)?;
     let metric = metric(ctx, run)?;
     let new_truth = truths(&new_tasks);
     let base = metric.mean_mse(&new_truth, &stl_weights(ctx, &new_stats)?);
@@ -311,7 +311,7 @@ fn transfer(ctx: &JobContext<'_>, run: usize) -> Result<JobOutput> {
                     seed: ctx.seed,
                     run: run as u64,
                     scope: E3_NEW_SCOPE,
-                    purpose: Purpose::Transfer,
+                    purpose: StreamPurpose::Transfer,
                     index: ((m as u64) << 32) | j as u64,
                 }
                 .rng();
@@ -347,7 +347,7 @@ mod tests {
 
     #[test]
     fn one_class_job_improves_on_stl_and_is_reproducible() {
-        let classes = TaskClasses::spec_default().unwrap();
+        let classes = RegressionClasses::spec_default().unwrap();
         let prior = crate::experiment::paper::REGRESSION_PRIOR
             .hyperprior()
             .unwrap();

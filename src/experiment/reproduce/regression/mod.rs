@@ -22,7 +22,7 @@ use std::time::Instant;
 
 use serde::Serialize;
 
-use crate::benchmark::TaskClasses;
+use crate::benchmark::RegressionClasses;
 use crate::error::{Error, Result};
 use crate::experiment::paper;
 use crate::experiment::parallel::{ordered_map, resolve_threads};
@@ -164,7 +164,7 @@ pub struct RegressionSettings {
     /// Where the classes came from: `built-in` or the file path.
     pub classes_source: String,
     /// The task classes.
-    pub classes: TaskClasses,
+    pub classes: RegressionClasses,
     /// The hyper-prior ψ0.
     pub hyperprior: HyperpriorConfig,
     /// MCMTL settings.
@@ -210,12 +210,12 @@ impl RegressionConfig {
             ));
         }
         let (classes, classes_source) = match &self.classes {
-            None => (TaskClasses::spec_default()?, "built-in".to_string()),
+            None => (RegressionClasses::spec_default()?, "built-in".to_string()),
             Some(path) => {
                 let text = std::fs::read_to_string(path).map_err(|e| {
                     Error::invalid("classes", format!("cannot read {}: {e}", path.display()))
                 })?;
-                let classes = TaskClasses::from_json(&text).map_err(|e| {
+                let classes = RegressionClasses::from_json(&text).map_err(|e| {
                     Error::invalid(format!("classes {}", path.display()), e.to_string())
                 })?;
                 (classes, path.display().to_string())

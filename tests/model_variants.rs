@@ -25,6 +25,7 @@ fn model(noise: NoiseScope, cov: ClassCov, scale: HyperpriorScale, sm: usize) ->
         class_cov: cov,
         hyperprior_scale: scale,
         split_merge: sm,
+        tied: false,
     }
 }
 
@@ -126,6 +127,77 @@ fn variants() -> Vec<(&'static str, ModelSettings, f64, f64)> {
             30.0,
         ),
     ];
+    // Tied covariance (docs/model.md §10.5): the same models with one Σ shared by the classes.
+    let tied = |m: ModelSettings| ModelSettings { tied: true, ..m };
+    let mut all = all;
+    all.extend([
+        (
+            "tied-task-full-fixed",
+            tied(model(Task, Full, Fixed, 0)),
+            1.0,
+            30.0,
+        ),
+        (
+            "tied-task-diag-fixed",
+            tied(model(Task, Diag, Fixed, 0)),
+            1.0,
+            30.0,
+        ),
+        (
+            "tied-task-iso-fixed",
+            tied(model(Task, Iso, Fixed, 0)),
+            1.0,
+            30.0,
+        ),
+        (
+            "tied-task-diag-emp",
+            tied(model(Task, Diag, Empirical, 0)),
+            1.0,
+            30.0,
+        ),
+        (
+            "tied-class-full-fixed",
+            tied(model(Class, Full, Fixed, 0)),
+            1.0,
+            30.0,
+        ),
+        (
+            "tied-task-full-fixed-sm",
+            tied(model(Task, Full, Fixed, 1)),
+            1.0,
+            30.0,
+        ),
+        (
+            "tied-task-diag-fixed-sm",
+            tied(model(Task, Diag, Fixed, 1)),
+            1.0,
+            30.0,
+        ),
+        (
+            "k0=0.1 tied-task-diag-fixed",
+            tied(model(Task, Diag, Fixed, 0)),
+            0.1,
+            30.0,
+        ),
+        (
+            "k0=3 tied-task-diag-fixed",
+            tied(model(Task, Diag, Fixed, 0)),
+            3.0,
+            30.0,
+        ),
+        (
+            "k0=10 tied-task-diag-fixed",
+            tied(model(Task, Diag, Fixed, 0)),
+            10.0,
+            30.0,
+        ),
+        (
+            "k0=3 tied-task-full-fixed",
+            tied(model(Task, Full, Fixed, 0)),
+            3.0,
+            30.0,
+        ),
+    ]);
     match std::env::var("BMTL_VARIANTS") {
         Ok(names) => {
             let names: Vec<&str> = names.split(',').collect();

@@ -280,6 +280,222 @@ pub fn objective_model(
         + noise_prior
 }
 
+/// EM for a partition of tasks under a covariance shared by all classes (`tied`,
+/// docs/model.md §10.5): class means `μ_c`, one Σ (of family `class_cov`), noise per class or
+/// per task. `labels` are canonical (0..C, by first appearance); returns one [`ClassFit`] per
+/// class, its tasks in ascending order, all with the same Σ and EM report.
+///
+/// The objective is `Σ_m ln p(R_m | θ_c(m), σ²_m) + Σ_c ln N(μ_c; μ0, Σ/k0) + ln p(Σ)` plus
+/// the noise priors; it never decreases (the M-step is [`m_step_tied`]).
+pub fn fit_tied_model(
+    stats: &[&TaskStats],
+    labels: &[usize],
+    prior: &ModelPrior,
+    em: &EmSettings,
+) -> Result<Vec<ClassFit>> {
+    if stats.is_empty() || labels.len() != stats.len() {
+        return Err(Error::invalid(
+            "assignment",
+            format!("{} labels for {} tasks", labels.len(), stats.len()),
+        ));
+    }
+    let k = labels.iter().copied().max().map_or(0, |v| v + 1);
+    let mode = prior.mode();
+    let mut params = vec![mode.clone(); k];
+    let mut noise = vec![mode.noise_var; stats.len()];
+    let mut prepared = prepare_all(&params)?;
+    let mut tasks = e_step_tied(stats, labels, &prepared, &noise)?;
+    let mut trace = vec![objective_tied(&tasks, prior, &prepared, &noise)];
+    let mut converged = false;
+    let mut iterations = 0;
+    while iterations < em.max_iterations {
+        (params, noise) = m_step_tied(stats, labels, &tasks, prior);
+        prepared = prepare_all(&params)?;
+        tasks = e_step_tied(stats, labels, &prepared, &noise)?;
+        let value = objective_tied(&tasks, prior, &prepared, &noise);
+        if !value.is_finite() {
+            return Err(Error::non_finite("EM objective L(θ)"));
+        }
+        iterations += 1;
+        let previous = trace[trace.len() - 1];
+        trace.push(value);
+        if (value - previous).abs() <= em.tolerance * previous.abs() {
+            converged = true;
+            break;
+        }
+    }
+    let report = EmReport {
+        iterations,
+        converged,
+        objective_trace: trace,
+    };
+    let task_scope = prior.settings().noise_scope == NoiseScope::Task;
+    Ok(params
+        .into_iter()
+        .enumerate()
+        .map(|(c, params)| {
+            let members: Vec<usize> = (0..stats.len()).filter(|&t| labels[t] == c).collect();
+            ClassFit {
+                params,
+                tasks: members.iter().map(|&t| tasks[t].clone()).collect(),
+                report: report.clone(),
+                task_noise: task_scope.then(|| members.iter().map(|&t| noise[t]).collect()),
+                prior_scale: None,
+            }
+        })
+        .collect())
+}
+
+fn prepare_all(params: &[ClassParams]) -> Result<Vec<PreparedClass>> {
+    params.iter().map(ClassParams::prepare).collect()
+}
+
+/// E-step of the tied model: each task's posterior under its class's `(μ_c, Σ)`.
+pub fn e_step_tied(
+    stats: &[&TaskStats],
+    labels: &[usize],
+    classes: &[PreparedClass],
+    noise: &[f64],
+) -> Result<Vec<TaskPosterior>> {
+    stats
+        .iter()
+        .zip(labels)
+        .zip(noise)
+        .map(|((s, &c), &s2)| classes[c].posterior_with_noise(s, s2))
+        .collect()
+}
+
+/// M-step of the tied model: the exact maximiser of the expected complete-data log posterior.
+///
+/// # Formula
+///
+/// `μ_c = (k0 μ0 + Σ_{m∈c} μ_wm)/(k0 + M_c)`; with `S = Σ_c k0 (μ_c−μ0)(μ_c−μ0)ᵀ +
+/// Σ_m (Σ_wm + (μ_wm−μ_c(m))(μ_wm−μ_c(m))ᵀ)` over C classes and M tasks:
+/// - full: `Σ = (Σ0 + S) / (ν0 + M + C + d + 1)`;
+/// - diag: `v_j = (b_vj + ½ S_jj) / (a_v + 1 + (M + C)/2)`;
+/// - iso: `v = (b_v + ½ tr S) / (a_v + 1 + d(M + C)/2)`;
+/// - noise: as [`m_step_model`], per class (class noise) or per task (task noise).
+///
+/// With C = 1 these are the formulas of [`m_step_model`].
+pub fn m_step_tied(
+    stats: &[&TaskStats],
+    labels: &[usize],
+    tasks: &[TaskPosterior],
+    prior: &ModelPrior,
+) -> (Vec<ClassParams>, Vec<f64>) {
+    let niw = prior.niw();
+    let d = niw.dim();
+    let df = d as f64;
+    let k0 = niw.strength();
+    let k = labels.iter().copied().max().map_or(0, |v| v + 1);
+    let m = tasks.len() as f64;
+    let mut means = vec![niw.mean() * k0; k];
+    let mut counts = vec![0.0; k];
+    for (t, &c) in tasks.iter().zip(labels) {
+        means[c] += &t.mean;
+        counts[c] += 1.0;
+    }
+    for (mean, &count) in means.iter_mut().zip(&counts) {
+        *mean /= k0 + count;
+    }
+    let mut scatter = DMatrix::zeros(d, d);
+    for mean in &means {
+        let dev0 = mean - niw.mean();
+        scatter.ger(k0, &dev0, &dev0, 1.0);
+    }
+    let mut expected_residual = Vec::with_capacity(tasks.len());
+    for ((s, t), &c) in stats.iter().zip(tasks).zip(labels) {
+        let dev = &t.mean - &means[c];
+        scatter += &t.cov;
+        scatter.ger(1.0, &dev, &dev, 1.0);
+        expected_residual.push(s.residual(&t.mean) + s.gram.component_mul(&t.cov).sum());
+    }
+    let variance = prior.variance();
+    let kc = k as f64;
+    let cov = match prior.settings().class_cov {
+        ClassCov::Full => symmetrize((niw.scale() + scatter) / (niw.dof() + m + kc + df + 1.0)),
+        ClassCov::Diag => {
+            let denominator = variance.shape + 1.0 + (m + kc) / 2.0;
+            DMatrix::from_diagonal(&((&variance.rates + scatter.diagonal() * 0.5) / denominator))
+        }
+        ClassCov::Iso => {
+            let denominator = variance.shape + 1.0 + df * (m + kc) / 2.0;
+            DMatrix::identity(d, d) * ((variance.rates[0] + 0.5 * scatter.trace()) / denominator)
+        }
+    };
+    let (alpha, beta) = (niw.shape(), niw.rate());
+    let noise: Vec<f64> = match prior.settings().noise_scope {
+        NoiseScope::Class => {
+            let mut sum_e = vec![0.0; k];
+            let mut sum_n = vec![0.0; k];
+            for ((s, e), &c) in stats.iter().zip(&expected_residual).zip(labels) {
+                sum_e[c] += e;
+                sum_n[c] += s.n as f64;
+            }
+            labels
+                .iter()
+                .map(|&c| (beta + 0.5 * sum_e[c]) / (alpha + 1.0 + 0.5 * sum_n[c]))
+                .collect()
+        }
+        NoiseScope::Task => stats
+            .iter()
+            .zip(&expected_residual)
+            .map(|(s, e)| (beta + 0.5 * e) / (alpha + 1.0 + 0.5 * s.n as f64))
+            .collect(),
+    };
+    let params = means
+        .into_iter()
+        .enumerate()
+        .map(|(c, mean)| {
+            let (sum, count) = labels
+                .iter()
+                .zip(&noise)
+                .filter(|(l, _)| **l == c)
+                .fold((0.0, 0.0), |(a, b), (_, v)| (a + v, b + 1.0));
+            ClassParams {
+                mean,
+                cov: cov.clone(),
+                noise_var: sum / f64::max(count, 1.0),
+            }
+        })
+        .collect();
+    (params, noise)
+}
+
+/// The tied model's EM objective: `Σ_m ln p(R_m | θ) + ln p(μ_0, Σ | ψ0) + Σ_{c≥1} ln N(μ_c; μ0,
+/// Σ/k0)` (the first class carries Σ's prior) plus the noise priors (per class or per task).
+pub fn objective_tied(
+    tasks: &[TaskPosterior],
+    prior: &ModelPrior,
+    classes: &[PreparedClass],
+    noise: &[f64],
+) -> f64 {
+    let niw = prior.niw();
+    let df = niw.dim() as f64;
+    let k0 = niw.strength();
+    let mean_prior: f64 = classes
+        .iter()
+        .skip(1)
+        .map(|c| {
+            let dev = &c.params().mean - niw.mean();
+            -0.5 * df * (2.0 * std::f64::consts::PI / k0).ln()
+                - 0.5 * c.ln_det_cov()
+                - 0.5 * k0 * c.cov_factor().quad_inv(&dev)
+        })
+        .sum();
+    let noise_prior: f64 = match prior.settings().noise_scope {
+        NoiseScope::Class => classes
+            .iter()
+            .map(|c| prior.ln_density_noise(c.params().noise_var))
+            .sum(),
+        NoiseScope::Task => noise.iter().map(|&s2| prior.ln_density_noise(s2)).sum(),
+    };
+    tasks.iter().map(|t| t.ln_marginal).sum::<f64>()
+        + prior.ln_density_mean_cov(&classes[0])
+        + mean_prior
+        + noise_prior
+}
+
 /// SCMTL under `model` (docs/model.md §10): the hyper-prior is resolved first (an empirical
 /// scale is chosen from these tasks' STL estimates and recorded in `prior_scale`).
 pub fn scmtl_with(
@@ -601,6 +817,118 @@ mod tests {
                     assert!(value < best, "{cov:?}/{scope:?}: {value} ≥ {best}");
                 }
             }
+        }
+    }
+
+    /// The tied model's expected complete-data log posterior, from the one-class
+    /// [`expected_complete_model`] per class, with Σ's prior counted once:
+    /// `ln p(Σ) = ln p(μ0, Σ) − ln N(μ0; μ0, Σ/k0)`.
+    fn expected_complete_tied(
+        stats: &[&TaskStats],
+        labels: &[usize],
+        post: &[TaskPosterior],
+        thetas: &[ClassParams],
+        noise: &[f64],
+        p: &ModelPrior,
+    ) -> f64 {
+        let d = p.dim() as f64;
+        let mut total = 0.0;
+        for (c, theta) in thetas.iter().enumerate() {
+            let members: Vec<usize> = (0..labels.len()).filter(|&t| labels[t] == c).collect();
+            let s: Vec<&TaskStats> = members.iter().map(|&t| stats[t]).collect();
+            let q: Vec<TaskPosterior> = members.iter().map(|&t| post[t].clone()).collect();
+            let n: Vec<f64> = match p.settings().noise_scope {
+                NoiseScope::Class => vec![theta.noise_var; members.len()],
+                NoiseScope::Task => members.iter().map(|&t| noise[t]).collect(),
+            };
+            total += expected_complete_model(&s, &q, theta, &n, p);
+        }
+        let at_mu0 = ClassParams {
+            mean: p.niw().mean().clone(),
+            ..thetas[0].clone()
+        };
+        let ln_det = thetas[0].cov.determinant().ln();
+        let ln_sigma = p.ln_density_mean_cov(&at_mu0.prepare().unwrap())
+            + 0.5 * d * (2.0 * std::f64::consts::PI / p.niw().strength()).ln()
+            + 0.5 * ln_det;
+        total - (thetas.len() - 1) as f64 * ln_sigma
+    }
+
+    #[test]
+    fn tied_m_step_maximises_expected_complete_log_posterior() {
+        let stats = tasks(6, 12, 3, 38);
+        let refs: Vec<&TaskStats> = stats.iter().collect();
+        let labels = [0, 1, 0, 2, 1, 0];
+        for (cov, scope) in ALL_MODELS {
+            let p = model_prior(3, cov, scope);
+            let start = vec![p.mode().prepare().unwrap(); 3];
+            let noise0 = [0.7, 1.1, 0.9, 1.3, 0.5, 0.8];
+            let post = e_step_tied(&refs, &labels, &start, &noise0).unwrap();
+            let (thetas, noise) = m_step_tied(&refs, &labels, &post, &p);
+            let best = expected_complete_tied(&refs, &labels, &post, &thetas, &noise, &p);
+            for eps in [1e-3, -1e-3] {
+                let mut others = Vec::new();
+                let mut a = thetas.clone();
+                a[1].mean[0] += eps;
+                others.push((a, noise.clone()));
+                let mut b = thetas.clone();
+                for t in b.iter_mut() {
+                    match cov {
+                        ClassCov::Iso => t.cov *= 1.0 + eps,
+                        ClassCov::Full | ClassCov::Diag => t.cov[(1, 1)] *= 1.0 + eps,
+                    }
+                }
+                others.push((b, noise.clone()));
+                if cov == ClassCov::Full {
+                    let mut c = thetas.clone();
+                    for t in c.iter_mut() {
+                        t.cov[(0, 2)] += eps * 0.1;
+                        t.cov[(2, 0)] += eps * 0.1;
+                    }
+                    others.push((c, noise.clone()));
+                }
+                let (mut t, mut n) = (thetas.clone(), noise.clone());
+                match scope {
+                    NoiseScope::Class => t[2].noise_var *= 1.0 + eps,
+                    NoiseScope::Task => n[1] *= 1.0 + eps,
+                }
+                others.push((t, n));
+                for (other, n) in others {
+                    let value = expected_complete_tied(&refs, &labels, &post, &other, &n, &p);
+                    assert!(value < best, "{cov:?}/{scope:?}: {value} ≥ {best}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn tied_em_objective_never_decreases_and_one_class_is_the_class_em() {
+        let em = EmSettings {
+            tolerance: 1e-10,
+            max_iterations: 300,
+        };
+        for (cov, scope) in ALL_MODELS {
+            let stats = tasks(8, 6, 4, 70);
+            let refs: Vec<&TaskStats> = stats.iter().collect();
+            let p = model_prior(4, cov, scope);
+            let fits = fit_tied_model(&refs, &[0, 0, 1, 1, 0, 2, 2, 1], &p, &em).unwrap();
+            assert_eq!(fits.len(), 3);
+            let trace = &fits[0].report.objective_trace;
+            assert!(trace.len() > 3, "{cov:?}/{scope:?}");
+            for pair in trace.windows(2) {
+                assert!(
+                    pair[1] >= pair[0] - 1e-9 * pair[0].abs(),
+                    "{cov:?}/{scope:?}: {} → {}",
+                    pair[0],
+                    pair[1]
+                );
+            }
+            assert!(fits.iter().all(|f| f.params.cov == fits[0].params.cov));
+            // C = 1: the tied M-step is the one-class M-step, so EM agrees with it.
+            let one = fit_tied_model(&refs, &[0; 8], &p, &em).unwrap();
+            let class = fit_class_model(&refs, &p, &em).unwrap();
+            let gap = (&one[0].params.mean - &class.params.mean).amax();
+            assert!(gap < 1e-6, "{cov:?}/{scope:?}: {gap}");
         }
     }
 

@@ -121,6 +121,7 @@ mod tests {
             class_cov: cov,
             hyperprior_scale: HyperpriorScale::Empirical,
             split_merge: 0,
+            tied: false,
         }
     }
 

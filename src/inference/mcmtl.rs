@@ -11,13 +11,13 @@ use rand::Rng;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
-use crate::inference::em::{ClassFit, EmSettings, fit_class_model};
+use crate::inference::em::{ClassFit, EmSettings, fit_class_model, fit_tied_model};
 use crate::inference::empirical::{ResolvedPrior, resolve_prior};
 use crate::inference::family_gibbs::FamilyGibbs;
 use crate::inference::gibbs::{GibbsState, canonical_labels};
 use crate::model::{
-    ClassCov, FullFamily, Hyperprior, ModelPrior, ModelSettings, TaskPosterior, TaskStats,
-    VarianceFamily,
+    ClassCov, FullFamily, Hyperprior, KnownCovFamily, ModelPrior, ModelSettings, TaskPosterior,
+    TaskStats, VarianceFamily,
 };
 
 /// Where the first EM step starts (SPEC §5 step 1).
@@ -224,7 +224,9 @@ pub fn mcmtl(
             .map(|(s, w)| s.residual(w))
             .collect();
         let noise_factor = task_noise_factor(&resolved.prior, &samples, &residuals);
-        let mut gibbs = families.sampler(weights, &samples, &residuals, &assignment)?;
+        let known = shared_family(&resolved.prior, &fit)?;
+        let mut gibbs =
+            families.sampler(weights, &samples, &residuals, &assignment, known.as_ref())?;
         for _ in 0..sweeps_per_outer {
             gibbs.sweep(tau, rng)?;
             for _ in 0..settings.model.split_merge {
@@ -284,6 +286,14 @@ fn task_noise_factor(prior: &ModelPrior, samples: &[f64], residuals: &[f64]) -> 
         .sum()
 }
 
+/// Under a tied covariance, the known-covariance family of the fit's shared Σ.
+fn shared_family(prior: &ModelPrior, fit: &McmtlFit) -> Result<Option<KnownCovFamily>> {
+    if !prior.settings().tied {
+        return Ok(None);
+    }
+    KnownCovFamily::new(prior.niw(), &fit.classes[0].fit.params.cov).map(Some)
+}
+
 /// The component families of a resolved prior, built once so that samplers can borrow them.
 struct Families<'p> {
     prior: &'p ModelPrior,
@@ -296,6 +306,7 @@ enum Sampler<'a> {
     Paper(GibbsState<'a>),
     Full(FamilyGibbs<'a, FullFamily<'a>>),
     Variance(FamilyGibbs<'a, VarianceFamily>),
+    Known(FamilyGibbs<'a, KnownCovFamily>),
 }
 
 impl<'p> Families<'p> {
@@ -309,19 +320,23 @@ impl<'p> Families<'p> {
 
     /// A sampler over the observations `(ŵ_m, n_m, q_m)` (the class sees `n = q = 0` under
     /// task noise).
-    fn sampler(
-        &self,
+    fn sampler<'a>(
+        &'a self,
         weights: Vec<DVector<f64>>,
         samples: &[f64],
         residuals: &[f64],
         assignment: &[usize],
-    ) -> Result<Sampler<'_>> {
+        known: Option<&'a KnownCovFamily>,
+    ) -> Result<Sampler<'a>> {
         let obs: Vec<_> = weights
             .into_iter()
             .zip(samples.iter().zip(residuals))
             .map(|(w, (&n, &q))| self.prior.class_obs(w, n, q))
             .collect();
         let model = self.prior.settings();
+        if let Some(family) = known {
+            return Ok(Sampler::Known(FamilyGibbs::new(family, obs, assignment)?));
+        }
         Ok(match model.class_cov {
             ClassCov::Full if model.split_merge == 0 => {
                 let (n, q) = obs.iter().map(|o| (o.n, o.q)).unzip();
@@ -342,6 +357,7 @@ impl Sampler<'_> {
             Sampler::Paper(g) => g.sweep(tau, rng),
             Sampler::Full(g) => g.sweep(tau, rng),
             Sampler::Variance(g) => g.sweep(tau, rng),
+            Sampler::Known(g) => g.sweep(tau, rng),
         }
     }
 
@@ -352,6 +368,7 @@ impl Sampler<'_> {
             Sampler::Paper(_) => Ok(false),
             Sampler::Full(g) => g.split_merge(tau, rng),
             Sampler::Variance(g) => g.split_merge(tau, rng),
+            Sampler::Known(g) => g.split_merge(tau, rng),
         }
     }
 
@@ -360,6 +377,7 @@ impl Sampler<'_> {
             Sampler::Paper(g) => g.assignment(),
             Sampler::Full(g) => g.assignment(),
             Sampler::Variance(g) => g.assignment(),
+            Sampler::Known(g) => g.assignment(),
         }
     }
 
@@ -368,6 +386,7 @@ impl Sampler<'_> {
             Sampler::Paper(g) => g.num_classes(),
             Sampler::Full(g) => g.num_classes(),
             Sampler::Variance(g) => g.num_classes(),
+            Sampler::Known(g) => g.num_classes(),
         }
     }
 
@@ -376,6 +395,7 @@ impl Sampler<'_> {
             Sampler::Paper(g) => g.log_joint(tau),
             Sampler::Full(g) => g.log_joint(tau),
             Sampler::Variance(g) => g.log_joint(tau),
+            Sampler::Known(g) => g.log_joint(tau),
         }
     }
 }
@@ -417,7 +437,14 @@ pub fn log_joint_given_weights(
         .collect();
     let noise_factor = task_noise_factor(&resolved.prior, &samples, &residuals);
     let families = Families::new(&resolved.prior);
-    let sampler = families.sampler(weights, &samples, &residuals, assignment)?;
+    let known = if resolved.prior.settings().tied {
+        let fit =
+            mcmtl_with_assignment_resolved(stats, resolved, assignment, &EmSettings::default())?;
+        shared_family(&resolved.prior, &fit)?
+    } else {
+        None
+    };
+    let sampler = families.sampler(weights, &samples, &residuals, assignment, known.as_ref())?;
     Ok(sampler.log_joint(tau) + noise_factor)
 }
 
@@ -452,6 +479,26 @@ pub fn mcmtl_with_assignment_resolved(
     }
     let labels = canonical_labels(assignment);
     let k = labels.iter().copied().max().map_or(0, |v| v + 1);
+    if resolved.prior.settings().tied {
+        let refs: Vec<&TaskStats> = stats.iter().collect();
+        let fits = fit_tied_model(&refs, &labels, &resolved.prior, em)?;
+        let classes = fits
+            .into_iter()
+            .enumerate()
+            .map(|(c, mut fit)| {
+                fit.prior_scale = resolved.scale;
+                let members = (0..stats.len()).filter(|&t| labels[t] == c).collect();
+                McmtlClass { members, fit }
+            })
+            .collect();
+        return Ok(McmtlFit {
+            assignment: labels,
+            classes,
+            trace: Vec::new(),
+            tau: None,
+            prior_scale: resolved.scale,
+        });
+    }
     let classes = (0..k)
         .map(|c| {
             let members: Vec<usize> = (0..stats.len()).filter(|&t| labels[t] == c).collect();

@@ -14,9 +14,9 @@ mod split_merge;
 mod transfer;
 
 pub use em::{
-    ClassFit, EmReport, EmSettings, e_step, e_step_model, fit_class, fit_class_model, m_step,
-    m_step_model, objective, objective_model, scmtl, scmtl_resolved, scmtl_with, stl, stl_resolved,
-    stl_with,
+    ClassFit, EmReport, EmSettings, e_step, e_step_model, e_step_tied, fit_class, fit_class_model,
+    fit_tied_model, m_step, m_step_model, m_step_tied, objective, objective_model, objective_tied,
+    scmtl, scmtl_resolved, scmtl_with, stl, stl_resolved, stl_with,
 };
 pub use empirical::{
     LN_SCALE_RANGE, LN_SCALE_TOLERANCE, ResolvedPrior, empirical_scale, resolve_prior,

@@ -214,7 +214,7 @@ mod tests {
     use crate::model::{
         ClassCov, FullFamily, Hyperprior, ModelPrior, ModelSettings, NoiseScope, TaskObs,
     };
-    use nalgebra::DVector;
+    use nalgebra::{DMatrix, DVector};
     use rand::SeedableRng;
     use rand_chacha::ChaCha8Rng;
     use std::collections::HashMap;
@@ -315,6 +315,18 @@ mod tests {
         assert!(tv_diag < 0.03, "diag: total variation {tv_diag}");
         let tv_full = tv_to_exact(&FullFamily::new(&p), 1, 1, 102);
         assert!(tv_full < 0.03, "full: total variation {tv_full}");
+        let cov = DMatrix::from_row_slice(2, 2, &[0.6, 0.1, 0.1, 0.4]);
+        let known = crate::model::KnownCovFamily::new(&p, &cov).unwrap();
+        let tv_known = tv_to_exact(&known, 1, 1, 104);
+        assert!(
+            tv_known < 0.03,
+            "tied (known Σ): total variation {tv_known}"
+        );
+        let tv_known_sm = tv_to_exact(&known, 0, 3, 105);
+        assert!(
+            tv_known_sm < 0.03,
+            "tied, split–merge only: total variation {tv_known_sm}"
+        );
     }
 
     #[test]

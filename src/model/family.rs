@@ -516,6 +516,147 @@ impl ComponentFamily for VarianceFamily {
     }
 }
 
+/// The Gaussian family of a class mean under a known covariance Σ shared by all classes
+/// (`tied`, docs/model.md §10.5): `ŵ_m ~ N(μ_c, Σ)`, `μ_c ~ N(μ0, Σ/k0)`, times the class
+/// noise factor `IG(σ²; α0, β0)`. Computed in whitened coordinates `z = L⁻¹ŵ` (`Σ = LLᵀ`),
+/// where Σ becomes the identity.
+#[derive(Debug, Clone)]
+pub struct KnownCovFamily {
+    factor: nalgebra::Cholesky<f64, nalgebra::Dyn>,
+    ln_det: f64,
+    mean0: DVector<f64>,
+    strength: f64,
+    noise_shape: f64,
+    noise_rate: f64,
+}
+
+/// Running sums of one class of a [`KnownCovFamily`]: K, `Σz`, `Σ‖z‖²`, `Σn`, `Σq`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct KnownCovSums {
+    count: usize,
+    sum_z: DVector<f64>,
+    sum_z2: f64,
+    sum_n: f64,
+    sum_q: f64,
+}
+
+impl KnownCovFamily {
+    /// The family of the shared covariance `cov` under ψ0's `μ0, k0, α0, β0`.
+    pub fn new(prior: &Hyperprior, cov: &DMatrix<f64>) -> Result<Self> {
+        let factor = nalgebra::Cholesky::new(cov.clone())
+            .ok_or_else(|| Error::non_finite("shared class covariance Σ is not SPD"))?;
+        let ln_det = 2.0 * factor.l().diagonal().iter().map(|v| v.ln()).sum::<f64>();
+        let mean0 = factor
+            .l()
+            .solve_lower_triangular(prior.mean())
+            .ok_or_else(|| Error::non_finite("whitened μ0"))?;
+        Ok(KnownCovFamily {
+            factor,
+            ln_det,
+            mean0,
+            strength: prior.strength(),
+            noise_shape: prior.shape(),
+            noise_rate: prior.rate(),
+        })
+    }
+
+    fn whiten(&self, w: &DVector<f64>) -> DVector<f64> {
+        self.factor
+            .l()
+            .solve_lower_triangular(w)
+            .unwrap_or_else(|| DVector::from_element(w.len(), f64::NAN))
+    }
+
+    /// The posterior mean of the class (whitened) and `k' = k0 + K`.
+    fn posterior_mean(&self, class: &KnownCovSums) -> (DVector<f64>, f64) {
+        let k = self.strength + class.count as f64;
+        ((&self.mean0 * self.strength + &class.sum_z) / k, k)
+    }
+}
+
+impl ComponentFamily for KnownCovFamily {
+    type Component = KnownCovSums;
+
+    fn empty(&self) -> KnownCovSums {
+        KnownCovSums {
+            count: 0,
+            sum_z: DVector::zeros(self.mean0.len()),
+            sum_z2: 0.0,
+            sum_n: 0.0,
+            sum_q: 0.0,
+        }
+    }
+
+    fn add(&self, class: &mut KnownCovSums, obs: &TaskObs) -> Result<()> {
+        let z = self.whiten(&obs.w);
+        class.count += 1;
+        class.sum_z2 += z.norm_squared();
+        class.sum_z += z;
+        class.sum_n += obs.n;
+        class.sum_q += obs.q;
+        Ok(())
+    }
+
+    fn remove(&self, class: &mut KnownCovSums, obs: &TaskObs) -> Result<()> {
+        if class.count == 0 {
+            return Err(Error::invalid(
+                "class",
+                "removing a task from an empty class",
+            ));
+        }
+        class.count -= 1;
+        if class.count == 0 {
+            *class = self.empty();
+            return Ok(());
+        }
+        let z = self.whiten(&obs.w);
+        class.sum_z2 -= z.norm_squared();
+        class.sum_z -= z;
+        class.sum_n -= obs.n;
+        class.sum_q -= obs.q;
+        Ok(())
+    }
+
+    fn count(&self, class: &KnownCovSums) -> usize {
+        class.count
+    }
+
+    /// # Formula
+    ///
+    /// `N(ŵ; μ'_c, Σ(1 + 1/k'))` with `μ'_c = (k0 μ0 + Σŵ)/k'`, `k' = k0 + K`, plus the noise
+    /// part `ln Γ(α' + n/2) − ln Γ(α') + α' ln β' − (α' + n/2) ln(β' + q/2)`.
+    fn ln_predictive(&self, class: &KnownCovSums, obs: &TaskObs) -> f64 {
+        let df = self.mean0.len() as f64;
+        let (mu, k) = self.posterior_mean(class);
+        let inflate = 1.0 + 1.0 / k;
+        let dist = (self.whiten(&obs.w) - mu).norm_squared();
+        let alpha = self.noise_shape + class.sum_n / 2.0;
+        let beta = self.noise_rate + class.sum_q / 2.0;
+        -0.5 * df * (2.0 * PI * inflate).ln() - 0.5 * self.ln_det - dist / (2.0 * inflate)
+            + ln_noise_evidence(alpha, beta, obs.n, obs.q)
+    }
+
+    /// # Formula
+    ///
+    /// `−(Kd/2) ln 2π − (K/2) ln|Σ| + (d/2) ln(k0/k') − ½ (Σ‖z‖² + k0‖z0‖² − k'‖μ'‖²)` in
+    /// whitened coordinates (`z0 = L⁻¹μ0`), plus the noise part
+    /// `ln Γ(α0 + ½Σn) − ln Γ(α0) + α0 ln β0 − α' ln β'`.
+    fn ln_evidence(&self, class: &KnownCovSums) -> f64 {
+        if class.count == 0 {
+            return 0.0;
+        }
+        let df = self.mean0.len() as f64;
+        let count = class.count as f64;
+        let (mu, k) = self.posterior_mean(class);
+        let scatter =
+            class.sum_z2 + self.strength * self.mean0.norm_squared() - k * mu.norm_squared();
+        -count * df / 2.0 * (2.0 * PI).ln() - count / 2.0 * self.ln_det
+            + df / 2.0 * (self.strength / k).ln()
+            - 0.5 * scatter
+            + ln_noise_evidence(self.noise_shape, self.noise_rate, class.sum_n, class.sum_q)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -529,6 +670,7 @@ mod tests {
             class_cov: cov,
             hyperprior_scale: HyperpriorScale::Fixed,
             split_merge: 0,
+            tied: false,
         }
     }
 
@@ -579,6 +721,40 @@ mod tests {
             let m = ModelPrior::new(&p, model(cov, NoiseScope::Class)).unwrap();
             check_predictive_is_ratio(&m.variance_family(), d, 2);
         }
+        let cov = DMatrix::from_fn(d, d, |i, j| if i == j { 1.0 + i as f64 } else { 0.3 });
+        check_predictive_is_ratio(&KnownCovFamily::new(&p, &cov).unwrap(), d, 3);
+    }
+
+    #[test]
+    fn known_cov_evidence_is_the_joint_gaussian_of_the_tasks() {
+        // Independent dense check: with μ_c ~ N(μ0, Σ/k0) integrated out, (ŵ_1, …, ŵ_K) is
+        // jointly Gaussian with mean 1⊗μ0 and covariance (I + 11ᵀ/k0) ⊗ Σ; noise factor
+        // excluded by n = q = 0.
+        let (d, k) = (2, 3);
+        let p = prior(d);
+        let cov = DMatrix::from_row_slice(2, 2, &[1.5, 0.4, 0.4, 0.8]);
+        let family = KnownCovFamily::new(&p, &cov).unwrap();
+        let ws = [[0.3, -0.2], [1.1, 0.7], [-0.5, 0.9]];
+        let obs: Vec<TaskObs> = ws
+            .iter()
+            .map(|w| TaskObs {
+                w: DVector::from_row_slice(w),
+                n: 0.0,
+                q: 0.0,
+            })
+            .collect();
+        let k0 = p.strength();
+        let big = DMatrix::from_fn(k * d, k * d, |r, c| {
+            let between = if r / d == c / d { 1.0 } else { 0.0 } + 1.0 / k0;
+            between * cov[(r % d, c % d)]
+        });
+        let x = DVector::from_fn(k * d, |r, _| ws[r / d][r % d] - p.mean()[r % d]);
+        let inv = big.clone().try_inverse().unwrap();
+        let dense = -0.5 * (k * d) as f64 * (2.0 * PI).ln()
+            - 0.5 * big.determinant().ln()
+            - 0.5 * x.dot(&(&inv * &x));
+        let evidence = set_evidence(&family, &obs).unwrap();
+        assert!((evidence - dense).abs() < 1e-10, "{evidence} vs {dense}");
     }
 
     #[test]

@@ -11,8 +11,8 @@ mod settings;
 mod stats;
 
 pub use family::{
-    ComponentFamily, FullComponent, FullFamily, ModelPrior, TaskObs, VarianceFamily, VariancePrior,
-    VarianceSums, set_evidence,
+    ComponentFamily, FullComponent, FullFamily, KnownCovFamily, KnownCovSums, ModelPrior, TaskObs,
+    VarianceFamily, VariancePrior, VarianceSums, set_evidence,
 };
 pub use hyperprior::{ClassSums, Hyperprior, HyperpriorConfig, PredictiveTerms};
 pub use params::{ClassParams, PreparedClass, TaskPosterior};

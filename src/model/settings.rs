@@ -58,6 +58,13 @@ pub struct ModelSettings {
     pub hyperprior_scale: HyperpriorScale,
     /// Split–merge attempts after every Gibbs sweep (docs/model.md §10.4); 0 = off.
     pub split_merge: usize,
+    /// MCMTL only: one covariance shared by all classes (docs/model.md §10.5). The classes
+    /// differ in their means; the shared Σ (of family `class_cov`) is fitted by EM over all
+    /// tasks (pooled within-class scatter), and the Gibbs phase treats it as known, so a new
+    /// class costs only its mean. STL and SCMTL (one class) are unaffected. Not serialised
+    /// when false, so the paper's and earlier settings keep their JSON.
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub tied: bool,
 }
 
 /// The largest accepted `split_merge`: each attempt costs about one sweep.
@@ -71,6 +78,7 @@ impl ModelSettings {
             class_cov: ClassCov::Full,
             hyperprior_scale: HyperpriorScale::Fixed,
             split_merge: 0,
+            tied: false,
         }
     }
 
@@ -92,6 +100,7 @@ impl ModelSettings {
             class_cov: ClassCov::Diag,
             hyperprior_scale: HyperpriorScale::Empirical,
             split_merge: 1,
+            tied: false,
         }
     }
 
@@ -130,6 +139,15 @@ mod tests {
         let iso: ModelSettings = serde_json::from_str(r#"{"class_cov":"iso"}"#).unwrap();
         assert_eq!(iso.class_cov, ClassCov::Iso);
         assert!(serde_json::from_str::<ModelSettings>(r#"{"class_cov":"Full"}"#).is_err());
+        let tied: ModelSettings = serde_json::from_str(r#"{"tied":true}"#).unwrap();
+        assert!(tied.tied && !tied.is_paper());
+        assert_eq!(
+            serde_json::to_string(&tied)
+                .unwrap()
+                .matches("\"tied\":true")
+                .count(),
+            1
+        );
     }
 
     #[test]

@@ -26,6 +26,7 @@ fn model(noise: NoiseScope, cov: ClassCov, scale: HyperpriorScale, sm: usize) ->
         hyperprior_scale: scale,
         split_merge: sm,
         tied: false,
+        empirical_mean: false,
     }
 }
 
@@ -129,6 +130,10 @@ fn variants() -> Vec<(&'static str, ModelSettings, f64, f64)> {
     ];
     // Tied covariance (docs/model.md §10.5): the same models with one Σ shared by the classes.
     let tied = |m: ModelSettings| ModelSettings { tied: true, ..m };
+    let mu = |m: ModelSettings| ModelSettings {
+        empirical_mean: true,
+        ..m
+    };
     let mut all = all;
     all.extend([
         (
@@ -170,6 +175,66 @@ fn variants() -> Vec<(&'static str, ModelSettings, f64, f64)> {
         (
             "tied-task-diag-fixed-sm",
             tied(model(Task, Diag, Fixed, 1)),
+            1.0,
+            30.0,
+        ),
+        (
+            "tied-task-iso-fixed-mu",
+            mu(tied(model(Task, Iso, Fixed, 0))),
+            1.0,
+            30.0,
+        ),
+        (
+            "tied-task-diag-fixed-mu",
+            mu(tied(model(Task, Diag, Fixed, 0))),
+            1.0,
+            30.0,
+        ),
+        (
+            "tied-task-full-fixed-mu",
+            mu(tied(model(Task, Full, Fixed, 0))),
+            1.0,
+            30.0,
+        ),
+        (
+            "tied-task-iso-emp-mu",
+            mu(tied(model(Task, Iso, Empirical, 0))),
+            1.0,
+            30.0,
+        ),
+        (
+            "tied-task-diag-emp-mu",
+            mu(tied(model(Task, Diag, Empirical, 0))),
+            1.0,
+            30.0,
+        ),
+        (
+            "tied-task-full-emp-mu",
+            mu(tied(model(Task, Full, Empirical, 0))),
+            1.0,
+            30.0,
+        ),
+        (
+            "tied-task-diag-emp-mu-sm",
+            mu(tied(model(Task, Diag, Empirical, 1))),
+            1.0,
+            30.0,
+        ),
+        (
+            "tied-task-iso-emp-mu-sm",
+            mu(tied(model(Task, Iso, Empirical, 1))),
+            1.0,
+            30.0,
+        ),
+        (
+            "task-diag-emp-mu",
+            mu(model(Task, Diag, Empirical, 0)),
+            1.0,
+            30.0,
+        ),
+        (
+            "task-full-fixed-mu",
+            mu(model(Task, Full, Fixed, 0)),
             1.0,
             30.0,
         ),
@@ -456,6 +521,55 @@ fn pendulum_model_variants() {
                 ari_sum / sf,
                 bal_mc / sf,
                 bal_sc / sf
+            );
+        }
+    }
+}
+
+/// Policy iteration with the true classes given (EM per true class, no Gibbs) under each
+/// variant: the balanced steps MCMTL could reach if it recovered the classes exactly.
+#[test]
+#[ignore]
+fn pendulum_oracle_classes() {
+    let (ns, seeds) = grid();
+    for (name, model, k0, nu0) in variants() {
+        let s = settings(model, k0, nu0);
+        for &n in &ns {
+            let mut total = 0.0;
+            let mut per_seed = Vec::new();
+            for seed in 0..seeds {
+                let tasks = draw_tasks(seed, n);
+                let truth: Vec<usize> = tasks.iter().map(|t| t.class).collect();
+                let mut policies = vec![Policy::Random; M];
+                let mut greedy = Vec::new();
+                for _ in 0..s.iterations {
+                    let stats: Vec<TaskStats> = tasks
+                        .iter()
+                        .zip(&policies)
+                        .enumerate()
+                        .map(|(m, (t, p))| task_stats(t, p, seed, m, s.gamma).unwrap())
+                        .collect();
+                    let resolved =
+                        resolve_prior(&stats, &s.prior, &s.mcmtl.model, &s.mcmtl.em).unwrap();
+                    let w = bmtl::inference::mcmtl_with_assignment_resolved(
+                        &stats,
+                        &resolved,
+                        &truth,
+                        &s.mcmtl.em,
+                    )
+                    .unwrap()
+                    .weights();
+                    greedy = w.iter().map(|w| GreedyPolicy::new(w).unwrap()).collect();
+                    policies = greedy.iter().cloned().map(Policy::Greedy).collect();
+                }
+                let b = mean_balanced_steps(&tasks, &greedy, seed);
+                per_seed.push(format!("{b:.0}"));
+                total += b;
+            }
+            println!(
+                "**oracle {name} N = {n}: balanced steps {:.0}** ({})",
+                total / seeds as f64,
+                per_seed.join(" ")
             );
         }
     }

@@ -29,12 +29,13 @@ pub struct ResolvedPrior {
     pub scale: Option<f64>,
 }
 
-/// Resolves `model` over the tasks `stats` (docs/model.md §10.3).
+/// Resolves `model` over the tasks `stats` (docs/model.md §10.3, §10.6).
 ///
 /// # Formula
 ///
 /// Fixed: `ModelPrior::new(ψ0, model)`. Empirical: `ŵ_m` = STL estimates (EM on each task
 /// alone under the fixed prior of the same family and noise scope), then
+/// (with `empirical_mean`, μ0 = mean of the ŵ_m first),
 /// `s* = argmax_s ln p({ŵ_m} | one class, Σ0 = s·I or b_v = s)` (the weights' evidence
 /// only; the noise factor does not depend on s) by golden-section search on `ln s` over
 /// [`LN_SCALE_RANGE`] to [`LN_SCALE_TOLERANCE`]. The evidence is unimodal in `ln s`: its
@@ -47,7 +48,7 @@ pub fn resolve_prior(
     em: &EmSettings,
 ) -> Result<ResolvedPrior> {
     let fixed = ModelPrior::new(prior, *model)?;
-    if model.hyperprior_scale == HyperpriorScale::Fixed {
+    if model.hyperprior_scale == HyperpriorScale::Fixed && !model.empirical_mean {
         return Ok(ResolvedPrior {
             prior: fixed,
             scale: None,
@@ -60,9 +61,30 @@ pub fn resolve_prior(
         .iter()
         .map(|s| fit_class_model(&[s], &fixed, em).map(|mut fit| fit.tasks.swap_remove(0).mean))
         .collect::<Result<Vec<DVector<f64>>>>()?;
-    let scale = empirical_scale(&fixed, &weights)?;
+    let base = if model.empirical_mean {
+        let mean = weights.iter().sum::<DVector<f64>>() / weights.len() as f64;
+        let h = fixed.niw();
+        let shifted = Hyperprior::new(
+            mean,
+            h.strength(),
+            h.dof(),
+            prior.scale().clone(),
+            h.shape(),
+            h.rate(),
+        )?;
+        ModelPrior::new(&shifted, *model)?
+    } else {
+        fixed
+    };
+    if model.hyperprior_scale == HyperpriorScale::Fixed {
+        return Ok(ResolvedPrior {
+            prior: base,
+            scale: None,
+        });
+    }
+    let scale = empirical_scale(&base, &weights)?;
     Ok(ResolvedPrior {
-        prior: fixed.with_scale(scale)?,
+        prior: base.with_scale(scale)?,
         scale: Some(scale),
     })
 }
@@ -122,6 +144,7 @@ mod tests {
             hyperprior_scale: HyperpriorScale::Empirical,
             split_merge: 0,
             tied: false,
+            empirical_mean: false,
         }
     }
 
@@ -144,6 +167,86 @@ mod tests {
             assert!(at(s * 1.1) < best && at(s / 1.1) < best, "{cov:?}: s = {s}");
             // Far from the 30 of the fixed prior: the weights' spread is 0.3.
             assert!(s < 3.0, "{cov:?}: s = {s}");
+        }
+    }
+
+    fn regression_tasks(m: usize, d: usize, seed: u64) -> Vec<TaskStats> {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        (0..m)
+            .map(|t| {
+                let w = DVector::from_fn(d, |i, _| 2.0 + i as f64 + 0.3 * t as f64);
+                let x = nalgebra::DMatrix::from_fn(12, d, |_, _| rng.random_range(-1.0..1.0));
+                let y = &x * &w
+                    + DVector::from_fn(12, |_, _| 0.2 * rng.sample::<f64, _>(StandardNormal));
+                TaskStats::from_regression(&x, &y).unwrap()
+            })
+            .collect()
+    }
+
+    #[test]
+    fn empirical_mean_is_the_mean_of_the_stl_estimates() {
+        let d = 3;
+        let p = Hyperprior::isotropic(d, 1.0, d as f64 + 2.0, 2.0, 1.1, 0.75).unwrap();
+        let stats = regression_tasks(5, d, 9);
+        let em = EmSettings::default();
+        for scale in [HyperpriorScale::Fixed, HyperpriorScale::Empirical] {
+            let model = ModelSettings {
+                hyperprior_scale: scale,
+                empirical_mean: true,
+                tied: true,
+                ..settings(ClassCov::Diag)
+            };
+            let fixed = ModelPrior::new(&p, model).unwrap();
+            let stl: Vec<DVector<f64>> = stats
+                .iter()
+                .map(|s| {
+                    fit_class_model(&[s], &fixed, &em).unwrap().tasks[0]
+                        .mean
+                        .clone()
+                })
+                .collect();
+            let mean = stl.iter().sum::<DVector<f64>>() / 5.0;
+            let r = resolve_prior(&stats, &p, &model, &em).unwrap();
+            assert!((r.prior.niw().mean() - &mean).amax() < 1e-12, "{scale:?}");
+            assert!(mean.amin() > 1.0); // far from the given μ0 = 0
+            assert_eq!(r.scale.is_some(), scale == HyperpriorScale::Empirical);
+            if scale == HyperpriorScale::Fixed {
+                assert_eq!(r.prior.variance(), fixed.variance());
+            }
+        }
+        // Off: the given μ0 is kept.
+        let off = resolve_prior(&stats, &p, &settings(ClassCov::Diag), &em).unwrap();
+        assert_eq!(off.prior.niw().mean(), p.mean());
+    }
+
+    #[test]
+    fn the_mean_of_the_weights_maximises_the_known_covariance_evidence_over_mu0() {
+        // Type-II ML of μ0 under one class of the tied model: the evidence depends on μ0 only
+        // through k0K/(k0+K)·‖x̄ − μ0‖²_Σ⁻¹, so μ0 = x̄ is its maximum.
+        let d = 3;
+        let w = weights(6, d, 0.7, 11);
+        let mean = w.iter().sum::<DVector<f64>>() / 6.0;
+        let cov = nalgebra::DMatrix::from_fn(d, d, |i, j| if i == j { 0.5 } else { 0.1 });
+        let evidence = |mu0: DVector<f64>| {
+            let p = Hyperprior::new(mu0, 1.0, d as f64 + 2.0, cov.clone(), 1.1, 0.75).unwrap();
+            let family = crate::model::KnownCovFamily::new(&p, &cov).unwrap();
+            let obs: Vec<crate::model::TaskObs> = w
+                .iter()
+                .map(|w| crate::model::TaskObs {
+                    w: w.clone(),
+                    n: 0.0,
+                    q: 0.0,
+                })
+                .collect();
+            crate::model::set_evidence(&family, &obs).unwrap()
+        };
+        let best = evidence(mean.clone());
+        for j in 0..d {
+            for eps in [1e-3, -1e-3] {
+                let mut other = mean.clone();
+                other[j] += eps;
+                assert!(evidence(other) < best);
+            }
         }
     }
 

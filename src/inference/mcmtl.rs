@@ -580,6 +580,32 @@ mod tests {
     }
 
     #[test]
+    fn tied_model_recovers_the_classes_with_one_shared_covariance() {
+        let stats = two_class_tasks(10, 40, 71);
+        let s = McmtlSettings {
+            model: ModelSettings::extended(),
+            ..settings()
+        };
+        let p = Hyperprior::isotropic(3, 1.0, 3.0, 1.0, 2.0, 1.0).unwrap();
+        let fit = mcmtl(
+            &stats,
+            &p,
+            &s,
+            &mut ChaCha8Rng::seed_from_u64(3),
+            &mut NoObserver,
+        )
+        .unwrap();
+        let truth: Vec<usize> = (0..10).map(|t| t % 2).collect();
+        assert_eq!(fit.assignment, truth);
+        let cov = &fit.classes[0].fit.params.cov;
+        assert!(fit.classes.iter().all(|c| &c.fit.params.cov == cov));
+        assert_ne!(
+            fit.classes[0].fit.params.mean,
+            fit.classes[1].fit.params.mean
+        );
+    }
+
+    #[test]
     fn same_seed_same_result_and_both_inits_work() {
         let stats = two_class_tasks(6, 10, 72);
         let p = prior();

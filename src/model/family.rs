@@ -671,6 +671,7 @@ mod tests {
             hyperprior_scale: HyperpriorScale::Fixed,
             split_merge: 0,
             tied: false,
+            empirical_mean: false,
         }
     }
 

@@ -65,6 +65,12 @@ pub struct ModelSettings {
     /// when false, so the paper's and earlier settings keep their JSON.
     #[serde(skip_serializing_if = "std::ops::Not::not")]
     pub tied: bool,
+    /// μ0 = the mean of the tasks' STL estimates (docs/model.md §10.6), recomputed on every
+    /// call of a learner, instead of the given μ0. The type-II maximum-likelihood μ0 of the
+    /// one-class model for a known covariance (its evidence depends on μ0 only through
+    /// `k0K/(k0+K)·‖x̄ − μ0‖²_Σ⁻¹`). Not serialised when false.
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub empirical_mean: bool,
 }
 
 /// The largest accepted `split_merge`: each attempt costs about one sweep.
@@ -79,28 +85,38 @@ impl ModelSettings {
             hyperprior_scale: HyperpriorScale::Fixed,
             split_merge: 0,
             tied: false,
+            empirical_mean: false,
         }
     }
 
-    /// The extension closest to separating the pendulum's classes: per-task noise,
-    /// diagonal class covariance, empirical-Bayes scale, one split–merge attempt per sweep.
+    /// The extension under which MCMTL recovers the pendulum's two classes: per-task noise,
+    /// a diagonal covariance tied across classes, empirical-Bayes μ0 and scale, one
+    /// split–merge attempt per sweep.
     ///
-    /// Evidence (pendulum, M = 10, N ∈ {100, 300, 500}, seeds 0..10; the ignored tests of
-    /// `tests/model_variants.rs`): no variant makes MCMTL find the two classes — K = 1 in
-    /// every run and step. Per-task noise removes the σ² merging bonus (the true − one gap at
-    /// step 1 goes from −300…−1060 nats to −45…−100); the diagonal family with its scale fitted
-    /// to the STL estimates is the only one under which the true partition wins at later
-    /// policy-iteration steps (N = 500: in 33 of 100 steps), but the Gibbs chain, whose ŵ come
-    /// from EM on the merged class, still stays merged. It also shrinks much harder than the
-    /// paper's prior: balanced steps fall (N = 100: 35 vs 513; N = 300: 736 vs 2233; N = 500: 662 vs 2418). Use it
-    /// to study the class structure, not as the default.
+    /// Why (pendulum, M = 10, the ignored tests of `tests/model_variants.rs`): under every
+    /// untied model a second class pays for its own covariance (d = 30 variances or a 30×30
+    /// matrix) and the true partition loses to one class at step 1 (by 44–52 nats with task
+    /// noise and a full covariance, by ~90–117 with diag). Tied, a new class costs only its
+    /// mean, but with the given μ0 = 0 that mean pays `k0 K/(k0+K)·‖x̄_c − μ0‖²_Σ⁻¹`, the
+    /// distance of the Q-weights from 0, not from each other (true − one still −7…−15 nats).
+    /// With μ0 the mean of the STL estimates as well the true partition wins at step 1 in 5/5
+    /// seeds by +15…+26 nats (N = 300) and MCMTL finds it: N = 300, 20 runs: K = 2 and ARI = 1
+    /// at the last step in 20/20; balanced steps MCMTL 1483 vs SCMTL 1192 under the same model
+    /// (MCMTL ≥ SCMTL in 18/20 runs; its oracle with the true classes: 1495). N = 500, 10 runs:
+    /// ARI 1.00, 705 vs 646; N = 100: ARI 0.10, 250 vs 82.
+    ///
+    /// The cost is the empirical scale's shrinkage: the paper's model gets 2204 balanced steps
+    /// at N = 300 (SCMTL = MCMTL, K = 1; with the true classes given, 2157), so this model is
+    /// for studying the class structure, not a better controller. The isotropic tied variant
+    /// separates the classes even more clearly (+138…+152 nats) but shrinks harder (283 vs 369).
     pub const fn extended() -> Self {
         ModelSettings {
             noise_scope: NoiseScope::Task,
             class_cov: ClassCov::Diag,
             hyperprior_scale: HyperpriorScale::Empirical,
             split_merge: 1,
-            tied: false,
+            tied: true,
+            empirical_mean: true,
         }
     }
 
@@ -130,7 +146,7 @@ mod tests {
         let json = serde_json::to_string(&ModelSettings::extended()).unwrap();
         assert_eq!(
             json,
-            r#"{"noise_scope":"task","class_cov":"diag","hyperprior_scale":"empirical","split_merge":1}"#
+            r#"{"noise_scope":"task","class_cov":"diag","hyperprior_scale":"empirical","split_merge":1,"tied":true,"empirical_mean":true}"#
         );
         let back: ModelSettings = serde_json::from_str(&json).unwrap();
         assert_eq!(back, ModelSettings::extended());

@@ -27,6 +27,7 @@ fn model(noise: NoiseScope, cov: ClassCov, scale: HyperpriorScale, sm: usize) ->
         split_merge: sm,
         tied: false,
         empirical_mean: false,
+        paper_weights: false,
     }
 }
 
@@ -130,6 +131,10 @@ fn variants() -> Vec<(&'static str, ModelSettings, f64, f64)> {
     ];
     // Tied covariance (docs/model.md §10.5): the same models with one Σ shared by the classes.
     let tied = |m: ModelSettings| ModelSettings { tied: true, ..m };
+    let pw = |m: ModelSettings| ModelSettings {
+        paper_weights: true,
+        ..m
+    };
     let mu = |m: ModelSettings| ModelSettings {
         empirical_mean: true,
         ..m
@@ -223,6 +228,18 @@ fn variants() -> Vec<(&'static str, ModelSettings, f64, f64)> {
         (
             "tied-task-iso-emp-mu-sm",
             mu(tied(model(Task, Iso, Empirical, 1))),
+            1.0,
+            30.0,
+        ),
+        (
+            "tied-task-diag-emp-mu-sm-pw",
+            pw(mu(tied(model(Task, Diag, Empirical, 1)))),
+            1.0,
+            30.0,
+        ),
+        (
+            "tied-task-iso-emp-mu-sm-pw",
+            pw(mu(tied(model(Task, Iso, Empirical, 1)))),
             1.0,
             30.0,
         ),

@@ -504,7 +504,7 @@ pub fn scmtl_with(
     model: &ModelSettings,
     em: &EmSettings,
 ) -> Result<ClassFit> {
-    let resolved = resolve_prior(stats, prior, model, em)?;
+    let resolved = resolve_prior(stats, prior, &model.estimation(), em)?;
     scmtl_resolved(stats, &resolved, em)
 }
 
@@ -528,7 +528,7 @@ pub fn stl_with(
     model: &ModelSettings,
     em: &EmSettings,
 ) -> Result<Vec<ClassFit>> {
-    let resolved = resolve_prior(stats, prior, model, em)?;
+    let resolved = resolve_prior(stats, prior, &model.estimation(), em)?;
     stl_resolved(stats, &resolved, em)
 }
 
@@ -1003,6 +1003,7 @@ mod tests {
         let stats = tasks(6, 9, 3, 37);
         let model = ModelSettings {
             hyperprior_scale: crate::model::HyperpriorScale::Empirical,
+            paper_weights: false,
             ..ModelSettings::extended()
         };
         let em = EmSettings::default();

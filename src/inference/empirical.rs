@@ -145,6 +145,7 @@ mod tests {
             split_merge: 0,
             tied: false,
             empirical_mean: false,
+            paper_weights: false,
         }
     }
 
@@ -193,6 +194,7 @@ mod tests {
             let model = ModelSettings {
                 hyperprior_scale: scale,
                 empirical_mean: true,
+                paper_weights: false,
                 tied: true,
                 ..settings(ClassCov::Diag)
             };

@@ -189,7 +189,8 @@ impl McmtlFit {
 }
 
 /// MCMTL (SPEC §5): alternates EM per class and `gibbs_per_task × M` collapsed Gibbs sweeps,
-/// `n_outer` times, then EM once more on the final assignment.
+/// `n_outer` times, then EM once more on the final assignment (under the paper's model and
+/// the given ψ0 when `model.paper_weights`).
 ///
 /// The observer sees every sweep and may change τ or cancel ([`Error::Cancelled`]).
 pub fn mcmtl(
@@ -270,7 +271,13 @@ pub fn mcmtl(
             }
         }
     }
-    let mut fit = mcmtl_with_assignment_resolved(stats, &resolved, &assignment, &settings.em)?;
+    let mut fit = if settings.model.paper_weights {
+        let mut fit = mcmtl_with_assignment(stats, prior, &assignment, &settings.em)?;
+        fit.prior_scale = resolved.scale;
+        fit
+    } else {
+        mcmtl_with_assignment_resolved(stats, &resolved, &assignment, &settings.em)?
+    };
     fit.trace = trace;
     fit.tau = Some(tau);
     Ok(fit)
@@ -583,7 +590,10 @@ mod tests {
     fn tied_model_recovers_the_classes_with_one_shared_covariance() {
         let stats = two_class_tasks(10, 40, 71);
         let s = McmtlSettings {
-            model: ModelSettings::extended(),
+            model: ModelSettings {
+                paper_weights: false,
+                ..ModelSettings::extended()
+            },
             ..settings()
         };
         let p = Hyperprior::isotropic(3, 1.0, 3.0, 1.0, 2.0, 1.0).unwrap();
@@ -602,6 +612,49 @@ mod tests {
         assert_ne!(
             fit.classes[0].fit.params.mean,
             fit.classes[1].fit.params.mean
+        );
+    }
+
+    #[test]
+    fn paper_weights_refit_the_final_partition_under_the_paper_model() {
+        let stats = two_class_tasks(10, 40, 71);
+        let p = Hyperprior::isotropic(3, 1.0, 3.0, 1.0, 2.0, 1.0).unwrap();
+        let clustering = ModelSettings {
+            paper_weights: false,
+            ..ModelSettings::extended()
+        };
+        let run = |model| {
+            let s = McmtlSettings {
+                model,
+                ..settings()
+            };
+            mcmtl(
+                &stats,
+                &p,
+                &s,
+                &mut ChaCha8Rng::seed_from_u64(3),
+                &mut NoObserver,
+            )
+            .unwrap()
+        };
+        let (own, paper) = (run(clustering), run(ModelSettings::extended()));
+        // Same chain (the sampler never sees the returned weights), paper EM at the end.
+        assert_eq!(own.assignment, paper.assignment);
+        assert_eq!(own.trace, paper.trace);
+        let refit =
+            mcmtl_with_assignment(&stats, &p, &paper.assignment, &EmSettings::default()).unwrap();
+        assert_eq!(paper.classes, refit.classes);
+        assert_eq!(paper.prior_scale, own.prior_scale);
+        // STL and SCMTL under `paper_weights` are the paper's.
+        let em = EmSettings::default();
+        let ext = ModelSettings::extended();
+        assert_eq!(
+            crate::inference::scmtl_with(&stats, &p, &ext, &em).unwrap(),
+            crate::inference::scmtl(&stats, &p, &em).unwrap()
+        );
+        assert_eq!(
+            crate::inference::stl_with(&stats, &p, &ext, &em).unwrap(),
+            crate::inference::stl_with(&stats, &p, &ModelSettings::paper(), &em).unwrap()
         );
     }
 

@@ -672,6 +672,7 @@ mod tests {
             split_merge: 0,
             tied: false,
             empirical_mean: false,
+            paper_weights: false,
         }
     }
 

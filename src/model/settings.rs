@@ -71,6 +71,12 @@ pub struct ModelSettings {
     /// `k0K/(k0+K)·‖x̄ − μ0‖²_Σ⁻¹`). Not serialised when false.
     #[serde(skip_serializing_if = "std::ops::Not::not")]
     pub empirical_mean: bool,
+    /// The model chooses MCMTL's partition only (docs/model.md §10.7): every returned weight
+    /// vector — STL, SCMTL, and MCMTL's final EM per class of its last assignment — comes
+    /// from the paper's model under the given ψ0 (SPEC §4). STL and SCMTL are then exactly
+    /// the paper's. Not serialised when false.
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub paper_weights: bool,
 }
 
 /// The largest accepted `split_merge`: each attempt costs about one sweep.
@@ -86,37 +92,52 @@ impl ModelSettings {
             split_merge: 0,
             tied: false,
             empirical_mean: false,
+            paper_weights: false,
         }
     }
 
-    /// The extension under which MCMTL recovers the pendulum's two classes: per-task noise,
-    /// a diagonal covariance tied across classes, empirical-Bayes μ0 and scale, one
-    /// split–merge attempt per sweep.
+    /// The extension under which MCMTL recovers the pendulum's two classes and its weights
+    /// are those of the paper's model on them: the partition is sampled under per-task noise,
+    /// an isotropic covariance tied across classes, empirical-Bayes μ0 and scale and one
+    /// split–merge attempt per sweep; the returned weights (STL, SCMTL, MCMTL's final EM per
+    /// class) come from the paper's model (`paper_weights`).
     ///
     /// Why (pendulum, M = 10, the ignored tests of `tests/model_variants.rs`): under every
     /// untied model a second class pays for its own covariance (d = 30 variances or a 30×30
     /// matrix) and the true partition loses to one class at step 1 (by 44–52 nats with task
     /// noise and a full covariance, by ~90–117 with diag). Tied, a new class costs only its
     /// mean, but with the given μ0 = 0 that mean pays `k0 K/(k0+K)·‖x̄_c − μ0‖²_Σ⁻¹`, the
-    /// distance of the Q-weights from 0, not from each other (true − one still −7…−15 nats).
-    /// With μ0 the mean of the STL estimates as well the true partition wins at step 1 in 5/5
-    /// seeds by +15…+26 nats (N = 300) and MCMTL finds it: N = 300, 20 runs: K = 2 and ARI = 1
-    /// at the last step in 20/20; balanced steps MCMTL 1483 vs SCMTL 1192 under the same model
-    /// (MCMTL ≥ SCMTL in 18/20 runs; its oracle with the true classes: 1495). N = 500, 10 runs:
-    /// ARI 1.00, 705 vs 646; N = 100: ARI 0.10, 250 vs 82.
+    /// distance of the Q-weights from 0, not from each other (true − one: −11…−17 nats iso,
+    /// −7…−15 diag-empirical). With μ0 the mean of the STL estimates the true partition wins at
+    /// step 1 in 5/5 seeds (N = 300): by +138…+152 nats (iso, empirical scale), +15…+26 (diag).
     ///
-    /// The cost is the empirical scale's shrinkage: the paper's model gets 2204 balanced steps
-    /// at N = 300 (SCMTL = MCMTL, K = 1; with the true classes given, 2157), so this model is
-    /// for studying the class structure, not a better controller. The isotropic tied variant
-    /// separates the classes even more clearly (+138…+152 nats) but shrinks harder (283 vs 369).
+    /// The empirical scale that makes the classes visible shrinks each task's weights hard:
+    /// with the tied model's own weights (diag), N = 300, 20 runs: ARI = 1 in 20/20 but
+    /// balanced steps MCMTL 1483 vs SCMTL 1192, far below the paper's 2204; iso: 283 vs 369.
+    /// Hence `paper_weights`. Measured with it (iso): N = 300, 20 runs: K = 2, ARI = 1 at the
+    /// last step in 20/20; balanced steps MCMTL 2157 vs paper SCMTL 2204 (MCMTL better in
+    /// 10/20), exactly the oracle with the true classes given (2157: at N = 300 the classes
+    /// themselves do not help the paper's EM). N = 500, 10 runs: ARI 1.00, 2610 vs 2418
+    /// (better in 7/10; oracle 2611). N = 100, 20 runs: K = 1 in every run, = SCMTL (435).
     pub const fn extended() -> Self {
         ModelSettings {
             noise_scope: NoiseScope::Task,
-            class_cov: ClassCov::Diag,
+            class_cov: ClassCov::Iso,
             hyperprior_scale: HyperpriorScale::Empirical,
             split_merge: 1,
             tied: true,
             empirical_mean: true,
+            paper_weights: true,
+        }
+    }
+
+    /// The model that produces the returned weights: the paper's under `paper_weights`, this
+    /// one otherwise.
+    pub fn estimation(&self) -> Self {
+        if self.paper_weights {
+            Self::paper()
+        } else {
+            *self
         }
     }
 
@@ -146,7 +167,7 @@ mod tests {
         let json = serde_json::to_string(&ModelSettings::extended()).unwrap();
         assert_eq!(
             json,
-            r#"{"noise_scope":"task","class_cov":"diag","hyperprior_scale":"empirical","split_merge":1,"tied":true,"empirical_mean":true}"#
+            r#"{"noise_scope":"task","class_cov":"iso","hyperprior_scale":"empirical","split_merge":1,"tied":true,"empirical_mean":true,"paper_weights":true}"#
         );
         let back: ModelSettings = serde_json::from_str(&json).unwrap();
         assert_eq!(back, ModelSettings::extended());

@@ -117,8 +117,8 @@ impl ModelSettings {
     /// Hence `paper_weights`. Measured with it (iso): N = 300, 20 runs: K = 2, ARI = 1 at the
     /// last step in 20/20; balanced steps MCMTL 2157 vs paper SCMTL 2204 (MCMTL better in
     /// 10/20), exactly the oracle with the true classes given (2157: at N = 300 the classes
-    /// themselves do not help the paper's EM). N = 500, 10 runs: ARI 1.00, 2610 vs 2418
-    /// (better in 7/10; oracle 2611). N = 100, 20 runs: K = 1 in every run, = SCMTL (435).
+    /// themselves do not help the paper's EM). N = 500, 20 runs: ARI 1.00 in 20/20, 2650 vs
+    /// 2379 (better in 16/20; 10 runs: 2610 vs 2418, oracle 2611). N = 100, 20 runs: K = 1 in every run, = SCMTL (435).
     pub const fn extended() -> Self {
         ModelSettings {
             noise_scope: NoiseScope::Task,

@@ -9,8 +9,8 @@ use clap::{Args, ValueEnum};
 #[derive(Debug, Clone, Default, Args)]
 pub struct ModelArgs {
     /// The model preset: paper (docs/model.md §1–§6 exactly) or extended (§10: per-task
-    /// noise, diagonal class covariance, empirical hyper-prior scale, split–merge 1)
-    /// [default: paper].
+    /// noise, an isotropic covariance tied across classes, empirical μ0 and scale,
+    /// split–merge 1, the paper's model for the returned weights) [default: paper].
     #[arg(long, value_enum)]
     model: Option<Preset>,
     /// Who owns the noise variance σ²: one per class (paper) or one per task (§10.1).
@@ -25,6 +25,15 @@ pub struct ModelArgs {
     /// Split–merge attempts after every Gibbs sweep, 0..=1000; 0 = off (§10.4).
     #[arg(long, value_name = "N")]
     split_merge: Option<usize>,
+    /// One class covariance shared by MCMTL's classes (§10.6).
+    #[arg(long, value_name = "BOOL")]
+    tied: Option<bool>,
+    /// μ0 = the mean of the STL estimates, recomputed on every call (§10.7).
+    #[arg(long, value_name = "BOOL")]
+    empirical_mean: Option<bool>,
+    /// Returned weights from the paper's model; the options choose the partition (§10.8).
+    #[arg(long, value_name = "BOOL")]
+    paper_weights: Option<bool>,
 }
 
 #[derive(Debug, Clone, Copy, ValueEnum)]
@@ -81,6 +90,15 @@ impl ModelArgs {
         if let Some(n) = self.split_merge {
             model.split_merge = n;
         }
+        if let Some(on) = self.tied {
+            model.tied = on;
+        }
+        if let Some(on) = self.empirical_mean {
+            model.empirical_mean = on;
+        }
+        if let Some(on) = self.paper_weights {
+            model.paper_weights = on;
+        }
         model
     }
 
@@ -91,6 +109,9 @@ impl ModelArgs {
             || self.class_cov.is_some()
             || self.hyperprior_scale.is_some()
             || self.split_merge.is_some()
+            || self.tied.is_some()
+            || self.empirical_mean.is_some()
+            || self.paper_weights.is_some()
     }
 }
 
@@ -129,16 +150,19 @@ mod tests {
             "--model",
             "extended",
             "--class-cov",
-            "iso",
+            "diag",
             "--split-merge",
             "0",
         ]);
-        assert_eq!(mixed.class_cov, ClassCov::Iso);
+        assert_eq!(mixed.class_cov, ClassCov::Diag);
+        assert!(mixed.tied && mixed.empirical_mean && mixed.paper_weights);
         assert_eq!(mixed.split_merge, 0);
         assert_eq!(mixed.noise_scope, NoiseScope::Task);
         let task = parse(&["--noise-scope", "task"]);
         assert_eq!(task.noise_scope, NoiseScope::Task);
         assert_eq!(task.class_cov, ClassCov::Full);
+        let untied = parse(&["--model", "extended", "--tied", "false"]);
+        assert!(!untied.tied && untied.paper_weights);
         assert!(Cli::try_parse_from(["x", "--model", "magic"]).is_err());
     }
 }

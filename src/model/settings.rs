@@ -58,6 +58,25 @@ pub struct ModelSettings {
     pub hyperprior_scale: HyperpriorScale,
     /// Split–merge attempts after every Gibbs sweep (docs/model.md §10.4); 0 = off.
     pub split_merge: usize,
+    /// MCMTL only: one covariance shared by all classes (docs/model.md §10.6). The classes
+    /// differ in their means; the shared Σ (of family `class_cov`) is fitted by EM over all
+    /// tasks (pooled within-class scatter), and the Gibbs phase treats it as known, so a new
+    /// class costs only its mean. STL and SCMTL (one class) are unaffected. Not serialised
+    /// when false, so the paper's and earlier settings keep their JSON.
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub tied: bool,
+    /// μ0 = the mean of the tasks' STL estimates (docs/model.md §10.7), recomputed on every
+    /// call of a learner, instead of the given μ0. The type-II maximum-likelihood μ0 of the
+    /// one-class model for a known covariance (its evidence depends on μ0 only through
+    /// `k0K/(k0+K)·‖x̄ − μ0‖²_Σ⁻¹`). Not serialised when false.
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub empirical_mean: bool,
+    /// The model chooses MCMTL's partition only (docs/model.md §10.8): every returned weight
+    /// vector — STL, SCMTL, and MCMTL's final EM per class of its last assignment — comes
+    /// from the paper's model under the given ψ0 (docs/model.md §4). STL and SCMTL are then exactly
+    /// the paper's. Not serialised when false.
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub paper_weights: bool,
 }
 
 /// The largest accepted `split_merge`: each attempt costs about one sweep.
@@ -71,27 +90,54 @@ impl ModelSettings {
             class_cov: ClassCov::Full,
             hyperprior_scale: HyperpriorScale::Fixed,
             split_merge: 0,
+            tied: false,
+            empirical_mean: false,
+            paper_weights: false,
         }
     }
 
-    /// The extension closest to separating the pendulum's classes: per-task noise,
-    /// diagonal class covariance, empirical-Bayes scale, one split–merge attempt per sweep.
+    /// The extension under which MCMTL recovers the pendulum's two classes and its weights
+    /// are those of the paper's model on them: the partition is sampled under per-task noise,
+    /// an isotropic covariance tied across classes, empirical-Bayes μ0 and scale and one
+    /// split–merge attempt per sweep; the returned weights (STL, SCMTL, MCMTL's final EM per
+    /// class) come from the paper's model (`paper_weights`).
     ///
-    /// Evidence (pendulum, M = 10, N ∈ {100, 300, 500}, seeds 0..10; the ignored tests of
-    /// `tests/model_variants.rs`): no variant makes MCMTL find the two classes — K = 1 in
-    /// every run and step. Per-task noise removes the σ² merging bonus (the true − one gap at
-    /// step 1 goes from −300…−1060 nats to −45…−100); the diagonal family with its scale fitted
-    /// to the STL estimates is the only one under which the true partition wins at later
-    /// policy-iteration steps (N = 500: in 33 of 100 steps), but the Gibbs chain, whose ŵ come
-    /// from EM on the merged class, still stays merged. It also shrinks much harder than the
-    /// paper's prior: balanced steps fall (N = 100: 35 vs 513; N = 300: 736 vs 2233; N = 500: 662 vs 2418). Use it
-    /// to study the class structure, not as the default.
+    /// Why (pendulum, M = 10, the ignored tests of `tests/model_variants.rs`): under every
+    /// untied model a second class pays for its own covariance (d = 30 variances or a 30×30
+    /// matrix) and the true partition loses to one class at step 1 (by 44–52 nats with task
+    /// noise and a full covariance, by ~90–117 with diag). Tied, a new class costs only its
+    /// mean, but with the given μ0 = 0 that mean pays `k0 K/(k0+K)·‖x̄_c − μ0‖²_Σ⁻¹`, the
+    /// distance of the Q-weights from 0, not from each other (true − one: −11…−17 nats iso,
+    /// −7…−15 diag-empirical). With μ0 the mean of the STL estimates the true partition wins at
+    /// step 1 in 5/5 seeds (N = 300): by +138…+152 nats (iso, empirical scale), +15…+26 (diag).
+    ///
+    /// The empirical scale that makes the classes visible shrinks each task's weights hard:
+    /// with the tied model's own weights (diag), N = 300, 20 runs: ARI = 1 in 20/20 but
+    /// balanced steps MCMTL 1483 vs SCMTL 1192, far below the paper's 2204; iso: 283 vs 369.
+    /// Hence `paper_weights`. Measured with it (iso): N = 300, 20 runs: K = 2, ARI = 1 at the
+    /// last step in 20/20; balanced steps MCMTL 2157 vs paper SCMTL 2204 (MCMTL better in
+    /// 10/20), exactly the oracle with the true classes given (2157: at N = 300 the classes
+    /// themselves do not help the paper's EM). N = 500, 20 runs: ARI 1.00 in 20/20, 2650 vs
+    /// 2379 (better in 16/20; 10 runs: 2610 vs 2418, oracle 2611). N = 100, 20 runs: K = 1 in every run, = SCMTL (435).
     pub const fn extended() -> Self {
         ModelSettings {
             noise_scope: NoiseScope::Task,
-            class_cov: ClassCov::Diag,
+            class_cov: ClassCov::Iso,
             hyperprior_scale: HyperpriorScale::Empirical,
             split_merge: 1,
+            tied: true,
+            empirical_mean: true,
+            paper_weights: true,
+        }
+    }
+
+    /// The model that produces the returned weights: the paper's under `paper_weights`, this
+    /// one otherwise.
+    pub fn estimation(&self) -> Self {
+        if self.paper_weights {
+            Self::paper()
+        } else {
+            *self
         }
     }
 
@@ -118,6 +164,15 @@ impl ModelSettings {
         }
         if self.split_merge > 0 {
             parts.push(format!("sm{}", self.split_merge));
+        }
+        for (on, name) in [
+            (self.tied, "tied"),
+            (self.empirical_mean, "mean"),
+            (self.paper_weights, "paper-weights"),
+        ] {
+            if on {
+                parts.push(name.into());
+            }
         }
         parts.join("·")
     }
@@ -148,7 +203,7 @@ mod tests {
         let json = serde_json::to_string(&ModelSettings::extended()).unwrap();
         assert_eq!(
             json,
-            r#"{"noise_scope":"task","class_cov":"diag","hyperprior_scale":"empirical","split_merge":1}"#
+            r#"{"noise_scope":"task","class_cov":"iso","hyperprior_scale":"empirical","split_merge":1,"tied":true,"empirical_mean":true,"paper_weights":true}"#
         );
         let back: ModelSettings = serde_json::from_str(&json).unwrap();
         assert_eq!(back, ModelSettings::extended());
@@ -157,6 +212,15 @@ mod tests {
         let iso: ModelSettings = serde_json::from_str(r#"{"class_cov":"iso"}"#).unwrap();
         assert_eq!(iso.class_cov, ClassCov::Iso);
         assert!(serde_json::from_str::<ModelSettings>(r#"{"class_cov":"Full"}"#).is_err());
+        let tied: ModelSettings = serde_json::from_str(r#"{"tied":true}"#).unwrap();
+        assert!(tied.tied && !tied.is_paper());
+        assert_eq!(
+            serde_json::to_string(&tied)
+                .unwrap()
+                .matches("\"tied\":true")
+                .count(),
+            1
+        );
     }
 
     #[test]

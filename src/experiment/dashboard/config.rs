@@ -104,8 +104,8 @@ impl RunConfig {
     }
 
     /// Checks every field against its range, filling defaults (M = 10, N = 300, seed 0;
-    /// pendulum: τ = 2, Table 2 prior, 10 policy iterations, 20 sweeps per task, docs/model.md §8;
-    /// regression: τ = 3, Table 1 prior, one fit, 100 sweeps per task, docs/model.md §7), and returns
+    /// pendulum: τ = 2, Table 2 prior, 10 policy iterations, 20 sweeps per task, model `extended`, docs/model.md §8, §10.9;
+    /// regression: τ = 3, Table 1 prior, one fit, 100 sweeps per task, the paper's model, docs/model.md §7), and returns
     /// the job settings and the seed.
     pub fn validate(&self) -> Result<(JobConfig, u64)> {
         let scenario = self.scenario.unwrap_or(Scenario::Pendulum);
@@ -148,7 +148,12 @@ impl RunConfig {
                 ),
             ));
         }
-        let model = self.model.unwrap_or_default();
+        // The pendulum's default is the extension under which MCMTL finds its task classes
+        // (docs/model.md §10.9); the regression benchmark's stays the paper's.
+        let model = self.model.unwrap_or(match scenario {
+            Scenario::Pendulum => ModelSettings::extended(),
+            Scenario::Regression => ModelSettings::paper(),
+        });
         model.validate()?;
         Ok((
             JobConfig {
@@ -211,6 +216,12 @@ mod tests {
         assert_eq!(config.tau, 2.0);
         assert_eq!(config.hyperprior.sigma0[3][3], 30.0);
         assert_eq!(config.hyperprior.sigma0[3][4], 0.0);
+        assert_eq!(config.model, ModelSettings::extended());
+        let regression = RunConfig {
+            scenario: Some(Scenario::Regression),
+            ..RunConfig::default()
+        };
+        assert!(regression.validate().unwrap().0.model.is_paper());
     }
 
     #[test]

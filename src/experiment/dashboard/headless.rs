@@ -64,8 +64,14 @@ pub fn progress_line(s: &Snapshot) -> String {
 
 /// The stdout summary of a finished run: settings, final balanced steps, K and ARI.
 pub fn summary(s: &Snapshot) -> String {
+    // The model is named unless it is the paper's, as in the snapshot's JSON.
+    let model = if s.config.model.is_paper() {
+        String::new()
+    } else {
+        format!(" · model {}", s.config.model.label())
+    };
     let mut text = format!(
-        "{} · seed {} · M {} · N {} · τ {}: {}",
+        "{}{model} · seed {} · M {} · N {} · τ {}: {}",
         s.config.scenario.name(),
         s.seed,
         s.tasks.len(),

@@ -699,25 +699,26 @@ mod tests {
 
     #[test]
     fn toggling_the_model_reruns_the_same_tasks_and_keeps_both_in_history() {
+        // The pendulum's default model is `extended`; `m` switches to the paper's and back.
         let worker = spawn(fast(2, 3), 4);
         wait_for(&worker, |s| s.state == RunState::Done);
         worker.send(Command::ToggleModel);
-        let extended = wait_for(&worker, |s| {
-            s.state == RunState::Done && s.config.model == ModelSettings::extended()
+        let paper = wait_for(&worker, |s| {
+            s.state == RunState::Done && s.config.model.is_paper()
         });
-        assert_eq!(extended.seed, 4, "same tasks and samples");
-        assert_eq!(extended.events[0].command, Command::ToggleModel);
+        assert_eq!(paper.seed, 4, "same tasks and samples");
+        assert_eq!(paper.events[0].command, Command::ToggleModel);
         assert_eq!(
-            extended.events[0].outcome,
-            "model paper → extended, restarting"
+            paper.events[0].outcome,
+            "model extended → paper, restarting"
         );
-        let models: Vec<ModelSettings> = extended.history.iter().map(|h| h.model).collect();
-        assert_eq!(models, [ModelSettings::paper(), ModelSettings::extended()]);
+        let models: Vec<ModelSettings> = paper.history.iter().map(|h| h.model).collect();
+        assert_eq!(models, [ModelSettings::extended(), ModelSettings::paper()]);
         worker.send(Command::ToggleModel);
         let back = wait_for(&worker, |s| {
             s.state == RunState::Done && s.history.len() == 3
         });
-        assert!(back.config.model.is_paper());
+        assert_eq!(back.config.model, ModelSettings::extended());
     }
 
     #[test]

@@ -46,6 +46,20 @@ impl EmSettings {
     }
 }
 
+impl EmSettings {
+    /// Appends the objective `value` of a new iteration to `trace` (which holds at least
+    /// the starting value) and reports whether the stop rule `|L_t − L_{t−1}| ≤ ε |L_{t−1}|`
+    /// holds (docs/model.md §4.3); a non-finite objective is an error.
+    fn record(&self, trace: &mut Vec<f64>, value: f64) -> Result<bool> {
+        if !value.is_finite() {
+            return Err(Error::non_finite("EM objective L(θ)"));
+        }
+        let previous = trace[trace.len() - 1];
+        trace.push(value);
+        Ok((value - previous).abs() <= self.tolerance * previous.abs())
+    }
+}
+
 /// How an EM run ended.
 #[derive(Debug, Clone, PartialEq)]
 pub struct EmReport {
@@ -99,13 +113,8 @@ pub fn fit_class(stats: &[&TaskStats], prior: &Hyperprior, em: &EmSettings) -> R
         prepared = params.prepare()?;
         tasks = e_step(stats, &prepared)?;
         let value = objective(&tasks, prior, &prepared);
-        if !value.is_finite() {
-            return Err(Error::non_finite("EM objective L(θ)"));
-        }
         iterations += 1;
-        let previous = trace[trace.len() - 1];
-        trace.push(value);
-        if (value - previous).abs() <= em.tolerance * previous.abs() {
+        if em.record(&mut trace, value)? {
             converged = true;
             break;
         }
@@ -151,13 +160,8 @@ pub fn fit_class_model(
         prepared = params.prepare()?;
         tasks = e_step_model(stats, &prepared, &noise)?;
         let value = objective_model(&tasks, prior, &prepared, &noise);
-        if !value.is_finite() {
-            return Err(Error::non_finite("EM objective L(θ)"));
-        }
         iterations += 1;
-        let previous = trace[trace.len() - 1];
-        trace.push(value);
-        if (value - previous).abs() <= em.tolerance * previous.abs() {
+        if em.record(&mut trace, value)? {
             converged = true;
             break;
         }
@@ -313,13 +317,8 @@ pub fn fit_tied_model(
         prepared = prepare_all(&params)?;
         tasks = e_step_tied(stats, labels, &prepared, &noise)?;
         let value = objective_tied(&tasks, prior, &prepared, &noise);
-        if !value.is_finite() {
-            return Err(Error::non_finite("EM objective L(θ)"));
-        }
         iterations += 1;
-        let previous = trace[trace.len() - 1];
-        trace.push(value);
-        if (value - previous).abs() <= em.tolerance * previous.abs() {
+        if em.record(&mut trace, value)? {
             converged = true;
             break;
         }

@@ -219,11 +219,7 @@ pub fn mcmtl(
     for outer in 1..=settings.n_outer {
         let fit = mcmtl_with_assignment_resolved(stats, &resolved, &assignment, &settings.em)?;
         let weights = fit.weights();
-        let residuals: Vec<f64> = stats
-            .iter()
-            .zip(&weights)
-            .map(|(s, w)| s.residual(w))
-            .collect();
+        let residuals = TaskStats::residuals(stats, &weights);
         let noise_factor = task_noise_factor(&resolved.prior, &samples, &residuals);
         let known = shared_family(&resolved.prior, &fit)?;
         let mut gibbs =
@@ -437,11 +433,7 @@ pub fn log_joint_given_weights(
         ));
     }
     let samples: Vec<f64> = stats.iter().map(|s| s.n as f64).collect();
-    let residuals: Vec<f64> = stats
-        .iter()
-        .zip(&weights)
-        .map(|(s, w)| s.residual(w))
-        .collect();
+    let residuals = TaskStats::residuals(stats, &weights);
     let noise_factor = task_noise_factor(&resolved.prior, &samples, &residuals);
     let families = Families::new(&resolved.prior);
     let known = if resolved.prior.settings().tied {

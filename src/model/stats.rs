@@ -158,6 +158,16 @@ impl TaskStats {
         }
     }
 
+    /// The residuals `q_m(ŵ_m)` of every task at its own weights (the Gibbs observations'
+    /// `q`, docs/model.md §5), in task order.
+    pub fn residuals(stats: &[TaskStats], weights: &[DVector<f64>]) -> Vec<f64> {
+        stats
+            .iter()
+            .zip(weights)
+            .map(|(s, w)| s.residual(w))
+            .collect()
+    }
+
     /// The residual `q(w) = (R − Ψw)ᵀ P⁻¹ (R − Ψw) = ρ − 2 gᵀw + wᵀ G w`, clamped at 0
     /// (it is a squared norm; round-off can push it slightly below).
     pub fn residual(&self, w: &DVector<f64>) -> f64 {

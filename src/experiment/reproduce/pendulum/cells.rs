@@ -171,11 +171,7 @@ fn partition_log_joints(
     let of = |stats: &[TaskStats], assignment: &[usize]| -> Result<(f64, f64)> {
         let fit = mcmtl_with_assignment(stats, &settings.prior, assignment, &settings.mcmtl.em)?;
         let weights = fit.weights();
-        let residuals: Vec<f64> = stats
-            .iter()
-            .zip(&weights)
-            .map(|(s, w)| s.residual(w))
-            .collect();
+        let residuals = TaskStats::residuals(stats, &weights);
         let total_q = residuals.iter().sum();
         let samples = stats.iter().map(|s| s.n as f64).collect();
         let state = GibbsState::new(&settings.prior, weights, samples, residuals, assignment)?;
@@ -214,11 +210,7 @@ fn model_partition_log_joints(
     let one = vec![0; stats.len()];
     let singletons: Vec<usize> = (0..stats.len()).collect();
     let one_fit = crate::inference::mcmtl_with_assignment_resolved(stats, &resolved, &one, em)?;
-    let residual_one_class = stats
-        .iter()
-        .zip(one_fit.weights())
-        .map(|(s, w)| s.residual(&w))
-        .sum();
+    let residual_one_class = TaskStats::residuals(stats, &one_fit.weights()).iter().sum();
     Ok(PartitionLogJoint {
         one_class: partition_log_joint(stats, &resolved, &one, em, tau)?,
         true_classes: partition_log_joint(stats, &resolved, truth, em, tau)?,

@@ -2,10 +2,11 @@
 //! (Neal 2000, Algorithm 3; docs/model.md §10): the sampler of the extension models, with
 //! the split–merge moves of [`crate::inference::split_merge`].
 //!
-//! Simpler than the paper's optimised [`crate::inference::GibbsState`] (no stamps or
-//! caches): a step removes the task from its class, weighs every class by one predictive
-//! and puts the task back. With the diagonal / isotropic families a predictive is O(d), so
-//! a step is O(K·d); with the full family it is O(K·d²).
+//! Simpler than the paper's optimised [`crate::inference::GibbsState`] (no stamps): a step
+//! removes the task from its class, weighs every class by one predictive and puts the task
+//! back. Each task's observations are prepared once by [`ComponentFamily::observe`] (the
+//! tied family whitens them, docs/model.md §10.6). With the diagonal, isotropic and tied
+//! families a predictive is O(d), so a step is O(K·d); with the full family it is O(K·d²).
 
 use rand::Rng;
 
@@ -19,7 +20,7 @@ use crate::model::{ComponentFamily, TaskObs};
 #[derive(Debug, Clone)]
 pub struct FamilyGibbs<'f, F: ComponentFamily> {
     pub(crate) family: &'f F,
-    pub(crate) obs: Vec<TaskObs>,
+    pub(crate) obs: Vec<F::Obs>,
     /// `ln p(obs_m | ψ0)`, the new-class predictive, fixed while the observations are.
     ln_new: Vec<f64>,
     /// Internal class label of each task.
@@ -36,6 +37,7 @@ impl<'f, F: ComponentFamily> FamilyGibbs<'f, F> {
                 format!("{} labels for {} tasks", assignment.len(), obs.len()),
             ));
         }
+        let obs: Vec<F::Obs> = obs.iter().map(|o| family.observe(o)).collect();
         let empty = family.empty();
         let ln_new = obs
             .iter()

@@ -12,7 +12,7 @@ use nalgebra::{DMatrix, DVector};
 use std::f64::consts::PI;
 
 use crate::error::{Error, Result};
-use crate::math::ln_gamma;
+use crate::math::{ln_gamma, squared_distance};
 use crate::model::settings::{ClassCov, ModelSettings, NoiseScope};
 use crate::model::{ClassParams, ClassSums, Hyperprior, PreparedClass};
 
@@ -231,6 +231,10 @@ fn ln_inv_gamma(x: f64, a: f64, b: f64) -> f64 {
 /// The noise part of an evidence: `ln Γ(α + n/2) − ln Γ(α) + α ln β − (α + n/2) ln(β + q/2)`,
 /// exactly 0 for `n = q = 0`.
 fn ln_noise_evidence(shape: f64, rate: f64, n: f64, q: f64) -> f64 {
+    if n == 0.0 && q == 0.0 {
+        // Under task noise the class sees no noise data: the factor is exactly 0.
+        return 0.0;
+    }
     let shape_post = shape + n / 2.0;
     ln_gamma(shape_post) - ln_gamma(shape) + shape * rate.ln() - shape_post * (rate + q / 2.0).ln()
 }
@@ -254,16 +258,21 @@ pub struct TaskObs {
 pub trait ComponentFamily {
     /// The sums (and any cached posterior) of one class.
     type Component: Clone + std::fmt::Debug;
+    /// A task's observations in the form the family computes with, prepared once per
+    /// sampler (the tied family keeps them whitened).
+    type Obs: Clone + std::fmt::Debug;
+    /// Prepares a task's observations.
+    fn observe(&self, obs: &TaskObs) -> Self::Obs;
     /// A class with no tasks.
     fn empty(&self) -> Self::Component;
     /// Adds a task's observations.
-    fn add(&self, class: &mut Self::Component, obs: &TaskObs) -> Result<()>;
+    fn add(&self, class: &mut Self::Component, obs: &Self::Obs) -> Result<()>;
     /// Removes a task added with the same observations.
-    fn remove(&self, class: &mut Self::Component, obs: &TaskObs) -> Result<()>;
+    fn remove(&self, class: &mut Self::Component, obs: &Self::Obs) -> Result<()>;
     /// The number of tasks in the class.
     fn count(&self, class: &Self::Component) -> usize;
     /// `ln p(obs | tasks of the class)`, the predictive of one more task.
-    fn ln_predictive(&self, class: &Self::Component, obs: &TaskObs) -> f64;
+    fn ln_predictive(&self, class: &Self::Component, obs: &Self::Obs) -> f64;
     /// `ln p(tasks of the class | prior)`, the evidence of the class (0 when empty).
     fn ln_evidence(&self, class: &Self::Component) -> f64;
 }
@@ -272,7 +281,7 @@ pub trait ComponentFamily {
 pub fn set_evidence<F: ComponentFamily>(family: &F, obs: &[TaskObs]) -> Result<f64> {
     let mut class = family.empty();
     for o in obs {
-        family.add(&mut class, o)?;
+        family.add(&mut class, &family.observe(o))?;
     }
     Ok(family.ln_evidence(&class))
 }
@@ -313,6 +322,11 @@ impl FullFamily<'_> {
 
 impl ComponentFamily for FullFamily<'_> {
     type Component = FullComponent;
+    type Obs = TaskObs;
+
+    fn observe(&self, obs: &TaskObs) -> TaskObs {
+        obs.clone()
+    }
 
     fn empty(&self) -> FullComponent {
         FullComponent {
@@ -395,6 +409,11 @@ impl VarianceFamily {
 
 impl ComponentFamily for VarianceFamily {
     type Component = VarianceSums;
+    type Obs = TaskObs;
+
+    fn observe(&self, obs: &TaskObs) -> TaskObs {
+        obs.clone()
+    }
 
     fn empty(&self) -> VarianceSums {
         let d = self.mean.len();
@@ -530,7 +549,18 @@ pub struct KnownCovFamily {
     noise_rate: f64,
 }
 
-/// Running sums of one class of a [`KnownCovFamily`]: K, `Σz`, `Σ‖z‖²`, `Σn`, `Σq`.
+/// A task's observations for a [`KnownCovFamily`]: `z = L⁻¹ŵ`, `‖z‖²`, n and q.
+#[derive(Debug, Clone, PartialEq)]
+pub struct WhitenedObs {
+    z: DVector<f64>,
+    z2: f64,
+    n: f64,
+    q: f64,
+}
+
+/// Running sums of one class of a [`KnownCovFamily`]: K, `Σz`, `Σ‖z‖²`, `Σn`, `Σq`, and
+/// what its predictive needs of them, refreshed on every change: the whitened posterior
+/// mean `μ'`, `k' = k0 + K` and the predictive's normaliser.
 #[derive(Debug, Clone, PartialEq)]
 pub struct KnownCovSums {
     count: usize,
@@ -538,6 +568,9 @@ pub struct KnownCovSums {
     sum_z2: f64,
     sum_n: f64,
     sum_q: f64,
+    mean: DVector<f64>,
+    strength: f64,
+    ln_norm: f64,
 }
 
 impl KnownCovFamily {
@@ -567,37 +600,60 @@ impl KnownCovFamily {
             .unwrap_or_else(|| DVector::from_element(w.len(), f64::NAN))
     }
 
-    /// The posterior mean of the class (whitened) and `k' = k0 + K`.
-    fn posterior_mean(&self, class: &KnownCovSums) -> (DVector<f64>, f64) {
+    /// Recomputes the class's posterior mean (whitened), `k' = k0 + K` and the predictive's
+    /// normaliser `−(d/2) ln(2π(1 + 1/k')) − ½ ln|Σ|` from its sums.
+    fn refresh(&self, class: &mut KnownCovSums) {
+        let df = self.mean0.len() as f64;
         let k = self.strength + class.count as f64;
-        ((&self.mean0 * self.strength + &class.sum_z) / k, k)
+        for ((mean, &mean0), &sum) in class.mean.iter_mut().zip(&self.mean0).zip(&class.sum_z) {
+            *mean = (mean0 * self.strength + sum) / k;
+        }
+        class.strength = k;
+        let inflate = 1.0 + 1.0 / k;
+        class.ln_norm = -0.5 * df * (2.0 * PI * inflate).ln() - 0.5 * self.ln_det;
     }
 }
 
 impl ComponentFamily for KnownCovFamily {
     type Component = KnownCovSums;
+    type Obs = WhitenedObs;
+
+    fn observe(&self, obs: &TaskObs) -> WhitenedObs {
+        let z = self.whiten(&obs.w);
+        WhitenedObs {
+            z2: z.norm_squared(),
+            z,
+            n: obs.n,
+            q: obs.q,
+        }
+    }
 
     fn empty(&self) -> KnownCovSums {
-        KnownCovSums {
+        let mut class = KnownCovSums {
             count: 0,
             sum_z: DVector::zeros(self.mean0.len()),
             sum_z2: 0.0,
             sum_n: 0.0,
             sum_q: 0.0,
-        }
+            mean: DVector::zeros(self.mean0.len()),
+            strength: 0.0,
+            ln_norm: 0.0,
+        };
+        self.refresh(&mut class);
+        class
     }
 
-    fn add(&self, class: &mut KnownCovSums, obs: &TaskObs) -> Result<()> {
-        let z = self.whiten(&obs.w);
+    fn add(&self, class: &mut KnownCovSums, obs: &WhitenedObs) -> Result<()> {
         class.count += 1;
-        class.sum_z2 += z.norm_squared();
-        class.sum_z += z;
+        class.sum_z2 += obs.z2;
+        class.sum_z += &obs.z;
         class.sum_n += obs.n;
         class.sum_q += obs.q;
+        self.refresh(class);
         Ok(())
     }
 
-    fn remove(&self, class: &mut KnownCovSums, obs: &TaskObs) -> Result<()> {
+    fn remove(&self, class: &mut KnownCovSums, obs: &WhitenedObs) -> Result<()> {
         if class.count == 0 {
             return Err(Error::invalid(
                 "class",
@@ -609,11 +665,11 @@ impl ComponentFamily for KnownCovFamily {
             *class = self.empty();
             return Ok(());
         }
-        let z = self.whiten(&obs.w);
-        class.sum_z2 -= z.norm_squared();
-        class.sum_z -= z;
+        class.sum_z2 -= obs.z2;
+        class.sum_z -= &obs.z;
         class.sum_n -= obs.n;
         class.sum_q -= obs.q;
+        self.refresh(class);
         Ok(())
     }
 
@@ -625,15 +681,12 @@ impl ComponentFamily for KnownCovFamily {
     ///
     /// `N(ŵ; μ'_c, Σ(1 + 1/k'))` with `μ'_c = (k0 μ0 + Σŵ)/k'`, `k' = k0 + K`, plus the noise
     /// part `ln Γ(α' + n/2) − ln Γ(α') + α' ln β' − (α' + n/2) ln(β' + q/2)`.
-    fn ln_predictive(&self, class: &KnownCovSums, obs: &TaskObs) -> f64 {
-        let df = self.mean0.len() as f64;
-        let (mu, k) = self.posterior_mean(class);
-        let inflate = 1.0 + 1.0 / k;
-        let dist = (self.whiten(&obs.w) - mu).norm_squared();
+    fn ln_predictive(&self, class: &KnownCovSums, obs: &WhitenedObs) -> f64 {
+        let inflate = 1.0 + 1.0 / class.strength;
+        let dist = squared_distance(obs.z.as_slice(), class.mean.as_slice());
         let alpha = self.noise_shape + class.sum_n / 2.0;
         let beta = self.noise_rate + class.sum_q / 2.0;
-        -0.5 * df * (2.0 * PI * inflate).ln() - 0.5 * self.ln_det - dist / (2.0 * inflate)
-            + ln_noise_evidence(alpha, beta, obs.n, obs.q)
+        class.ln_norm - dist / (2.0 * inflate) + ln_noise_evidence(alpha, beta, obs.n, obs.q)
     }
 
     /// # Formula
@@ -647,7 +700,7 @@ impl ComponentFamily for KnownCovFamily {
         }
         let df = self.mean0.len() as f64;
         let count = class.count as f64;
-        let (mu, k) = self.posterior_mean(class);
+        let (mu, k) = (&class.mean, class.strength);
         let scatter =
             class.sum_z2 + self.strength * self.mean0.norm_squared() - k * mu.norm_squared();
         -count * df / 2.0 * (2.0 * PI).ln() - count / 2.0 * self.ln_det
@@ -704,6 +757,7 @@ mod tests {
         for _ in 0..5 {
             let x = random_obs(d, &mut rng);
             let before = family.ln_evidence(&class);
+            let x = family.observe(&x);
             let pred = family.ln_predictive(&class, &x);
             family.add(&mut class, &x).unwrap();
             let after = family.ln_evidence(&class);

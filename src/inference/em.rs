@@ -180,6 +180,15 @@ pub fn fit_class_model(
     })
 }
 
+/// `tr(G Σ_w) = Σ_ij G_ij (Σ_w)_ij` for symmetric `G` and `Σ_w`, summed in storage order
+/// (the order of nalgebra's `component_mul(..).sum()`, so the same bits) without a d×d
+/// temporary.
+fn trace_of_product(gram: &DMatrix<f64>, cov: &DMatrix<f64>) -> f64 {
+    gram.iter()
+        .zip(cov.iter())
+        .fold(0.0, |acc, (g, c)| acc + g * c)
+}
+
 /// E-step with one noise variance per task (`noise[m]` is σ²_m; docs/model.md §10.1).
 pub fn e_step_model(
     stats: &[&TaskStats],
@@ -227,7 +236,7 @@ pub fn m_step_model(
         let dev = &t.mean - &mean;
         scatter += &t.cov;
         scatter.ger(1.0, &dev, &dev, 1.0);
-        expected_residual.push(s.residual(&t.mean) + s.gram.component_mul(&t.cov).sum());
+        expected_residual.push(s.residual(&t.mean) + trace_of_product(&s.gram, &t.cov));
     }
     let variance = prior.variance();
     let cov = match prior.settings().class_cov {
@@ -407,7 +416,7 @@ pub fn m_step_tied(
         let dev = &t.mean - &means[c];
         scatter += &t.cov;
         scatter.ger(1.0, &dev, &dev, 1.0);
-        expected_residual.push(s.residual(&t.mean) + s.gram.component_mul(&t.cov).sum());
+        expected_residual.push(s.residual(&t.mean) + trace_of_product(&s.gram, &t.cov));
     }
     let variance = prior.variance();
     let kc = k as f64;
@@ -587,7 +596,7 @@ pub fn m_step(stats: &[&TaskStats], tasks: &[TaskPosterior], prior: &Hyperprior)
         let dev = &t.mean - &mean;
         scatter += &t.cov;
         scatter.ger(1.0, &dev, &dev, 1.0);
-        expected_residual += s.residual(&t.mean) + s.gram.component_mul(&t.cov).sum();
+        expected_residual += s.residual(&t.mean) + trace_of_product(&s.gram, &t.cov);
         samples += s.n as f64;
     }
     ClassParams {

@@ -1,5 +1,11 @@
 //! A Cholesky factor of a symmetric positive-definite matrix, used for every solve and
 //! log-determinant in bmtl (docs/model.md §3: "factor once, solve from the factor").
+//!
+//! The factorisation, the vector solve and the inverse run on plain column-major slices in
+//! exactly nalgebra's order of floating-point operations (`Cholesky::new`, `solve`,
+//! `inverse`), so their results are bit-identical to nalgebra's, without its per-column view
+//! and dispatch overhead, and the inverse skips the known zeros of `L⁻¹`'s upper triangle
+//! (docs/model.md §3.1).
 
 use nalgebra::{Cholesky, DMatrix, DVector, Dyn, SymmetricEigen};
 
@@ -23,9 +29,12 @@ impl SpdFactor {
         if a.iter().any(|v| !v.is_finite()) {
             return Err(Error::non_finite(what));
         }
-        Cholesky::new(a)
-            .map(Self::from_cholesky)
-            .ok_or_else(|| Error::not_spd(what))
+        let mut a = a;
+        let d = a.nrows();
+        if !factor_in_place(a.as_mut_slice(), d) {
+            return Err(Error::not_spd(what));
+        }
+        Ok(Self::from_cholesky(Cholesky::pack_dirty(a)))
     }
 
     fn from_cholesky(chol: Cholesky<f64, Dyn>) -> Self {
@@ -50,12 +59,24 @@ impl SpdFactor {
 
     /// `A⁻¹ b`, by two triangular solves: O(d²).
     pub fn solve(&self, b: &DVector<f64>) -> DVector<f64> {
-        self.chol.solve(b)
+        let mut x = b.clone();
+        let l = self.chol.l_dirty().as_slice();
+        let d = x.len();
+        forward_in_place(l, d, x.as_mut_slice(), 0);
+        backward_in_place(l, d, x.as_mut_slice());
+        x
     }
 
     /// `A⁻¹ B` for a matrix right-hand side.
     pub fn solve_mat(&self, b: &DMatrix<f64>) -> DMatrix<f64> {
-        self.chol.solve(b)
+        let mut x = b.clone();
+        let l = self.chol.l_dirty().as_slice();
+        let d = self.dim();
+        for column in x.as_mut_slice().chunks_exact_mut(d.max(1)) {
+            forward_in_place(l, d, column, 0);
+            backward_in_place(l, d, column);
+        }
+        x
     }
 
     /// `bᵀ A⁻¹ b = ‖L⁻¹ b‖²`, by one triangular solve: O(d²).
@@ -95,9 +116,43 @@ impl SpdFactor {
         self.ln_det
     }
 
-    /// `A⁻¹` — only for reporting a covariance; never used to solve.
+    /// `A⁻¹`, symmetrised — for a covariance that is needed as a matrix (a task posterior's
+    /// `Σ_w`, the class's `Σ⁻¹`); never used to solve.
+    ///
+    /// Column j solves `L Lᵀ x = e_j` with nalgebra's operations (docs/model.md §3.1), for
+    /// [`LANES`] columns at a time: the columns' operation sequences are independent, so
+    /// interleaving them hides the latency of each sequence's divisions and dot-product
+    /// reductions without changing a bit. The forward pass of a block starts at its first
+    /// column's row, since `(L⁻¹ e_j)_i = 0` for i < j.
     pub fn inverse(&self) -> DMatrix<f64> {
-        symmetrize(self.chol.inverse())
+        let d = self.dim();
+        let l = self.chol.l_dirty().as_slice();
+        let mut inv = DMatrix::<f64>::zeros(d, d);
+        let mut x = vec![[0.0; LANES]; d];
+        for first in (0..d).step_by(LANES) {
+            let width = LANES.min(d - first);
+            for (k, row) in x.iter_mut().enumerate() {
+                *row = std::array::from_fn(|c| f64::from(u8::from(c < width && k == first + c)));
+            }
+            forward_lanes(l, d, &mut x, first);
+            backward_lanes(l, d, &mut x);
+            let data = inv.as_mut_slice();
+            for c in 0..width {
+                let column = &mut data[(first + c) * d..(first + c + 1) * d];
+                for (v, row) in column.iter_mut().zip(&x) {
+                    *v = row[c];
+                }
+            }
+        }
+        let data = inv.as_mut_slice();
+        for j in 0..d {
+            for i in j + 1..d {
+                let v = (data[i + j * d] + data[j + i * d]) * 0.5;
+                data[i + j * d] = v;
+                data[j + i * d] = v;
+            }
+        }
+        inv
     }
 
     /// The reconstructed matrix `L Lᵀ`.
@@ -121,6 +176,133 @@ impl SpdFactor {
         *self = Self::from_cholesky(updated);
         Ok(())
     }
+}
+
+/// Cholesky factorisation `A = L Lᵀ` in place on the column-major d×d `a` (lower triangle
+/// read and overwritten, upper left as is), in the order of nalgebra's `Cholesky::new`:
+/// column j gets `a[j.., j] += (−L_jk) L[j.., k]` for k < j, then `L_jj = √a_jj` and the
+/// rest of the column is divided by it. False when a pivot is not positive.
+fn factor_in_place(a: &mut [f64], d: usize) -> bool {
+    for j in 0..d {
+        let (done, rest) = a.split_at_mut(j * d);
+        let column = &mut rest[j..d];
+        for k in 0..j {
+            let previous = &done[k * d + j..k * d + d];
+            let factor = -previous[0];
+            for (y, x) in column.iter_mut().zip(previous) {
+                *y += factor * x;
+            }
+        }
+        let diag = column[0];
+        // nalgebra refuses a zero pivot and takes `try_sqrt` of the rest: only > 0 passes.
+        if diag.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) {
+            return false;
+        }
+        let root = diag.sqrt();
+        column[0] = root;
+        for v in &mut column[1..] {
+            *v /= root;
+        }
+    }
+    true
+}
+
+/// Solves `L y = b` in place from row `start` on (rows above it must be zero in `b` and
+/// stay zero), column-oriented as nalgebra's `solve_lower_triangular`.
+fn forward_in_place(l: &[f64], d: usize, b: &mut [f64], start: usize) {
+    for i in start..d {
+        let coeff = b[i] / l[i + i * d];
+        b[i] = coeff;
+        let below = &l[i * d + i + 1..i * d + d];
+        for (y, x) in b[i + 1..].iter_mut().zip(below) {
+            *y += -coeff * x;
+        }
+    }
+}
+
+/// Solves `Lᵀ x = y` in place, by dot products as nalgebra's `ad_solve_lower_triangular`.
+fn backward_in_place(l: &[f64], d: usize, b: &mut [f64]) {
+    for i in (0..d).rev() {
+        let dot = dot_unrolled(&l[i * d + i + 1..i * d + d], &b[i + 1..]);
+        b[i] = (b[i] - dot) / l[i + i * d];
+    }
+}
+
+/// Right-hand sides solved side by side by [`SpdFactor::inverse`].
+const LANES: usize = 4;
+
+/// [`forward_in_place`] for [`LANES`] right-hand sides at once, `x[k][c]` = row k of
+/// column c; each lane sees exactly the operations of [`forward_in_place`].
+fn forward_lanes(l: &[f64], d: usize, x: &mut [[f64; LANES]], start: usize) {
+    for i in start..d {
+        let diag = l[i + i * d];
+        let coeff: [f64; LANES] = std::array::from_fn(|c| x[i][c] / diag);
+        x[i] = coeff;
+        let below = &l[i * d + i + 1..i * d + d];
+        for (row, &lk) in x[i + 1..].iter_mut().zip(below) {
+            for c in 0..LANES {
+                row[c] += -coeff[c] * lk;
+            }
+        }
+    }
+}
+
+/// [`backward_in_place`] for [`LANES`] right-hand sides at once; each lane's dot product has
+/// the accumulators and reduction order of [`dot_unrolled`].
+fn backward_lanes(l: &[f64], d: usize, x: &mut [[f64; LANES]]) {
+    for i in (0..d).rev() {
+        let column = &l[i * d + i + 1..i * d + d];
+        let (head, rest) = x.split_at_mut(i + 1);
+        let mut acc = [[0.0_f64; LANES]; 8];
+        let mut l_chunks = column.chunks_exact(8);
+        let mut x_chunks = rest.chunks_exact(8);
+        for (a, b) in (&mut l_chunks).zip(&mut x_chunks) {
+            for r in 0..8 {
+                for c in 0..LANES {
+                    acc[r][c] += a[r] * b[r][c];
+                }
+            }
+        }
+        let mut res = [0.0_f64; LANES];
+        for c in 0..LANES {
+            res[c] += acc[0][c] + acc[4][c];
+            res[c] += acc[1][c] + acc[5][c];
+            res[c] += acc[2][c] + acc[6][c];
+            res[c] += acc[3][c] + acc[7][c];
+        }
+        for (a, b) in l_chunks.remainder().iter().zip(x_chunks.remainder()) {
+            for c in 0..LANES {
+                res[c] += a * b[c];
+            }
+        }
+        let diag = l[i + i * d];
+        let xi = &mut head[i];
+        for c in 0..LANES {
+            xi[c] = (xi[c] - res[c]) / diag;
+        }
+    }
+}
+
+/// `xᵀy` with nalgebra's eight accumulators (`dotx`) and its order of reduction, so the
+/// sum is bit-identical to `DVector::dot`.
+fn dot_unrolled(x: &[f64], y: &[f64]) -> f64 {
+    let mut acc = [0.0_f64; 8];
+    let mut x_chunks = x.chunks_exact(8);
+    let mut y_chunks = y.chunks_exact(8);
+    for (a, b) in (&mut x_chunks).zip(&mut y_chunks) {
+        for r in 0..8 {
+            acc[r] += a[r] * b[r];
+        }
+    }
+    let mut res = 0.0;
+    res += acc[0] + acc[4];
+    res += acc[1] + acc[5];
+    res += acc[2] + acc[6];
+    res += acc[3] + acc[7];
+    for (a, b) in x_chunks.remainder().iter().zip(y_chunks.remainder()) {
+        res += a * b;
+    }
+    res
 }
 
 /// `(A + Aᵀ)/2`: removes the round-off asymmetry of covariance updates.
@@ -177,6 +359,34 @@ mod tests {
             (f.mahalanobis_sq(b.as_slice(), c.as_slice(), &mut scratch) - direct).abs() < 1e-10
         );
         assert!((f.inverse() * &a - DMatrix::identity(5, 5)).norm() < 1e-10);
+    }
+
+    /// A random SPD matrix with a wide spread of eigenvalues, so rounding differs by order.
+    fn random_spd(d: usize, seed: u64) -> DMatrix<f64> {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        let b = DMatrix::from_fn(d, d + 3, |_, _| rng.random_range(-1.0..1.0));
+        &b * b.transpose() + DMatrix::identity(d, d) * 1e-3
+    }
+
+    #[test]
+    fn factor_solve_and_inverse_are_bit_identical_to_nalgebra() {
+        for d in [1, 2, 3, 7, 8, 9, 16, 17, 30, 33] {
+            let a = random_spd(d, d as u64);
+            let ours = SpdFactor::new(a.clone(), "A").unwrap();
+            let theirs = Cholesky::new(a.clone()).unwrap();
+            assert_eq!(ours.chol.l_dirty(), theirs.l_dirty(), "factor, d = {d}");
+            let b = DVector::from_fn(d, |i, _| (i as f64 * 0.37).sin());
+            assert_eq!(ours.solve(&b), theirs.solve(&b), "solve, d = {d}");
+            let m = DMatrix::from_fn(d, 3, |i, j| (i as f64 - j as f64 * 0.5).cos());
+            assert_eq!(ours.solve_mat(&m), theirs.solve(&m), "solve_mat, d = {d}");
+            assert_eq!(
+                ours.inverse(),
+                symmetrize(theirs.inverse()),
+                "inverse, d = {d}"
+            );
+            assert!((&ours.inverse() * &a - DMatrix::identity(d, d)).amax() < 1e-6);
+        }
     }
 
     #[test]

@@ -1,7 +1,9 @@
-//! `bmtl-tui reproduce regression|pendulum`: the clap flags of the two runners, mapped to the
-//! library's raw configurations ([`RegressionConfig`], [`PendulumConfig`]); field names in
-//! the library's errors are mapped back to flag names (`grid_n` → `--grid-n`). The tables go
-//! to stdout, the files to `--out`, a progress bar to stderr when it is a terminal.
+//! `bmtl-tui reproduce regression|pendulum|merge`: the clap flags of the two runners, mapped
+//! to the library's raw configurations ([`RegressionConfig`], [`PendulumConfig`]); field
+//! names in the library's errors are mapped back to flag names (`grid_n` → `--grid-n`). The
+//! tables go to stdout, the files to `--out`, a progress bar to stderr when it is a terminal.
+//! `merge` reads the `results.json` of pendulum shards (`--shard I/N`) and writes the report
+//! of the single run they add up to.
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -12,7 +14,7 @@ use bmtl::error::InvalidSetting;
 use bmtl::experiment::paper;
 use bmtl::experiment::reproduce::pendulum::{self, Figure, PendulumConfig};
 use bmtl::experiment::reproduce::regression::{self, Experiment, RegressionConfig};
-use bmtl::experiment::reproduce::{ProgressBar, Report};
+use bmtl::experiment::reproduce::{ProgressBar, Report, Shard};
 use clap::{Args, Subcommand, ValueEnum};
 
 /// The experiments of `bmtl-tui reproduce`.
@@ -22,6 +24,27 @@ pub enum Reproduce {
     Regression(RegressionArgs),
     /// Inverted pendulum, paper Fig. 5b/5c (docs/model.md §8).
     Pendulum(PendulumArgs),
+    /// Merge the results.json of `reproduce pendulum --shard I/N` runs into one report.
+    Merge(MergeArgs),
+}
+
+/// Flags of `bmtl-tui reproduce merge`.
+#[derive(Debug, Clone, Args)]
+pub struct MergeArgs {
+    /// The `--out` directories of the shards, each holding a results.json.
+    #[arg(required = true, value_name = "DIR")]
+    pub dirs: Vec<PathBuf>,
+    /// Directory for the merged results.json, CSV files and results.md.
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+}
+
+/// Parses `--shard I/N`.
+fn parse_shard(text: &str) -> Result<Shard, String> {
+    Shard::parse(text).map_err(|e| match e {
+        Error::Invalid(InvalidSetting { problem, .. }) => problem,
+        other => other.to_string(),
+    })
 }
 
 /// Which regression experiments to run.
@@ -130,6 +153,10 @@ pub struct PendulumArgs {
     /// Task classes JSON [default: the paper's two classes, assets/pendulum-classes.json].
     #[arg(long, value_name = "FILE")]
     pub task_classes: Option<PathBuf>,
+    /// Run only shard I of N (1 ≤ I ≤ N ≤ runs): a contiguous block of the runs, for
+    /// `reproduce merge`.
+    #[arg(long, value_name = "I/N", value_parser = parse_shard)]
+    pub shard: Option<Shard>,
     #[command(flatten)]
     pub model: ModelArgs,
 }
@@ -157,6 +184,7 @@ const PENDULUM_FLAGS: &[(&str, &str)] = &[
     ("iterations", "--iterations"),
     ("threads", "--threads"),
     ("task_classes", "--task-classes"),
+    ("shard", "--shard"),
     ("model.split_merge", "--split-merge"),
 ];
 
@@ -205,6 +233,7 @@ impl PendulumArgs {
             quick: self.quick,
             task_classes: self.task_classes.clone(),
             model: self.model.settings(),
+            shard: self.shard,
         }
     }
 }
@@ -232,7 +261,30 @@ pub fn run(command: &Reproduce) -> Result<(), Error> {
             let report = pendulum::run(&settings, |done, total| bar.update(done, total))?;
             publish(&report, args.out.as_deref())
         }
+        Reproduce::Merge(args) => {
+            let parts = args
+                .dirs
+                .iter()
+                .map(|dir| read_shard(dir))
+                .collect::<Result<Vec<_>, Error>>()?;
+            publish(&pendulum::merge(parts)?, args.out.as_deref())
+        }
     }
+}
+
+/// Reads `dir/results.json` of a pendulum shard; a missing or malformed file is bad input
+/// naming the path.
+fn read_shard(dir: &Path) -> Result<pendulum::PendulumReport, Error> {
+    let path = dir.join("results.json");
+    let field = path.display().to_string();
+    let text = std::fs::read_to_string(&path)
+        .map_err(|e| Error::invalid(field.clone(), format!("cannot read: {e}")))?;
+    serde_json::from_str(&text).map_err(|e| {
+        Error::invalid(
+            field,
+            format!("not the results.json of a pendulum shard: {e}"),
+        )
+    })
 }
 
 /// Prints the Markdown tables on stdout, then writes the files into `out`.
@@ -291,6 +343,7 @@ mod tests {
                 .validate()
                 .map(|_| ())
                 .map_err(|e| flag_names(e, PENDULUM_FLAGS)),
+            Reproduce::Merge(_) => panic!("merge has no configuration"),
         }
         .unwrap_err()
     }
@@ -309,6 +362,7 @@ mod tests {
             ("pendulum --samples 100", "--samples:"),
             ("pendulum --task-counts 0", "--task-counts:"),
             ("pendulum --iterations 0", "--iterations:"),
+            ("pendulum --runs 2 --shard 3/3", "--shard:"),
             (
                 "pendulum --task-classes /nonexistent/c.json",
                 "--task-classes:",
@@ -339,6 +393,7 @@ mod tests {
             .map(|line| match parse(line) {
                 Reproduce::Regression(args) => args.config().seed,
                 Reproduce::Pendulum(args) => args.config().seed,
+                Reproduce::Merge(_) => panic!("not a runner"),
             })
             .collect();
         assert_eq!(seeds, [2010, 2010]);
@@ -358,5 +413,14 @@ mod tests {
         };
         let config = args.config();
         assert_eq!((config.figure, config.tasks), (Figure::Fig5c, Some(4)));
+        let Reproduce::Pendulum(args) = parse("pendulum --shard 2/5") else {
+            panic!("not pendulum")
+        };
+        assert_eq!(args.shard, Some(Shard { index: 2, count: 5 }));
+        let Reproduce::Merge(args) = parse("merge a b --out c") else {
+            panic!("not merge")
+        };
+        assert_eq!(args.dirs, [PathBuf::from("a"), PathBuf::from("b")]);
+        assert!(TestCli::try_parse_from(["test", "pendulum", "--shard", "0/2"]).is_err());
     }
 }

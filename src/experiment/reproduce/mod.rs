@@ -7,14 +7,19 @@
 //! Both reports print the same way (Markdown) and write the same files: `results.json`
 //! (configuration, seed and every run), CSV tables and `results.md`, each atomically.
 //! The progress bar of both runners is [`ProgressBar`].
+//!
+//! Runs are independent and seeded by their index, so a [`Shard`] (`--shard I/N`) computes
+//! exactly its block of runs and [`pendulum::merge`] reassembles the blocks into the report
+//! of a single run (docs/model.md §9).
 
 pub mod pendulum;
 pub mod regression;
 
 use std::io::IsTerminal;
+use std::ops::Range;
 use std::path::Path;
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::benchmark::MeanSe;
 use crate::error::{Error, Result};
@@ -40,6 +45,51 @@ pub trait Report: Serialize {
             write_atomic(&dir.join(name), &text)?;
         }
         write_atomic(&dir.join("results.md"), &self.markdown())
+    }
+}
+
+/// Shard `index` of `count` (1-based): the contiguous block of runs
+/// `⌊(index−1)·R/count⌋ .. ⌊index·R/count⌋` of R runs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Shard {
+    /// Which shard, `1..=count`.
+    pub index: usize,
+    /// How many shards the runs are split into, `1..=R`.
+    pub count: usize,
+}
+
+impl Shard {
+    /// Parses `I/N`; errors name the field `shard`.
+    pub fn parse(text: &str) -> Result<Shard> {
+        let bad = || Error::invalid("shard", format!("{text:?} must be I/N with 1 ≤ I ≤ N"));
+        let (index, count) = text.split_once('/').ok_or_else(bad)?;
+        let shard = Shard {
+            index: index.trim().parse().map_err(|_| bad())?,
+            count: count.trim().parse().map_err(|_| bad())?,
+        };
+        if shard.index == 0 || shard.index > shard.count {
+            return Err(bad());
+        }
+        Ok(shard)
+    }
+
+    /// Checks that every shard of `count` gets at least one of `runs` runs.
+    pub fn validate(self, runs: usize) -> Result<Shard> {
+        if self.index == 0 || self.index > self.count || self.count > runs {
+            return Err(Error::invalid(
+                "shard",
+                format!(
+                    "{}/{} must satisfy 1 ≤ I ≤ N ≤ runs = {runs}",
+                    self.index, self.count
+                ),
+            ));
+        }
+        Ok(self)
+    }
+
+    /// The runs of this shard out of `total`.
+    pub fn runs(self, total: usize) -> Range<usize> {
+        (self.index - 1) * total / self.count..self.index * total / self.count
     }
 }
 
@@ -165,6 +215,21 @@ mod tests {
         let two = MeanSe::of(&[1.0, 3.0]);
         assert_eq!(format_mean_se(&two, 2, 1.0), "2.00 ± 1.00");
         assert_eq!(csv_number(two.mean), "2");
+    }
+
+    #[test]
+    fn shards_split_the_runs_into_contiguous_blocks() {
+        let blocks: Vec<Range<usize>> = (1..=3)
+            .map(|i| Shard { index: i, count: 3 }.runs(10))
+            .collect();
+        assert_eq!(blocks, [0..3, 3..6, 6..10]);
+        assert_eq!(Shard::parse("2/3").unwrap(), Shard { index: 2, count: 3 });
+        for bad in ["0/3", "4/3", "3", "a/b", "1/0"] {
+            let err = Shard::parse(bad).unwrap_err().to_string();
+            assert!(err.starts_with("shard:"), "{bad}: {err}");
+        }
+        assert!(Shard { index: 1, count: 5 }.validate(4).is_err());
+        assert!(Shard { index: 4, count: 4 }.validate(4).is_ok());
     }
 
     #[test]

@@ -6,7 +6,8 @@
 //! (parallel over runs, [`run_one`] each) → [`PendulumReport`].
 //!
 //! Every run is a pure function of the settings and its seed (derived from the master seed
-//! and the run index), so the results do not depend on the thread count.
+//! and the run index), so the results do not depend on the thread count, and a [`Shard`]
+//! of the runs, merged with the other shards by [`merge`], gives the single run's report.
 
 mod cells;
 mod report;
@@ -20,7 +21,7 @@ use crate::env::{PendulumClasses, default_classes};
 use crate::error::{Error, Result};
 use crate::experiment::paper;
 use crate::experiment::parallel::{ordered_map, resolve_threads};
-use crate::experiment::reproduce::{at_least_one, grid};
+use crate::experiment::reproduce::{Shard, at_least_one, grid};
 use crate::model::ModelSettings;
 use crate::rl::EvaluationSettings;
 
@@ -78,6 +79,8 @@ pub struct PendulumConfig {
     pub task_classes: Option<PathBuf>,
     /// The model of every learner (docs/model.md §10).
     pub model: ModelSettings,
+    /// Only this shard's block of runs (`None`: every run).
+    pub shard: Option<Shard>,
 }
 
 impl Default for PendulumConfig {
@@ -95,6 +98,7 @@ impl Default for PendulumConfig {
             quick: false,
             task_classes: None,
             model: ModelSettings::paper(),
+            shard: None,
         }
     }
 }
@@ -125,6 +129,9 @@ pub struct PendulumSettings {
     /// The model of every learner; omitted for the paper's model.
     #[serde(default, skip_serializing_if = "ModelSettings::is_paper")]
     pub model: ModelSettings,
+    /// The shard of the runs this report holds; omitted when it holds every run.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub shard: Option<Shard>,
 }
 
 impl PendulumConfig {
@@ -181,6 +188,7 @@ impl PendulumConfig {
                 self.model.validate()?;
                 self.model
             },
+            shard: self.shard.map(|s| s.validate(runs)).transpose()?,
         })
     }
 }
@@ -203,14 +211,18 @@ impl PendulumSettings {
     }
 }
 
-/// Runs every run on `settings.threads` workers; `progress(done, total)` follows the runs.
-/// The report is identical for every thread count (timing aside).
+/// Runs every run (or the shard's block of runs) on `settings.threads` workers;
+/// `progress(done, total)` follows the runs. The report is identical for every thread count
+/// (timing aside).
 pub fn run(
     settings: &PendulumSettings,
     progress: impl FnMut(usize, usize) + Send,
 ) -> Result<PendulumReport> {
     let start = Instant::now();
-    let runs: Vec<usize> = (0..settings.runs).collect();
+    let runs: Vec<usize> = match settings.shard {
+        Some(shard) => shard.runs(settings.runs).collect(),
+        None => (0..settings.runs).collect(),
+    };
     let runs = ordered_map(
         &runs,
         settings.threads,
@@ -221,6 +233,69 @@ pub fn run(
     Ok(PendulumReport {
         config: settings.clone(),
         wall_seconds: start.elapsed().as_secs_f64(),
+        runs,
+    })
+}
+
+/// Reassembles the shards `1..=N` of one reproduction (any order) into the report of a
+/// single run: the same configuration (the first shard's thread count), every run in order,
+/// and as wall time the sum of the shards'. Field `shard` names what does not fit: a report
+/// without a shard, a missing or repeated shard, or configurations that differ.
+pub fn merge(mut parts: Vec<PendulumReport>) -> Result<PendulumReport> {
+    let shard_of = |p: &PendulumReport| {
+        p.config
+            .shard
+            .ok_or_else(|| Error::invalid("shard", "a report of every run is not a shard"))
+    };
+    let first = parts
+        .first()
+        .ok_or_else(|| Error::invalid("shard", "nothing to merge"))?;
+    let count = shard_of(first)?.count;
+    let comparable = |p: &PendulumReport| -> Result<serde_json::Value> {
+        let config = PendulumSettings {
+            shard: None,
+            threads: first.config.threads,
+            ..p.config.clone()
+        };
+        serde_json::to_value(config).map_err(|e| Error::Internal(e.to_string()))
+    };
+    let reference = comparable(first)?;
+    for p in &parts {
+        if comparable(p)? != reference {
+            return Err(Error::invalid(
+                "shard",
+                "the shards were run with different configurations",
+            ));
+        }
+    }
+    parts.sort_by_key(|p| p.config.shard.map_or(0, |s| s.index));
+    let indices = parts
+        .iter()
+        .map(|p| shard_of(p).map(|s| (s.index, s.count)))
+        .collect::<Result<Vec<_>>>()?;
+    if indices != (1..=count).map(|i| (i, count)).collect::<Vec<_>>() {
+        let found: Vec<String> = indices.iter().map(|(i, n)| format!("{i}/{n}")).collect();
+        return Err(Error::invalid(
+            "shard",
+            format!(
+                "need each of shards 1/{count} … {count}/{count} once, got {}",
+                found.join(", ")
+            ),
+        ));
+    }
+    let mut config = parts[0].config.clone();
+    config.shard = None;
+    let wall_seconds = parts.iter().map(|p| p.wall_seconds).sum();
+    let runs: Vec<RunResult> = parts.into_iter().flat_map(|p| p.runs).collect();
+    if !runs.iter().map(|r| r.run).eq(0..config.runs) {
+        return Err(Error::invalid(
+            "shard",
+            format!("the shards do not hold runs 0..{} in order", config.runs),
+        ));
+    }
+    Ok(PendulumReport {
+        config,
+        wall_seconds,
         runs,
     })
 }
@@ -284,6 +359,51 @@ mod tests {
         let json: serde_json::Value = serde_json::from_str(&json).unwrap();
         assert_eq!(json["config"]["seed"], 9);
         assert_eq!(json["runs"].as_array().unwrap().len(), 1);
+    }
+
+    #[test]
+    fn three_shards_merged_are_the_single_run_byte_for_byte() {
+        let whole = run(&tiny(4, 1), |_, _| {}).unwrap();
+        let mut parts: Vec<PendulumReport> = [3, 1, 2]
+            .into_iter()
+            .map(|index| {
+                let mut settings = tiny(4, 1);
+                settings.shard = Some(Shard { index, count: 3 });
+                let part = run(&settings, |_, _| {}).unwrap();
+                // Round trip through the shard's results.json, as `reproduce merge` reads it.
+                let dir = temp_dir();
+                part.write(dir.path()).unwrap();
+                let text = std::fs::read_to_string(dir.path().join("results.json")).unwrap();
+                serde_json::from_str(&text).unwrap()
+            })
+            .collect();
+        assert_eq!(parts[0].runs.len(), 2, "shard 3/3 holds runs 2 and 3");
+        let mut merged = merge(parts.clone()).unwrap();
+        merged.wall_seconds = whole.wall_seconds;
+        let (a, b) = (temp_dir(), temp_dir());
+        whole.write(a.path()).unwrap();
+        merged.write(b.path()).unwrap();
+        for name in [
+            "results.json",
+            "results.md",
+            "fig5b.csv",
+            "fig5c.csv",
+            "cells.csv",
+        ] {
+            let left = std::fs::read(a.path().join(name)).unwrap();
+            let right = std::fs::read(b.path().join(name)).unwrap();
+            assert!(left == right, "{name} differs");
+        }
+        parts.pop();
+        let err = merge(parts.clone()).unwrap_err().to_string();
+        assert!(err.starts_with("shard: need each of shards"), "{err}");
+        parts.push(parts[0].clone());
+        assert!(merge(parts.clone()).is_err(), "a repeated shard");
+        parts.pop();
+        parts[0].config.seed += 1;
+        let err = merge(parts).unwrap_err().to_string();
+        assert!(err.contains("different configurations"), "{err}");
+        assert!(merge(vec![whole]).is_err(), "a whole run is not a shard");
     }
 
     #[test]

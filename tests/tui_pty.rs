@@ -1,7 +1,8 @@
-//! End-to-end tests of the real `bmtl-tui` binary: one run under a pseudo-terminal (made by
-//! util-linux `script`, part of every Debian base system) that sees the panels, presses
-//! space, `+`, `e` and `q` and checks the exported snapshot and the exit code; and the
-//! clear refusal to start the dashboard without a terminal.
+//! End-to-end tests of the real `bmtl-tui` binary: runs under a pseudo-terminal (made by
+//! util-linux `script`, part of every Debian base system) — one that sees the panels,
+//! presses space, `+`, `e` and `q` and checks the exported snapshot and the exit code, one
+//! that changes the pace, steps while paused and scrolls the task table — and the clear
+//! refusal to start the dashboard without a terminal.
 
 use std::io::{Read, Write};
 use std::path::PathBuf;
@@ -9,7 +10,7 @@ use std::process::{Command, Stdio};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
-use bmtl::experiment::dashboard::protocol::Command as WorkerCommand;
+use bmtl::experiment::dashboard::protocol::{Command as WorkerCommand, Pace};
 use bmtl::experiment::dashboard::snapshot::{self, RunState};
 
 const BIN: &str = env!("CARGO_BIN_EXE_bmtl-tui");
@@ -33,91 +34,136 @@ fn wait_until(timeout: Duration, mut done: impl FnMut() -> bool) -> bool {
     done()
 }
 
-#[test]
-fn dashboard_under_a_pty_pauses_sets_tau_exports_and_quits() {
-    if Command::new("script").arg("--version").output().is_err() {
-        eprintln!("skipped: util-linux `script` is not installed");
-        return;
-    }
-    let dir = temp_dir("pty");
-    let inner = format!(
-        "stty cols 100 rows 30 && exec {BIN} --tasks 2 --samples 40 --seed 3 --out-dir {}",
-        dir.display()
-    );
-    let mut child = Command::new("script")
-        .args(["-qfec", &inner, "/dev/null"])
-        .env("TERM", "xterm-256color")
-        .stdin(Stdio::piped())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let output = Arc::new(Mutex::new(String::new()));
-    let mut stdout = child.stdout.take().unwrap();
-    let sink = Arc::clone(&output);
-    let reader = std::thread::spawn(move || {
-        let mut buffer = [0u8; 4096];
-        while let Ok(n) = stdout.read(&mut buffer) {
-            if n == 0 {
-                break;
-            }
-            sink.lock()
-                .unwrap()
-                .push_str(&String::from_utf8_lossy(&buffer[..n]));
+/// The dashboard under a pseudo-terminal of `cols × rows`: its output so far, and its keys.
+struct Pty {
+    child: std::process::Child,
+    stdin: std::process::ChildStdin,
+    output: Arc<Mutex<String>>,
+    reader: Option<std::thread::JoinHandle<()>>,
+}
+
+impl Pty {
+    /// Starts `bmtl-tui ARGS`, or `None` when `script` is not installed.
+    fn start(args: &str, cols: u16, rows: u16) -> Option<Pty> {
+        if Command::new("script").arg("--version").output().is_err() {
+            eprintln!("skipped: util-linux `script` is not installed");
+            return None;
         }
-    });
-    let seen = |text: &str| output.lock().unwrap().contains(text);
-    assert!(
-        // ratatui moves the cursor over blank cells, so look for single words.
-        wait_until(Duration::from_secs(30), || [
-            "Cluster",
-            "Gibbs",
-            "Balanced",
-            "improvement",
-            "RUNNING"
-        ]
-        .iter()
-        .all(|word| seen(word))),
-        "panels not drawn: {}",
-        output.lock().unwrap()
-    );
-    let mut stdin = child.stdin.take().unwrap();
-    for key in [" ", "+"] {
-        stdin.write_all(key.as_bytes()).unwrap();
-        stdin.flush().unwrap();
+        let inner = format!("stty cols {cols} rows {rows} && exec {BIN} {args}");
+        let mut child = Command::new("script")
+            .args(["-qfec", &inner, "/dev/null"])
+            .env("TERM", "xterm-256color")
+            .stdin(Stdio::piped())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        let output = Arc::new(Mutex::new(String::new()));
+        let mut stdout = child.stdout.take().unwrap();
+        let sink = Arc::clone(&output);
+        let reader = std::thread::spawn(move || {
+            let mut buffer = [0u8; 4096];
+            while let Ok(n) = stdout.read(&mut buffer) {
+                if n == 0 {
+                    break;
+                }
+                sink.lock()
+                    .unwrap()
+                    .push_str(&String::from_utf8_lossy(&buffer[..n]));
+            }
+        });
+        let stdin = child.stdin.take().unwrap();
+        Some(Pty {
+            child,
+            stdin,
+            output,
+            reader: Some(reader),
+        })
+    }
+
+    /// Waits up to `timeout` until every word was drawn (ratatui moves the cursor over
+    /// unchanged cells, so look for words, not lines).
+    fn expect(&self, timeout: Duration, words: &[&str]) {
+        let seen = |word: &str| self.output.lock().unwrap().contains(word);
+        assert!(
+            wait_until(timeout, || words.iter().all(|w| seen(w))),
+            "not drawn: {words:?} in {}",
+            self.output.lock().unwrap()
+        );
+    }
+
+    /// Forgets the output so far (to look for what the next key draws).
+    fn clear(&self) {
+        self.output.lock().unwrap().clear();
+    }
+
+    fn press(&mut self, keys: &str) {
+        self.stdin.write_all(keys.as_bytes()).unwrap();
+        self.stdin.flush().unwrap();
         std::thread::sleep(Duration::from_millis(300));
     }
-    stdin.write_all(b"e").unwrap();
-    stdin.flush().unwrap();
-    let exported = || {
-        std::fs::read_dir(&dir)
-            .unwrap()
-            .filter_map(|e| e.ok())
-            .map(|e| e.path())
-            .find(|p| p.extension().is_some_and(|x| x == "json"))
-    };
-    assert!(
-        wait_until(Duration::from_secs(20), || exported().is_some()),
-        "no snapshot exported"
-    );
-    stdin.write_all(b"q").unwrap();
-    stdin.flush().unwrap();
-    let status = {
+
+    /// Presses `q` and returns the exit status.
+    fn quit(mut self) -> std::process::ExitStatus {
+        self.press("q");
         let deadline = Instant::now() + Duration::from_secs(20);
-        loop {
-            if let Some(status) = child.try_wait().unwrap() {
+        let status = loop {
+            if let Some(status) = self.child.try_wait().unwrap() {
                 break status;
             }
             if Instant::now() > deadline {
-                let _ = child.kill();
+                let _ = self.child.kill();
                 panic!("bmtl-tui did not quit on q");
             }
             std::thread::sleep(Duration::from_millis(20));
+        };
+        if let Some(reader) = self.reader.take() {
+            reader.join().unwrap();
         }
+        status
+    }
+}
+
+/// The one JSON file in `dir`, if any.
+fn exported(dir: &std::path::Path) -> Option<PathBuf> {
+    std::fs::read_dir(dir)
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .map(|e| e.path())
+        .find(|p| p.extension().is_some_and(|x| x == "json"))
+}
+
+#[test]
+fn dashboard_under_a_pty_pauses_sets_tau_exports_and_quits() {
+    let dir = temp_dir("pty");
+    let args = format!(
+        "--tasks 2 --samples 40 --seed 3 --out-dir {}",
+        dir.display()
+    );
+    let Some(mut pty) = Pty::start(&args, 100, 30) else {
+        return;
     };
-    reader.join().unwrap();
+    pty.expect(
+        Duration::from_secs(30),
+        &[
+            "Tasks",
+            "Gibbs",
+            "Balanced",
+            "improvement",
+            "Events",
+            "RUNNING",
+        ],
+    );
+    pty.press(" ");
+    pty.press("+");
+    pty.press("e");
+    assert!(
+        wait_until(Duration::from_secs(20), || exported(&dir).is_some()),
+        "no snapshot exported"
+    );
+    let status = pty.quit();
     assert!(status.success(), "exit status {status:?}");
-    let path = exported().unwrap();
+    let path = exported(&dir).unwrap();
     let name = path.file_name().unwrap().to_string_lossy().to_string();
     assert!(name.starts_with("bmtl-snapshot-3-"), "{name}");
     let snapshot = snapshot::load(&path).unwrap();
@@ -129,6 +175,68 @@ fn dashboard_under_a_pty_pauses_sets_tau_exports_and_quits() {
     assert!(!name.starts_with('.'), "no temporary file left: {name}");
     let left = std::fs::read_dir(&dir).unwrap().count();
     assert_eq!(left, 1, "only the snapshot in the output directory");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn pace_step_and_scrolling_under_a_pty_at_80_by_24() {
+    let dir = temp_dir("pace");
+    let args = format!(
+        "--pace 20 --tasks 30 --samples 40 --seed 5 --out-dir {}",
+        dir.display()
+    );
+    let Some(mut pty) = Pty::start(&args, 80, 24) else {
+        return;
+    };
+    pty.expect(Duration::from_secs(30), &["RUNNING", "sweeps/s", "/30"]);
+    // The event log shows the first sweep's classes: Gibbs sampling has begun.
+    pty.expect(Duration::from_secs(60), &["born"]);
+    pty.press(">");
+    pty.press(" ");
+    pty.press("e");
+    assert!(
+        wait_until(Duration::from_secs(20), || exported(&dir).is_some()),
+        "no snapshot exported"
+    );
+    let path = exported(&dir).unwrap();
+    let paused = snapshot::load(&path).unwrap();
+    assert_eq!(paused.state, RunState::Paused);
+    let commands: Vec<_> = paused.events.iter().map(|e| e.command.clone()).collect();
+    assert_eq!(
+        commands,
+        [
+            WorkerCommand::SetPace(Pace::PerSecond(100)),
+            WorkerCommand::Pause
+        ]
+    );
+    // At most 100 sweeps per second of computing time (20 before `>`), one at the start.
+    let sweeps = paused.progress.gibbs_sweep as f64;
+    assert!(
+        sweeps <= 100.0 * paused.elapsed_seconds + 1.0,
+        "{sweeps} sweeps in {} s",
+        paused.elapsed_seconds
+    );
+    assert!(sweeps >= 1.0, "the run reached Gibbs sampling");
+    std::fs::remove_file(&path).unwrap();
+    pty.press(".");
+    pty.press("e");
+    assert!(
+        wait_until(Duration::from_secs(20), || exported(&dir).is_some()),
+        "no second snapshot"
+    );
+    let stepped = snapshot::load(&exported(&dir).unwrap()).unwrap();
+    assert_eq!(stepped.state, RunState::Paused);
+    assert_eq!(
+        stepped.progress.gibbs_sweep,
+        paused.progress.gibbs_sweep + 1,
+        "`.` ran one sweep"
+    );
+    pty.clear();
+    // xterm's End key.
+    pty.press("\x1b[F");
+    pty.expect(Duration::from_secs(10), &["–30/30"]);
+    let status = pty.quit();
+    assert!(status.success(), "exit status {status:?}");
     std::fs::remove_dir_all(&dir).unwrap();
 }
 

@@ -6,6 +6,7 @@ use std::path::{Path, PathBuf};
 use bmtl::experiment::dashboard::config::{RunConfig, Scenario};
 use bmtl::experiment::dashboard::headless::{run_headless, summary};
 use bmtl::experiment::dashboard::jobs::job_for;
+use bmtl::experiment::dashboard::protocol::Pace;
 use bmtl::experiment::dashboard::snapshot::{self, RunState};
 use bmtl::experiment::dashboard::worker::WorkerHandle;
 use clap::Args;
@@ -39,9 +40,13 @@ pub struct DashboardArgs {
     #[arg(long, value_name = "DIR", default_value = ".")]
     out_dir: PathBuf,
     /// Run without the terminal UI: progress on stderr, final snapshot in --out-dir,
-    /// summary on stdout.
+    /// summary on stdout (always at full speed).
     #[arg(long)]
     headless: bool,
+    /// Gibbs sweeps per second in the dashboard: `full` or 1..=100000; `<` / `>` change it
+    /// [default: 500].
+    #[arg(long, value_parser = parse_pace)]
+    pace: Option<Pace>,
     #[command(flatten)]
     model: ModelArgs,
 }
@@ -54,6 +59,26 @@ fn flag_of(field: &str) -> Option<&'static str> {
         "tau" => "--tau (tau)",
         other => return model::flag_of(other),
     })
+}
+
+/// `--pace`: `full` or a number of sweeps per second in [`Pace::RATE_RANGE`].
+fn parse_pace(text: &str) -> Result<Pace, String> {
+    let range = Pace::RATE_RANGE;
+    let allowed = || format!("allowed: full or {}..={}", range.start(), range.end());
+    if text == "full" {
+        return Ok(Pace::Full);
+    }
+    let rate: u32 = text
+        .parse()
+        .map_err(|_| format!("{text:?} is not a pace ({})", allowed()))?;
+    if range.contains(&rate) {
+        Ok(Pace::PerSecond(rate))
+    } else {
+        Err(format!(
+            "{rate} is outside the allowed range ({})",
+            allowed()
+        ))
+    }
 }
 
 /// Both standard input and output must be a terminal for the dashboard.
@@ -117,9 +142,10 @@ pub fn run(args: &DashboardArgs) -> Result<String, Failure> {
         return Ok(text);
     }
     require_terminal("the dashboard")?;
-    let worker = WorkerHandle::spawn(job, config, seed, args.out_dir.clone())
+    let pace = args.pace.unwrap_or(Pace::DEFAULT);
+    let worker = WorkerHandle::spawn(job, config, seed, pace, args.out_dir.clone())
         .map_err(|e| Failure::runtime(format!("starting the worker thread: {e}")))?;
-    bmtl::ui::run_live(&worker).map_err(|e| Failure::runtime(format!("terminal: {e}")))?;
+    bmtl::ui::run_live(&worker, pace).map_err(|e| Failure::runtime(format!("terminal: {e}")))?;
     Ok(String::new())
 }
 

@@ -119,6 +119,34 @@ pub struct SweepInfo<'a> {
     pub assignment: &'a [usize],
     /// τ used for the sweep.
     pub tau: f64,
+    /// The EM step that opened this outer iteration.
+    pub em: EmSummary,
+}
+
+/// The per-class EM step of one outer iteration, summed up over its classes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct EmSummary {
+    /// Number of classes EM was run on.
+    pub classes: usize,
+    /// The most EM iterations any class took.
+    pub iterations: usize,
+    /// Whether every class met the stop rule before the iteration cap.
+    pub converged: bool,
+}
+
+impl EmSummary {
+    fn of(fit: &McmtlFit) -> Self {
+        EmSummary {
+            classes: fit.classes.len(),
+            iterations: fit
+                .classes
+                .iter()
+                .map(|c| c.fit.report.iterations)
+                .max()
+                .unwrap_or(0),
+            converged: fit.classes.iter().all(|c| c.fit.report.converged),
+        }
+    }
 }
 
 /// What the observer asks for at a sweep boundary.
@@ -218,6 +246,7 @@ pub fn mcmtl(
     let samples: Vec<f64> = stats.iter().map(|s| s.n as f64).collect();
     for outer in 1..=settings.n_outer {
         let fit = mcmtl_with_assignment_resolved(stats, &resolved, &assignment, &settings.em)?;
+        let em = EmSummary::of(&fit);
         let weights = fit.weights();
         let residuals = TaskStats::residuals(stats, &weights);
         let noise_factor = task_noise_factor(&resolved.prior, &samples, &residuals);
@@ -251,6 +280,7 @@ pub fn mcmtl(
                 log_joint: entry.log_joint,
                 assignment: &assignment,
                 tau,
+                em,
             };
             match observer.on_sweep(&info) {
                 Directive::Continue => {}

@@ -25,7 +25,7 @@ pub use empirical::{
 pub use family_gibbs::FamilyGibbs;
 pub use gibbs::GibbsState;
 pub use mcmtl::{
-    Directive, GibbsTraceEntry, InitialAssignment, McmtlClass, McmtlFit, McmtlObserver,
+    Directive, EmSummary, GibbsTraceEntry, InitialAssignment, McmtlClass, McmtlFit, McmtlObserver,
     McmtlSettings, NoObserver, SweepInfo, log_joint_given_weights, mcmtl, mcmtl_with_assignment,
     mcmtl_with_assignment_resolved, partition_log_joint,
 };

@@ -4,9 +4,10 @@
 use crossterm::event::KeyEvent;
 
 use crate::experiment::dashboard::config::{SAMPLES_RANGE, TAU_RANGE};
-use crate::experiment::dashboard::protocol::Command;
+use crate::experiment::dashboard::protocol::{Command, Pace};
 use crate::experiment::dashboard::snapshot::{Event, RunState, Snapshot};
 use crate::ui::keys::{self, Action, MIN_SAMPLES, SAMPLES_STEP, TAU_FACTOR};
+use crate::ui::panels;
 
 /// Where the dashboard's data comes from.
 #[derive(Debug, Clone, PartialEq)]
@@ -26,6 +27,15 @@ pub enum TraceView {
     Recent,
 }
 
+/// The panel the scroll keys move.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Focus {
+    /// The task table.
+    Tasks,
+    /// The event log.
+    Log,
+}
+
 /// Sweeps in the recent view of the Gibbs trace.
 pub const RECENT_SWEEPS: usize = 200;
 
@@ -38,8 +48,8 @@ pub enum Message {
     Snapshot(Box<Snapshot>),
     /// The worker's channel closed.
     WorkerStopped,
-    /// The terminal was resized (only a redraw).
-    Resize,
+    /// The terminal has this size (columns, rows): at start and after every resize.
+    Resize(u16, u16),
 }
 
 /// What the event loop must do after an update.
@@ -72,6 +82,16 @@ pub struct App {
     pub tau_requested: Option<f64>,
     /// N last asked for, until the worker confirms it.
     pub samples_requested: Option<usize>,
+    /// The worker's pace (the UI sets it: `--pace`, `<`, `>`).
+    pub pace: Pace,
+    /// The panel the scroll keys move.
+    pub focus: Focus,
+    /// First task row shown.
+    pub task_scroll: usize,
+    /// First event-log line shown (0 = the newest).
+    pub log_scroll: usize,
+    /// The terminal's size (columns, rows); the panels' page sizes follow from it.
+    pub size: (u16, u16),
     last_event: Option<Event>,
 }
 
@@ -92,6 +112,11 @@ impl App {
             pause_requested: false,
             tau_requested: None,
             samples_requested: None,
+            pace: Pace::DEFAULT,
+            focus: Focus::Tasks,
+            task_scroll: 0,
+            log_scroll: 0,
+            size: (panels::MIN_WIDTH, panels::MIN_HEIGHT),
             last_event: None,
         }
     }
@@ -113,8 +138,50 @@ impl App {
                 }
                 Effect::None
             }
-            Message::Resize => Effect::None,
+            Message::Resize(width, height) => {
+                self.size = (width, height);
+                self.clamp_scroll();
+                Effect::None
+            }
         }
+    }
+
+    /// Rows of the focused panel, rows it shows at a time, and its scroll offset.
+    fn focused(&mut self) -> (usize, usize, &mut usize) {
+        let view = panels::viewport(self);
+        let (tasks, log) = self
+            .snapshot
+            .as_ref()
+            .map_or((0, 0), |s| (s.tasks.len(), s.log.len()));
+        match self.focus {
+            Focus::Tasks => (tasks, view.task_rows, &mut self.task_scroll),
+            Focus::Log => (log, view.log_rows, &mut self.log_scroll),
+        }
+    }
+
+    /// Keeps both offsets within their panels (after a resize or new data).
+    fn clamp_scroll(&mut self) {
+        let view = panels::viewport(self);
+        let (tasks, log) = self
+            .snapshot
+            .as_ref()
+            .map_or((0, 0), |s| (s.tasks.len(), s.log.len()));
+        self.task_scroll = self.task_scroll.min(tasks.saturating_sub(view.task_rows));
+        self.log_scroll = self.log_scroll.min(log.saturating_sub(view.log_rows));
+    }
+
+    fn scroll(&mut self, action: Action) {
+        let (len, page, offset) = self.focused();
+        let last = len.saturating_sub(page);
+        *offset = match action {
+            Action::ScrollUp => offset.saturating_sub(1),
+            Action::ScrollDown => *offset + 1,
+            Action::PageUp => offset.saturating_sub(page.max(1)),
+            Action::PageDown => *offset + page.max(1),
+            Action::ScrollHome => 0,
+            _ => last,
+        }
+        .min(last);
     }
 
     fn receive(&mut self, snapshot: Snapshot) {
@@ -141,7 +208,16 @@ impl App {
         if self.samples_requested == Some(snapshot.config.samples_per_task) {
             self.samples_requested = None;
         }
+        let new_lines = match &self.snapshot {
+            Some(old) => snapshot.log.len().saturating_sub(old.log.len()),
+            None => 0,
+        };
+        if self.log_scroll > 0 {
+            // Keep the lines being read in place while newer ones arrive on top.
+            self.log_scroll += new_lines;
+        }
         self.snapshot = Some(snapshot);
+        self.clamp_scroll();
     }
 
     /// τ as the next command will see it: the last request, else the snapshot's.
@@ -175,10 +251,26 @@ impl App {
                 };
                 return Effect::None;
             }
+            Action::ScrollUp
+            | Action::ScrollDown
+            | Action::PageUp
+            | Action::PageDown
+            | Action::ScrollHome
+            | Action::ScrollEnd => {
+                self.scroll(action);
+                return Effect::None;
+            }
+            Action::SwitchFocus => {
+                self.focus = match self.focus {
+                    Focus::Tasks => Focus::Log,
+                    Focus::Log => Focus::Tasks,
+                };
+                return Effect::None;
+            }
             _ => {}
         }
         if matches!(self.mode, Mode::Replay(_)) {
-            self.message = "replay is read-only: only t, ?, q work".into();
+            self.message = "replay is read-only: only t, ?, q, Tab and scrolling work".into();
             return Effect::None;
         }
         let command = match action {
@@ -196,6 +288,29 @@ impl App {
                     self.message = "resuming…".into();
                     Command::Resume
                 }
+            }
+            Action::Slower | Action::Faster => {
+                let new = if action == Action::Slower {
+                    self.pace.slower()
+                } else {
+                    self.pace.faster()
+                };
+                if new == self.pace {
+                    self.message = format!("the pace stays at {new}");
+                    return Effect::None;
+                }
+                self.pace = new;
+                self.message = format!("pace → {new}");
+                Command::SetPace(new)
+            }
+            Action::Step => {
+                let state = self.snapshot.as_ref().map(|s| s.state);
+                if state != Some(RunState::Paused) {
+                    self.message = ". steps while paused: space pauses first".into();
+                    return Effect::None;
+                }
+                self.message = "one step…".into();
+                Command::Step
             }
             Action::TauUp | Action::TauDown => {
                 let Some(tau) = self.tau() else {
@@ -246,7 +361,16 @@ impl App {
                 self.message = "restarting with the other model…".into();
                 Command::ToggleModel
             }
-            Action::Quit | Action::Help | Action::ToggleTrace => return Effect::None,
+            Action::Quit
+            | Action::Help
+            | Action::ToggleTrace
+            | Action::ScrollUp
+            | Action::ScrollDown
+            | Action::PageUp
+            | Action::PageDown
+            | Action::ScrollHome
+            | Action::ScrollEnd
+            | Action::SwitchFocus => return Effect::None,
         };
         Effect::Send(command)
     }
@@ -329,6 +453,79 @@ mod tests {
         assert!(app.message.starts_with("error: numerical error"));
         assert!(!app.pause_requested);
         assert_eq!(app.update(key(' ')), Effect::None);
+    }
+
+    #[test]
+    fn pace_keys_walk_the_ladder_and_step_needs_a_pause() {
+        let mut app = live();
+        assert_eq!(
+            app.update(key('<')),
+            Effect::Send(Command::SetPace(Pace::PerSecond(100)))
+        );
+        assert_eq!(
+            app.update(key('<')),
+            Effect::Send(Command::SetPace(Pace::PerSecond(20)))
+        );
+        assert_eq!(app.update(key('<')), Effect::None);
+        assert!(
+            app.message.contains("stays at 20 sweeps/s"),
+            "{}",
+            app.message
+        );
+        app.pace = Pace::PerSecond(2000);
+        assert_eq!(
+            app.update(key('>')),
+            Effect::Send(Command::SetPace(Pace::Full))
+        );
+        assert_eq!(app.update(key('.')), Effect::None, "not paused");
+        let mut paused = sample();
+        paused.state = RunState::Paused;
+        app.update(Message::Snapshot(Box::new(paused)));
+        assert_eq!(app.update(key('.')), Effect::Send(Command::Step));
+    }
+
+    fn press(code: KeyCode) -> Message {
+        Message::Key(KeyEvent::new(code, KeyModifiers::NONE))
+    }
+
+    #[test]
+    fn scroll_keys_move_the_focused_panel_within_its_rows() {
+        let mut snapshot = sample();
+        let task = snapshot.tasks[0].clone();
+        snapshot.tasks = vec![task; 100];
+        let mut app = live();
+        app.update(Message::Resize(80, 24));
+        app.update(Message::Snapshot(Box::new(snapshot)));
+        let page = panels::viewport(&app).task_rows;
+        assert!(page >= 5, "{page}");
+        app.update(press(KeyCode::Down));
+        assert_eq!(app.task_scroll, 1);
+        app.update(press(KeyCode::PageDown));
+        assert_eq!(app.task_scroll, 1 + page);
+        app.update(press(KeyCode::End));
+        assert_eq!(
+            app.task_scroll,
+            100 - page,
+            "the last page ends at the last task"
+        );
+        app.update(press(KeyCode::Down));
+        assert_eq!(app.task_scroll, 100 - page);
+        app.update(press(KeyCode::PageUp));
+        assert_eq!(app.task_scroll, 100 - 2 * page);
+        app.update(press(KeyCode::Home));
+        assert_eq!(app.task_scroll, 0);
+        app.update(press(KeyCode::Up));
+        assert_eq!(app.task_scroll, 0);
+        app.update(press(KeyCode::Tab));
+        assert_eq!(app.focus, Focus::Log);
+        app.update(press(KeyCode::Down));
+        assert_eq!(app.task_scroll, 0, "the log scrolls now");
+        // A bigger terminal shows more rows: the offset shrinks to fit.
+        app.task_scroll = 100 - page;
+        app.update(Message::Resize(160, 48));
+        let bigger = panels::viewport(&app).task_rows;
+        assert!(bigger > page);
+        assert_eq!(app.task_scroll, 100 - bigger);
     }
 
     #[test]

@@ -42,6 +42,10 @@ pub fn run<B: Backend>(
 ) -> io::Result<()> {
     let mut snapshots: Receiver<Box<Snapshot>> =
         worker.map_or_else(never, |w| w.snapshots().clone());
+    let size = terminal
+        .size()
+        .map_err(|e| io::Error::other(e.to_string()))?;
+    app.update(Message::Resize(size.width, size.height));
     let mut dirty = true;
     let mut last_frame: Option<Instant> = None;
     while !app.quit {
@@ -64,7 +68,7 @@ pub fn run<B: Backend>(
         let message = select! {
             recv(input) -> event => match event {
                 Ok(Event::Key(key)) if key.kind == KeyEventKind::Press => Some(Message::Key(key)),
-                Ok(Event::Resize(..)) => Some(Message::Resize),
+                Ok(Event::Resize(width, height)) => Some(Message::Resize(width, height)),
                 Ok(_) => None,
                 Err(_) => break,
             },

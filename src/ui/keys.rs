@@ -8,6 +8,26 @@ use crossterm::event::{KeyCode, KeyEvent, KeyModifiers};
 pub enum Action {
     /// Pause or resume the worker.
     TogglePause,
+    /// Step to the next slower pace.
+    Slower,
+    /// Step to the next faster pace.
+    Faster,
+    /// While paused: one Gibbs sweep (or one step of policy iteration outside Gibbs).
+    Step,
+    /// Scroll the focused panel one row up.
+    ScrollUp,
+    /// Scroll the focused panel one row down.
+    ScrollDown,
+    /// Scroll the focused panel one page up.
+    PageUp,
+    /// Scroll the focused panel one page down.
+    PageDown,
+    /// Scroll the focused panel to its first row.
+    ScrollHome,
+    /// Scroll the focused panel to its last row.
+    ScrollEnd,
+    /// Move the scroll focus between the task table and the event log.
+    SwitchFocus,
     /// Multiply τ by [`TAU_FACTOR`].
     TauUp,
     /// Divide τ by [`TAU_FACTOR`].
@@ -53,7 +73,7 @@ pub struct Binding {
     pub keys: &'static [Key],
     /// How the keys are written in the help.
     pub label: &'static str,
-    /// Short text for the footer's hint bar.
+    /// Short text for the footer's hint bar; empty to leave the key out of the bar.
     pub hint: &'static str,
     /// Sentence for the help overlay.
     pub help: &'static str,
@@ -64,11 +84,88 @@ pub struct Binding {
 /// Every key of the dashboard.
 pub const BINDINGS: &[Binding] = &[
     Binding {
+        keys: &[Key::Plain(KeyCode::Char('?'))],
+        label: "?",
+        hint: "help",
+        help: "show / hide this help",
+        action: Action::Help,
+    },
+    Binding {
         keys: &[Key::Plain(KeyCode::Char(' '))],
         label: "space",
         hint: "pause",
         help: "pause / resume the computation (at the next Gibbs sweep)",
         action: Action::TogglePause,
+    },
+    Binding {
+        keys: &[Key::Plain(KeyCode::Char('<'))],
+        label: "<",
+        hint: "slower",
+        help: "slower: full speed → 2000 → 500 → 100 → 20 Gibbs sweeps per second",
+        action: Action::Slower,
+    },
+    Binding {
+        keys: &[Key::Plain(KeyCode::Char('>'))],
+        label: ">",
+        hint: "faster",
+        help: "faster, up to full speed (the numbers are the same at every pace)",
+        action: Action::Faster,
+    },
+    Binding {
+        keys: &[Key::Plain(KeyCode::Char('.'))],
+        label: ".",
+        hint: "step",
+        help: "while paused: one Gibbs sweep (or one step of policy iteration outside Gibbs)",
+        action: Action::Step,
+    },
+    Binding {
+        keys: &[Key::Plain(KeyCode::Up)],
+        label: "↑",
+        hint: "scroll",
+        help: "scroll the task table (or the event log, see Tab) up one row",
+        action: Action::ScrollUp,
+    },
+    Binding {
+        keys: &[Key::Plain(KeyCode::Down)],
+        label: "↓",
+        hint: "",
+        help: "scroll down one row",
+        action: Action::ScrollDown,
+    },
+    Binding {
+        keys: &[Key::Plain(KeyCode::PageUp)],
+        label: "PgUp",
+        hint: "",
+        help: "scroll up one page",
+        action: Action::PageUp,
+    },
+    Binding {
+        keys: &[Key::Plain(KeyCode::PageDown)],
+        label: "PgDn",
+        hint: "",
+        help: "scroll down one page",
+        action: Action::PageDown,
+    },
+    Binding {
+        keys: &[Key::Plain(KeyCode::Home)],
+        label: "Home",
+        hint: "",
+        help: "scroll to the first row",
+        action: Action::ScrollHome,
+    },
+    Binding {
+        keys: &[Key::Plain(KeyCode::End)],
+        label: "End",
+        hint: "",
+        help: "scroll to the last row",
+        action: Action::ScrollEnd,
+    },
+    Binding {
+        keys: &[Key::Plain(KeyCode::Tab)],
+        label: "Tab",
+        hint: "tasks/log",
+        help: "switch scrolling between the task table and the event log",
+        action: Action::SwitchFocus,
     },
     Binding {
         keys: &[
@@ -130,13 +227,6 @@ pub const BINDINGS: &[Binding] = &[
         action: Action::ToggleTrace,
     },
     Binding {
-        keys: &[Key::Plain(KeyCode::Char('?'))],
-        label: "?",
-        hint: "help",
-        help: "show / hide this help",
-        action: Action::Help,
-    },
-    Binding {
         keys: &[
             Key::Plain(KeyCode::Char('q')),
             Key::Plain(KeyCode::Esc),
@@ -161,10 +251,11 @@ pub fn action_for(event: &KeyEvent) -> Option<Action> {
         .map(|b| b.action)
 }
 
-/// The footer's hint bar, e.g. `space pause  + τ×1.5  …`.
+/// The footer's hint bar, e.g. `? help  space pause  < slower  …`.
 pub fn hint_bar() -> String {
     BINDINGS
         .iter()
+        .filter(|b| !b.hint.is_empty())
         .map(|b| {
             format!(
                 "{} {}",
@@ -192,6 +283,16 @@ mod tests {
         assert_eq!(action_for(&press(KeyCode::Char('x'))), None);
         let ctrl_c = KeyEvent::new(KeyCode::Char('c'), KeyModifiers::CONTROL);
         assert_eq!(action_for(&ctrl_c), Some(Action::Quit));
-        assert!(hint_bar().starts_with("space pause  + τ×1.5"));
+        assert_eq!(
+            action_for(&press(KeyCode::PageDown)),
+            Some(Action::PageDown)
+        );
+        assert_eq!(action_for(&press(KeyCode::Char('<'))), Some(Action::Slower));
+        assert!(
+            hint_bar().starts_with("? help  space pause  < slower  > faster  . step  ↑ scroll"),
+            "{}",
+            hint_bar()
+        );
+        assert!(!hint_bar().contains("PgDn"), "one hint for the scroll keys");
     }
 }

@@ -13,15 +13,17 @@ pub mod theme;
 
 use std::io;
 
+use crate::experiment::dashboard::protocol::Pace;
 use crate::experiment::dashboard::snapshot::Snapshot;
 use crate::experiment::dashboard::worker::WorkerHandle;
 use app::{App, Message, Mode};
 
-/// Opens the dashboard on a running worker until the user quits.
-pub fn run_live(worker: &WorkerHandle) -> io::Result<()> {
+/// Opens the dashboard on a running worker (started at `pace`) until the user quits.
+pub fn run_live(worker: &WorkerHandle, pace: Pace) -> io::Result<()> {
     let mut guard = terminal::TerminalGuard::enter()?;
     let input = event_loop::spawn_input_reader()?;
     let mut app = App::new(Mode::Live);
+    app.pace = pace;
     event_loop::run(guard.terminal(), &mut app, &input, Some(worker))
 }
 

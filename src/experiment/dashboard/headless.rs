@@ -5,6 +5,7 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use crate::experiment::dashboard::config::JobConfig;
+use crate::experiment::dashboard::protocol::Pace;
 use crate::experiment::dashboard::snapshot::{self, RunState, Snapshot};
 use crate::experiment::dashboard::worker::{Job, WorkerHandle};
 
@@ -26,7 +27,8 @@ pub fn run_headless(
     out_dir: &Path,
     progress: &mut impl Write,
 ) -> std::io::Result<HeadlessOutcome> {
-    let worker = WorkerHandle::spawn(job, config, seed, out_dir.to_path_buf())?;
+    // Headless runs never wait for a pace.
+    let worker = WorkerHandle::spawn(job, config, seed, Pace::Full, out_dir.to_path_buf())?;
     let mut last_line = (usize::MAX, usize::MAX);
     loop {
         let Ok(snapshot) = worker.snapshots().recv() else {

@@ -12,9 +12,12 @@ use serde::{Deserialize, Serialize};
 use crate::experiment::files;
 use crate::model::ModelSettings;
 
-use crate::benchmark::adjusted_rand_index;
+use crate::benchmark::{adjusted_rand_index, contingency, matched_labels};
 use crate::experiment::dashboard::config::JobConfig;
 use crate::experiment::dashboard::protocol::Command;
+
+/// Most entries kept in [`Snapshot::log`] (the oldest go first).
+pub const LOG_CAPACITY: usize = 1000;
 
 /// Version of the JSON layout; [`load`] rejects any other.
 pub const SCHEMA_VERSION: u32 = 1;
@@ -158,6 +161,128 @@ pub struct Event {
     pub outcome: String,
 }
 
+/// What happened, for the dashboard's event log.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum LogKind {
+    /// A class appeared (labels are matched labels, [`Snapshot::matched_labels`]).
+    ClassBorn {
+        /// Its label.
+        class: usize,
+        /// Its number of tasks.
+        size: usize,
+    },
+    /// A class lost all its tasks to more than one other class.
+    ClassDied {
+        /// Its label before it died.
+        class: usize,
+        /// Its number of tasks before it died.
+        size: usize,
+    },
+    /// A class lost all its tasks to one other class.
+    Merged {
+        /// The label of the class that disappeared.
+        from: usize,
+        /// Its number of tasks.
+        size: usize,
+        /// The label of the class it went into.
+        into: usize,
+        /// That class's number of tasks afterwards.
+        total: usize,
+    },
+    /// The EM step that opened an outer MCMTL iteration.
+    Em {
+        /// Policy iteration (1-based).
+        policy_iteration: usize,
+        /// Outer iteration (1-based).
+        outer: usize,
+        /// Classes EM was run on.
+        classes: usize,
+        /// The most EM iterations a class took.
+        iterations: usize,
+        /// Whether every class met the stop rule.
+        converged: bool,
+    },
+    /// Balanced steps of each method after a policy-iteration step.
+    BalancedSteps(MethodScores),
+    /// A command and its outcome.
+    Command {
+        /// The outcome, as in [`Event::outcome`].
+        outcome: String,
+    },
+    /// The run finished.
+    Finished {
+        /// Classes found.
+        classes: usize,
+        /// Adjusted Rand index vs the true classes.
+        ari: Option<f64>,
+    },
+}
+
+/// One line of the event log.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct LogEntry {
+    /// [`Progress::gibbs_sweep`] when it happened.
+    pub sweep: usize,
+    /// What happened.
+    pub kind: LogKind,
+}
+
+impl LogKind {
+    /// The text of the log line, e.g. `c3 born (1 task)`; classes are written c1, c2, ….
+    pub fn describe(&self) -> String {
+        let tasks = |n: usize| {
+            if n == 1 {
+                "1 task".to_string()
+            } else {
+                format!("{n} tasks")
+            }
+        };
+        match self {
+            LogKind::ClassBorn { class, size } => format!("c{} born ({})", class + 1, tasks(*size)),
+            LogKind::ClassDied { class, size } => {
+                format!("c{} dissolved ({} spread out)", class + 1, tasks(*size))
+            }
+            LogKind::Merged {
+                from,
+                size,
+                into,
+                total,
+            } => format!(
+                "c{} ({}) merged into c{} (now {})",
+                from + 1,
+                tasks(*size),
+                into + 1,
+                total
+            ),
+            LogKind::Em {
+                policy_iteration,
+                outer,
+                classes,
+                iterations,
+                converged,
+            } => format!(
+                "k {policy_iteration} outer {outer}: EM on {classes} class{} in ≤ {iterations} it., {}",
+                if *classes == 1 { "" } else { "es" },
+                if *converged {
+                    "converged"
+                } else {
+                    "hit the cap"
+                }
+            ),
+            LogKind::BalancedSteps(b) => format!(
+                "k {}: balanced steps STL {:.0} · SCMTL {:.0} · MCMTL {:.0}",
+                b.iteration, b.stl, b.scmtl, b.mcmtl
+            ),
+            LogKind::Command { outcome } => outcome.clone(),
+            LogKind::Finished { classes, ari } => format!(
+                "done: K {classes} · ARI {}",
+                ari.map_or("–".to_string(), |a| format!("{a:.2}"))
+            ),
+        }
+    }
+}
+
 /// The final result of one finished run, kept across runs (the paper's Fig. 5b).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct HistoryEntry {
@@ -197,6 +322,11 @@ pub struct Snapshot {
     pub classes: Vec<ClassRecord>,
     /// Adjusted Rand index of the current classes vs the true classes.
     pub ari: Option<f64>,
+    /// The label shown for each found class (`matched_labels[c]` for raw class `c` of
+    /// [`TaskRecord::class`]): the true class it is matched to by the Hungarian algorithm
+    /// on the found × true contingency table, or a new label after the true ones.
+    #[serde(default)]
+    pub matched_labels: Vec<usize>,
     /// Every Gibbs sweep of the run.
     pub gibbs_trace: Vec<TraceEntry>,
     /// Balanced steps per policy iteration.
@@ -208,6 +338,10 @@ pub struct Snapshot {
     pub class_mse: Vec<ClassMse>,
     /// Commands applied, in order.
     pub events: Vec<Event>,
+    /// The event log, oldest first: class births, deaths and merges, EM results, balanced
+    /// steps, commands; kept across runs, at most [`LOG_CAPACITY`] entries.
+    #[serde(default)]
+    pub log: Vec<LogEntry>,
     /// Finished runs so far (final balanced steps vs N).
     pub history: Vec<HistoryEntry>,
     /// Computing time of the run in seconds (pauses excluded).
@@ -227,23 +361,62 @@ impl Snapshot {
             tasks: Vec::new(),
             classes: Vec::new(),
             ari: None,
+            matched_labels: Vec::new(),
             gibbs_trace: Vec::new(),
             balanced_steps: Vec::new(),
             mse_improvement: Vec::new(),
             class_mse: Vec::new(),
             events: Vec::new(),
+            log: Vec::new(),
             history,
             elapsed_seconds: 0.0,
         }
     }
 
-    /// Sets every task's class from an assignment and recomputes [`Snapshot::ari`].
+    /// Sets every task's class from an assignment and recomputes [`Snapshot::ari`] and
+    /// [`Snapshot::matched_labels`].
     pub fn set_assignment(&mut self, assignment: &[usize]) {
         for (task, &class) in self.tasks.iter_mut().zip(assignment) {
             task.class = Some(class);
         }
         let truth: Vec<usize> = self.tasks.iter().map(|t| t.true_class).collect();
         self.ari = adjusted_rand_index(&truth, assignment).ok();
+        self.matched_labels = matched_labels(assignment, &truth);
+    }
+
+    /// The label shown for raw class `class`: its matched label, or the raw one when the
+    /// snapshot has no matching (an older export).
+    pub fn label_of(&self, class: usize) -> usize {
+        self.matched_labels.get(class).copied().unwrap_or(class)
+    }
+
+    /// The found × true contingency table in shown labels: one `(label, counts per true
+    /// class)` row per found class, by label.
+    pub fn matched_contingency(&self) -> Vec<(usize, Vec<usize>)> {
+        let found: Vec<usize> = self.tasks.iter().filter_map(|t| t.class).collect();
+        if found.len() < self.tasks.len() {
+            return Vec::new();
+        }
+        let truth: Vec<usize> = self.tasks.iter().map(|t| t.true_class).collect();
+        let mut rows: Vec<(usize, Vec<usize>)> = contingency(&found, &truth)
+            .into_iter()
+            .enumerate()
+            .filter(|(_, counts)| counts.iter().any(|&n| n > 0))
+            .map(|(c, counts)| (self.label_of(c), counts))
+            .collect();
+        rows.sort_by_key(|r| r.0);
+        rows
+    }
+
+    /// Appends to the event log, dropping the oldest entry beyond [`LOG_CAPACITY`].
+    pub fn push_log(&mut self, kind: LogKind) {
+        if self.log.len() == LOG_CAPACITY {
+            self.log.remove(0);
+        }
+        self.log.push(LogEntry {
+            sweep: self.progress.gibbs_sweep,
+            kind,
+        });
     }
 
     /// Number of classes K found (distinct current classes).
@@ -426,6 +599,43 @@ pub(crate) mod tests {
         assert_eq!(json["state"], "RUNNING");
         assert_eq!(json["events"][0]["command"]["set_tau"], 3.0);
         assert_eq!(json["tasks"][0]["params"]["pole_mass"], 1.0);
+    }
+
+    #[test]
+    fn found_classes_are_shown_under_their_matched_labels() {
+        let mut snapshot = sample();
+        snapshot.tasks[0].true_class = 1;
+        snapshot.tasks[1].true_class = 0;
+        snapshot.set_assignment(&[0, 1]);
+        assert_eq!(snapshot.matched_labels, [1, 0]);
+        assert_eq!(snapshot.tasks[0].class, Some(0), "the raw label is kept");
+        assert_eq!(snapshot.label_of(0), 1);
+        assert_eq!(
+            snapshot.matched_contingency(),
+            [(0, vec![1, 0]), (1, vec![0, 1])]
+        );
+        snapshot.matched_labels.clear();
+        assert_eq!(snapshot.label_of(0), 0, "without a matching the raw label");
+    }
+
+    #[test]
+    fn the_log_keeps_the_newest_entries() {
+        let mut snapshot = sample();
+        for sweep in 0..LOG_CAPACITY + 5 {
+            snapshot.progress.gibbs_sweep = sweep;
+            snapshot.push_log(LogKind::Command {
+                outcome: "x".into(),
+            });
+        }
+        assert_eq!(snapshot.log.len(), LOG_CAPACITY);
+        assert_eq!(snapshot.log[0].sweep, 5);
+        let merged = LogKind::Merged {
+            from: 2,
+            size: 1,
+            into: 0,
+            total: 5,
+        };
+        assert_eq!(merged.describe(), "c3 (1 task) merged into c1 (now 5)");
     }
 
     #[test]

@@ -3,19 +3,25 @@
 //! the UI's [`Command`]s at the next Gibbs-sweep boundary, logging each in the snapshot.
 //!
 //! The worker never blocks on the UI: when the slot is full it takes the stale snapshot back
-//! out and puts the new one in. While paused it blocks on the command channel (no CPU).
+//! out and puts the new one in. While paused it blocks on the command channel (no CPU); a
+//! [`Pace`] below full speed waits on the same channel between sweeps, so pacing changes
+//! when sweeps happen, never what they compute. The event log ([`LogKind`]) records class
+//! births, deaths and merges between consecutive sweeps, each outer iteration's EM step,
+//! each policy-iteration step's balanced steps and every command.
 
+use std::collections::VecDeque;
 use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::path::PathBuf;
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
-use crossbeam_channel::{Receiver, Sender, TryRecvError, TrySendError};
+use crossbeam_channel::{Receiver, RecvTimeoutError, Sender, TryRecvError, TrySendError};
 
+use crate::benchmark::{contingency, max_weight_assignment};
 use crate::experiment::dashboard::config::{JobConfig, check_samples, check_tau};
-use crate::experiment::dashboard::protocol::Command;
+use crate::experiment::dashboard::protocol::{Command, Pace};
 use crate::experiment::dashboard::snapshot::{
-    self, Event, HistoryEntry, RunState, Snapshot, TraceEntry,
+    self, Event, HistoryEntry, LogKind, RunState, Snapshot, TraceEntry,
 };
 use crate::inference::{Directive, McmtlObserver, SweepInfo};
 use crate::model::ModelSettings;
@@ -71,9 +77,43 @@ pub struct Session {
     run_started: Instant,
     paused_total: Duration,
     last_publish: Option<Instant>,
+    /// Whether the run is paused (also between the boundaries of a single step).
+    paused: bool,
+    /// When the current blocking pause began.
+    paused_since: Option<Instant>,
+    pace: Pace,
+    /// The earliest time of the next paced sweep.
+    next_sweep_at: Option<Instant>,
+    /// Commands that arrived while waiting for the pace, applied at the next boundary.
+    pending: VecDeque<Command>,
 }
 
 impl Session {
+    fn new(
+        commands: Receiver<Command>,
+        snapshots: Sender<Box<Snapshot>>,
+        stale: Receiver<Box<Snapshot>>,
+        out_dir: PathBuf,
+        pace: Pace,
+        snapshot: Snapshot,
+    ) -> Self {
+        Session {
+            commands,
+            snapshots,
+            stale,
+            out_dir,
+            snapshot,
+            run_started: Instant::now(),
+            paused_total: Duration::ZERO,
+            last_publish: None,
+            paused: false,
+            paused_since: None,
+            pace,
+            next_sweep_at: None,
+            pending: VecDeque::new(),
+        }
+    }
+
     /// The current settings (τ and N as currently applied).
     pub fn config(&self) -> &JobConfig {
         &self.snapshot.config
@@ -117,41 +157,90 @@ impl Session {
         self.last_publish = Some(Instant::now());
     }
 
-    /// Applies the pending commands at a Gibbs-sweep boundary: blocks while paused, logs
-    /// every command with [`crate::experiment::dashboard::snapshot::Progress::gibbs_sweep`], publishes.
+    /// Adds an entry to the snapshot's event log at the current sweep.
+    pub fn note(&mut self, kind: LogKind) {
+        self.snapshot.push_log(kind);
+    }
+
+    /// The boundary after a Gibbs sweep ([`SessionObserver`] calls it): waits for the
+    /// [`Pace`], then [`Session::sweep_boundary`].
+    pub fn gibbs_boundary(&mut self) -> Result<Control, Stop> {
+        if let Some(interval) = self.pace.interval().filter(|_| !self.paused) {
+            let now = Instant::now();
+            let due = self.next_sweep_at.unwrap_or(now);
+            if due > now {
+                // Wait on the command channel: a key press cuts the wait short.
+                match self.commands.recv_timeout(due - now) {
+                    Ok(command) => self.pending.push_back(command),
+                    Err(RecvTimeoutError::Timeout) => {}
+                    Err(RecvTimeoutError::Disconnected) => return Err(Stop::Quit),
+                }
+            }
+            // No catching up after a slow sweep or a pause: the next one is due an
+            // interval after this one.
+            self.next_sweep_at = Some(due.max(Instant::now()) + interval);
+        }
+        self.sweep_boundary()
+    }
+
+    /// The next command: a pending one first, else from the channel (blocking when
+    /// `wait`); `Ok(None)` when none is there.
+    fn next_command(&mut self, wait: bool) -> Result<Option<Command>, Stop> {
+        if let Some(command) = self.pending.pop_front() {
+            return Ok(Some(command));
+        }
+        if wait {
+            return self.commands.recv().map(Some).map_err(|_| Stop::Quit);
+        }
+        match self.commands.try_recv() {
+            Ok(command) => Ok(Some(command)),
+            Err(TryRecvError::Empty) => Ok(None),
+            Err(TryRecvError::Disconnected) => Err(Stop::Quit),
+        }
+    }
+
+    /// Ends a blocking pause: its time does not count as computing time.
+    fn stop_waiting(&mut self) {
+        if let Some(t) = self.paused_since.take() {
+            self.paused_total += t.elapsed();
+        }
+    }
+
+    /// Applies the pending commands at a step boundary (after a Gibbs sweep or a step of
+    /// policy iteration): blocks while paused, logs every command with
+    /// [`crate::experiment::dashboard::snapshot::Progress::gibbs_sweep`], publishes.
     pub fn sweep_boundary(&mut self) -> Result<Control, Stop> {
         let mut control = Control::Continue;
-        let mut paused_at: Option<Instant> = None;
-        loop {
-            let command = if paused_at.is_some() {
-                self.commands.recv().map_err(|_| Stop::Quit)?
-            } else {
-                match self.commands.try_recv() {
-                    Ok(command) => command,
-                    Err(TryRecvError::Empty) => break,
-                    Err(TryRecvError::Disconnected) => return Err(Stop::Quit),
-                }
-            };
+        if self.paused {
+            // Back from a single step: show where it got to and wait again.
+            self.paused_since = Some(Instant::now());
+            self.publish_now();
+        }
+        while let Some(command) = self.next_command(self.paused)? {
             match command {
-                Command::Pause if paused_at.is_none() => {
-                    paused_at = Some(Instant::now());
+                Command::Pause if !self.paused => {
+                    self.paused = true;
+                    self.paused_since = Some(Instant::now());
                     self.snapshot.state = RunState::Paused;
                     self.log(Command::Pause, "paused".into());
                     self.publish_now();
                 }
-                Command::Resume if paused_at.is_some() => {
-                    if let Some(t) = paused_at.take() {
-                        self.paused_total += t.elapsed();
-                    }
+                Command::Resume if self.paused => {
+                    self.paused = false;
+                    self.stop_waiting();
                     self.snapshot.state = RunState::Running;
                     self.log(Command::Resume, "resumed".into());
                 }
-                Command::Pause | Command::Resume => {}
+                Command::Step if self.paused => {
+                    self.stop_waiting();
+                    break;
+                }
+                Command::Pause | Command::Resume | Command::Step => {}
                 other => {
                     if let Some(tau) = self.apply(other)? {
                         control = Control::SetTau(tau);
                     }
-                    if paused_at.is_some() {
+                    if self.paused {
                         self.publish_now();
                     }
                 }
@@ -211,13 +300,23 @@ impl Session {
                 );
                 Err(Stop::Remodel(new))
             }
+            Command::SetPace(pace) => {
+                let old = self.pace;
+                self.pace = pace;
+                self.next_sweep_at = None;
+                self.log(Command::SetPace(pace), format!("pace {old} → {pace}"));
+                Ok(None)
+            }
             Command::Quit => Err(Stop::Quit),
-            Command::Pause | Command::Resume => Ok(None),
+            Command::Pause | Command::Resume | Command::Step => Ok(None),
         }
     }
 
     fn log(&mut self, command: Command, outcome: String) {
         let sweep = self.snapshot.progress.gibbs_sweep;
+        self.snapshot.push_log(LogKind::Command {
+            outcome: outcome.clone(),
+        });
         self.snapshot.events.push(Event {
             sweep,
             command,
@@ -249,6 +348,8 @@ pub struct SessionObserver<'s> {
     policy_iteration: usize,
     sweep_offset: usize,
     stop: Option<Stop>,
+    /// The outer iteration of the last sweep seen (0 before the first).
+    outer: usize,
 }
 
 impl<'s> SessionObserver<'s> {
@@ -261,6 +362,7 @@ impl<'s> SessionObserver<'s> {
             policy_iteration,
             sweep_offset,
             stop: None,
+            outer: 0,
         }
     }
 
@@ -278,6 +380,18 @@ impl McmtlObserver for SessionObserver<'_> {
     fn on_sweep(&mut self, info: &SweepInfo<'_>) -> Directive {
         let snapshot = &mut self.session.snapshot;
         let sweep = self.sweep_offset + info.sweep;
+        if info.outer != self.outer {
+            self.outer = info.outer;
+            // The EM step ran before this outer iteration's first sweep.
+            snapshot.progress.gibbs_sweep = sweep - 1;
+            snapshot.push_log(LogKind::Em {
+                policy_iteration: self.policy_iteration,
+                outer: info.outer,
+                classes: info.em.classes,
+                iterations: info.em.iterations,
+                converged: info.em.converged,
+            });
+        }
         snapshot.progress.mcmtl_iteration = info.outer;
         snapshot.progress.gibbs_sweep = sweep;
         snapshot.gibbs_trace.push(TraceEntry {
@@ -287,8 +401,23 @@ impl McmtlObserver for SessionObserver<'_> {
             classes: info.classes,
             log_joint: info.log_joint,
         });
+        let before: Option<(Vec<usize>, Vec<usize>)> = snapshot
+            .tasks
+            .iter()
+            .map(|t| t.class)
+            .collect::<Option<Vec<usize>>>()
+            .map(|classes| (classes, snapshot.matched_labels.clone()));
         snapshot.set_assignment(info.assignment);
-        match self.session.sweep_boundary() {
+        let changes = match &before {
+            Some((classes, labels)) => {
+                class_changes(classes, labels, info.assignment, &snapshot.matched_labels)
+            }
+            None => class_changes(&[], &[], info.assignment, &snapshot.matched_labels),
+        };
+        for change in changes {
+            snapshot.push_log(change);
+        }
+        match self.session.gibbs_boundary() {
             Ok(Control::Continue) => Directive::Continue,
             Ok(Control::SetTau(tau)) => Directive::SetTau(tau),
             Err(stop) => {
@@ -299,6 +428,76 @@ impl McmtlObserver for SessionObserver<'_> {
     }
 }
 
+/// Births, deaths and merges of classes from one assignment to the next (raw labels, with
+/// the matched labels each is shown under). Old and new classes are paired by the most
+/// tasks they share ([`max_weight_assignment`] on the old × new contingency table); a new
+/// class without a partner sharing a task is born; an old one without such a partner
+/// merged into the new class that got all its tasks, or dissolved when they spread out.
+fn class_changes(
+    before: &[usize],
+    before_labels: &[usize],
+    after: &[usize],
+    after_labels: &[usize],
+) -> Vec<LogKind> {
+    let label = |labels: &[usize], c: usize| labels.get(c).copied().unwrap_or(c);
+    let sizes = |classes: &[usize]| {
+        let mut sizes = vec![0; classes.iter().max().map_or(0, |&c| c + 1)];
+        for &c in classes {
+            sizes[c] += 1;
+        }
+        sizes
+    };
+    let new_sizes = sizes(after);
+    if before.len() != after.len() {
+        // The first sweep of a run: every class is new.
+        return (0..new_sizes.len())
+            .map(|c| LogKind::ClassBorn {
+                class: label(after_labels, c),
+                size: new_sizes[c],
+            })
+            .collect();
+    }
+    let table = contingency(before, after);
+    let pairs = max_weight_assignment(&table);
+    let mut partnered = vec![false; new_sizes.len()];
+    let mut changes = Vec::new();
+    for (old, partner) in pairs.iter().enumerate() {
+        match partner {
+            Some(new) if table[old][*new] > 0 => partnered[*new] = true,
+            _ => {
+                let size: usize = table[old].iter().sum();
+                if size == 0 {
+                    continue;
+                }
+                let targets: Vec<usize> = (0..new_sizes.len())
+                    .filter(|&new| table[old][new] > 0)
+                    .collect();
+                changes.push(match targets[..] {
+                    [into] => LogKind::Merged {
+                        from: label(before_labels, old),
+                        size,
+                        into: label(after_labels, into),
+                        total: new_sizes[into],
+                    },
+                    _ => LogKind::ClassDied {
+                        class: label(before_labels, old),
+                        size,
+                    },
+                });
+            }
+        }
+    }
+    for (new, &size) in new_sizes.iter().enumerate() {
+        if !partnered[new] && size > 0 {
+            changes.push(LogKind::ClassBorn {
+                class: label(after_labels, new),
+                size,
+            });
+        }
+    }
+    changes
+}
+
 /// The UI's side of the worker: send commands, receive snapshots.
 pub struct WorkerHandle {
     commands: Sender<Command>,
@@ -307,12 +506,13 @@ pub struct WorkerHandle {
 }
 
 impl WorkerHandle {
-    /// Starts the worker thread on `job`, with the first run's settings and seed; exports
-    /// go to `out_dir`.
+    /// Starts the worker thread on `job`, with the first run's settings, seed and pace;
+    /// exports go to `out_dir`.
     pub fn spawn(
         mut job: Box<dyn Job>,
         config: JobConfig,
         seed: u64,
+        pace: Pace,
         out_dir: PathBuf,
     ) -> std::io::Result<Self> {
         let (command_tx, command_rx) = crossbeam_channel::unbounded();
@@ -321,16 +521,9 @@ impl WorkerHandle {
         let thread = std::thread::Builder::new()
             .name("bmtl-worker".into())
             .spawn(move || {
-                let mut session = Session {
-                    commands: command_rx,
-                    snapshots: snapshot_tx,
-                    stale,
-                    out_dir,
-                    snapshot: Snapshot::new(seed, config, Vec::new()),
-                    run_started: Instant::now(),
-                    paused_total: Duration::ZERO,
-                    last_publish: None,
-                };
+                let snapshot = Snapshot::new(seed, config, Vec::new());
+                let mut session =
+                    Session::new(command_rx, snapshot_tx, stale, out_dir, pace, snapshot);
                 run_worker(job.as_mut(), &mut session);
             })?;
         Ok(WorkerHandle {
@@ -367,12 +560,18 @@ fn run_worker(job: &mut dyn Job, session: &mut Session) {
     loop {
         session.run_started = Instant::now();
         session.paused_total = Duration::ZERO;
+        session.paused = false;
+        session.paused_since = None;
         session.publish_now();
         let outcome = catch_unwind(AssertUnwindSafe(|| job.run(session)));
         let stop = match outcome {
             Ok(Ok(())) => {
                 let snapshot = &mut session.snapshot;
                 snapshot.state = RunState::Done;
+                snapshot.push_log(LogKind::Finished {
+                    classes: snapshot.class_count(),
+                    ari: snapshot.ari,
+                });
                 if let Some(last) = snapshot.balanced_steps.last() {
                     history.push(HistoryEntry {
                         seed: snapshot.seed,
@@ -408,9 +607,12 @@ fn run_worker(job: &mut dyn Job, session: &mut Session) {
             Stop::Failed(_) => {}
         }
         let events = std::mem::take(&mut session.snapshot.events);
+        let log = std::mem::take(&mut session.snapshot.log);
         session.snapshot = Snapshot::new(seed, config, history.clone());
-        // The command that started this run is the first event of its log.
+        // The command that started this run is the first event of its log; the event log
+        // goes on across runs.
         session.snapshot.events = events.into_iter().last().into_iter().collect();
+        session.snapshot.log = log;
     }
 }
 
@@ -480,7 +682,7 @@ pub(crate) mod fake {
                     });
                     let assignment: Vec<usize> = (0..tasks).map(|m| m % 2).collect();
                     snapshot.set_assignment(&assignment);
-                    session.sweep_boundary()?;
+                    session.gibbs_boundary()?;
                 }
                 let n = session.config().samples_per_task as f64;
                 session.snapshot_mut().balanced_steps.push(MethodScores {
@@ -520,16 +722,14 @@ mod tests {
         let (command_tx, commands) = crossbeam_channel::unbounded();
         let (snapshots, snapshot_rx) = crossbeam_channel::bounded(1);
         let (config, _) = RunConfig::default().validate().unwrap();
-        let session = Session {
+        let session = Session::new(
             commands,
             snapshots,
-            stale: snapshot_rx.clone(),
-            out_dir: std::env::temp_dir(),
-            snapshot: Snapshot::new(0, config, Vec::new()),
-            run_started: Instant::now(),
-            paused_total: Duration::ZERO,
-            last_publish: None,
-        };
+            snapshot_rx.clone(),
+            std::env::temp_dir(),
+            Pace::Full,
+            Snapshot::new(0, config, Vec::new()),
+        );
         (session, command_tx, snapshot_rx)
     }
 
@@ -583,6 +783,27 @@ mod tests {
         assert_eq!(session.snapshot.gibbs_trace.len(), 16);
         assert_eq!(session.snapshot.progress.gibbs_sweep, 16);
         assert_eq!(session.snapshot.events[0].sweep, 1);
+        let em: Vec<_> = session
+            .snapshot
+            .log
+            .iter()
+            .filter_map(|e| match e.kind {
+                LogKind::Em {
+                    outer, converged, ..
+                } => Some((e.sweep, outer, converged)),
+                _ => None,
+            })
+            .collect();
+        assert_eq!(
+            em,
+            [(0, 1, true), (8, 2, true)],
+            "one EM entry per outer iteration"
+        );
+        assert!(
+            matches!(session.snapshot.log[1].kind, LogKind::ClassBorn { .. }),
+            "the first sweep's classes are born: {:?}",
+            session.snapshot.log
+        );
         let classes: Vec<_> = session.snapshot.tasks.iter().map(|t| t.class).collect();
         let expected: Vec<_> = fit.assignment.iter().map(|&c| Some(c)).collect();
         assert_eq!(classes, expected, "the last sweep's assignment is shown");
@@ -601,13 +822,102 @@ mod tests {
     }
 
     fn spawn(job: FakeJob, seed: u64) -> WorkerHandle {
+        spawn_paced(job, seed, Pace::Full)
+    }
+
+    fn spawn_paced(job: FakeJob, seed: u64, pace: Pace) -> WorkerHandle {
         let (config, _) = RunConfig {
             tasks: Some(4),
             ..RunConfig::default()
         }
         .validate()
         .unwrap();
-        WorkerHandle::spawn(Box::new(job), config, seed, std::env::temp_dir()).unwrap()
+        WorkerHandle::spawn(Box::new(job), config, seed, pace, std::env::temp_dir()).unwrap()
+    }
+
+    #[test]
+    fn pace_slows_the_sweeps_but_not_the_numbers() {
+        let run = |pace| {
+            let started = Instant::now();
+            let worker = spawn_paced(fast(2, 20), 7, pace);
+            let mut last = wait_for(&worker, |s| s.state == RunState::Done);
+            last.elapsed_seconds = 0.0;
+            (last, started.elapsed())
+        };
+        let (full, _) = run(Pace::Full);
+        let (paced, took) = run(Pace::PerSecond(500));
+        assert_eq!(full, paced, "same seed, same snapshot at any pace");
+        // 40 sweeps at most 500 per second: at least 39 intervals of 2 ms.
+        assert!(took >= Duration::from_millis(78), "{took:?}");
+    }
+
+    #[test]
+    fn a_step_while_paused_runs_one_sweep() {
+        let worker = spawn_paced(fast(1, 1000), 0, Pace::PerSecond(200));
+        worker.send(Command::Pause);
+        let paused = wait_for(&worker, |s| s.state == RunState::Paused);
+        for expected in 1..=3 {
+            worker.send(Command::Step);
+            let stepped = wait_for(&worker, |s| {
+                s.progress.gibbs_sweep == paused.progress.gibbs_sweep + expected
+            });
+            assert_eq!(stepped.state, RunState::Paused);
+        }
+        std::thread::sleep(Duration::from_millis(30));
+        assert!(
+            worker.snapshots().try_recv().is_err(),
+            "nothing runs between steps"
+        );
+        worker.send(Command::SetPace(Pace::Full));
+        worker.send(Command::Resume);
+        let done = wait_for(&worker, |s| s.state == RunState::Done);
+        let outcomes: Vec<&str> = done.events.iter().map(|e| e.outcome.as_str()).collect();
+        assert_eq!(
+            outcomes,
+            ["paused", "pace 200 sweeps/s → full speed", "resumed"]
+        );
+        assert!(matches!(
+            done.log.last().map(|e| &e.kind),
+            Some(LogKind::Finished { .. })
+        ));
+    }
+
+    #[test]
+    fn class_changes_name_births_merges_and_dissolutions() {
+        // Classes 0 = {0, 1}, 1 = {2}, 2 = {3, 4, 5}; labels shown as given.
+        let before = [0, 0, 1, 2, 2, 2];
+        let labels = [0, 1, 2];
+        // Task 2 joins class 0 (class 1 merges into it); task 3 leaves class 2 for a new one.
+        let after = [0, 0, 0, 1, 2, 2];
+        let changes = class_changes(&before, &labels, &after, &[0, 3, 1]);
+        assert_eq!(
+            changes,
+            [
+                LogKind::Merged {
+                    from: 1,
+                    size: 1,
+                    into: 0,
+                    total: 3
+                },
+                LogKind::ClassBorn { class: 3, size: 1 },
+            ]
+        );
+        // Class 2 = {6, 7} goes to both remaining classes.
+        let spread = class_changes(
+            &[0, 0, 0, 1, 1, 1, 2, 2],
+            &[0, 1, 2],
+            &[0, 0, 0, 1, 1, 1, 0, 1],
+            &[0, 1],
+        );
+        assert!(
+            spread == [LogKind::ClassDied { class: 2, size: 2 }],
+            "{spread:?}"
+        );
+        assert!(class_changes(&after, &[0, 1, 2], &after, &[0, 1, 2]).is_empty());
+        assert_eq!(
+            class_changes(&[], &[], &[0, 0], &[1]),
+            [LogKind::ClassBorn { class: 1, size: 2 }]
+        );
     }
 
     /// Receives snapshots until one satisfies `done` (2 s timeout).
@@ -762,14 +1072,15 @@ mod tests {
         let dir = temp.path().to_path_buf();
         let (config, _) = RunConfig::default().validate().unwrap();
         let job = Box::new(fast(1, 2));
-        let worker = WorkerHandle::spawn(job, config.clone(), 5, dir.clone()).unwrap();
+        let worker = WorkerHandle::spawn(job, config.clone(), 5, Pace::Full, dir.clone()).unwrap();
         wait_for(&worker, |s| s.state == RunState::Done);
         worker.send(Command::Export);
         let exported = wait_for(&worker, |s| !s.events.is_empty());
         assert!(exported.events[0].outcome.starts_with("exported to "));
         assert!(dir.join("bmtl-snapshot-5-1.json").is_file());
         let blocked = dir.join("bmtl-snapshot-5-1.json");
-        let worker = WorkerHandle::spawn(Box::new(fast(1, 2)), config, 5, blocked).unwrap();
+        let worker =
+            WorkerHandle::spawn(Box::new(fast(1, 2)), config, 5, Pace::Full, blocked).unwrap();
         wait_for(&worker, |s| s.state == RunState::Done);
         worker.send(Command::Export);
         let failed = wait_for(&worker, |s| !s.events.is_empty());

@@ -1,50 +1,121 @@
-//! Cluster-assignments panel: every task with its current class (coloured), its true class
-//! and parameters; K and the adjusted Rand index in the title; the event log below.
+//! The clusters: the found × true contingency table (K and ARI in its title) and the task
+//! table — every task with its found class under its matched label (coloured by it), its
+//! true class and its parameters; the task table scrolls.
 
 use ratatui::Frame;
-use ratatui::layout::{Constraint, Layout, Rect};
+use ratatui::layout::{Constraint, Rect};
 use ratatui::style::{Modifier, Style};
-use ratatui::text::Line;
+use ratatui::text::{Line, Span};
 use ratatui::widgets::{Block, Cell, Paragraph, Row, Table};
 
 use crate::experiment::dashboard::config::Scenario;
-use crate::ui::app::App;
+use crate::ui::app::{App, Focus};
+use crate::ui::panels::{block, has_focus, position};
 use crate::ui::theme::class_colour;
 
-/// Renders the table and the event log into `area`.
-pub fn render(frame: &mut Frame, area: Rect, app: &App) {
+/// Width of one count column of the contingency table.
+const COUNT_WIDTH: usize = 4;
+
+/// Renders the contingency table: one row per true class, one column per found class (by
+/// matched label), so a perfect recovery is a diagonal.
+pub fn render_contingency(frame: &mut Frame, area: Rect, app: &App) {
     let Some(s) = &app.snapshot else {
-        frame.render_widget(Block::bordered().title(" Cluster assignments "), area);
         return;
     };
-    let table_height = (s.tasks.len() as u16 + 3).min(area.height.saturating_sub(3));
-    let [table_area, events_area] =
-        Layout::vertical([Constraint::Length(table_height), Constraint::Min(3)]).areas(area);
     let ari = s.ari.map_or("–".to_string(), |a| format!("{a:.2}"));
-    let title = format!(" Cluster assignments · K {} · ARI {ari} ", s.class_count());
+    let title = format!(" K {} · ARI {ari} · true ↓ × found → ", s.class_count());
+    let panel = Block::bordered().title(title);
+    let inner = panel.inner(area);
+    frame.render_widget(panel, area);
+    let found = s.matched_contingency();
+    let fits = (inner.width as usize).saturating_sub(5) / COUNT_WIDTH;
+    let shown = &found[..found.len().min(fits)];
+    let bold = Style::new().add_modifier(Modifier::BOLD);
+    let mut header = vec![Span::styled(format!("{:<5}", "true"), bold)];
+    header.extend(shown.iter().map(|(label, _)| {
+        Span::styled(
+            format!("{:>COUNT_WIDTH$}", format!("c{}", label + 1)),
+            bold.fg(class_colour(*label)),
+        )
+    }));
+    if found.len() > shown.len() {
+        header.push(Span::raw(format!(" +{}", found.len() - shown.len())));
+    }
+    let n_true = s.tasks.iter().map(|t| t.true_class + 1).max().unwrap_or(0);
+    let mut lines = vec![Line::from(header)];
+    for t in 0..n_true {
+        let mut row = vec![Span::styled(
+            format!("{:<5}", format!("c{}", t + 1)),
+            Style::new().fg(class_colour(t)),
+        )];
+        row.extend(shown.iter().map(|(label, counts)| {
+            let n = counts.get(t).copied().unwrap_or(0);
+            let text = if n == 0 {
+                format!("{:>COUNT_WIDTH$}", "·")
+            } else {
+                format!("{n:>COUNT_WIDTH$}")
+            };
+            let style = if *label == t && n > 0 {
+                Style::new()
+                    .fg(class_colour(t))
+                    .add_modifier(Modifier::BOLD)
+            } else {
+                Style::new()
+            };
+            Span::styled(text, style)
+        }));
+        lines.push(Line::from(row));
+    }
+    frame.render_widget(Paragraph::new(lines), inner);
+}
+
+/// Renders the task table from [`App::task_scroll`], with the rows shown in the title.
+pub fn render_tasks(frame: &mut Frame, area: Rect, app: &App) {
+    let focused = has_focus(app, Focus::Tasks);
+    let Some(s) = &app.snapshot else {
+        frame.render_widget(block(" Tasks ", focused), area);
+        return;
+    };
+    let shown = area.height.saturating_sub(3) as usize;
+    let offset = app.task_scroll.min(s.tasks.len().saturating_sub(shown));
+    let title = format!(
+        " Tasks {} · ↑↓ PgUp PgDn Home End ",
+        position(offset, shown, s.tasks.len())
+    );
     let header = match s.config.scenario {
         Scenario::Pendulum => Row::new(["task", "class", "true", "m", "l", "M_c", "η"]),
         Scenario::Regression => Row::new(["task", "class", "true"]),
     }
     .style(Style::new().add_modifier(Modifier::BOLD));
-    let rows = s.tasks.iter().enumerate().map(|(m, t)| {
-        let class = match t.class {
-            Some(c) => Cell::from(format!("c{}", c + 1)).style(Style::new().fg(class_colour(c))),
-            None => Cell::from("–"),
-        };
-        let mut cells = vec![
-            Cell::from(format!("{m:>3}")),
-            class,
-            Cell::from(format!("c{}", t.true_class + 1)),
-        ];
-        if let Some(p) = &t.params {
-            cells.extend(
-                [p.pole_mass, p.pole_length, p.cart_mass, p.noise]
-                    .map(|v| Cell::from(format!("{v:.2}"))),
-            );
-        }
-        Row::new(cells)
-    });
+    let rows = s
+        .tasks
+        .iter()
+        .enumerate()
+        .skip(offset)
+        .take(shown)
+        .map(|(m, t)| {
+            let class = match t.class {
+                Some(c) => {
+                    let label = s.label_of(c);
+                    Cell::from(format!("c{}", label + 1))
+                        .style(Style::new().fg(class_colour(label)))
+                }
+                None => Cell::from("–"),
+            };
+            let mut cells = vec![
+                Cell::from(format!("{m:>3}")),
+                class,
+                Cell::from(format!("c{}", t.true_class + 1))
+                    .style(Style::new().fg(class_colour(t.true_class))),
+            ];
+            if let Some(p) = &t.params {
+                cells.extend(
+                    [p.pole_mass, p.pole_length, p.cart_mass, p.noise]
+                        .map(|v| Cell::from(format!("{v:.2}"))),
+                );
+            }
+            Row::new(cells)
+        });
     let widths = [
         Constraint::Length(4),
         Constraint::Length(5),
@@ -57,20 +128,7 @@ pub fn render(frame: &mut Frame, area: Rect, app: &App) {
     frame.render_widget(
         Table::new(rows, widths)
             .header(header)
-            .block(Block::bordered().title(title)),
-        table_area,
-    );
-    let shown = events_area.height.saturating_sub(2) as usize;
-    let lines: Vec<Line> = s
-        .events
-        .iter()
-        .rev()
-        .take(shown)
-        .rev()
-        .map(|e| Line::raw(format!("sweep {:>5}: {}", e.sweep, e.outcome)))
-        .collect();
-    frame.render_widget(
-        Paragraph::new(lines).block(Block::bordered().title(" Events ")),
-        events_area,
+            .block(block(title, focused)),
+        area,
     );
 }

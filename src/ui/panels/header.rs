@@ -1,4 +1,5 @@
-//! Header panel: scenario, model, seed, state, progress, τ, N, M and elapsed time.
+//! Header panel: scenario, model, seed, state, elapsed time and pace; then progress in the
+//! scenario's own words (policy iteration for the pendulum, one fit for regression), τ, N, M.
 
 use ratatui::Frame;
 use ratatui::layout::Rect;
@@ -6,6 +7,7 @@ use ratatui::style::{Modifier, Style};
 use ratatui::text::{Line, Span};
 use ratatui::widgets::{Block, Paragraph};
 
+use crate::experiment::dashboard::config::Scenario;
 use crate::ui::app::{App, Mode};
 use crate::ui::theme::state_colour;
 
@@ -27,7 +29,8 @@ pub fn render(frame: &mut Frame, area: Rect, app: &App) {
     if app.pause_requested && s.state == crate::experiment::dashboard::snapshot::RunState::Running {
         state.push_str(" (pausing)");
     }
-    let first = Line::from(vec![
+    let elapsed = s.elapsed_seconds as u64;
+    let mut first = vec![
         Span::raw(format!(
             "{} · model {} · seed {} · ",
             s.config.scenario.name(),
@@ -40,32 +43,53 @@ pub fn render(frame: &mut Frame, area: Rect, app: &App) {
                 .fg(state_colour(s.state))
                 .add_modifier(Modifier::BOLD),
         ),
-        Span::raw(format!(
-            " · policy iteration {}/{} · MCMTL {}/{} · sweep {}",
-            s.progress.policy_iteration,
-            s.config.policy_iterations,
-            s.progress.mcmtl_iteration,
-            s.config.n_outer,
-            s.progress.gibbs_sweep
-        )),
-    ]);
-    let elapsed = s.elapsed_seconds as u64;
+        Span::raw(format!(" · {:02}:{:02}", elapsed / 60, elapsed % 60)),
+    ];
+    if app.mode == Mode::Live {
+        first.push(Span::raw(format!(" · pace {} (< >)", app.pace)));
+    }
     let mut second = format!(
-        "τ {:.3} · N {} · M {} · elapsed {:02}:{:02}",
-        s.config.tau,
+        "{}MCMTL outer {}/{} · sweep {} · τ {} · N {} · M {}",
+        match s.config.scenario {
+            Scenario::Pendulum => format!(
+                "policy iteration {}/{} · ",
+                s.progress.policy_iteration, s.config.policy_iterations
+            ),
+            Scenario::Regression => "one fit · ".to_string(),
+        },
+        s.progress.mcmtl_iteration,
+        s.config.n_outer,
+        s.progress.gibbs_sweep,
+        short(s.config.tau),
         s.config.samples_per_task,
         s.tasks.len(),
-        elapsed / 60,
-        elapsed % 60
     );
     if let Some(tau) = app.tau_requested {
-        second.push_str(&format!(" · τ → {tau:.3} pending"));
+        second.push_str(&format!(" · τ → {} pending", short(tau)));
     }
     if let Some(n) = app.samples_requested {
         second.push_str(&format!(" · N → {n} pending"));
     }
     frame.render_widget(
-        Paragraph::new(vec![first, Line::raw(second)]).block(block),
+        Paragraph::new(vec![Line::from(first), Line::raw(second)]).block(block),
         area,
     );
+}
+
+/// τ with at most three decimals and no trailing zeros: `2`, `4.5`, `1.333`.
+fn short(v: f64) -> String {
+    let text = format!("{v:.3}");
+    text.trim_end_matches('0').trim_end_matches('.').to_string()
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn tau_is_written_short() {
+        assert_eq!(super::short(2.0), "2");
+        assert_eq!(super::short(4.5), "4.5");
+        assert_eq!(super::short(2.0 / 1.5), "1.333");
+        assert_eq!(super::short(10.0), "10");
+        assert_eq!(super::short(100.0), "100");
+    }
 }

@@ -1,7 +1,10 @@
-//! The dashboard's screen, one file per panel; [`draw`] lays them out (fits 100×30; below
-//! 80×24 only a "terminal too small" message is drawn).
+//! The dashboard's screen, one file per panel; [`draw`] lays them out from 80×24 up
+//! (below it only a "terminal too small" message is drawn). Left: the found × true
+//! contingency table with K and ARI, the task table. Right: the Gibbs trace, the MSE and
+//! balanced-steps charts, the event log.
 
 mod clusters;
+mod events;
 mod footer;
 mod header;
 mod help;
@@ -11,12 +14,159 @@ mod trace;
 
 use ratatui::Frame;
 use ratatui::layout::{Constraint, Layout, Rect};
-use ratatui::style::{Color, Style};
+use ratatui::style::{Color, Modifier, Style};
+use ratatui::text::{Line, Span};
 use ratatui::widgets::{Block, Clear, Paragraph, Wrap};
 
-use crate::experiment::dashboard::snapshot::RunState;
-use crate::ui::app::App;
+use crate::experiment::dashboard::snapshot::{RunState, Snapshot};
+use crate::ui::app::{App, Focus};
 use crate::ui::keys;
+
+/// Where each panel goes.
+struct Areas {
+    header: Rect,
+    footer: Rect,
+    contingency: Rect,
+    tasks: Rect,
+    trace: Rect,
+    mse: Rect,
+    steps: Rect,
+    log: Rect,
+}
+
+/// Width of the left column (contingency and task tables).
+const LEFT_WIDTH: u16 = 48;
+
+/// The layout of a screen of size `area` (at least 80×24).
+fn areas(area: Rect, snapshot: Option<&Snapshot>) -> Areas {
+    let [header, body, footer] = Layout::vertical([
+        Constraint::Length(4),
+        Constraint::Min(10),
+        Constraint::Length(2),
+    ])
+    .areas(area);
+    let [left, right] =
+        Layout::horizontal([Constraint::Length(LEFT_WIDTH), Constraint::Min(30)]).areas(body);
+    let true_classes = snapshot.map_or(0, |s| {
+        s.tasks.iter().map(|t| t.true_class + 1).max().unwrap_or(0)
+    }) as u16;
+    // Borders, a header row and one row per true class.
+    let contingency_height = if true_classes > 0 {
+        true_classes + 3
+    } else {
+        0
+    };
+    let [contingency, tasks] =
+        Layout::vertical([Constraint::Length(contingency_height), Constraint::Min(5)]).areas(left);
+    // About 3/11 of the column for the log (at least 5 rows), the rest shared.
+    let log_height = (right.height * 3 / 11).max(5);
+    let trace_height = right.height.saturating_sub(log_height) / 2;
+    let [trace, charts, log] = Layout::vertical([
+        Constraint::Length(trace_height),
+        Constraint::Min(5),
+        Constraint::Length(log_height),
+    ])
+    .areas(right);
+    let [mse, steps] =
+        Layout::horizontal([Constraint::Percentage(50), Constraint::Percentage(50)]).areas(charts);
+    Areas {
+        header,
+        footer,
+        contingency,
+        tasks,
+        trace,
+        mse,
+        steps,
+        log,
+    }
+}
+
+/// How many rows the scrollable panels show at the app's terminal size.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Viewport {
+    /// Task rows of the task table.
+    pub task_rows: usize,
+    /// Lines of the event log.
+    pub log_rows: usize,
+}
+
+/// The page sizes of the scrollable panels, from the same layout [`draw`] uses.
+pub fn viewport(app: &App) -> Viewport {
+    let (width, height) = app.size;
+    let a = areas(Rect::new(0, 0, width, height), app.snapshot.as_ref());
+    Viewport {
+        // Borders and the header row.
+        task_rows: a.tasks.height.saturating_sub(3) as usize,
+        log_rows: a.log.height.saturating_sub(2) as usize,
+    }
+}
+
+/// A panel's frame; the one the scroll keys move has a highlighted border.
+fn block<'a>(title: impl Into<Line<'a>>, focused: bool) -> Block<'a> {
+    let block = Block::bordered().title(title);
+    if focused {
+        block.border_style(Style::new().fg(Color::Yellow))
+    } else {
+        block
+    }
+}
+
+/// `long` if it fits on the top border of a panel `width` wide, else `short`.
+fn fit_title(width: u16, long: &'static str, short: &'static str) -> &'static str {
+    if long.chars().count() + 2 <= width as usize {
+        long
+    } else {
+        short
+    }
+}
+
+/// Whether `panel` has the scroll focus.
+fn has_focus(app: &App, panel: Focus) -> bool {
+    app.focus == panel
+}
+
+/// `a–b/n` (rows a to b of n shown), or `all n` when all fit.
+fn position(offset: usize, shown: usize, total: usize) -> String {
+    if total <= shown {
+        format!("all {total}")
+    } else {
+        let last = (offset + shown).min(total);
+        format!("{}–{last}/{total}", offset + 1)
+    }
+}
+
+/// Draws `block` with a legend row (coloured names) at the top of its inside and returns the
+/// rest of the inside, where the chart goes: the legend never covers data.
+fn with_legend(frame: &mut Frame, area: Rect, block: Block, entries: &[(&str, Color)]) -> Rect {
+    let inner = block.inner(area);
+    frame.render_widget(block, area);
+    let [legend, chart] =
+        Layout::vertical([Constraint::Length(1), Constraint::Min(0)]).areas(inner);
+    let full: usize = entries
+        .iter()
+        .map(|(name, _)| name.chars().count() + 3)
+        .sum();
+    let narrow = full > legend.width as usize;
+    let spans: Vec<Span> = entries
+        .iter()
+        .flat_map(|(name, colour)| {
+            let style = Style::new().fg(*colour).add_modifier(Modifier::BOLD);
+            if narrow {
+                // SCMTL → SC, MCMTL → MC: the colours carry the rest.
+                let short = name.strip_suffix("MTL").unwrap_or(name);
+                vec![Span::styled(short.to_string(), style), Span::raw(" ")]
+            } else {
+                vec![
+                    Span::styled("━ ", Style::new().fg(*colour)),
+                    Span::styled(name.to_string(), style),
+                    Span::raw(" "),
+                ]
+            }
+        })
+        .collect();
+    frame.render_widget(Paragraph::new(Line::from(spans)), legend);
+    chart
+}
 
 /// Smallest usable terminal width.
 pub const MIN_WIDTH: u16 = 80;
@@ -34,24 +184,15 @@ pub fn draw(frame: &mut Frame, app: &App) {
         frame.render_widget(Paragraph::new(text).wrap(Wrap { trim: true }), area);
         return;
     }
-    let [header_area, body, footer_area] = Layout::vertical([
-        Constraint::Length(4),
-        Constraint::Min(10),
-        Constraint::Length(2),
-    ])
-    .areas(area);
-    header::render(frame, header_area, app);
-    footer::render(frame, footer_area, app);
-    let [left, right] =
-        Layout::horizontal([Constraint::Length(48), Constraint::Min(30)]).areas(body);
-    clusters::render(frame, left, app);
-    let [top, bottom] =
-        Layout::vertical([Constraint::Percentage(45), Constraint::Percentage(55)]).areas(right);
-    trace::render(frame, top, app);
-    let [mse_area, steps_area] =
-        Layout::horizontal([Constraint::Percentage(50), Constraint::Percentage(50)]).areas(bottom);
-    mse::render(frame, mse_area, app);
-    steps::render(frame, steps_area, app);
+    let a = areas(area, app.snapshot.as_ref());
+    header::render(frame, a.header, app);
+    footer::render(frame, a.footer, app);
+    clusters::render_contingency(frame, a.contingency, app);
+    clusters::render_tasks(frame, a.tasks, app);
+    trace::render(frame, a.trace, app);
+    mse::render(frame, a.mse, app);
+    steps::render(frame, a.steps, app);
+    events::render(frame, a.log, app);
     if let Some(snapshot) = &app.snapshot
         && snapshot.state == RunState::Error
     {
@@ -144,8 +285,11 @@ fn compact(v: f64) -> String {
 #[cfg(test)]
 pub(crate) mod tests {
     use super::*;
+    use crate::experiment::dashboard::config::Scenario;
     use crate::experiment::dashboard::snapshot::tests::sample;
-    use crate::experiment::dashboard::snapshot::{Improvement, MethodScores, TraceEntry};
+    use crate::experiment::dashboard::snapshot::{
+        ClassMse, Improvement, LogKind, MethodScores, TaskRecord, TraceEntry,
+    };
     use crate::ui::app::{Message, Mode};
     use ratatui::Terminal;
     use ratatui::backend::TestBackend;
@@ -170,9 +314,19 @@ pub(crate) mod tests {
             .collect()
     }
 
-    /// A live app on a snapshot with three policy iterations of data.
-    pub(crate) fn busy_app() -> App {
+    /// A snapshot of `tasks` tasks of `scenario` with three policy iterations of data; task
+    /// m is of true class m % 2 and found (raw) class 1 − m % 2, so the matching matters.
+    pub(crate) fn busy_snapshot(scenario: Scenario, tasks: usize) -> Snapshot {
         let mut snapshot = sample();
+        snapshot.config.scenario = scenario;
+        let template = snapshot.tasks[0].clone();
+        snapshot.tasks = (0..tasks)
+            .map(|m| TaskRecord {
+                true_class: m % 2,
+                params: template.params.filter(|_| scenario == Scenario::Pendulum),
+                ..template.clone()
+            })
+            .collect();
         for k in 1..=3 {
             snapshot.balanced_steps.push(MethodScores {
                 iteration: k,
@@ -189,53 +343,149 @@ pub(crate) mod tests {
         for sweep in 2..=40 {
             snapshot.gibbs_trace.push(TraceEntry {
                 sweep,
-                policy_iteration: 1,
-                outer: 1,
+                policy_iteration: 1 + sweep / 20,
+                outer: 1 + sweep / 10,
                 classes: 1 + sweep % 2,
                 log_joint: -100.0 + sweep as f64,
             });
         }
-        snapshot.set_assignment(&[0, 1]);
+        if scenario == Scenario::Regression {
+            snapshot.class_mse.push(ClassMse {
+                class: 0,
+                tasks: 2,
+                stl: 0.5,
+                scmtl: 0.25,
+                mcmtl: 0.125,
+            });
+        }
+        let assignment: Vec<usize> = (0..tasks).map(|m| 1 - m % 2).collect();
+        snapshot.set_assignment(&assignment);
         snapshot.progress.gibbs_sweep = 40;
         snapshot.progress.mcmtl_iteration = 2;
+        snapshot.push_log(LogKind::ClassBorn { class: 0, size: 1 });
+        snapshot.push_log(LogKind::Command {
+            outcome: "τ 2 → 3".into(),
+        });
+        snapshot
+    }
+
+    /// A live app on [`busy_snapshot`] of two pendulum tasks, at 100×30.
+    pub(crate) fn busy_app() -> App {
         let mut app = App::new(Mode::Live);
-        app.update(Message::Snapshot(Box::new(snapshot)));
+        app.update(Message::Resize(100, 30));
+        app.update(Message::Snapshot(Box::new(busy_snapshot(
+            Scenario::Pendulum,
+            2,
+        ))));
         app
     }
 
+    /// The cell column of the first `needle` in `line` (the buffer counts characters).
+    fn column(line: &str, needle: &str) -> u16 {
+        line[..line.find(needle).unwrap()].chars().count() as u16
+    }
+
     #[test]
-    fn full_screen_at_100_by_30_shows_every_panel() {
-        let lines = text(&render(&busy_app(), 100, 30));
-        let screen = lines.join("\n");
-        for expected in [
-            "pendulum",
-            "seed 0",
-            "RUNNING",
-            "policy iteration 1/10",
-            "MCMTL 2/10",
-            "sweep 40",
-            "τ 2.000",
-            "N 300",
-            "M 2",
-            "Cluster assignments",
-            "K 2",
-            "ARI 1.00",
-            "Gibbs trace",
-            "MSE improvement",
-            "Balanced steps",
-            "space pause",
-            "τ 2 → 3",
-        ] {
-            assert!(
-                screen.contains(expected),
-                "missing {expected:?} in\n{screen}"
-            );
+    fn every_panel_at_every_size_for_both_scenarios() {
+        for scenario in [Scenario::Pendulum, Scenario::Regression] {
+            for (width, height) in [(80, 24), (100, 30), (160, 48)] {
+                let mut app = App::new(Mode::Live);
+                app.update(Message::Resize(width, height));
+                app.update(Message::Snapshot(Box::new(busy_snapshot(scenario, 12))));
+                let lines = text(&render(&app, width, height));
+                let screen = lines.join("\n");
+                let scenario_words = match scenario {
+                    Scenario::Pendulum => ["pendulum", "policy iteration 1/10", "Bal"],
+                    Scenario::Regression => ["regression", "one fit", "class"],
+                };
+                for expected in scenario_words.into_iter().chain([
+                    "RUNNING",
+                    "MCMTL outer 2/10",
+                    "sweep 40",
+                    "pace 500 sweeps/s",
+                    "K 2 · ARI 1.00",
+                    "Tasks",
+                    "Gibbs trace",
+                    "MSE",
+                    "Events, newest first",
+                    "τ 2 → 3",
+                    "c1 born (1 task)",
+                    "? help",
+                ]) {
+                    assert!(
+                        screen.contains(expected),
+                        "{width}×{height}: missing {expected:?} in\n{screen}"
+                    );
+                }
+                if scenario == Scenario::Regression {
+                    assert!(!screen.contains("policy iteration"), "{screen}");
+                }
+                // The newest log line comes first.
+                let newest = screen.find("τ 2 → 3").unwrap();
+                assert!(newest < screen.find("c1 born").unwrap(), "{screen}");
+            }
         }
+    }
+
+    #[test]
+    fn found_classes_read_as_their_matched_true_classes() {
+        let lines = text(&render(&busy_app(), 100, 30));
+        // Task 0: true c1, found raw class 1 (c2 by first appearance), matched to c1.
+        let row = lines.iter().find(|l| l.starts_with("│  0 ")).unwrap();
         assert!(
-            lines[6].starts_with("│  0  c1    c1   1.00  0.50  6.00   12.00"),
-            "{}",
-            lines[6]
+            row.starts_with("│  0  c1    c1   1.00  0.50  6.00   12.00"),
+            "{row}"
         );
+        let row = lines.iter().find(|l| l.starts_with("│  1 ")).unwrap();
+        assert!(row.starts_with("│  1  c2    c2 "), "{row}");
+        // The contingency table is a diagonal: true c1 has 1 under c1 and · under c2.
+        let table = lines.iter().find(|l| l.starts_with("│c1 ")).unwrap();
+        assert!(table.starts_with("│c1      1   ·"), "{table}");
+    }
+
+    #[test]
+    fn a_hundred_tasks_scroll_at_80_by_24() {
+        let mut app = App::new(Mode::Live);
+        app.update(Message::Resize(80, 24));
+        app.update(Message::Snapshot(Box::new(busy_snapshot(
+            Scenario::Pendulum,
+            100,
+        ))));
+        let page = viewport(&app).task_rows;
+        let screen = text(&render(&app, 80, 24)).join("\n");
+        assert!(screen.contains(&format!("Tasks 1–{page}/100")), "{screen}");
+        app.update(Message::Key(crossterm::event::KeyEvent::new(
+            crossterm::event::KeyCode::End,
+            crossterm::event::KeyModifiers::NONE,
+        )));
+        let lines = text(&render(&app, 80, 24));
+        let screen = lines.join("\n");
+        assert!(
+            screen.contains(&format!("Tasks {}–100/100", 101 - page)),
+            "{screen}"
+        );
+        assert!(lines.iter().any(|l| l.starts_with("│ 99 ")), "{screen}");
+        assert!(!lines.iter().any(|l| l.starts_with("│  0 ")), "{screen}");
+    }
+
+    #[test]
+    fn legends_sit_in_a_row_of_their_own() {
+        let lines = text(&render(&busy_app(), 160, 48));
+        let title = lines
+            .iter()
+            .position(|l| l.contains("MSE improvement vs STL"))
+            .unwrap();
+        assert!(
+            lines[title + 1].contains("━ SCMTL ━ MCMTL"),
+            "{}",
+            lines[title + 1]
+        );
+        assert!(lines[title + 1].contains("━ STL ━ SCMTL ━ MCMTL"));
+        let trace = lines
+            .iter()
+            .position(|l| l.contains("Gibbs trace"))
+            .unwrap();
+        assert!(lines[trace + 1].contains("┊ EM"), "{}", lines[trace + 1]);
     }
 
     #[test]
@@ -249,7 +499,7 @@ pub(crate) mod tests {
     }
 
     #[test]
-    fn class_cells_are_coloured() {
+    fn class_cells_are_coloured_by_matched_label() {
         let buffer = render(&busy_app(), 100, 30);
         let lines = text(&buffer);
         let (y, row) = lines
@@ -257,10 +507,15 @@ pub(crate) mod tests {
             .enumerate()
             .find(|(_, l)| l.starts_with("│  1 "))
             .unwrap();
-        let x = row.find("c2").unwrap();
-        // Columns count characters, not bytes: the table is ASCII after the border.
-        let x = row[..x].chars().count() as u16;
+        let x = column(row, "c2");
         assert_eq!(buffer[(x, y as u16)].fg, crate::ui::theme::class_colour(1));
+        // The true-class cell beside it has the same colour.
+        let rest = &row[row.find("c2").unwrap() + 2..];
+        let x_true = x + 2 + column(rest, "c2");
+        assert_eq!(
+            buffer[(x_true, y as u16)].fg,
+            crate::ui::theme::class_colour(1)
+        );
     }
 
     #[test]
@@ -286,22 +541,11 @@ pub(crate) mod tests {
 
     #[test]
     fn regression_shows_mse_per_class_instead_of_balanced_steps() {
-        let mut snapshot = sample();
-        snapshot.config.scenario = crate::experiment::dashboard::config::Scenario::Regression;
-        for task in &mut snapshot.tasks {
-            task.params = None;
-        }
-        snapshot
-            .class_mse
-            .push(crate::experiment::dashboard::snapshot::ClassMse {
-                class: 0,
-                tasks: 2,
-                stl: 0.5,
-                scmtl: 0.25,
-                mcmtl: 0.125,
-            });
         let mut app = App::new(Mode::Live);
-        app.update(Message::Snapshot(Box::new(snapshot)));
+        app.update(Message::Snapshot(Box::new(busy_snapshot(
+            Scenario::Regression,
+            4,
+        ))));
         let screen = text(&render(&app, 100, 30)).join("\n");
         assert!(screen.contains("MSE per true class"), "{screen}");
         assert!(

@@ -1,18 +1,23 @@
-//! MSE-improvement panel: SCMTL and MCMTL over STL per policy iteration (docs/model.md §8).
+//! MSE-improvement panel: SCMTL and MCMTL over STL per policy iteration (docs/model.md §8),
+//! the legend in a row of its own above the chart.
 
 use ratatui::Frame;
-use ratatui::layout::{Constraint, Rect};
+use ratatui::layout::Rect;
 use ratatui::style::{Color, Style};
 use ratatui::symbols::Marker;
-use ratatui::widgets::{Axis, Block, Chart, Dataset, GraphType, LegendPosition};
+use ratatui::widgets::{Axis, Block, Chart, Dataset, GraphType};
 
 use crate::ui::app::App;
-use crate::ui::panels::{bounds, end_labels, labels};
+use crate::ui::panels::{bounds, end_labels, fit_title, labels, with_legend};
 use crate::ui::theme::METHOD_COLOURS;
 
 /// Renders the chart into `area`.
 pub fn render(frame: &mut Frame, area: Rect, app: &App) {
-    let block = Block::bordered().title(" MSE improvement vs STL ");
+    let block = Block::bordered().title(fit_title(
+        area.width,
+        " MSE improvement vs STL ",
+        " MSE vs STL ",
+    ));
     let Some(s) = &app.snapshot else {
         frame.render_widget(block, area);
         return;
@@ -29,22 +34,21 @@ pub fn render(frame: &mut Frame, area: Rect, app: &App) {
         .collect();
     let x = [1.0, s.config.policy_iterations.max(2) as f64];
     let y = bounds(scmtl.iter().chain(&mcmtl).map(|p| p.1).chain([0.0]));
+    let chart_area = with_legend(
+        frame,
+        area,
+        block,
+        &[("SCMTL", METHOD_COLOURS[1]), ("MCMTL", METHOD_COLOURS[2])],
+    );
     frame.render_widget(
         Chart::new(vec![
             line("SCMTL", &scmtl, METHOD_COLOURS[1]),
             line("MCMTL", &mcmtl, METHOD_COLOURS[2]),
         ])
-        .block(block)
-        // A lone first point sits on the left edge: keep the legend off it.
-        .legend_position(Some(if s.mse_improvement.len() < 2 {
-            LegendPosition::TopRight
-        } else {
-            LegendPosition::TopLeft
-        }))
-        .hidden_legend_constraints((Constraint::Percentage(60), Constraint::Percentage(60)))
+        .legend_position(None)
         .x_axis(Axis::default().title("k").bounds(x).labels(end_labels(x)))
         .y_axis(Axis::default().bounds(y).labels(labels(y))),
-        area,
+        chart_area,
     );
 }
 

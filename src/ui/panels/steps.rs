@@ -4,14 +4,14 @@
 
 use ratatui::Frame;
 use ratatui::layout::{Constraint, Layout, Rect};
-use ratatui::style::{Modifier, Style};
+use ratatui::style::{Color, Modifier, Style};
 use ratatui::symbols::Marker;
-use ratatui::widgets::{Axis, Block, Cell, Chart, Dataset, GraphType, LegendPosition, Row, Table};
+use ratatui::widgets::{Axis, Block, Cell, Chart, Dataset, GraphType, Row, Table};
 
 use crate::experiment::dashboard::config::Scenario;
 use crate::experiment::dashboard::snapshot::{MethodScores, Snapshot};
 use crate::ui::app::App;
-use crate::ui::panels::{end_labels, labels, x_range};
+use crate::ui::panels::{end_labels, fit_title, labels, with_legend, x_range};
 use crate::ui::theme::METHOD_COLOURS;
 
 /// Renders the chart(s) into `area`.
@@ -43,17 +43,18 @@ pub fn render(frame: &mut Frame, area: Rect, app: &App) {
         render_scores(
             frame,
             top,
-            " Balanced steps per k ",
+            fit_title(area.width, " Balanced steps per k ", " Bal. steps "),
             &per_iteration,
             iterations,
         );
         let n = x_range(by_n.iter().map(|p| p.0));
-        render_scores(frame, bottom, " Final balanced steps vs N ", &by_n, n);
+        let title = fit_title(area.width, " Final balanced steps vs N ", " Final vs N ");
+        render_scores(frame, bottom, title, &by_n, n);
     } else {
         render_scores(
             frame,
             area,
-            " Balanced steps per k ",
+            fit_title(area.width, " Balanced steps per k ", " Bal. steps "),
             &per_iteration,
             iterations,
         );
@@ -83,7 +84,11 @@ fn render_class_mse(frame: &mut Frame, area: Rect, s: &Snapshot) {
     frame.render_widget(
         Table::new(rows, widths)
             .header(header)
-            .block(Block::bordered().title(" MSE per true class ")),
+            .block(Block::bordered().title(fit_title(
+                area.width,
+                " MSE per true class ",
+                " MSE/class ",
+            ))),
         area,
     );
 }
@@ -116,13 +121,21 @@ fn render_scores(
                 .data(data)
         })
         .collect();
+    let entries: Vec<(&str, Color)> = ["STL", "SCMTL", "MCMTL"]
+        .into_iter()
+        .zip(METHOD_COLOURS)
+        .collect();
+    let chart_area = with_legend(
+        frame,
+        area,
+        Block::bordered().title(title.to_string()),
+        &entries,
+    );
     frame.render_widget(
         Chart::new(datasets)
-            .block(Block::bordered().title(title.to_string()))
-            .legend_position(Some(LegendPosition::TopLeft))
-            .hidden_legend_constraints((Constraint::Percentage(60), Constraint::Percentage(60)))
+            .legend_position(None)
             .x_axis(Axis::default().bounds(x).labels(end_labels(x)))
             .y_axis(Axis::default().bounds(y).labels(labels(y))),
-        area,
+        chart_area,
     );
 }

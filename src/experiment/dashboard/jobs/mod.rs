@@ -40,8 +40,8 @@ pub(super) fn class_records(fit: &crate::inference::McmtlFit) -> Vec<ClassRecord
 mod tests {
     use super::*;
     use crate::experiment::dashboard::config::RunConfig;
-    use crate::experiment::dashboard::protocol::Command;
-    use crate::experiment::dashboard::snapshot::{RunState, Snapshot};
+    use crate::experiment::dashboard::protocol::{Command, Pace};
+    use crate::experiment::dashboard::snapshot::{LogKind, RunState, Snapshot};
     use crate::experiment::dashboard::worker::WorkerHandle;
     use crate::rl::{EvaluationSettings, MseSettings};
     use crate::testing::{finished, wait_for_snapshot};
@@ -60,7 +60,7 @@ mod tests {
         }
     }
 
-    fn run(seed: u64, commands: &[Command]) -> Snapshot {
+    fn run(seed: u64, pace: Pace, commands: &[Command]) -> Snapshot {
         let (mut config, _) = RunConfig {
             tasks: Some(3),
             samples_per_task: Some(60),
@@ -71,8 +71,14 @@ mod tests {
         config.policy_iterations = 2;
         config.n_outer = 1;
         config.gibbs_per_task = 2;
-        let worker =
-            WorkerHandle::spawn(Box::new(small_job()), config, seed, std::env::temp_dir()).unwrap();
+        let worker = WorkerHandle::spawn(
+            Box::new(small_job()),
+            config,
+            seed,
+            pace,
+            std::env::temp_dir(),
+        )
+        .unwrap();
         for command in commands {
             worker.send(command.clone());
         }
@@ -83,9 +89,13 @@ mod tests {
 
     #[test]
     fn pendulum_job_is_a_pure_function_of_its_seed() {
-        let a = run(4, &[]);
+        let a = run(4, Pace::Full, &[]);
         assert_eq!(a.state, RunState::Done, "{:?}", a.error);
-        assert_eq!(a, run(4, &[]));
+        assert_eq!(
+            a,
+            run(4, Pace::PerSecond(2000), &[]),
+            "the same at any pace"
+        );
         assert_eq!(a.balanced_steps.len(), 2);
         assert_eq!(a.mse_improvement.len(), 2);
         // 2 policy iterations × 1 outer × gibbs_per_task 2 × M 3 sweeps.
@@ -100,12 +110,21 @@ mod tests {
                 .iter()
                 .all(|b| (0.0..=100.0).contains(&b.mcmtl))
         );
-        assert_ne!(a.tasks, run(5, &[]).tasks);
+        assert_ne!(a.tasks, run(5, Pace::Full, &[]).tasks);
+        let logged: Vec<usize> = a
+            .log
+            .iter()
+            .filter_map(|e| match &e.kind {
+                LogKind::BalancedSteps(b) => Some(b.iteration),
+                _ => None,
+            })
+            .collect();
+        assert_eq!(logged, [1, 2], "each step's balanced steps are logged");
     }
 
     #[test]
     fn tau_set_before_the_first_sweep_is_used_and_logged() {
-        let a = run(4, &[Command::SetTau(7.0)]);
+        let a = run(4, Pace::Full, &[Command::SetTau(7.0)]);
         assert_eq!(a.config.tau, 7.0);
         assert_eq!(a.events[0].command, Command::SetTau(7.0));
         assert_eq!(a.events[0].sweep, 0);
@@ -123,8 +142,8 @@ mod tests {
         config.policy_iterations = 1;
         config.n_outer = 1;
         config.gibbs_per_task = 1;
-        let worker =
-            WorkerHandle::spawn(Box::new(small_job()), config, 2, std::env::temp_dir()).unwrap();
+        let job = Box::new(small_job());
+        let worker = WorkerHandle::spawn(job, config, 2, Pace::Full, std::env::temp_dir()).unwrap();
         let wait_done = |n: usize| {
             wait_for_snapshot(&worker, Duration::from_secs(20), |s| {
                 s.state == RunState::Done && s.config.samples_per_task == n
@@ -160,7 +179,9 @@ mod tests {
         config.gibbs_per_task = 5;
         let run = || {
             let job = job_for(Scenario::Regression).unwrap();
-            let worker = WorkerHandle::spawn(job, config.clone(), 1, std::env::temp_dir()).unwrap();
+            let worker =
+                WorkerHandle::spawn(job, config.clone(), 1, Pace::Full, std::env::temp_dir())
+                    .unwrap();
             let mut s = wait_for_snapshot(&worker, Duration::from_secs(20), finished);
             s.elapsed_seconds = 0.0;
             s

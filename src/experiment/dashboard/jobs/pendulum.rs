@@ -5,7 +5,9 @@
 use crate::env::default_classes;
 use crate::error::Error;
 use crate::experiment::dashboard::jobs::class_records;
-use crate::experiment::dashboard::snapshot::{Improvement, MethodScores, TaskParams, TaskRecord};
+use crate::experiment::dashboard::snapshot::{
+    Improvement, LogKind, MethodScores, TaskParams, TaskRecord,
+};
 use crate::experiment::dashboard::worker::{Job, Session, SessionObserver, Stop};
 use crate::experiment::paper;
 use crate::inference::{EmSettings, McmtlSettings, Method, NoObserver};
@@ -117,13 +119,15 @@ impl Job for PendulumJob {
                 *score = run.mean_balanced_steps(&self.evaluation);
                 session.sweep_boundary()?;
             }
-            let snapshot = session.snapshot_mut();
-            snapshot.balanced_steps.push(MethodScores {
+            let scores = MethodScores {
                 iteration: k,
                 stl: scores[Method::Stl.index()],
                 scmtl: scores[Method::Scmtl.index()],
                 mcmtl: scores[Method::Mcmtl.index()],
-            });
+            };
+            session.note(LogKind::BalancedSteps(scores.clone()));
+            let snapshot = session.snapshot_mut();
+            snapshot.balanced_steps.push(scores);
             snapshot.mse_improvement.push(improvement);
             session.publish_now();
         }

@@ -1,0 +1,48 @@
+//! The event log: class births, deaths and merges, each outer iteration's EM step, each
+//! policy-iteration step's balanced steps, commands and their outcomes — newest first,
+//! scrolled from [`crate::ui::app::App::log_scroll`].
+
+use ratatui::Frame;
+use ratatui::layout::Rect;
+use ratatui::style::{Color, Style};
+use ratatui::text::{Line, Span};
+use ratatui::widgets::Paragraph;
+
+use crate::experiment::dashboard::snapshot::LogKind;
+use crate::ui::app::{App, Focus};
+use crate::ui::panels::{block, has_focus, position};
+
+/// Renders the log into `area`.
+pub fn render(frame: &mut Frame, area: Rect, app: &App) {
+    let focused = has_focus(app, Focus::Log);
+    let Some(s) = &app.snapshot else {
+        frame.render_widget(block(" Events ", focused), area);
+        return;
+    };
+    let shown = area.height.saturating_sub(2) as usize;
+    let offset = app.log_scroll.min(s.log.len().saturating_sub(shown));
+    let title = format!(
+        " Events, newest first · {} · Tab ",
+        position(offset, shown, s.log.len())
+    );
+    let lines: Vec<Line> = s
+        .log
+        .iter()
+        .rev()
+        .skip(offset)
+        .take(shown)
+        .map(|e| {
+            let colour = match e.kind {
+                LogKind::Command { .. } => Color::Yellow,
+                LogKind::Em { .. } => Color::DarkGray,
+                LogKind::BalancedSteps(_) | LogKind::Finished { .. } => Color::Cyan,
+                _ => Color::Reset,
+            };
+            Line::from(vec![
+                Span::styled(format!("{:>6} ", e.sweep), Style::new().fg(Color::DarkGray)),
+                Span::styled(e.kind.describe(), Style::new().fg(colour)),
+            ])
+        })
+        .collect();
+    frame.render_widget(Paragraph::new(lines).block(block(title, focused)), area);
+}

@@ -27,7 +27,7 @@ impl Pace {
         Pace::PerSecond(20),
     ];
 
-    /// The dashboard's default: the default pendulum run (20 000 sweeps) lasts about 45 s.
+    /// The dashboard's default: the default pendulum run (20 000 sweeps) lasts about a minute.
     pub const DEFAULT: Pace = Pace::PerSecond(500);
 
     /// Allowed sweeps per second of [`Pace::PerSecond`].

@@ -262,16 +262,12 @@ impl LogKind {
                 iterations,
                 converged,
             } => format!(
-                "k {policy_iteration} outer {outer}: EM on {classes} class{} in ≤ {iterations} it., {}",
+                "k {policy_iteration} outer {outer}: EM ≤ {iterations} it. on {classes} class{} {}",
                 if *classes == 1 { "" } else { "es" },
-                if *converged {
-                    "converged"
-                } else {
-                    "hit the cap"
-                }
+                if *converged { "✓" } else { "(cap)" }
             ),
             LogKind::BalancedSteps(b) => format!(
-                "k {}: balanced steps STL {:.0} · SCMTL {:.0} · MCMTL {:.0}",
+                "k {}: STL {:.0} · SC {:.0} · MC {:.0} steps",
                 b.iteration, b.stl, b.scmtl, b.mcmtl
             ),
             LogKind::Command { outcome } => outcome.clone(),
@@ -636,6 +632,21 @@ pub(crate) mod tests {
             total: 5,
         };
         assert_eq!(merged.describe(), "c3 (1 task) merged into c1 (now 5)");
+        let em = LogKind::Em {
+            policy_iteration: 2,
+            outer: 4,
+            classes: 2,
+            iterations: 8,
+            converged: true,
+        };
+        assert_eq!(em.describe(), "k 2 outer 4: EM ≤ 8 it. on 2 classes ✓");
+        let steps = LogKind::BalancedSteps(MethodScores {
+            iteration: 10,
+            stl: 1176.0,
+            scmtl: 2559.4,
+            mcmtl: 2400.6,
+        });
+        assert_eq!(steps.describe(), "k 10: STL 1176 · SC 2559 · MC 2401 steps");
     }
 
     #[test]

@@ -64,6 +64,9 @@ pub trait Job: Send {
     fn run(&mut self, session: &mut Session) -> Result<(), Stop>;
 }
 
+/// How far a paced worker may fall behind its schedule and still catch up.
+const CATCH_UP: Duration = Duration::from_millis(50);
+
 /// Minimum time between two throttled publications (20 per second).
 const PUBLISH_INTERVAL: Duration = Duration::from_millis(50);
 
@@ -167,7 +170,12 @@ impl Session {
     pub fn gibbs_boundary(&mut self) -> Result<Control, Stop> {
         if let Some(interval) = self.pace.interval().filter(|_| !self.paused) {
             let now = Instant::now();
-            let due = self.next_sweep_at.unwrap_or(now);
+            // On schedule, so the mean rate is the pace; after a pause or a long step of
+            // policy iteration, start afresh instead of rushing to catch up.
+            let due = self
+                .next_sweep_at
+                .filter(|&due| due + CATCH_UP > now)
+                .unwrap_or(now);
             if due > now {
                 // Wait on the command channel: a key press cuts the wait short.
                 match self.commands.recv_timeout(due - now) {
@@ -176,9 +184,7 @@ impl Session {
                     Err(RecvTimeoutError::Disconnected) => return Err(Stop::Quit),
                 }
             }
-            // No catching up after a slow sweep or a pause: the next one is due an
-            // interval after this one.
-            self.next_sweep_at = Some(due.max(Instant::now()) + interval);
+            self.next_sweep_at = Some(due + interval);
         }
         self.sweep_boundary()
     }

@@ -155,6 +155,9 @@ fn with_legend(frame: &mut Frame, area: Rect, block: Block, entries: &[(&str, Co
                 // SCMTL → SC, MCMTL → MC: the colours carry the rest.
                 let short = name.strip_suffix("MTL").unwrap_or(name);
                 vec![Span::styled(short.to_string(), style), Span::raw(" ")]
+            } else if name.starts_with('┊') {
+                // A marker's name already shows its line.
+                vec![Span::styled(name.to_string(), style), Span::raw(" ")]
             } else {
                 vec![
                     Span::styled("━ ", Style::new().fg(*colour)),

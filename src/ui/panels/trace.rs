@@ -21,8 +21,8 @@ const MAX_OUTER_MARKERS: usize = 20;
 const EM_MARKER: Color = Color::DarkGray;
 /// Colour of a policy-iteration marker.
 const STEP_MARKER: Color = Color::White;
-/// Points per marker line.
-const MARKER_POINTS: usize = 24;
+/// Points per marker line: few, so that the line is dotted and reads as a marker.
+const MARKER_POINTS: usize = 8;
 
 /// Renders the two trace charts into `area`.
 pub fn render(frame: &mut Frame, area: Rect, app: &App) {

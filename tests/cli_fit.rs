@@ -120,3 +120,60 @@ fn bad_input_is_rejected_with_the_field_named() {
         "/nonexistent/tasks.json",
     );
 }
+
+#[test]
+fn last_draw_partition_reproduces_the_paper_algorithm_bit_for_bit() {
+    let data = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/six_tasks.json");
+    let common = [
+        "fit",
+        "--data",
+        data,
+        "--seed",
+        "3",
+        "--gibbs-per-task",
+        "5",
+        "--outer",
+        "3",
+    ];
+    let last: Vec<&str> = common
+        .iter()
+        .copied()
+        .chain(["--partition", "last-draw"])
+        .collect();
+    let out = run(&last, "");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    // Golden values: the same command without `--partition` by the build before kept draws
+    // existed (commit e84d209), whose MCMTL always returned the last draw.
+    assert_eq!(v["tasks"][0]["mean"][0], 0.0056386925775897805);
+    assert_eq!(v["tasks"][0]["mean"][1], 1.8892968900938498);
+    assert_eq!(v["gibbs_trace"][89]["log_joint"], -2.3318181943913663);
+    assert_eq!(v["partition"]["rule"], "last-draw");
+    // The default point partition comes from the same chain and reports its kept draws.
+    let binder = run(&common, "");
+    let b: serde_json::Value = serde_json::from_slice(&binder.stdout).unwrap();
+    assert_eq!(b["gibbs_trace"], v["gibbs_trace"]);
+    assert_eq!(b["partition"]["rule"], "binder");
+    assert_eq!(b["partition"]["kept_draws"], 15);
+    let p = b["co_clustering"].as_array().unwrap();
+    assert_eq!(p.len(), 6);
+    assert_eq!(p[2][2], 1.0);
+}
+
+#[test]
+fn bad_kept_draw_flags_are_rejected_naming_the_flag() {
+    assert_bad(
+        &["fit", "--data", "-", "--burn-in", "1"],
+        TASKS,
+        "--burn-in: 1 must be in [0, 1)",
+    );
+    assert_bad(
+        &["fit", "--data", "-", "--thin", "0"],
+        TASKS,
+        "--thin: must be ≥ 1",
+    );
+}

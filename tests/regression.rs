@@ -155,3 +155,22 @@ fn the_binary_rejects_a_bad_classes_file_naming_the_field() {
     );
     assert!(output.stdout.is_empty());
 }
+
+#[test]
+fn last_draw_options_make_mcmtl_the_paper_algorithm() {
+    let mut config = small_all(2);
+    config.experiments = vec![Experiment::E2, Experiment::E3];
+    config.transfer = bmtl::inference::TransferMode::LastDraw;
+    config.averaging.point = bmtl::inference::PointPartition::LastDraw;
+    let r = report(&config);
+    let mut compared = 0;
+    for row in r.rows.iter().filter(|row| row.metric == Metric::Mcmtl) {
+        let key = CellKey {
+            metric: Metric::McmtlLastDraw,
+            ..row.key()
+        };
+        assert_eq!(row.values, r.find(&key).unwrap().values, "{:?}", row.key());
+        compared += 1;
+    }
+    assert_eq!(compared, 4 + 2);
+}

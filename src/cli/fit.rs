@@ -8,6 +8,7 @@ use bmtl::inference::{EmSettings, InitialAssignment, McmtlSettings, Method};
 use clap::{Args, ValueEnum};
 
 use crate::cli::Failure;
+use crate::cli::averaging::{self, AveragingArgs};
 use crate::cli::model::{self, ModelArgs};
 
 /// Flags of `bmtl-tui fit`.
@@ -40,6 +41,8 @@ pub struct FitArgs {
     /// EM iteration cap, ≥ 1.
     #[arg(long, default_value_t = 500, value_parser = clap::value_parser!(u64).range(1..))]
     max_em_iterations: u64,
+    #[command(flatten)]
+    averaging: AveragingArgs,
     #[command(flatten)]
     model: ModelArgs,
 }
@@ -74,7 +77,7 @@ fn flag_of(field: &str) -> Option<&'static str> {
         "gibbs_per_task" => "--gibbs-per-task",
         "em.tolerance" => "--tolerance",
         "em.max_iterations" => "--max-em-iterations",
-        other => return model::flag_of(other),
+        other => return averaging::flag_of(other).or_else(|| model::flag_of(other)),
     })
 }
 
@@ -110,6 +113,7 @@ pub fn run(args: &FitArgs) -> Result<String, Failure> {
             max_iterations: args.max_em_iterations as usize,
         },
         model: args.model.settings(),
+        averaging: args.averaging.settings(),
     };
     let output = run_fit(&data, method, &settings, args.seed)
         .map_err(|e| Failure::from_error(e, flag_of))?;

@@ -6,6 +6,7 @@
 //! flags, maps field names back to flags in messages, and the exit codes: 2 for bad input,
 //! 1 for a runtime failure, 0 otherwise.
 
+mod averaging;
 mod dashboard;
 mod fit;
 mod model;

@@ -6,6 +6,7 @@
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
+use crate::cli::averaging::AveragingArgs;
 use crate::cli::model::ModelArgs;
 use bmtl::Error;
 use bmtl::error::InvalidSetting;
@@ -13,6 +14,7 @@ use bmtl::experiment::paper;
 use bmtl::experiment::reproduce::pendulum::{self, Figure, PendulumConfig};
 use bmtl::experiment::reproduce::regression::{self, Experiment, RegressionConfig};
 use bmtl::experiment::reproduce::{ProgressBar, Report};
+use bmtl::inference::TransferMode;
 use clap::{Args, Subcommand, ValueEnum};
 
 /// The experiments of `bmtl-tui reproduce`.
@@ -76,8 +78,22 @@ pub struct RegressionArgs {
     /// Gibbs sweeps per task and outer iteration [default: 100, the paper's Table 1].
     #[arg(long)]
     pub gibbs_per_task: Option<usize>,
+    /// E3's MCMTL transfer: the mixture over the kept draws, or the paper's last draw.
+    #[arg(long, value_enum, default_value_t = TransferArg::Averaged)]
+    pub transfer: TransferArg,
+    #[command(flatten)]
+    pub averaging: AveragingArgs,
     #[command(flatten)]
     pub model: ModelArgs,
+}
+
+/// How E3's MCMTL transfers to a new task.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum TransferArg {
+    /// Posterior averaging over the kept draws (docs/model.md §10.5).
+    Averaged,
+    /// The class of the last draw (docs/model.md §6.2, the paper's).
+    LastDraw,
 }
 
 /// Which pendulum figure(s) to reproduce.
@@ -131,6 +147,8 @@ pub struct PendulumArgs {
     #[arg(long, value_name = "FILE")]
     pub task_classes: Option<PathBuf>,
     #[command(flatten)]
+    pub averaging: AveragingArgs,
+    #[command(flatten)]
     pub model: ModelArgs,
 }
 
@@ -146,6 +164,8 @@ const REGRESSION_FLAGS: &[(&str, &str)] = &[
     ("transfer_tasks", "--transfer-tasks"),
     ("gibbs_per_task", "--gibbs-per-task"),
     ("model.split_merge", "--split-merge"),
+    ("averaging.burn_in", "--burn-in"),
+    ("averaging.thin", "--thin"),
 ];
 
 /// Config fields of `reproduce pendulum` and their flags.
@@ -158,6 +178,8 @@ const PENDULUM_FLAGS: &[(&str, &str)] = &[
     ("threads", "--threads"),
     ("task_classes", "--task-classes"),
     ("model.split_merge", "--split-merge"),
+    ("averaging.burn_in", "--burn-in"),
+    ("averaging.thin", "--thin"),
 ];
 
 impl RegressionArgs {
@@ -182,6 +204,11 @@ impl RegressionArgs {
             transfer_tasks: self.transfer_tasks,
             gibbs_per_task: self.gibbs_per_task,
             model: self.model.settings(),
+            averaging: self.averaging.settings(),
+            transfer: match self.transfer {
+                TransferArg::Averaged => TransferMode::Averaged,
+                TransferArg::LastDraw => TransferMode::LastDraw,
+            },
         }
     }
 }
@@ -205,6 +232,7 @@ impl PendulumArgs {
             quick: self.quick,
             task_classes: self.task_classes.clone(),
             model: self.model.settings(),
+            averaging: self.averaging.settings(),
         }
     }
 }

@@ -12,7 +12,8 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
 use crate::inference::{
-    ClassFit, GibbsTraceEntry, McmtlSettings, Method, NoObserver, mcmtl, scmtl_with, stl_with,
+    ClassFit, GibbsTraceEntry, McmtlFit, McmtlSettings, Method, NoObserver, PointPartition, mcmtl,
+    scmtl_with, stl_with,
 };
 use crate::model::{
     Hyperprior, HyperpriorConfig, ModelSettings, NoiseModel, TaskStats, Transitions,
@@ -210,6 +211,42 @@ pub struct FitOutput {
     /// K and the log joint after every Gibbs sweep (MCMTL only).
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub gibbs_trace: Vec<GibbsTraceEntry>,
+    /// The co-clustering matrix `P_ij` of the kept draws, row by row (MCMTL only;
+    /// docs/model.md §10.5).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub co_clustering: Option<Vec<Vec<f64>>>,
+    /// The returned partition and how it was chosen (MCMTL only).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub partition: Option<PartitionOutput>,
+}
+
+/// MCMTL's returned partition among its kept draws (docs/model.md §10.5).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PartitionOutput {
+    /// `binder` (least Binder loss) or `last-draw`.
+    pub rule: PointPartition,
+    /// Each task's class, labelled by first appearance (as `tasks[].class`).
+    pub labels: Vec<usize>,
+    /// Its Binder loss `Σ_{i<j} |1[c_i = c_j] − P_ij|`: the expected number of task pairs
+    /// on which it disagrees with a posterior draw.
+    pub binder_loss: f64,
+    /// L, the number of kept draws.
+    pub kept_draws: usize,
+    /// How many of them are distinct partitions.
+    pub distinct_draws: usize,
+}
+
+impl PartitionOutput {
+    /// The partition of an MCMTL fit, `None` if it kept no draws.
+    pub fn of(fit: &McmtlFit, rule: PointPartition) -> Option<Self> {
+        (!fit.kept.is_empty()).then(|| PartitionOutput {
+            rule,
+            labels: fit.assignment.clone(),
+            binder_loss: fit.kept.binder_loss(&fit.assignment),
+            kept_draws: fit.kept.len(),
+            distinct_draws: fit.kept.distinct().count(),
+        })
+    }
 }
 
 /// One task of the output.
@@ -256,6 +293,7 @@ pub fn run_fit(
 ) -> Result<FitOutput> {
     settings.validate()?;
     let model = &settings.model;
+    let (mut co_clustering, mut partition) = (None, None);
     let (fits, tau, trace): (Vec<(Vec<usize>, ClassFit)>, _, _) = match method {
         Method::Stl => {
             let fits = stl_with(&data.stats, &data.prior, model, &settings.em)?;
@@ -288,6 +326,8 @@ pub fn run_fit(
                 &mut rng,
                 &mut NoObserver,
             )?;
+            partition = PartitionOutput::of(&fit, settings.averaging.point);
+            co_clustering = partition.is_some().then(|| rows(&fit.kept.co_clustering()));
             let classes = fit
                 .classes
                 .into_iter()
@@ -331,6 +371,8 @@ pub fn run_fit(
         converged: classes.iter().all(|c| c.converged),
         classes,
         gibbs_trace: trace,
+        co_clustering,
+        partition,
     })
 }
 

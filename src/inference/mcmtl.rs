@@ -11,6 +11,7 @@ use rand::Rng;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
+use crate::inference::averaging::{AveragingSettings, KeptDraws};
 use crate::inference::em::{ClassFit, EmSettings, fit_class_model, fit_tied_model};
 use crate::inference::empirical::{ResolvedPrior, resolve_prior};
 use crate::inference::family_gibbs::FamilyGibbs;
@@ -46,6 +47,9 @@ pub struct McmtlSettings {
     pub em: EmSettings,
     /// The model (paper or extension); also the model of STL and SCMTL in a comparison.
     pub model: ModelSettings,
+    /// Kept draws of the last outer iteration and the returned partition (docs/model.md
+    /// §10.5).
+    pub averaging: AveragingSettings,
 }
 
 impl McmtlSettings {
@@ -58,6 +62,7 @@ impl McmtlSettings {
             init: InitialAssignment::Singletons,
             em: EmSettings::default(),
             model: ModelSettings::paper(),
+            averaging: AveragingSettings::default(),
         }
     }
 
@@ -85,6 +90,7 @@ impl McmtlSettings {
             return Err(Error::invalid("gibbs_per_task", "must be ≥ 1"));
         }
         self.em.validate()?;
+        self.averaging.validate()?;
         self.model.validate()
     }
 }
@@ -160,7 +166,7 @@ pub struct McmtlClass {
 /// The result of MCMTL: assignment, classes, and the Gibbs trace.
 #[derive(Debug, Clone, PartialEq)]
 pub struct McmtlFit {
-    /// Class of each task, labelled by first appearance.
+    /// Class of each task (the returned partition), labelled by first appearance.
     pub assignment: Vec<usize>,
     /// The classes, in label order; their parameters match `assignment`.
     pub classes: Vec<McmtlClass>,
@@ -170,6 +176,9 @@ pub struct McmtlFit {
     pub tau: Option<f64>,
     /// The empirical-Bayes hyper-prior scale s used, `None` when fixed.
     pub prior_scale: Option<f64>,
+    /// The kept draws of the last outer iteration (docs/model.md §10.5); empty for a fixed
+    /// assignment.
+    pub kept: KeptDraws,
 }
 
 impl McmtlFit {
@@ -189,8 +198,10 @@ impl McmtlFit {
 }
 
 /// MCMTL (docs/model.md §5): alternates EM per class and `gibbs_per_task × M` collapsed Gibbs sweeps,
-/// `n_outer` times, then EM once more on the final assignment (under the paper's model and
-/// the given ψ0 when `model.paper_weights`).
+/// `n_outer` times, keeping draws of the last outer iteration (docs/model.md §10.5), then EM
+/// once more on the returned partition — the least-Binder kept draw, or the last draw as in
+/// the paper (`settings.averaging.point`) — under the paper's model and the given ψ0 when
+/// `model.paper_weights`. Keeping draws consumes no random numbers.
 ///
 /// The observer sees every sweep and may change τ or cancel ([`Error::Cancelled`]).
 pub fn mcmtl(
@@ -216,6 +227,7 @@ pub fn mcmtl(
     let mut tau = settings.tau;
     let mut trace = Vec::with_capacity(sweeps_total);
     let samples: Vec<f64> = stats.iter().map(|s| s.n as f64).collect();
+    let mut kept = KeptDraws::new();
     for outer in 1..=settings.n_outer {
         let fit = mcmtl_with_assignment_resolved(stats, &resolved, &assignment, &settings.em)?;
         let weights = fit.weights();
@@ -224,12 +236,15 @@ pub fn mcmtl(
         let known = shared_family(&resolved.prior, &fit)?;
         let mut gibbs =
             families.sampler(weights, &samples, &residuals, &assignment, known.as_ref())?;
-        for _ in 0..sweeps_per_outer {
+        for sweep in 1..=sweeps_per_outer {
             gibbs.sweep(tau, rng)?;
             for _ in 0..settings.model.split_merge {
                 gibbs.split_merge(tau, rng)?;
             }
             assignment = gibbs.assignment();
+            if outer == settings.n_outer && settings.averaging.keeps(sweep, sweeps_per_outer) {
+                kept.push(&assignment);
+            }
             let entry = GibbsTraceEntry {
                 sweep: trace.len() + 1,
                 outer,
@@ -267,16 +282,49 @@ pub fn mcmtl(
             }
         }
     }
-    let mut fit = if settings.model.paper_weights {
-        let mut fit = mcmtl_with_assignment(stats, prior, &assignment, &settings.em)?;
-        fit.prior_scale = resolved.scale;
-        fit
-    } else {
-        mcmtl_with_assignment_resolved(stats, &resolved, &assignment, &settings.em)?
-    };
+    let point = kept.point(settings.averaging.point).unwrap_or(&assignment);
+    let mut fit = final_fit(stats, prior, &resolved, point, settings)?;
     fit.trace = trace;
     fit.tau = Some(tau);
+    fit.kept = kept;
     Ok(fit)
+}
+
+/// Step 4 of docs/model.md §5.2 for a chosen partition: EM per class under the run's model,
+/// or under the paper's model and ψ0 when `model.paper_weights`; no trace, τ or kept draws.
+/// Applied by [`mcmtl`] to its point partition; [`refit_partition`] applies it to another
+/// (e.g. the last draw, to compare with the point partition).
+fn final_fit(
+    stats: &[TaskStats],
+    prior: &Hyperprior,
+    resolved: &ResolvedPrior,
+    assignment: &[usize],
+    settings: &McmtlSettings,
+) -> Result<McmtlFit> {
+    if settings.model.paper_weights {
+        let mut fit = mcmtl_with_assignment(stats, prior, assignment, &settings.em)?;
+        fit.prior_scale = resolved.scale;
+        Ok(fit)
+    } else {
+        mcmtl_with_assignment_resolved(stats, resolved, assignment, &settings.em)
+    }
+}
+
+/// The fit [`mcmtl`] would return had it chosen `assignment` as its partition: its final
+/// EM step (docs/model.md §5.2 step 4) on `assignment`, with `fit`'s trace, τ and kept draws.
+pub fn refit_partition(
+    stats: &[TaskStats],
+    prior: &Hyperprior,
+    settings: &McmtlSettings,
+    fit: &McmtlFit,
+    assignment: &[usize],
+) -> Result<McmtlFit> {
+    let resolved = resolve_prior(stats, prior, &settings.model, &settings.em)?;
+    let mut refit = final_fit(stats, prior, &resolved, assignment, settings)?;
+    refit.trace = fit.trace.clone();
+    refit.tau = fit.tau;
+    refit.kept = fit.kept.clone();
+    Ok(refit)
 }
 
 /// The sum over tasks of their own noise factor in the log joint (0 under class noise;
@@ -496,6 +544,7 @@ pub fn mcmtl_with_assignment_resolved(
             trace: Vec::new(),
             tau: None,
             prior_scale: resolved.scale,
+            kept: KeptDraws::new(),
         });
     }
     let classes = (0..k)
@@ -514,12 +563,14 @@ pub fn mcmtl_with_assignment_resolved(
         trace: Vec::new(),
         tau: None,
         prior_scale: resolved.scale,
+        kept: KeptDraws::new(),
     })
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::inference::PointPartition;
     use nalgebra::DMatrix;
     use rand::SeedableRng;
     use rand_chacha::ChaCha8Rng;
@@ -559,6 +610,7 @@ mod tests {
             init: InitialAssignment::Singletons,
             em: EmSettings::default(),
             model: ModelSettings::paper(),
+            averaging: AveragingSettings::default(),
         }
     }
 
@@ -576,6 +628,112 @@ mod tests {
         for (c, class) in fit.classes.iter().enumerate() {
             assert!(class.members.iter().all(|&t| fit.assignment[t] == c));
         }
+    }
+
+    #[test]
+    fn co_clustering_matches_the_exact_posterior_by_enumeration() {
+        // Five tasks, few samples, close centres: the partition posterior is spread out.
+        // With one outer iteration from singletons the sampler targets p(c | ŵ^STL, R)
+        // exactly, which enumeration over the Bell(5) = 52 partitions gives.
+        let mut rng = ChaCha8Rng::seed_from_u64(91);
+        let centres = [
+            DVector::from_vec(vec![0.6, -0.4, 0.2]),
+            DVector::from_vec(vec![-0.6, 0.4, 0.0]),
+        ];
+        let stats: Vec<TaskStats> = (0..5)
+            .map(|t| {
+                let w = &centres[t % 2]
+                    + DVector::from_fn(3, |_, _| 0.2 * rng.sample::<f64, _>(StandardNormal));
+                let x = DMatrix::from_fn(6, 3, |_, _| rng.random_range(-1.0..1.0));
+                let y = &x * &w
+                    + DVector::from_fn(6, |_, _| 0.5 * rng.sample::<f64, _>(StandardNormal));
+                TaskStats::from_regression(&x, &y).unwrap()
+            })
+            .collect();
+        let p = Hyperprior::isotropic(3, 0.5, 4.0, 0.3, 2.0, 1.0).unwrap();
+        let s = McmtlSettings {
+            n_outer: 1,
+            gibbs_per_task: 4000,
+            averaging: AveragingSettings {
+                burn_in: 0.05,
+                ..AveragingSettings::default()
+            },
+            ..settings()
+        };
+        let fit = mcmtl(&stats, &p, &s, &mut rng, &mut NoObserver).unwrap();
+        assert_eq!(fit.kept.len(), 19_000);
+        let resolved = resolve_prior(&stats, &p, &s.model, &s.em).unwrap();
+        let stl = mcmtl_with_assignment(&stats, &p, &[0, 1, 2, 3, 4], &s.em)
+            .unwrap()
+            .weights();
+        let partitions = crate::testing::all_partitions(5);
+        let ln_joint: Vec<f64> = partitions
+            .iter()
+            .map(|c| log_joint_given_weights(&stats, &resolved, stl.clone(), c, s.tau).unwrap())
+            .collect();
+        let total = crate::math::ln_sum_exp(&ln_joint);
+        let mut exact = DMatrix::<f64>::zeros(5, 5);
+        for (c, lj) in partitions.iter().zip(&ln_joint) {
+            let prob = (lj - total).exp();
+            for i in 0..5 {
+                for j in 0..5 {
+                    if c[i] == c[j] {
+                        exact[(i, j)] += prob;
+                    }
+                }
+            }
+        }
+        let sampled = fit.kept.co_clustering();
+        let error = (&sampled - &exact).abs().max();
+        // The posterior is not degenerate: some pairs are far from 0 and 1.
+        assert!(exact.iter().any(|&v| (0.2..0.8).contains(&v)), "{exact}");
+        assert!(
+            error < 0.03,
+            "max |P − P_exact| = {error}\n{sampled}\n{exact}"
+        );
+    }
+
+    #[test]
+    fn point_partition_is_the_least_binder_draw_and_last_draw_is_the_paper() {
+        let stats = two_class_tasks(8, 6, 76);
+        let p = prior();
+        let run = |point| {
+            let s = McmtlSettings {
+                averaging: AveragingSettings {
+                    point,
+                    ..AveragingSettings::default()
+                },
+                ..settings()
+            };
+            mcmtl(
+                &stats,
+                &p,
+                &s,
+                &mut ChaCha8Rng::seed_from_u64(4),
+                &mut NoObserver,
+            )
+            .unwrap()
+        };
+        let (binder, last) = (run(PointPartition::Binder), run(PointPartition::LastDraw));
+        // Recording kept draws consumes no random numbers: the same chain either way.
+        assert_eq!(binder.trace, last.trace);
+        assert_eq!(binder.kept, last.kept);
+        assert_eq!(
+            Some(binder.assignment.as_slice()),
+            binder.kept.binder_point().map(|b| b.0)
+        );
+        assert_eq!(Some(last.assignment.as_slice()), last.kept.last_draw());
+        let loss = binder.kept.binder_loss(&binder.assignment);
+        assert!(
+            binder
+                .kept
+                .distinct()
+                .all(|(c, _)| binder.kept.binder_loss(c) >= loss)
+        );
+        // The kept draws: sweeps after half of the last outer iteration's 5 × 8.
+        assert_eq!(binder.kept.len(), 20);
+        let refit = refit_partition(&stats, &p, &settings(), &binder, &last.assignment).unwrap();
+        assert_eq!(refit.classes, last.classes);
     }
 
     #[test]

@@ -5,6 +5,7 @@
 //! Everything here consumes [`crate::model::TaskStats`] only; it knows nothing about where
 //! the statistics came from.
 
+mod averaging;
 mod em;
 mod empirical;
 mod family_gibbs;
@@ -14,6 +15,7 @@ mod method;
 mod split_merge;
 mod transfer;
 
+pub use averaging::{AveragingSettings, KeptDraws, PointPartition};
 pub use em::{
     ClassFit, EmReport, EmSettings, e_step, e_step_model, e_step_tied, fit_class, fit_class_model,
     fit_tied_model, m_step, m_step_model, m_step_tied, objective, objective_model, objective_tied,
@@ -27,8 +29,10 @@ pub use gibbs::GibbsState;
 pub use mcmtl::{
     Directive, GibbsTraceEntry, InitialAssignment, McmtlClass, McmtlFit, McmtlObserver,
     McmtlSettings, NoObserver, SweepInfo, log_joint_given_weights, mcmtl, mcmtl_with_assignment,
-    mcmtl_with_assignment_resolved, partition_log_joint,
+    mcmtl_with_assignment_resolved, partition_log_joint, refit_partition,
 };
 pub use method::{Method, scmtl_means, stl_means};
 pub use split_merge::LAUNCH_SCANS;
-pub use transfer::{TransferFit, transfer_mcmtl, transfer_scmtl};
+pub use transfer::{
+    AveragedTransfer, TransferClass, TransferFit, TransferMode, transfer_mcmtl, transfer_scmtl,
+};

@@ -10,6 +10,7 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 
 use crate::experiment::files;
+use crate::inference::McmtlFit;
 use crate::model::ModelSettings;
 
 use crate::benchmark::adjusted_rand_index;
@@ -197,6 +198,13 @@ pub struct Snapshot {
     pub classes: Vec<ClassRecord>,
     /// Adjusted Rand index of the current classes vs the true classes.
     pub ari: Option<f64>,
+    /// The co-clustering matrix `P_ij` of the last MCMTL fit's kept draws, row by row
+    /// (docs/model.md §10.5); empty before the first fit ends.
+    #[serde(default)]
+    pub co_clustering: Vec<Vec<f64>>,
+    /// The last MCMTL fit's point partition (each task's class), empty before it ends.
+    #[serde(default)]
+    pub partition: Vec<usize>,
     /// Every Gibbs sweep of the run.
     pub gibbs_trace: Vec<TraceEntry>,
     /// Balanced steps per policy iteration.
@@ -227,6 +235,8 @@ impl Snapshot {
             tasks: Vec::new(),
             classes: Vec::new(),
             ari: None,
+            co_clustering: Vec::new(),
+            partition: Vec::new(),
             gibbs_trace: Vec::new(),
             balanced_steps: Vec::new(),
             mse_improvement: Vec::new(),
@@ -244,6 +254,13 @@ impl Snapshot {
         }
         let truth: Vec<usize> = self.tasks.iter().map(|t| t.true_class).collect();
         self.ari = adjusted_rand_index(&truth, assignment).ok();
+    }
+
+    /// Records an MCMTL fit's co-clustering matrix and point partition.
+    pub fn set_posterior(&mut self, fit: &McmtlFit) {
+        let p = fit.kept.co_clustering();
+        self.co_clustering = p.row_iter().map(|r| r.iter().copied().collect()).collect();
+        self.partition = fit.assignment.clone();
     }
 
     /// Number of classes K found (distinct current classes).

@@ -2,6 +2,7 @@
 //! 80×24 only a "terminal too small" message is drawn).
 
 mod clusters;
+mod coclustering;
 mod footer;
 mod header;
 mod help;
@@ -44,7 +45,16 @@ pub fn draw(frame: &mut Frame, app: &App) {
     footer::render(frame, footer_area, app);
     let [left, right] =
         Layout::horizontal([Constraint::Length(48), Constraint::Min(30)]).areas(body);
-    clusters::render(frame, left, app);
+    let heat_map = app
+        .snapshot
+        .as_ref()
+        .map_or(0, |s| coclustering::height(s, left));
+    let [clusters_area, heat_map_area] =
+        Layout::vertical([Constraint::Min(0), Constraint::Length(heat_map)]).areas(left);
+    clusters::render(frame, clusters_area, app);
+    if let Some(snapshot) = &app.snapshot {
+        coclustering::render(frame, heat_map_area, snapshot);
+    }
     let [top, bottom] =
         Layout::vertical([Constraint::Percentage(45), Constraint::Percentage(55)]).areas(right);
     trace::render(frame, top, app);

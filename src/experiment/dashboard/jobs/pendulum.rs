@@ -102,6 +102,7 @@ impl Job for PendulumJob {
                 .ok_or_else(|| Error::Internal("an MCMTL step returned no fit".into()))?;
             let snapshot = session.snapshot_mut();
             snapshot.set_assignment(&fit.assignment);
+            snapshot.set_posterior(fit);
             for (record, w) in snapshot.tasks.iter_mut().zip(&mcmtl_step.weights) {
                 record.weights = w.iter().copied().collect();
             }

@@ -70,6 +70,7 @@ impl Job for RegressionJob {
         };
         let snapshot = session.snapshot_mut();
         snapshot.set_assignment(&fit.assignment);
+        snapshot.set_posterior(&fit);
         for (record, w) in snapshot.tasks.iter_mut().zip(&mcmtl_weights) {
             record.weights = w.iter().copied().collect();
         }

@@ -240,6 +240,7 @@ pub fn run_one(config: &PendulumSettings, run: usize) -> Result<RunResult> {
         ..paper::pendulum_policy_iteration()?
     };
     settings.mcmtl.model = config.model;
+    settings.mcmtl.averaging = config.averaging;
     let cells = config.cells();
     let max_m = cells.iter().map(|c| c.0).max().unwrap_or(1);
     let max_n = cells.iter().map(|c| c.1).max().unwrap_or(1);

@@ -21,6 +21,7 @@ use crate::error::{Error, Result};
 use crate::experiment::paper;
 use crate::experiment::parallel::{ordered_map, resolve_threads};
 use crate::experiment::reproduce::{at_least_one, grid};
+use crate::inference::AveragingSettings;
 use crate::model::ModelSettings;
 use crate::rl::EvaluationSettings;
 
@@ -78,6 +79,8 @@ pub struct PendulumConfig {
     pub task_classes: Option<PathBuf>,
     /// The model of every learner (docs/model.md §10).
     pub model: ModelSettings,
+    /// MCMTL's kept draws and point partition (docs/model.md §10.5).
+    pub averaging: AveragingSettings,
 }
 
 impl Default for PendulumConfig {
@@ -95,6 +98,7 @@ impl Default for PendulumConfig {
             quick: false,
             task_classes: None,
             model: ModelSettings::paper(),
+            averaging: AveragingSettings::default(),
         }
     }
 }
@@ -125,6 +129,9 @@ pub struct PendulumSettings {
     /// The model of every learner; omitted for the paper's model.
     #[serde(default, skip_serializing_if = "ModelSettings::is_paper")]
     pub model: ModelSettings,
+    /// MCMTL's kept draws and point partition.
+    #[serde(default)]
+    pub averaging: AveragingSettings,
 }
 
 impl PendulumConfig {
@@ -180,6 +187,10 @@ impl PendulumConfig {
             model: {
                 self.model.validate()?;
                 self.model
+            },
+            averaging: {
+                self.averaging.validate()?;
+                self.averaging
             },
         })
     }

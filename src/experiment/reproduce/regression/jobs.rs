@@ -11,7 +11,8 @@ use crate::benchmark::{
 };
 use crate::error::Result;
 use crate::inference::{
-    EmSettings, McmtlSettings, NoObserver, mcmtl, mcmtl_with_assignment, scmtl, scmtl_means,
+    AveragedTransfer, EmSettings, McmtlFit, McmtlSettings, NoObserver, PointPartition,
+    TransferClass, TransferMode, mcmtl, mcmtl_with_assignment, refit_partition, scmtl, scmtl_means,
     stl_means, transfer_mcmtl, transfer_scmtl,
 };
 use crate::model::{Hyperprior, TaskStats};
@@ -32,8 +33,10 @@ pub struct JobContext<'a> {
     pub prior: &'a Hyperprior,
     /// EM settings (STL, SCMTL, oracle).
     pub em: EmSettings,
-    /// MCMTL settings.
+    /// MCMTL settings (their `averaging.point` is E2's and E3's partition).
     pub mcmtl: McmtlSettings,
+    /// E3's MCMTL transfer.
+    pub transfer: TransferMode,
     /// The experiment seed.
     pub seed: u64,
     /// Numbers of training tasks of E1/E2, ascending.
@@ -86,8 +89,10 @@ pub struct OneClassCell {
 pub struct FourClassCell {
     /// Relative improvement of SCMTL over STL.
     pub scmtl: f64,
-    /// Relative improvement of MCMTL over STL.
+    /// Relative improvement of MCMTL (its point partition) over STL.
     pub mcmtl: f64,
+    /// Relative improvement of MCMTL with the last draw's partition (the paper's) over STL.
+    pub mcmtl_last_draw: f64,
     /// Relative improvement of MCMTL given the true assignment over STL.
     pub oracle: f64,
     /// Number of classes MCMTL found.
@@ -101,11 +106,16 @@ pub struct FourClassCell {
 pub struct TransferCell {
     /// Relative improvement of SCMTL transfer over STL on the new tasks.
     pub scmtl: f64,
-    /// Relative improvement of MCMTL transfer over STL on the new tasks.
+    /// Relative improvement of MCMTL transfer (the context's partition and transfer) over
+    /// STL on the new tasks.
     pub mcmtl: f64,
+    /// The same for the paper's MCMTL: last-draw partition, last-draw transfer.
+    pub mcmtl_last_draw: f64,
     /// Fraction of new tasks that MCMTL put in a training class whose majority true class
-    /// is the new task's class.
+    /// is the new task's class (averaged: the mean probability of joining such a class).
     pub joined_true_class: f64,
+    /// The same for the paper's MCMTL.
+    pub joined_true_class_last_draw: f64,
 }
 
 /// What a job produces, with the cell keys of its job: one cell per M of its grid.
@@ -234,10 +244,16 @@ fn four_classes(ctx: &JobContext<'_>, run: usize, n: usize) -> Result<JobOutput>
             let scmtl_w = scmtl_weights(ctx, stats)?;
             let mut rng = gibbs_stream(ctx, run, n, m).rng();
             let fit = mcmtl(stats, ctx.prior, &ctx.mcmtl, &mut rng, &mut NoObserver)?;
+            let last = last_draw_fit(ctx, stats, &fit)?;
+            let last = last.as_ref().unwrap_or(&fit);
             let oracle = mcmtl_with_assignment(stats, ctx.prior, labels, &ctx.em)?;
             Ok(FourClassCell {
                 scmtl: relative_improvement(base, metric.mean_mse(truth, &scmtl_w)),
                 mcmtl: relative_improvement(base, metric.mean_mse(truth, &fit.weights())),
+                mcmtl_last_draw: relative_improvement(
+                    base,
+                    metric.mean_mse(truth, &last.weights()),
+                ),
                 oracle: relative_improvement(base, metric.mean_mse(truth, &oracle.weights())),
                 classes_found: fit.classes.len(),
                 ari: adjusted_rand_index(&fit.assignment, labels)?,
@@ -245,6 +261,32 @@ fn four_classes(ctx: &JobContext<'_>, run: usize, n: usize) -> Result<JobOutput>
         })
         .collect::<Result<Vec<_>>>()?;
     Ok(JobOutput::FourClasses { n, cells })
+}
+
+/// The paper's fit (the last draw's partition) when the point partition may differ from it;
+/// `None` when `fit` is that fit already.
+fn last_draw_fit(
+    ctx: &JobContext<'_>,
+    stats: &[TaskStats],
+    fit: &McmtlFit,
+) -> Result<Option<McmtlFit>> {
+    match (ctx.mcmtl.averaging.point, fit.kept.last_draw()) {
+        (PointPartition::Binder, Some(last)) if last != fit.assignment => {
+            refit_partition(stats, ctx.prior, &ctx.mcmtl, fit, last).map(Some)
+        }
+        _ => Ok(None),
+    }
+}
+
+/// The probability that a transferred task joined a class whose majority true class is
+/// `truth` (a new class never counts).
+fn joined(classes: &[TransferClass], labels: &[usize], n_classes: usize, truth: usize) -> f64 {
+    classes
+        .iter()
+        .filter(|c| !c.members.is_empty())
+        .filter(|c| majority_true_class(&c.members, labels, n_classes) == truth)
+        .map(|c| c.probability)
+        .sum()
 }
 
 /// The true class held by most members of each fitted class (ties to the lowest label).
@@ -297,35 +339,63 @@ fn transfer(ctx: &JobContext<'_>, run: usize) -> Result<JobOutput> {
                 &mut rng,
                 &mut NoObserver,
             )?;
-            let majority: Vec<usize> = fit
-                .classes
-                .iter()
-                .map(|c| majority_true_class(&c.members, &labels[..m], ctx.classes.len()))
-                .collect();
+            let last = last_draw_fit(ctx, train_stats, &fit)?;
+            let last = last.as_ref().unwrap_or(&fit);
+            let averaged = match ctx.transfer {
+                TransferMode::Averaged => Some(AveragedTransfer::new(
+                    &fit,
+                    train_stats,
+                    ctx.prior,
+                    &ctx.mcmtl,
+                )?),
+                TransferMode::LastDraw => None,
+            };
+            let n_classes = ctx.classes.len();
+            let labels = &labels[..m];
             let mut scmtl_w = Vec::with_capacity(new_stats.len());
-            let mut mcmtl_w = Vec::with_capacity(new_stats.len());
-            let mut joined = 0usize;
+            let (mut mcmtl_w, mut last_w) = (Vec::new(), Vec::new());
+            let (mut joined_mc, mut joined_last) = (0.0, 0.0);
             for (j, (stats, task)) in new_stats.iter().zip(&new_tasks).enumerate() {
                 scmtl_w.push(transfer_scmtl(&single.params, stats)?.mean);
-                let mut rng = StreamId {
+                let stream = StreamId {
                     seed: ctx.seed,
                     run: run as u64,
                     scope: E3_NEW_SCOPE,
                     purpose: StreamPurpose::Transfer,
                     index: ((m as u64) << 32) | j as u64,
-                }
-                .rng();
-                let moved =
-                    transfer_mcmtl(&fit, train_stats, ctx.prior, stats, &ctx.mcmtl, &mut rng)?;
-                if moved.class.is_some_and(|c| majority[c] == task.class) {
-                    joined += 1;
-                }
-                mcmtl_w.push(moved.posterior.mean);
+                };
+                let paper = transfer_mcmtl(
+                    last,
+                    train_stats,
+                    ctx.prior,
+                    stats,
+                    &ctx.mcmtl,
+                    &mut stream.rng(),
+                )?;
+                let moved = match &averaged {
+                    Some(averaged) => averaged.transfer(stats)?,
+                    None if std::ptr::eq(last, &fit) => paper.clone(),
+                    None => transfer_mcmtl(
+                        &fit,
+                        train_stats,
+                        ctx.prior,
+                        stats,
+                        &ctx.mcmtl,
+                        &mut stream.rng(),
+                    )?,
+                };
+                joined_last += joined(&paper.classes, labels, n_classes, task.class);
+                joined_mc += joined(&moved.classes, labels, n_classes, task.class);
+                last_w.push(paper.mean);
+                mcmtl_w.push(moved.mean);
             }
+            let count = new_stats.len().max(1) as f64;
             Ok(TransferCell {
                 scmtl: relative_improvement(base, metric.mean_mse(&new_truth, &scmtl_w)),
                 mcmtl: relative_improvement(base, metric.mean_mse(&new_truth, &mcmtl_w)),
-                joined_true_class: joined as f64 / new_stats.len().max(1) as f64,
+                mcmtl_last_draw: relative_improvement(base, metric.mean_mse(&new_truth, &last_w)),
+                joined_true_class: joined_mc / count,
+                joined_true_class_last_draw: joined_last / count,
             })
         })
         .collect::<Result<Vec<_>>>()?;
@@ -360,6 +430,7 @@ mod tests {
                 init: InitialAssignment::Singletons,
                 ..McmtlSettings::regression()
             },
+            transfer: TransferMode::Averaged,
             seed: 5,
             grid_m: &grid,
             grid_m_transfer: &grid,

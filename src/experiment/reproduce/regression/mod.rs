@@ -27,7 +27,9 @@ use crate::error::{Error, Result};
 use crate::experiment::paper;
 use crate::experiment::parallel::{ordered_map, resolve_threads};
 use crate::experiment::reproduce::{at_least_one, grid};
-use crate::inference::{EmSettings, InitialAssignment, McmtlSettings};
+use crate::inference::{
+    AveragingSettings, EmSettings, InitialAssignment, McmtlSettings, PointPartition, TransferMode,
+};
 use crate::model::{Hyperprior, HyperpriorConfig, ModelSettings};
 
 pub use jobs::{FourClassCell, Job, JobContext, JobOutput, OneClassCell, TransferCell};
@@ -89,6 +91,10 @@ pub struct RegressionConfig {
     pub gibbs_per_task: Option<usize>,
     /// The model of every learner (docs/model.md §10).
     pub model: ModelSettings,
+    /// MCMTL's kept draws and point partition (docs/model.md §10.5).
+    pub averaging: AveragingSettings,
+    /// E3's MCMTL transfer.
+    pub transfer: TransferMode,
 }
 
 impl Default for RegressionConfig {
@@ -107,6 +113,8 @@ impl Default for RegressionConfig {
             transfer_tasks: None,
             gibbs_per_task: None,
             model: ModelSettings::paper(),
+            averaging: AveragingSettings::default(),
+            transfer: TransferMode::default(),
         }
     }
 }
@@ -125,6 +133,14 @@ pub struct McmtlConfig {
     /// The model of every learner; omitted for the paper's model.
     #[serde(skip_serializing_if = "ModelSettings::is_paper")]
     pub model: ModelSettings,
+    /// Burn-in fraction of the last outer iteration (docs/model.md §10.5).
+    pub burn_in: f64,
+    /// Thinning Δ of the kept draws.
+    pub thin: usize,
+    /// The returned partition.
+    pub partition: PointPartition,
+    /// E3's MCMTL transfer.
+    pub transfer: TransferMode,
 }
 
 /// EM settings as recorded in outputs.
@@ -227,6 +243,7 @@ impl RegressionConfig {
             mcmtl.gibbs_per_task = g;
         }
         mcmtl.model = self.model;
+        mcmtl.averaging = self.averaging;
         mcmtl.validate()?;
         if !self.model.is_paper() && experiments.contains(&Experiment::E3) {
             return Err(Error::invalid(
@@ -255,6 +272,10 @@ impl RegressionConfig {
                 gibbs_per_task: mcmtl.gibbs_per_task,
                 init: mcmtl.init,
                 model: mcmtl.model,
+                burn_in: mcmtl.averaging.burn_in,
+                thin: mcmtl.averaging.thin,
+                partition: mcmtl.averaging.point,
+                transfer: self.transfer,
             },
             em: EmConfig {
                 tolerance: mcmtl.em.tolerance,
@@ -279,6 +300,7 @@ impl RegressionSettings {
             prior: &self.prior,
             em: self.em(),
             mcmtl: self.mcmtl_settings,
+            transfer: self.mcmtl.transfer,
             seed: self.seed,
             grid_m: &self.grid_m,
             grid_m_transfer: &self.grid_m_transfer,

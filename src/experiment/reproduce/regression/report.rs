@@ -23,8 +23,15 @@ pub enum Metric {
     ClassesFound,
     /// Fraction of new tasks that joined a training class of their true class (E3).
     JoinedTrueClass,
-    /// Relative MSE improvement of MCMTL over STL.
+    /// [`Metric::JoinedTrueClass`] for the paper's last-draw MCMTL (E3).
+    JoinedTrueClassLastDraw,
+    /// Relative MSE improvement of MCMTL over STL (its point partition; E3: its transfer).
     Mcmtl,
+    /// Relative MSE improvement of the paper's MCMTL over STL: the last draw's partition
+    /// (E3: and the last-draw transfer).
+    McmtlLastDraw,
+    /// MCMTL − the paper's last-draw MCMTL, paired per run.
+    McmtlMinusLastDraw,
     /// MCMTL − SCMTL, paired per run.
     McmtlMinusScmtl,
     /// Relative MSE improvement of MCMTL given the true assignment over STL (E2).
@@ -37,11 +44,14 @@ pub enum Metric {
 
 impl Metric {
     /// Every metric, in declaration order.
-    pub const ALL: [Metric; 8] = [
+    pub const ALL: [Metric; 11] = [
         Metric::Ari,
         Metric::ClassesFound,
         Metric::JoinedTrueClass,
+        Metric::JoinedTrueClassLastDraw,
         Metric::Mcmtl,
+        Metric::McmtlLastDraw,
+        Metric::McmtlMinusLastDraw,
         Metric::McmtlMinusScmtl,
         Metric::Oracle,
         Metric::OracleMinusMcmtl,
@@ -54,7 +64,10 @@ impl Metric {
             Metric::Ari => "ari",
             Metric::ClassesFound => "classes_found",
             Metric::JoinedTrueClass => "joined_true_class",
+            Metric::JoinedTrueClassLastDraw => "joined_true_class_last_draw",
             Metric::Mcmtl => "mcmtl",
+            Metric::McmtlLastDraw => "mcmtl_last_draw",
+            Metric::McmtlMinusLastDraw => "mcmtl_minus_last_draw",
             Metric::McmtlMinusScmtl => "mcmtl_minus_scmtl",
             Metric::Oracle => "oracle",
             Metric::OracleMinusMcmtl => "oracle_minus_mcmtl",
@@ -64,7 +77,10 @@ impl Metric {
 
     /// A paired difference of two improvements, whose significance the tables mark.
     pub fn is_difference(self) -> bool {
-        matches!(self, Metric::McmtlMinusScmtl | Metric::OracleMinusMcmtl)
+        matches!(
+            self,
+            Metric::McmtlMinusScmtl | Metric::McmtlMinusLastDraw | Metric::OracleMinusMcmtl
+        )
     }
 
     /// A fraction, shown in percent in the tables (counts and the ARI are shown as they are).
@@ -188,6 +204,8 @@ impl RegressionReport {
                         for (metric, value) in [
                             (Metric::Scmtl, c.scmtl),
                             (Metric::Mcmtl, c.mcmtl),
+                            (Metric::McmtlLastDraw, c.mcmtl_last_draw),
+                            (Metric::McmtlMinusLastDraw, c.mcmtl - c.mcmtl_last_draw),
                             (Metric::Oracle, c.oracle),
                             (Metric::McmtlMinusScmtl, c.mcmtl - c.scmtl),
                             (Metric::OracleMinusMcmtl, c.oracle - c.mcmtl),
@@ -204,8 +222,14 @@ impl RegressionReport {
                         for (metric, value) in [
                             (Metric::Scmtl, c.scmtl),
                             (Metric::Mcmtl, c.mcmtl),
+                            (Metric::McmtlLastDraw, c.mcmtl_last_draw),
                             (Metric::McmtlMinusScmtl, c.mcmtl - c.scmtl),
+                            (Metric::McmtlMinusLastDraw, c.mcmtl - c.mcmtl_last_draw),
                             (Metric::JoinedTrueClass, c.joined_true_class),
+                            (
+                                Metric::JoinedTrueClassLastDraw,
+                                c.joined_true_class_last_draw,
+                            ),
                         ] {
                             push(Experiment::E3, &ClassScope::All, n, m, metric, value);
                         }
@@ -343,6 +367,16 @@ impl RegressionReport {
                 "Paper (Fig. 4b): 45.64 ± 5.6 % to 77.65 ± 0.8 %.",
             ),
             (
+                "MCMTL with the last draw's partition (the paper's) vs STL",
+                Metric::McmtlLastDraw,
+                "",
+            ),
+            (
+                "MCMTL − last draw, paired per run (percentage points; * = more than 2 s.e. from 0)",
+                Metric::McmtlMinusLastDraw,
+                "",
+            ),
+            (
                 "Oracle MCMTL (true assignment) vs STL",
                 Metric::Oracle,
                 "Paper: differs from MCMTL significantly only at N = 20 (Fig. 4b).",
@@ -386,18 +420,27 @@ impl RegressionReport {
         );
         let _ = writeln!(
             out,
-            "| M | SCMTL vs STL | MCMTL vs STL | MCMTL − SCMTL (paired) | new task joins a class of its true class |\n|---|---|---|---|---|"
+            "MCMTL: {} transfer; last draw: the paper's (last-draw partition and transfer). \
+             Joined: the probability that a new task joins a class whose majority is its true class.\n",
+            c.mcmtl.transfer
+        );
+        let _ = writeln!(
+            out,
+            "| M | SCMTL vs STL | MCMTL vs STL | last draw vs STL | MCMTL − SCMTL | MCMTL − last draw | joined (MCMTL) | joined (last draw) |\n|---|---|---|---|---|---|---|---|"
         );
         let n = c.transfer_samples;
         for &m in &c.grid_m_transfer {
             let cell = |metric| self.cell(Experiment::E3, &ClassScope::All, n, m, metric);
             let _ = writeln!(
                 out,
-                "| {m} | {} | {} | {} | {} |",
+                "| {m} | {} | {} | {} | {} | {} | {} | {} |",
                 cell(Metric::Scmtl),
                 cell(Metric::Mcmtl),
+                cell(Metric::McmtlLastDraw),
                 cell(Metric::McmtlMinusScmtl),
-                cell(Metric::JoinedTrueClass)
+                cell(Metric::McmtlMinusLastDraw),
+                cell(Metric::JoinedTrueClass),
+                cell(Metric::JoinedTrueClassLastDraw)
             );
         }
         let _ = writeln!(
@@ -440,13 +483,16 @@ impl Report for RegressionReport {
         );
         let _ = writeln!(
             out,
-            "runs = {}, seed = {}, threads = {}, quick = {}, classes = {}, gibbs_per_task = {}, wall time = {:.1} s\n",
+            "runs = {}, seed = {}, threads = {}, quick = {}, classes = {}, gibbs_per_task = {}, partition = {}, burn_in = {}, thin = {}, wall time = {:.1} s\n",
             c.runs,
             c.seed,
             c.threads,
             c.quick,
             c.classes_source,
             c.mcmtl.gibbs_per_task,
+            c.mcmtl.partition,
+            c.mcmtl.burn_in,
+            c.mcmtl.thin,
             self.wall_seconds
         );
         let _ = writeln!(

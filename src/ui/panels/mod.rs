@@ -1,9 +1,10 @@
 //! The dashboard's screen, one file per panel; [`draw`] lays them out from 80×24 up
 //! (below it only a "terminal too small" message is drawn). Left: the found × true
-//! contingency table with K and ARI, the task table. Right: the Gibbs trace, the MSE and
+//! contingency table with K and ARI, the task table, the co-clustering heat map. Right: the Gibbs trace, the MSE and
 //! balanced-steps charts, the event log.
 
 mod clusters;
+mod coclustering;
 mod events;
 mod footer;
 mod header;
@@ -28,6 +29,7 @@ struct Areas {
     footer: Rect,
     contingency: Rect,
     tasks: Rect,
+    coclustering: Rect,
     trace: Rect,
     mse: Rect,
     steps: Rect,
@@ -56,8 +58,13 @@ fn areas(area: Rect, snapshot: Option<&Snapshot>) -> Areas {
     } else {
         0
     };
-    let [contingency, tasks] =
-        Layout::vertical([Constraint::Length(contingency_height), Constraint::Min(5)]).areas(left);
+    let heat_map_height = snapshot.map_or(0, |s| coclustering::height(s, left));
+    let [contingency, tasks, coclustering] = Layout::vertical([
+        Constraint::Length(contingency_height),
+        Constraint::Min(5),
+        Constraint::Length(heat_map_height),
+    ])
+    .areas(left);
     // About 3/11 of the column for the log (at least 5 rows), the rest shared.
     let log_height = (right.height * 3 / 11).max(5);
     let trace_height = right.height.saturating_sub(log_height) / 2;
@@ -74,6 +81,7 @@ fn areas(area: Rect, snapshot: Option<&Snapshot>) -> Areas {
         footer,
         contingency,
         tasks,
+        coclustering,
         trace,
         mse,
         steps,
@@ -192,6 +200,9 @@ pub fn draw(frame: &mut Frame, app: &App) {
     footer::render(frame, a.footer, app);
     clusters::render_contingency(frame, a.contingency, app);
     clusters::render_tasks(frame, a.tasks, app);
+    if let Some(snapshot) = &app.snapshot {
+        coclustering::render(frame, a.coclustering, snapshot);
+    }
     trace::render(frame, a.trace, app);
     mse::render(frame, a.mse, app);
     steps::render(frame, a.steps, app);

@@ -22,6 +22,7 @@ use crate::error::{Error, Result};
 use crate::experiment::paper;
 use crate::experiment::parallel::{ordered_map, resolve_threads};
 use crate::experiment::reproduce::{Shard, at_least_one, grid};
+use crate::inference::AveragingSettings;
 use crate::model::ModelSettings;
 use crate::rl::EvaluationSettings;
 
@@ -81,6 +82,8 @@ pub struct PendulumConfig {
     pub model: ModelSettings,
     /// Only this shard's block of runs (`None`: every run).
     pub shard: Option<Shard>,
+    /// MCMTL's kept draws and point partition (docs/model.md §10.5).
+    pub averaging: AveragingSettings,
 }
 
 impl Default for PendulumConfig {
@@ -99,6 +102,7 @@ impl Default for PendulumConfig {
             task_classes: None,
             model: ModelSettings::paper(),
             shard: None,
+            averaging: AveragingSettings::default(),
         }
     }
 }
@@ -132,6 +136,9 @@ pub struct PendulumSettings {
     /// The shard of the runs this report holds; omitted when it holds every run.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub shard: Option<Shard>,
+    /// MCMTL's kept draws and point partition.
+    #[serde(default)]
+    pub averaging: AveragingSettings,
 }
 
 impl PendulumConfig {
@@ -189,6 +196,10 @@ impl PendulumConfig {
                 self.model
             },
             shard: self.shard.map(|s| s.validate(runs)).transpose()?,
+            averaging: {
+                self.averaging.validate()?;
+                self.averaging
+            },
         })
     }
 }

@@ -9,7 +9,8 @@
 //!   fitted by EM per class alternated with collapsed Gibbs sampling (docs/model.md §5);
 //! - [`inference::transfer`] — transfer of what was learned to a new task (docs/model.md §6).
 //!
-//! Layers point downward: `experiment → inference → model → math`. The seam between data and inference
+//! Layers point downward: `experiment → inference → model → math`; [`figures`] (pictures
+//! of results, below `experiment`) knows nothing of the maths. The seam between data and inference
 //! is [`model::TaskStats`]: the regression benchmark and the pendulum learner both produce
 //! it, and inference consumes nothing else.
 
@@ -17,6 +18,7 @@ pub mod benchmark;
 pub mod env;
 pub mod error;
 pub mod experiment;
+pub mod figures;
 pub mod inference;
 pub mod math;
 pub mod model;

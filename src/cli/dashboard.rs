@@ -4,6 +4,7 @@ use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 
 use bmtl::experiment::dashboard::config::{RunConfig, Scenario};
+use bmtl::experiment::dashboard::figures::export_figures;
 use bmtl::experiment::dashboard::headless::{run_headless, summary};
 use bmtl::experiment::dashboard::jobs::job_for;
 use bmtl::experiment::dashboard::snapshot::{self, RunState};
@@ -119,13 +120,21 @@ pub fn run(args: &DashboardArgs) -> Result<String, Failure> {
     require_terminal("the dashboard")?;
     let worker = WorkerHandle::spawn(job, config, seed, args.out_dir.clone())
         .map_err(|e| Failure::runtime(format!("starting the worker thread: {e}")))?;
-    bmtl::ui::run_live(&worker).map_err(|e| Failure::runtime(format!("terminal: {e}")))?;
+    bmtl::ui::run_live(&worker, &args.out_dir)
+        .map_err(|e| Failure::runtime(format!("terminal: {e}")))?;
     Ok(String::new())
 }
 
-/// Opens an exported snapshot read-only.
-pub fn replay(file: &Path) -> Result<String, Failure> {
+/// Opens an exported snapshot read-only, or renders its charts into `figures`.
+pub fn replay(file: &Path, figures: Option<&Path>) -> Result<String, Failure> {
     let snapshot = snapshot::load(file).map_err(|e| Failure::bad_input(format!("replay: {e}")))?;
+    if let Some(dir) = figures {
+        std::fs::create_dir_all(dir)
+            .map_err(|e| Failure::runtime(format!("replay --figures {}: {e}", dir.display())))?;
+        let [svg, png] = export_figures(&snapshot, dir)
+            .map_err(|e| Failure::runtime(format!("replay --figures: {e}")))?;
+        return Ok(format!("{}\n{}", svg.display(), png.display()));
+    }
     require_terminal("replay")?;
     bmtl::ui::run_replay(snapshot, &file.display().to_string())
         .map_err(|e| Failure::runtime(format!("terminal: {e}")))?;

@@ -34,6 +34,10 @@ enum Command {
     Replay {
         /// The snapshot file.
         file: PathBuf,
+        /// Render the snapshot's charts as bmtl-figures-<seed>-<k>.svg and .png into DIR
+        /// (created if missing) instead of opening the dashboard; needs no terminal.
+        #[arg(long, value_name = "DIR")]
+        figures: Option<PathBuf>,
     },
     /// Fit STL, SCMTL or MCMTL to tasks read from JSON; write the result as JSON on stdout.
     Fit(fit::FitArgs),
@@ -96,7 +100,7 @@ pub fn run() -> ExitCode {
         Some(Command::Reproduce(command)) => reproduce::run(command)
             .map(|()| String::new())
             .map_err(Failure::from),
-        Some(Command::Replay { file }) => dashboard::replay(file),
+        Some(Command::Replay { file, figures }) => dashboard::replay(file, figures.as_deref()),
         None => dashboard::run(&cli.dashboard),
     };
     match result {

@@ -1,6 +1,8 @@
 //! The dashboard's state and its one `update`: key presses and worker snapshots come in as
 //! [`Message`]s, commands for the worker go out as [`Effect`]s; panels render from `&App`.
 
+use std::path::PathBuf;
+
 use crossterm::event::KeyEvent;
 
 use crate::experiment::dashboard::config::{SAMPLES_RANGE, TAU_RANGE};
@@ -49,6 +51,8 @@ pub enum Effect {
     None,
     /// Send this command to the worker.
     Send(Command),
+    /// Write the charts of the current snapshot as pictures into [`App::figures_dir`].
+    WriteFigures,
 }
 
 /// The dashboard's state.
@@ -72,6 +76,8 @@ pub struct App {
     pub tau_requested: Option<f64>,
     /// N last asked for, until the worker confirms it.
     pub samples_requested: Option<usize>,
+    /// Where `p` writes the pictures (the snapshot exports' directory).
+    pub figures_dir: PathBuf,
     last_event: Option<Event>,
 }
 
@@ -92,6 +98,7 @@ impl App {
             pause_requested: false,
             tau_requested: None,
             samples_requested: None,
+            figures_dir: PathBuf::from("."),
             last_event: None,
         }
     }
@@ -175,10 +182,18 @@ impl App {
                 };
                 return Effect::None;
             }
+            Action::Figures => {
+                if self.snapshot.is_none() {
+                    self.message = "no charts yet".into();
+                    return Effect::None;
+                }
+                self.message = "writing the pictures…".into();
+                return Effect::WriteFigures;
+            }
             _ => {}
         }
         if matches!(self.mode, Mode::Replay(_)) {
-            self.message = "replay is read-only: only t, ?, q work".into();
+            self.message = "replay is read-only: only t, p, ?, q work".into();
             return Effect::None;
         }
         let command = match action {
@@ -246,7 +261,9 @@ impl App {
                 self.message = "restarting with the other model…".into();
                 Command::ToggleModel
             }
-            Action::Quit | Action::Help | Action::ToggleTrace => return Effect::None,
+            Action::Quit | Action::Help | Action::ToggleTrace | Action::Figures => {
+                return Effect::None;
+            }
         };
         Effect::Send(command)
     }
@@ -329,6 +346,17 @@ mod tests {
         assert!(app.message.starts_with("error: numerical error"));
         assert!(!app.pause_requested);
         assert_eq!(app.update(key(' ')), Effect::None);
+    }
+
+    #[test]
+    fn p_writes_pictures_once_there_is_a_snapshot() {
+        let mut empty = App::new(Mode::Live);
+        assert_eq!(empty.update(key('p')), Effect::None);
+        assert_eq!(empty.message, "no charts yet");
+        assert_eq!(live().update(key('p')), Effect::WriteFigures);
+        let mut replay = App::new(Mode::Replay("x.json".into()));
+        replay.update(Message::Snapshot(Box::new(sample())));
+        assert_eq!(replay.update(key('p')), Effect::WriteFigures);
     }
 
     #[test]

@@ -9,6 +9,7 @@ use crossterm::event::{Event, KeyEventKind};
 use ratatui::Terminal;
 use ratatui::backend::Backend;
 
+use crate::experiment::dashboard::figures;
 use crate::experiment::dashboard::snapshot::Snapshot;
 use crate::experiment::dashboard::worker::WorkerHandle;
 use crate::ui::app::{App, Effect, Message};
@@ -79,15 +80,36 @@ pub fn run<B: Backend>(
         };
         if let Some(message) = message {
             dirty = true;
-            if let Effect::Send(command) = app.update(message)
-                && let Some(worker) = worker
-                && !worker.send(command)
-            {
-                app.message = "the worker has stopped".into();
+            match app.update(message) {
+                Effect::Send(command) => {
+                    if let Some(worker) = worker
+                        && !worker.send(command)
+                    {
+                        app.message = "the worker has stopped".into();
+                    }
+                }
+                Effect::WriteFigures => write_figures(app),
+                Effect::None => {}
             }
         }
     }
     Ok(())
+}
+
+/// Writes the current snapshot's charts (`p`) and says so in the footer; a failure is only
+/// reported, the run goes on.
+fn write_figures(app: &mut App) {
+    let Some(snapshot) = &app.snapshot else {
+        return;
+    };
+    app.message = match figures::export_figures(snapshot, &app.figures_dir) {
+        Ok([svg, png]) => format!(
+            "pictures written to {} and {}",
+            svg.display(),
+            png.display()
+        ),
+        Err(e) => format!("pictures failed: {e}"),
+    };
 }
 
 #[cfg(test)]

@@ -18,6 +18,8 @@ pub enum Action {
     SamplesDown,
     /// Export a snapshot.
     Export,
+    /// Write the charts as one SVG and one PNG.
+    Figures,
     /// Restart with the next seed.
     Restart,
     /// Restart on the same tasks and samples with the other model.
@@ -109,6 +111,13 @@ pub const BINDINGS: &[Binding] = &[
         action: Action::Export,
     },
     Binding {
+        keys: &[Key::Plain(KeyCode::Char('p'))],
+        label: "p",
+        hint: "pictures",
+        help: "write the charts as bmtl-figures-<seed>-<k>.svg and .png to the output directory",
+        action: Action::Figures,
+    },
+    Binding {
         keys: &[Key::Plain(KeyCode::Char('r'))],
         label: "r",
         hint: "restart",
@@ -189,6 +198,10 @@ mod tests {
         );
         assert_eq!(action_for(&press(KeyCode::Char('+'))), Some(Action::TauUp));
         assert_eq!(action_for(&press(KeyCode::Esc)), Some(Action::Quit));
+        assert_eq!(
+            action_for(&press(KeyCode::Char('p'))),
+            Some(Action::Figures)
+        );
         assert_eq!(action_for(&press(KeyCode::Char('x'))), None);
         let ctrl_c = KeyEvent::new(KeyCode::Char('c'), KeyModifiers::CONTROL);
         assert_eq!(action_for(&ctrl_c), Some(Action::Quit));

@@ -12,20 +12,24 @@ pub mod terminal;
 pub mod theme;
 
 use std::io;
+use std::path::Path;
 
 use crate::experiment::dashboard::snapshot::Snapshot;
 use crate::experiment::dashboard::worker::WorkerHandle;
 use app::{App, Message, Mode};
 
-/// Opens the dashboard on a running worker until the user quits.
-pub fn run_live(worker: &WorkerHandle) -> io::Result<()> {
+/// Opens the dashboard on a running worker until the user quits; `p` writes its pictures
+/// into `out_dir`, beside the snapshot exports.
+pub fn run_live(worker: &WorkerHandle, out_dir: &Path) -> io::Result<()> {
     let mut guard = terminal::TerminalGuard::enter()?;
     let input = event_loop::spawn_input_reader()?;
     let mut app = App::new(Mode::Live);
+    app.figures_dir = out_dir.to_path_buf();
     event_loop::run(guard.terminal(), &mut app, &input, Some(worker))
 }
 
-/// Opens an exported snapshot read-only; `file` is shown in the header.
+/// Opens an exported snapshot read-only; `file` is shown in the header; `p` writes its
+/// pictures into the current directory.
 pub fn run_replay(snapshot: Snapshot, file: &str) -> io::Result<()> {
     let mut guard = terminal::TerminalGuard::enter()?;
     let input = event_loop::spawn_input_reader()?;

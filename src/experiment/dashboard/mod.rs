@@ -1,9 +1,10 @@
 //! The dashboard's back end: settings ([`config`]), the UI ↔ worker messages
 //! ([`protocol`], a leaf both sides import), the cumulative snapshot ([`snapshot`], serde),
-//! the worker thread and its channels ([`worker`]), the jobs it runs ([`jobs`]) and the
-//! `--headless` runner ([`headless`]).
+//! the worker thread and its channels ([`worker`]), the jobs it runs ([`jobs`]), the
+//! `--headless` runner ([`headless`]) and the charts as a picture ([`figures`]).
 
 pub mod config;
+pub mod figures;
 pub mod headless;
 pub mod jobs;
 pub mod protocol;

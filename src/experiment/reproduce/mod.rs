@@ -5,7 +5,8 @@
 //! - [`pendulum`] — multi-task policy iteration on pendulum tasks, §6.2 (docs/model.md §8).
 //!
 //! Both reports print the same way (Markdown) and write the same files: `results.json`
-//! (configuration, seed and every run), CSV tables and `results.md`, each atomically.
+//! (configuration, seed and every run), CSV tables, `results.md` and the paper's figures
+//! as SVG and PNG, each atomically.
 //! The progress bar of both runners is [`ProgressBar`].
 
 pub mod pendulum;
@@ -19,6 +20,7 @@ use serde::Serialize;
 use crate::benchmark::MeanSe;
 use crate::error::{Error, Result};
 use crate::experiment::files;
+use crate::figures::Figure;
 
 /// What a reproduction produced: a serialisable record with a Markdown summary and CSV
 /// tables.
@@ -29,8 +31,11 @@ pub trait Report: Serialize {
     /// The CSV tables: `(file name, contents)`.
     fn csv_files(&self) -> Vec<(&'static str, String)>;
 
-    /// Writes `results.json`, the CSV tables and `results.md` into `dir` (created if
-    /// missing), each through [`write_atomic`].
+    /// The paper's figures: `(file stem, figure)`, written as `<stem>.svg` and `<stem>.png`.
+    fn figures(&self) -> Vec<(&'static str, Figure)>;
+
+    /// Writes `results.json`, the CSV tables, `results.md` and the figures into `dir`
+    /// (created if missing), each through [`write_atomic`].
     fn write(&self, dir: &Path) -> Result<()> {
         std::fs::create_dir_all(dir).map_err(|e| Error::io(dir.display(), &e))?;
         let json = serde_json::to_string_pretty(self)
@@ -39,7 +44,11 @@ pub trait Report: Serialize {
         for (name, text) in self.csv_files() {
             write_atomic(&dir.join(name), &text)?;
         }
-        write_atomic(&dir.join("results.md"), &self.markdown())
+        write_atomic(&dir.join("results.md"), &self.markdown())?;
+        for (stem, figure) in self.figures() {
+            files::write_figure(dir, stem, &figure)?;
+        }
+        Ok(())
     }
 }
 

@@ -9,6 +9,7 @@
 //! and the run index), so the results do not depend on the thread count.
 
 mod cells;
+mod figures;
 mod report;
 
 use std::path::PathBuf;

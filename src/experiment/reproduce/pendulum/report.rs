@@ -10,6 +10,7 @@ use serde::{Deserialize, Serialize};
 use crate::benchmark::MeanSe;
 use crate::experiment::reproduce::pendulum::{CellResult, PendulumSettings, RunResult};
 use crate::experiment::reproduce::{Report, csv_number, format_mean_se};
+use crate::figures::Figure;
 use crate::rl::Method;
 
 /// Everything a reproduction produced.
@@ -24,7 +25,7 @@ pub struct PendulumReport {
 }
 
 /// The methods compared with STL in Fig. 5c.
-const MULTI_TASK: [Method; 2] = [Method::Scmtl, Method::Mcmtl];
+pub(super) const MULTI_TASK: [Method; 2] = [Method::Scmtl, Method::Mcmtl];
 
 /// Area under a piecewise-linear curve (trapezoid rule).
 fn area(xs: &[usize], ys: &[f64]) -> f64 {
@@ -196,6 +197,11 @@ impl Report for PendulumReport {
 
     /// `fig5b.csv` and `fig5c.csv` (the figures computed; `se` empty when undefined) and
     /// `cells.csv`, each headed by `# seed=… runs=…`.
+    /// See [`PendulumReport::figures`].
+    fn figures(&self) -> Vec<(&'static str, Figure)> {
+        PendulumReport::figures(self)
+    }
+
     fn csv_files(&self) -> Vec<(&'static str, String)> {
         let header = format!("# seed={} runs={}\n", self.config.seed, self.config.runs);
         let mut files = Vec::new();

@@ -14,6 +14,7 @@
 //! `(seed, run, scope, purpose, index)`, and results are assembled by job index, so the
 //! output is identical for every thread count.
 
+mod figures;
 mod jobs;
 mod report;
 

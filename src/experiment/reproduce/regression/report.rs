@@ -10,6 +10,7 @@ use serde::{Serialize, Serializer};
 use crate::benchmark::MeanSe;
 use crate::experiment::reproduce::regression::{Experiment, JobOutput, RegressionSettings};
 use crate::experiment::reproduce::{Report, csv_number, format_mean_se};
+use crate::figures::Figure;
 
 /// What one result row measures.
 ///
@@ -284,6 +285,17 @@ impl RegressionReport {
         let _ = writeln!(out);
     }
 
+    /// The E1 cells of `scope` with the lowest and the highest mean, if it has any.
+    pub(super) fn e1_extremes(&self, scope: &ClassScope) -> Option<(&ResultRow, &ResultRow)> {
+        let rows = || {
+            self.rows
+                .iter()
+                .filter(move |r| r.experiment == Experiment::E1 && r.class == *scope)
+        };
+        let by_mean = |a: &&ResultRow, b: &&ResultRow| a.summary.mean.total_cmp(&b.summary.mean);
+        Some((rows().min_by(by_mean)?, rows().max_by(by_mean)?))
+    }
+
     fn e1_markdown(&self, out: &mut String) {
         let _ = writeln!(out, "## E1 — all tasks from one class: SCMTL vs STL\n");
         let mut extremes = Vec::new();
@@ -291,16 +303,8 @@ impl RegressionReport {
             let _ = writeln!(out, "### Class {}\n", class.name);
             let scope = ClassScope::One(class.name.clone());
             self.grid_table(out, Experiment::E1, &scope, Metric::Scmtl);
-            let rows: Vec<&ResultRow> = self
-                .rows
-                .iter()
-                .filter(|r| r.experiment == Experiment::E1 && r.class == scope)
-                .collect();
-            let by_mean =
-                |a: &&&ResultRow, b: &&&ResultRow| a.summary.mean.total_cmp(&b.summary.mean);
-            if let (Some(lo), Some(hi)) = (rows.iter().min_by(by_mean), rows.iter().max_by(by_mean))
-            {
-                extremes.push((class.name.clone(), *lo, *hi));
+            if let Some((lo, hi)) = self.e1_extremes(&scope) {
+                extremes.push((class.name.clone(), lo, hi));
             }
         }
         let _ = writeln!(
@@ -466,6 +470,11 @@ impl Report for RegressionReport {
     }
 
     /// `results.csv`, see [`RegressionReport::csv`].
+    /// See [`RegressionReport::figures`].
+    fn figures(&self) -> Vec<(&'static str, Figure)> {
+        RegressionReport::figures(self)
+    }
+
     fn csv_files(&self) -> Vec<(&'static str, String)> {
         vec![("results.csv", self.csv())]
     }

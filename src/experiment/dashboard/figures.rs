@@ -1,0 +1,342 @@
+//! The dashboard's charts as one picture ([`dashboard_figure`]): the Gibbs trace (log joint
+//! and K), the MSE improvement over STL, balanced steps per policy iteration (regression:
+//! MSE per true class), the final balanced steps vs N of the finished runs, and the
+//! cluster assignments as a task × class strip. Written by the dashboard's `p` key and by
+//! `replay FILE --figures DIR` through [`export_figures`].
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use crate::benchmark::MeanSe;
+use crate::error::Result;
+use crate::experiment::dashboard::config::Scenario;
+use crate::experiment::dashboard::snapshot::{MethodScores, Snapshot, TraceEntry};
+use crate::experiment::files;
+use crate::figures::{Figure, LineChart, Mark, Panel, Point, Series, Strip};
+use crate::rl::Method;
+
+/// Most points drawn of a Gibbs trace; longer traces are thinned evenly (the last sweep
+/// always kept), which a 800-pixel-wide panel cannot tell apart.
+pub const TRACE_POINTS: usize = 2000;
+
+/// Every `stride`-th entry of `len` (and the last), `stride` chosen to keep at most
+/// [`TRACE_POINTS`].
+fn thinned(len: usize) -> impl Iterator<Item = usize> {
+    let stride = len.div_ceil(TRACE_POINTS).max(1);
+    (0..len)
+        .step_by(stride)
+        .chain((len > 0 && !(len - 1).is_multiple_of(stride)).then(|| len - 1))
+}
+
+fn trace_chart(
+    snapshot: &Snapshot,
+    caption: &str,
+    y_label: &str,
+    value: fn(&TraceEntry) -> f64,
+) -> LineChart {
+    let trace = &snapshot.gibbs_trace;
+    let mut chart = LineChart::new(caption, "Gibbs sweep (whole run)", y_label);
+    let points = thinned(trace.len())
+        .map(|i| Point::exact(trace[i].sweep as f64, value(&trace[i])))
+        .collect();
+    let mcmtl = Method::Mcmtl;
+    chart.series.push(
+        Series::line(mcmtl.to_string(), points)
+            .marked(Mark::Line)
+            .styled(mcmtl.index()),
+    );
+    chart
+}
+
+fn balanced_steps_chart(snapshot: &Snapshot) -> LineChart {
+    let mut chart = LineChart::new(
+        "balanced steps per policy iteration",
+        "policy iteration k",
+        "balanced steps",
+    );
+    for method in Method::ALL {
+        let points = snapshot
+            .balanced_steps
+            .iter()
+            .map(|s| Point::exact(s.iteration as f64, method_score(s, method)))
+            .collect();
+        chart.series.push(Series::line(method.to_string(), points));
+    }
+    chart
+}
+
+fn improvement_chart(snapshot: &Snapshot) -> LineChart {
+    let mut chart = LineChart::new(
+        "MSE improvement vs STL",
+        "policy iteration k",
+        "(MSE_STL − MSE) / MSE_STL",
+    );
+    for method in [Method::Scmtl, Method::Mcmtl] {
+        let points = snapshot
+            .mse_improvement
+            .iter()
+            .map(|i| {
+                let y = if method == Method::Scmtl {
+                    i.scmtl
+                } else {
+                    i.mcmtl
+                };
+                Point::exact(i.iteration as f64, y)
+            })
+            .collect();
+        chart
+            .series
+            .push(Series::line(method.to_string(), points).styled(method.index()));
+    }
+    chart
+}
+
+fn method_score(s: &MethodScores, method: Method) -> f64 {
+    match method {
+        Method::Stl => s.stl,
+        Method::Scmtl => s.scmtl,
+        Method::Mcmtl => s.mcmtl,
+    }
+}
+
+/// Final balanced steps vs N over the finished runs: mean ± s.e. per N and method.
+fn history_chart(snapshot: &Snapshot) -> LineChart {
+    let mut chart = LineChart::new(
+        "final balanced steps vs N (finished runs)",
+        "samples per task N",
+        "balanced steps",
+    );
+    let mut by_n: BTreeMap<usize, Vec<&MethodScores>> = BTreeMap::new();
+    for entry in &snapshot.history {
+        by_n.entry(entry.samples_per_task)
+            .or_default()
+            .push(&entry.balanced_steps);
+    }
+    for method in Method::ALL {
+        let points = by_n
+            .iter()
+            .map(|(&n, scores)| {
+                let values: Vec<f64> = scores.iter().map(|s| method_score(s, method)).collect();
+                let s = MeanSe::of(&values);
+                Point {
+                    x: n as f64,
+                    y: s.mean,
+                    se: s.se,
+                }
+            })
+            .collect();
+        chart.series.push(Series::line(method.to_string(), points));
+    }
+    chart
+}
+
+/// MSE of each method per true class (regression scenario), classes as categories.
+fn class_mse_chart(snapshot: &Snapshot) -> LineChart {
+    let mut chart = LineChart::new(
+        "MSE vs the true weights, per true class",
+        "true class",
+        "MSE",
+    );
+    chart.categories = snapshot
+        .class_mse
+        .iter()
+        .map(|c| format!("c{} ({} tasks)", c.class + 1, c.tasks))
+        .collect();
+    for method in Method::ALL {
+        let points = snapshot
+            .class_mse
+            .iter()
+            .enumerate()
+            .map(|(i, c)| {
+                let y = match method {
+                    Method::Stl => c.stl,
+                    Method::Scmtl => c.scmtl,
+                    Method::Mcmtl => c.mcmtl,
+                };
+                Point::exact((i + 1) as f64, y)
+            })
+            .collect();
+        chart
+            .series
+            .push(Series::line(method.to_string(), points).marked(Mark::Markers));
+    }
+    chart
+}
+
+/// The dashboard's charts of `snapshot` as one figure of six panels.
+pub fn dashboard_figure(snapshot: &Snapshot) -> Figure {
+    let c = &snapshot.config;
+    let third = match c.scenario {
+        Scenario::Pendulum => balanced_steps_chart(snapshot),
+        Scenario::Regression => class_mse_chart(snapshot),
+    };
+    let ari = snapshot.ari.map_or("–".to_string(), |a| format!("{a:.2}"));
+    let strip = Strip {
+        caption: format!(
+            "cluster assignments · K {} · ARI {ari}",
+            snapshot.class_count()
+        ),
+        rows: vec![
+            (
+                "found".into(),
+                snapshot.tasks.iter().map(|t| t.class).collect(),
+            ),
+            (
+                "true".into(),
+                snapshot.tasks.iter().map(|t| Some(t.true_class)).collect(),
+            ),
+        ],
+    };
+    let mut panels = vec![
+        Panel::Lines(trace_chart(
+            snapshot,
+            "Gibbs trace: log joint",
+            "ln p(w, c | ψ, τ)",
+            |e| e.log_joint,
+        )),
+        Panel::Lines(trace_chart(
+            snapshot,
+            "Gibbs trace: classes",
+            "classes K",
+            |e| e.classes as f64,
+        )),
+        Panel::Strip(strip),
+        Panel::Lines(improvement_chart(snapshot)),
+        Panel::Lines(third),
+    ];
+    if c.scenario == Scenario::Pendulum {
+        panels.push(Panel::Lines(history_chart(snapshot)));
+    }
+    Figure {
+        title: format!(
+            "bmtl-tui · {} · seed {} · {}",
+            c.scenario.name(),
+            snapshot.seed,
+            snapshot.state.label()
+        ),
+        subtitle: format!(
+            "model {} · τ {} · N {} · M {} · policy iteration {}/{} · sweep {} · {:.1} s",
+            c.model.label(),
+            c.tau,
+            c.samples_per_task,
+            c.tasks,
+            snapshot.progress.policy_iteration,
+            c.policy_iterations,
+            snapshot.progress.gibbs_sweep,
+            snapshot.elapsed_seconds
+        ),
+        panels,
+        columns: 3,
+    }
+}
+
+/// The file stem `bmtl-figures-<seed>-<k>`, beside the snapshot `bmtl-snapshot-<seed>-<k>.json`.
+pub fn file_stem(snapshot: &Snapshot) -> String {
+    format!(
+        "bmtl-figures-{}-{}",
+        snapshot.seed, snapshot.progress.policy_iteration
+    )
+}
+
+/// Writes [`dashboard_figure`] of `snapshot` as `dir/<stem>.svg` and `.png` (atomically,
+/// [`files::write_figure`]); returns the two paths.
+pub fn export_figures(snapshot: &Snapshot, dir: &Path) -> Result<[PathBuf; 2]> {
+    files::write_figure(dir, &file_stem(snapshot), &dashboard_figure(snapshot))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::experiment::dashboard::snapshot::tests::sample;
+    use crate::experiment::dashboard::snapshot::{HistoryEntry, Improvement};
+    use crate::figures::tests::assert_renders;
+    use crate::model::ModelSettings;
+
+    /// [`sample`] with two policy iterations and finished runs at N = 300 (two) and 350.
+    fn with_history() -> Snapshot {
+        let mut snapshot = sample();
+        for k in 1..=2 {
+            let scores = MethodScores {
+                iteration: k,
+                stl: 100.0 * k as f64,
+                scmtl: 300.0,
+                mcmtl: 310.0,
+            };
+            snapshot.balanced_steps.push(scores);
+            snapshot.mse_improvement.push(Improvement {
+                iteration: k,
+                scmtl: 0.4,
+                mcmtl: 0.5,
+            });
+        }
+        for (samples, stl) in [(300, 800.0), (300, 900.0), (350, 1000.0)] {
+            snapshot.history.push(HistoryEntry {
+                seed: 0,
+                samples_per_task: samples,
+                tau: 2.0,
+                model: ModelSettings::paper(),
+                balanced_steps: MethodScores {
+                    iteration: 10,
+                    stl,
+                    scmtl: 2000.0,
+                    mcmtl: 2100.0,
+                },
+                ari: Some(1.0),
+            });
+        }
+        snapshot
+    }
+
+    #[test]
+    fn the_dashboard_figure_has_every_chart() {
+        let snapshot = with_history();
+        let figure = dashboard_figure(&snapshot);
+        assert_eq!(figure.panels.len(), 6);
+        // Two traces (MCMTL), MSE improvement (2), balanced steps (3), history (3).
+        assert_eq!(figure.legend_entries().len(), 1 + 1 + 2 + 3 + 3);
+        assert_renders(&figure);
+        let Panel::Lines(history) = &figure.panels[5] else {
+            panic!("the last panel is the history")
+        };
+        let stl = &history.series[0].points;
+        // N = 300: mean of 800 and 900 with s.e. 50; N = 350: one run, no spread.
+        assert_eq!((stl[0].x, stl[0].y, stl[0].se), (300.0, 850.0, 50.0));
+        assert_eq!((stl[1].x, stl[1].y), (350.0, 1000.0));
+        assert!(stl[1].se.is_nan());
+        let Panel::Strip(strip) = &figure.panels[2] else {
+            panic!("the third panel is the strip")
+        };
+        assert_eq!(strip.rows[0].1, [Some(0), Some(0)]);
+        assert_eq!(strip.rows[1].1, [Some(0), Some(1)]);
+    }
+
+    #[test]
+    fn a_snapshot_before_the_first_sweep_renders() {
+        let (config, seed) = crate::experiment::dashboard::config::RunConfig::default()
+            .validate()
+            .unwrap();
+        assert_renders(&dashboard_figure(&Snapshot::new(seed, config, Vec::new())));
+    }
+
+    #[test]
+    fn long_traces_are_thinned_to_at_most_the_limit_keeping_the_last() {
+        let kept: Vec<usize> = thinned(10).collect();
+        assert_eq!(kept, (0..10).collect::<Vec<_>>());
+        let kept: Vec<usize> = thinned(20_001).collect();
+        assert!(kept.len() <= TRACE_POINTS + 1, "{}", kept.len());
+        assert_eq!(kept.last(), Some(&20_000));
+        assert_eq!(thinned(0).count(), 0);
+    }
+
+    #[test]
+    fn export_writes_both_pictures_beside_the_snapshot() {
+        let dir = crate::testing::temp_dir();
+        let [svg, png] = export_figures(&sample(), dir.path()).unwrap();
+        assert_eq!(svg.file_name().unwrap(), "bmtl-figures-0-1.svg");
+        assert_eq!(png.file_name().unwrap(), "bmtl-figures-0-1.png");
+        assert!(std::fs::read(&png).unwrap().starts_with(b"\x89PNG"));
+        let missing = dir.path().join("missing");
+        let error = export_figures(&sample(), &missing).unwrap_err().to_string();
+        assert!(error.contains("bmtl-figures-0-1.svg"), "{error}");
+    }
+}

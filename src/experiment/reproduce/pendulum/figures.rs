@@ -1,0 +1,187 @@
+//! The paper's pendulum figures from a [`PendulumReport`]: Fig. 5b (balanced steps vs N,
+//! every method) and Fig. 5c (area ratio vs M), with ± 1 s.e. bars. The paper reports no
+//! numbers for them (docs/model.md §8), so they carry no reference markers.
+
+use crate::experiment::reproduce::pendulum::PendulumReport;
+use crate::experiment::reproduce::pendulum::report::MULTI_TASK;
+use crate::figures::{Figure, LineChart, Point, Series};
+use crate::rl::Method;
+
+impl PendulumReport {
+    /// The subtitle of every figure: experiment, runs, seed and model.
+    fn figure_subtitle(&self) -> String {
+        let c = &self.config;
+        format!(
+            "inverted pendulum (docs/model.md §8) · {} runs · seed {} · {} policy-iteration steps · model {}",
+            c.runs,
+            c.seed,
+            c.iterations,
+            c.model.label()
+        )
+    }
+
+    fn fig5b_figure(&self) -> Figure {
+        let rows = self.fig5b();
+        let mut chart = LineChart::new(
+            format!("M = {} tasks", self.config.tasks),
+            "samples per task N",
+            "balanced steps (at most 3000)",
+        );
+        for method in Method::ALL {
+            let points = rows
+                .iter()
+                .map(|(n, row)| {
+                    let s = &row[method.index()];
+                    Point {
+                        x: *n as f64,
+                        y: s.mean,
+                        se: s.se,
+                    }
+                })
+                .collect();
+            chart.series.push(Series::line(method.to_string(), points));
+        }
+        Figure::single(
+            "Fig. 5b — balanced steps of the final policies",
+            self.figure_subtitle(),
+            chart,
+        )
+    }
+
+    fn fig5c_figure(&self) -> Figure {
+        let rows = self.fig5c();
+        let ns = &self.config.samples;
+        let mut chart = LineChart::new(
+            format!(
+                "area under balanced steps vs N over N ∈ [{}, {}]",
+                ns[0],
+                ns[ns.len() - 1]
+            ),
+            "tasks M",
+            "area ratio (A − A_STL) / A_STL",
+        );
+        for (k, method) in MULTI_TASK.iter().enumerate() {
+            let points = rows
+                .iter()
+                .map(|(m, row)| Point {
+                    x: *m as f64,
+                    y: row[k].mean,
+                    se: row[k].se,
+                })
+                .collect();
+            chart
+                .series
+                .push(Series::line(method.to_string(), points).styled(method.index()));
+        }
+        Figure::single(
+            "Fig. 5c — area ratio over STL",
+            self.figure_subtitle(),
+            chart,
+        )
+    }
+
+    /// The figures of the run: `(file stem, figure)`.
+    pub fn figures(&self) -> Vec<(&'static str, Figure)> {
+        let mut out = Vec::new();
+        if self.config.figure.has_5b() {
+            out.push(("fig5b", self.fig5b_figure()));
+        }
+        if self.config.figure.has_5c() {
+            out.push(("fig5c", self.fig5c_figure()));
+        }
+        out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::experiment::reproduce::pendulum::{
+        CellResult, PartitionLogJoint, PendulumConfig, RunResult,
+    };
+    use crate::figures::Panel;
+    use crate::figures::tests::assert_renders;
+
+    /// Two runs of fixed balanced steps on N ∈ {100, 200}, M ∈ {2, 4} (M = 4 is Fig. 5b's).
+    fn fixed_report() -> PendulumReport {
+        let config = PendulumConfig {
+            runs: Some(2),
+            tasks: Some(4),
+            samples: Some(vec![100, 200]),
+            task_counts: Some(vec![2, 4]),
+            threads: Some(1),
+            ..PendulumConfig::default()
+        }
+        .validate()
+        .unwrap();
+        let runs = (0..2)
+            .map(|run| {
+                let cells = [2, 4]
+                    .iter()
+                    .flat_map(|&tasks| [100, 200].map(|samples| (tasks, samples)))
+                    .map(|(tasks, samples)| {
+                        let stl = samples as f64 + 10.0 * run as f64;
+                        CellResult {
+                            tasks,
+                            samples,
+                            balanced: [stl, 2.0 * stl, 3.0 * stl],
+                            mcmtl_classes: 1,
+                            mcmtl_ari: 0.0,
+                            true_classes: 2,
+                            log_joint: PartitionLogJoint {
+                                one_class: 0.0,
+                                true_classes: 0.0,
+                                singletons: 0.0,
+                                one_class_rank_n: 0.0,
+                                true_classes_rank_n: 0.0,
+                                residual_one_class: 0.0,
+                                prior_scale: None,
+                            },
+                            prior_scale: None,
+                        }
+                    })
+                    .collect();
+                RunResult {
+                    run,
+                    seed: run as u64,
+                    cells,
+                }
+            })
+            .collect();
+        PendulumReport {
+            config,
+            wall_seconds: 1.0,
+            runs,
+        }
+    }
+
+    #[test]
+    fn both_pendulum_figures_render_with_a_line_per_method() {
+        let report = fixed_report();
+        let figures = report.figures();
+        let stems: Vec<&str> = figures.iter().map(|(s, _)| *s).collect();
+        assert_eq!(stems, ["fig5b", "fig5c"]);
+        assert_eq!(figures[0].1.legend_entries(), ["STL", "SCMTL", "MCMTL"]);
+        assert_eq!(figures[1].1.legend_entries(), ["SCMTL", "MCMTL"]);
+        for (_, figure) in &figures {
+            assert!(
+                figure.subtitle.contains("2 runs · seed 2010"),
+                "{}",
+                figure.subtitle
+            );
+            assert_renders(figure);
+        }
+        let Panel::Lines(fig5b) = &figures[0].1.panels[0] else {
+            panic!("one line chart")
+        };
+        // STL at N = 100: runs 100 and 110, mean 105 ± 5.
+        let p = fig5b.series[0].points[0];
+        assert_eq!((p.x, p.y, p.se), (100.0, 105.0, 5.0));
+        let Panel::Lines(fig5c) = &figures[1].1.panels[0] else {
+            panic!("one line chart")
+        };
+        // SCMTL doubles STL everywhere, so its area ratio is exactly 1 in every run.
+        let p = fig5c.series[0].points[0];
+        assert_eq!((p.x, p.y, p.se), (2.0, 1.0, 0.0));
+    }
+}

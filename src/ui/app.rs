@@ -1,6 +1,8 @@
 //! The dashboard's state and its one `update`: key presses and worker snapshots come in as
 //! [`Message`]s, commands for the worker go out as [`Effect`]s; panels render from `&App`.
 
+use std::path::PathBuf;
+
 use crossterm::event::KeyEvent;
 
 use crate::experiment::dashboard::config::{SAMPLES_RANGE, TAU_RANGE};
@@ -59,6 +61,8 @@ pub enum Effect {
     None,
     /// Send this command to the worker.
     Send(Command),
+    /// Write the charts of the current snapshot as pictures into [`App::figures_dir`].
+    WriteFigures,
 }
 
 /// The dashboard's state.
@@ -92,6 +96,8 @@ pub struct App {
     pub log_scroll: usize,
     /// The terminal's size (columns, rows); the panels' page sizes follow from it.
     pub size: (u16, u16),
+    /// Where `p` writes the pictures (the snapshot exports' directory).
+    pub figures_dir: PathBuf,
     last_event: Option<Event>,
 }
 
@@ -117,6 +123,7 @@ impl App {
             task_scroll: 0,
             log_scroll: 0,
             size: (panels::MIN_WIDTH, panels::MIN_HEIGHT),
+            figures_dir: PathBuf::from("."),
             last_event: None,
         }
     }
@@ -267,10 +274,18 @@ impl App {
                 };
                 return Effect::None;
             }
+            Action::Figures => {
+                if self.snapshot.is_none() {
+                    self.message = "no charts yet".into();
+                    return Effect::None;
+                }
+                self.message = "writing the pictures…".into();
+                return Effect::WriteFigures;
+            }
             _ => {}
         }
         if matches!(self.mode, Mode::Replay(_)) {
-            self.message = "replay is read-only: only t, ?, q, Tab and scrolling work".into();
+            self.message = "replay is read-only: only t, p, ?, q, Tab and scrolling work".into();
             return Effect::None;
         }
         let command = match action {
@@ -370,7 +385,8 @@ impl App {
             | Action::PageDown
             | Action::ScrollHome
             | Action::ScrollEnd
-            | Action::SwitchFocus => return Effect::None,
+            | Action::SwitchFocus
+            | Action::Figures => return Effect::None,
         };
         Effect::Send(command)
     }
@@ -526,6 +542,17 @@ mod tests {
         let bigger = panels::viewport(&app).task_rows;
         assert!(bigger > page);
         assert_eq!(app.task_scroll, 100 - bigger);
+    }
+
+    #[test]
+    fn p_writes_pictures_once_there_is_a_snapshot() {
+        let mut empty = App::new(Mode::Live);
+        assert_eq!(empty.update(key('p')), Effect::None);
+        assert_eq!(empty.message, "no charts yet");
+        assert_eq!(live().update(key('p')), Effect::WriteFigures);
+        let mut replay = App::new(Mode::Replay("x.json".into()));
+        replay.update(Message::Snapshot(Box::new(sample())));
+        assert_eq!(replay.update(key('p')), Effect::WriteFigures);
     }
 
     #[test]

@@ -10,6 +10,7 @@
 //! of the runs, merged with the other shards by [`merge`], gives the single run's report.
 
 mod cells;
+mod figures;
 mod report;
 
 use std::path::PathBuf;

@@ -8,6 +8,7 @@ use bmtl::experiment::dashboard::headless::{run_headless, summary};
 use bmtl::experiment::dashboard::jobs::job_for;
 use bmtl::experiment::dashboard::snapshot::{self, RunState};
 use bmtl::experiment::dashboard::worker::WorkerHandle;
+use bmtl::experiment::files::{max_input_bytes, read_json_text};
 use clap::Args;
 
 use crate::cli::Failure;
@@ -56,14 +57,15 @@ fn flag_of(field: &str) -> Option<&'static str> {
     })
 }
 
-/// Both standard input and output must be a terminal for the dashboard.
-fn require_terminal(what: &str) -> Result<(), Failure> {
+/// Both standard input and output must be a terminal for the dashboard and replay; `hint`
+/// says what to do instead.
+fn require_terminal(what: &str, hint: &str) -> Result<(), Failure> {
     if std::io::stdout().is_terminal() && std::io::stdin().is_terminal() {
         Ok(())
     } else {
         Err(Failure::bad_input(format!(
             "{what} needs a terminal, but standard input or output is not one; \
-             use --headless (progress on stderr, final snapshot in --out-dir, summary on stdout)"
+             {hint}"
         )))
     }
 }
@@ -73,8 +75,9 @@ pub fn run(args: &DashboardArgs) -> Result<String, Failure> {
     let file = match &args.config {
         Some(path) => {
             let origin = format!("--config {}", path.display());
-            let text = std::fs::read_to_string(path)
+            let file = std::fs::File::open(path)
                 .map_err(|e| Failure::bad_input(format!("{origin}: {e}")))?;
+            let text = read_json_text(file, &origin, max_input_bytes()?)?;
             RunConfig::from_json(&text, &origin)?
         }
         None => RunConfig::default(),
@@ -92,41 +95,60 @@ pub fn run(args: &DashboardArgs) -> Result<String, Failure> {
         .overridden_by(flags)
         .validate()
         .map_err(|e| Failure::from_error(e, flag_of))?;
-    if !args.out_dir.is_dir() {
-        return Err(Failure::bad_input(format!(
-            "--out-dir {}: not an existing directory",
-            args.out_dir.display()
-        )));
-    }
+    check_out_dir(&args.out_dir)?;
     let job = job_for(config.scenario)?;
     if args.headless {
         let outcome = run_headless(job, config, seed, &args.out_dir, &mut std::io::stderr())
             .map_err(|e| Failure::runtime(format!("headless run: {e}")))?;
-        let path = outcome
-            .export
-            .map_err(|e| Failure::runtime(format!("exporting the final snapshot: {e}")))?;
-        let text = format!(
-            "{}\nsnapshot: {}",
-            summary(&outcome.snapshot),
-            path.display()
-        );
+        let text = summary(&outcome.snapshot);
+        let path = match outcome.export {
+            Ok(path) => path,
+            Err(e) => {
+                return Err(
+                    Failure::runtime(format!("exporting the final snapshot: {e}"))
+                        .with_stdout(text),
+                );
+            }
+        };
+        let text = format!("{text}\nsnapshot: {}", path.display());
         if outcome.snapshot.state == RunState::Error {
-            println!("{text}");
-            return Err(Failure::runtime("the run failed (see the summary)"));
+            return Err(Failure::runtime("the run failed (see the summary)").with_stdout(text));
         }
         return Ok(text);
     }
-    require_terminal("the dashboard")?;
+    require_terminal(
+        "the dashboard",
+        "use --headless (progress on stderr, final snapshot in --out-dir, summary on stdout)",
+    )?;
     let worker = WorkerHandle::spawn(job, config, seed, args.out_dir.clone())
         .map_err(|e| Failure::runtime(format!("starting the worker thread: {e}")))?;
     bmtl::ui::run_live(&worker).map_err(|e| Failure::runtime(format!("terminal: {e}")))?;
     Ok(String::new())
 }
 
+/// `--out-dir` must be an existing directory that takes a new file: checked before a run,
+/// so that its exports do not fail at the end.
+fn check_out_dir(dir: &Path) -> Result<(), Failure> {
+    let bad =
+        |problem: String| Failure::bad_input(format!("--out-dir {}: {problem}", dir.display()));
+    if !dir.is_dir() {
+        return Err(bad("not an existing directory".into()));
+    }
+    let probe = dir.join(format!(".bmtl-write-probe-{}", std::process::id()));
+    std::fs::File::create(&probe).map_err(|e| bad(format!("not writable: {e}")))?;
+    // The probe is empty and ours; a failure to remove it leaves an empty hidden file.
+    let _ = std::fs::remove_file(&probe);
+    Ok(())
+}
+
 /// Opens an exported snapshot read-only.
 pub fn replay(file: &Path) -> Result<String, Failure> {
-    let snapshot = snapshot::load(file).map_err(|e| Failure::bad_input(format!("replay: {e}")))?;
-    require_terminal("replay")?;
+    let snapshot = snapshot::load_bounded(file, max_input_bytes()?)
+        .map_err(|e| Failure::bad_input(format!("replay: {e}")))?;
+    require_terminal(
+        "replay",
+        "run it in a terminal, or read the snapshot's JSON directly",
+    )?;
     bmtl::ui::run_replay(snapshot, &file.display().to_string())
         .map_err(|e| Failure::runtime(format!("terminal: {e}")))?;
     Ok(String::new())

@@ -1,8 +1,8 @@
 //! `bmtl-tui fit`: its flags and their mapping to [`McmtlSettings`]; reads the tasks' JSON
 //! (a file or standard input) and returns the fit as JSON.
 
-use std::io::Read;
-
+use bmtl::error::{Error, NumericalError};
+use bmtl::experiment::files::{max_input_bytes, read_json_text};
 use bmtl::experiment::fit::{FitInput, run_fit};
 use bmtl::inference::{EmSettings, InitialAssignment, McmtlSettings, Method};
 use clap::{Args, ValueEnum};
@@ -80,17 +80,17 @@ fn flag_of(field: &str) -> Option<&'static str> {
 
 /// Runs `fit` and returns its JSON output.
 pub fn run(args: &FitArgs) -> Result<String, Failure> {
-    let mut text = String::new();
-    if args.data == "-" {
-        std::io::stdin()
-            .read_to_string(&mut text)
-            .map_err(|e| Failure::bad_input(format!("--data -: {e}")))?;
+    let origin = format!("--data {}", args.data);
+    let limit = max_input_bytes()?;
+    let text = if args.data == "-" {
+        read_json_text(std::io::stdin().lock(), &origin, limit)?
     } else {
-        text = std::fs::read_to_string(&args.data)
-            .map_err(|e| Failure::bad_input(format!("--data {}: {e}", args.data)))?;
-    }
-    let input: FitInput = serde_json::from_str(&text)
-        .map_err(|e| Failure::bad_input(format!("--data {}: {e}", args.data)))?;
+        let file = std::fs::File::open(&args.data)
+            .map_err(|e| Failure::bad_input(format!("{origin}: {e}")))?;
+        read_json_text(file, &origin, limit)?
+    };
+    let input: FitInput =
+        serde_json::from_str(&text).map_err(|e| Failure::bad_input(format!("{origin}: {e}")))?;
     let data = input.validate()?;
     let method = match args.method {
         MethodArg::Stl => Method::Stl,
@@ -111,8 +111,13 @@ pub fn run(args: &FitArgs) -> Result<String, Failure> {
         },
         model: args.model.settings(),
     };
-    let output = run_fit(&data, method, &settings, args.seed)
-        .map_err(|e| Failure::from_error(e, flag_of))?;
+    let output = run_fit(&data, method, &settings, args.seed).map_err(|e| match e {
+        Error::Numerical(NumericalError::NotPositiveDefinite { .. }) => Failure::runtime(format!(
+            "{e}; with targets or weights of order 1e8 and beyond this is round-off: \
+             rescaling the targets (and the prior with them) helps"
+        )),
+        other => Failure::from_error(other, flag_of),
+    })?;
     serde_json::to_string_pretty(&output)
         .map_err(|e| Failure::runtime(format!("serialising the result: {e}")))
 }

@@ -11,10 +11,12 @@ mod fit;
 mod model;
 mod reproduce;
 
+use std::io::Write;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
 use bmtl::Error;
+use clap::error::{ContextKind, ContextValue, ErrorKind};
 use clap::{Parser, Subcommand};
 
 /// Bayesian multi-task reinforcement learning (Lazaric & Ghavamzadeh, ICML 2010).
@@ -42,10 +44,11 @@ enum Command {
     Reproduce(reproduce::Reproduce),
 }
 
-/// A failure of the command, with its message and exit code.
+/// A failure of the command, with its message and exit code, and what stdout still gets.
 struct Failure {
     message: String,
     code: u8,
+    stdout: String,
 }
 
 impl Failure {
@@ -54,6 +57,7 @@ impl Failure {
         Failure {
             message: message.into(),
             code: 2,
+            stdout: String::new(),
         }
     }
 
@@ -62,6 +66,7 @@ impl Failure {
         Failure {
             message: message.into(),
             code: 1,
+            stdout: String::new(),
         }
     }
 
@@ -77,7 +82,19 @@ impl Failure {
             }
             other => other.to_string(),
         };
-        Failure { message, code }
+        Failure {
+            message,
+            code,
+            stdout: String::new(),
+        }
+    }
+
+    /// The same failure, with `text` printed on stdout before the error.
+    fn with_stdout(self, text: String) -> Self {
+        Failure {
+            stdout: text,
+            ..self
+        }
     }
 }
 
@@ -88,8 +105,15 @@ impl From<Error> for Failure {
 }
 
 /// Parses the command line, runs it and prints its output (stdout) or error (stderr).
+///
+/// A closed stdout (`| head`) ends the command quietly with exit code 0, as Unix filters do;
+/// any other failure to write stdout is a runtime failure (exit 1). A failure to write the
+/// error itself changes no exit code.
 pub fn run() -> ExitCode {
-    let cli = Cli::parse();
+    let cli = match Cli::try_parse() {
+        Ok(cli) => cli,
+        Err(error) => return flag_error(&error),
+    };
     let result = match &cli.command {
         Some(Command::Fit(args)) => fit::run(args),
         // `reproduce` prints its tables itself; nothing is left to print.
@@ -99,16 +123,71 @@ pub fn run() -> ExitCode {
         Some(Command::Replay { file }) => dashboard::replay(file),
         None => dashboard::run(&cli.dashboard),
     };
-    match result {
-        Ok(text) => {
-            if !text.is_empty() {
-                println!("{}", text.trim_end());
-            }
-            ExitCode::SUCCESS
-        }
-        Err(failure) => {
-            eprintln!("error: {}", failure.message);
-            ExitCode::from(failure.code)
-        }
+    let (text, failure) = match result {
+        Ok(text) => (text, None),
+        Err(mut failure) => (std::mem::take(&mut failure.stdout), Some(failure)),
+    };
+    match (print_stdout(&text), failure) {
+        (_, Some(failure)) => print_failure(&failure),
+        (Ok(()), None) => ExitCode::SUCCESS,
+        (Err(e), None) if e.kind() == std::io::ErrorKind::BrokenPipe => ExitCode::SUCCESS,
+        (Err(e), None) => print_failure(&Failure::runtime(format!("stdout: {e}"))),
     }
+}
+
+/// Writes `text` (if any) and a final newline to stdout, flushed.
+fn print_stdout(text: &str) -> std::io::Result<()> {
+    if text.is_empty() {
+        return Ok(());
+    }
+    let mut stdout = std::io::stdout().lock();
+    writeln!(stdout, "{}", text.trim_end())?;
+    stdout.flush()
+}
+
+/// Prints `error: <message>` on stderr (best effort) and returns the failure's exit code.
+fn print_failure(failure: &Failure) -> ExitCode {
+    // Nothing is left to report a failing stderr to; the exit code still tells.
+    let _ = writeln!(std::io::stderr(), "error: {}", failure.message);
+    ExitCode::from(failure.code)
+}
+
+/// A clap parse error as one line `error: <flag>: <problem>` (exit 2); `--help` and
+/// `--version` print as clap formats them (exit 0).
+fn flag_error(error: &clap::Error) -> ExitCode {
+    if matches!(
+        error.kind(),
+        ErrorKind::DisplayHelp
+            | ErrorKind::DisplayVersion
+            | ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand
+    ) {
+        let _ = error.print();
+        return ExitCode::from(if error.use_stderr() { 2 } else { 0 });
+    }
+    print_failure(&Failure::bad_input(flag_error_line(error)))
+}
+
+/// `<flag>: <problem>` from a clap error: the flag from its context, the problem from the
+/// first line of clap's message.
+fn flag_error_line(error: &clap::Error) -> String {
+    let rendered = error.render().to_string();
+    let first = rendered.lines().next().unwrap_or_default();
+    let problem = first.strip_prefix("error: ").unwrap_or(first);
+    let arg = match error.get(ContextKind::InvalidArg) {
+        Some(ContextValue::String(arg)) => arg,
+        // Missing required arguments come as a list: name the first.
+        Some(ContextValue::Strings(args)) if !args.is_empty() => &args[0],
+        _ => return problem.to_string(),
+    };
+    let flag = arg.split_whitespace().next().unwrap_or(arg);
+    if error.kind() == ErrorKind::MissingRequiredArgument {
+        return format!("{flag}: is required");
+    }
+    let mut problem = problem
+        .replace(&format!(" for '{arg}'"), "")
+        .replace(&format!(" '{arg}'"), "");
+    if let Some(ContextValue::Strings(allowed)) = error.get(ContextKind::ValidValue) {
+        problem.push_str(&format!(" (allowed: {})", allowed.join(", ")));
+    }
+    format!("{flag}: {problem}")
 }

@@ -12,7 +12,10 @@
 //! Every class state carries a stamp, renewed whenever it changes, and every task caches its
 //! weights per class stamp and the distribution drawn from: once the classes settle, a step
 //! recomputes nothing and costs one uniform draw. The cache only skips recomputing values
-//! that would come out bit-identical, so results do not depend on it.
+//! that would come out bit-identical, so results do not depend on it. It holds K + 1 entries
+//! per task only while K ≤ [`CACHED_CLASSES_MAX`]; above that (the singleton start of a large
+//! M) each step computes its weights into one shared buffer, so memory stays O(M + K·d²)
+//! there and O(M · min(K, [`CACHED_CLASSES_MAX`])) overall, never O(M²).
 
 use nalgebra::DVector;
 use rand::Rng;
@@ -24,6 +27,11 @@ use crate::model::{ClassSums, Hyperprior, PredictiveTerms};
 /// Rank-one up/downdates of a class posterior between rebuilds from its sums: bounds the
 /// round-off drift of repeated updates at an amortised O(d³/32) per move.
 const REFRESH_AFTER_UPDATES: usize = 32;
+
+/// The most classes for which every task keeps its weights cached; with more, a step
+/// recomputes them (as it must anyway while the classes still move). 64 entries per task keep
+/// the caches of M = 20 000 tasks near 30 MB.
+const CACHED_CLASSES_MAX: usize = 64;
 
 /// A stamp no class state carries: marks a cache entry as never computed.
 const NO_STAMP: u64 = u64::MAX;
@@ -155,6 +163,8 @@ pub struct GibbsState<'a> {
     classes: Vec<ClassState>,
     scratch: Vec<f64>,
     caches: Vec<TaskCache>,
+    /// The weights of the task being stepped while K > [`CACHED_CLASSES_MAX`].
+    uncached: TaskCache,
     next_stamp: u64,
 }
 
@@ -208,6 +218,7 @@ impl<'a> GibbsState<'a> {
             classes: Vec::new(),
             scratch,
             caches: vec![TaskCache::default(); m],
+            uncached: TaskCache::default(),
             next_stamp: 0,
         };
         let labels = canonical_labels(assignment);
@@ -340,7 +351,17 @@ impl<'a> GibbsState<'a> {
     /// `None` if round-off makes `r` non-positive (the caller then removes `m` explicitly).
     pub fn ln_weights(&mut self, m: usize, tau: f64) -> Option<&[f64]> {
         self.update_weights(m, tau)?;
-        Some(&self.caches[m].weights)
+        Some(&self.cache(m).weights)
+    }
+
+    /// Task `m`'s weights: its own cache while K ≤ [`CACHED_CLASSES_MAX`], else the shared
+    /// buffer.
+    fn cache(&mut self, m: usize) -> &mut TaskCache {
+        if self.classes.len() <= CACHED_CLASSES_MAX {
+            &mut self.caches[m]
+        } else {
+            &mut self.uncached
+        }
     }
 
     /// Brings task `m`'s cached weights up to date; `Some(true)` if any entry changed.
@@ -352,7 +373,14 @@ impl<'a> GibbsState<'a> {
             self.samples[m],
             self.residuals[m],
         );
-        let cache = &mut self.caches[m];
+        let cache = if k <= CACHED_CLASSES_MAX {
+            &mut self.caches[m]
+        } else {
+            // Free a cache kept from when K was small, and forget the last task's weights.
+            self.caches[m] = TaskCache::default();
+            self.uncached.stamps.clear();
+            &mut self.uncached
+        };
         let mut changed = cache.stamps.len() != k || cache.tau != tau;
         cache.stamps.resize(k, NO_STAMP);
         cache.weights.resize(k + 1, f64::NAN);
@@ -381,7 +409,7 @@ impl<'a> GibbsState<'a> {
             }
         }
         let own = self.assignment[m];
-        let cache = &mut self.caches[m];
+        let cache = self.cache(m);
         if !cache.dist_valid {
             if cache.weights.iter().any(|v| v.is_nan()) {
                 return Err(Error::non_finite(format!("Gibbs weights of task {m}")));
@@ -625,6 +653,67 @@ mod tests {
             "{} vs {chain}",
             g.log_joint(tau)
         );
+    }
+
+    #[test]
+    fn caches_stay_bounded_under_a_large_singleton_start() {
+        // M = 300 singletons: every task caching K + 1 weights would hold ≈ 300² entries.
+        let mut rng = ChaCha8Rng::seed_from_u64(65);
+        let (d, m) = (2, 300);
+        let p = prior(d);
+        let (w, n, q) = observations(m, d, &mut rng);
+        let start: Vec<usize> = (0..m).collect();
+        let mut g = GibbsState::new(&p, w, n, q, &start).unwrap();
+        let entries = |g: &GibbsState| -> usize {
+            g.caches
+                .iter()
+                .map(|c| c.stamps.capacity() + c.weights.capacity())
+                .sum()
+        };
+        let mut largest = 0;
+        for _ in 0..20 {
+            for t in 0..m {
+                g.step(t, 1.0, &mut rng).unwrap();
+                largest = largest.max(entries(&g));
+            }
+        }
+        assert!(
+            g.num_classes() < CACHED_CLASSES_MAX,
+            "K {}",
+            g.num_classes()
+        );
+        let bound = m * 2 * 2 * (CACHED_CLASSES_MAX + 1);
+        assert!(largest <= bound, "{largest} cache entries > {bound}");
+    }
+
+    #[test]
+    fn uncached_weights_equal_cached_weights() {
+        // Above the cache's class limit the weights are recomputed: they must be the same
+        // numbers the cache would hold, so results do not depend on K.
+        let mut rng = ChaCha8Rng::seed_from_u64(66);
+        let (d, m) = (2, CACHED_CLASSES_MAX + 6);
+        let p = prior(d);
+        let (w, n, q) = observations(m, d, &mut rng);
+        let start: Vec<usize> = (0..m).map(|t| t / 2 * 2 % (m - 2)).collect();
+        let mut g = GibbsState::new(&p, w, n, q, &start).unwrap();
+        assert!(g.num_classes() <= CACHED_CLASSES_MAX);
+        let cached: Vec<Vec<f64>> = (0..m)
+            .map(|t| g.ln_weights(t, 1.5).unwrap().to_vec())
+            .collect();
+        let c = g.class_of(0).unwrap();
+        let mut big = g.clone();
+        for _ in 0..(CACHED_CLASSES_MAX + 1 - g.num_classes()) {
+            big.classes.push(big.classes[c].clone());
+            big.classes.last_mut().unwrap().sums.count = 2;
+        }
+        assert!(big.num_classes() > CACHED_CLASSES_MAX);
+        let k = g.num_classes();
+        for (t, cached) in cached.iter().enumerate().skip(1) {
+            let uncached = big.ln_weights(t, 1.5).unwrap().to_vec();
+            assert_eq!(&uncached[..k], &cached[..k], "task {t}");
+            assert_eq!(uncached.last(), cached.last(), "task {t}");
+            assert!(big.caches[t].weights.is_empty());
+        }
     }
 
     #[test]

@@ -17,10 +17,18 @@ const LANCZOS_COEF: [f64; 9] = [
     1.505_632_735_149_311_6e-7,
 ];
 
+/// Below this, `ln Γ(x) = −ln x` to double precision (the next term, γx, is under 1e-17).
+const TINY: f64 = 1e-17;
+
 /// `ln Γ(x)` for `x > 0` (reflection formula below 0.5). Returns NaN for `x ≤ 0`.
 pub fn ln_gamma(x: f64) -> f64 {
     if x <= 0.0 || x.is_nan() {
         return f64::NAN;
+    }
+    if x < TINY {
+        // ln Γ(x) = −ln x − γx + O(x²): −ln x to double precision, where π / sin(πx) of the
+        // reflection below would overflow (x below about 1e-308, e.g. τ = 1e-320).
+        return -x.ln();
     }
     if x < 0.5 {
         // Γ(x) Γ(1−x) = π / sin(πx)
@@ -59,6 +67,21 @@ mod tests {
         let f170: f64 = (1..170).map(|k| (k as f64).ln()).sum();
         assert!((ln_gamma(170.0) - f170).abs() < 1e-9);
         assert!(ln_gamma(0.0).is_nan());
+    }
+
+    #[test]
+    fn ln_gamma_of_tiny_arguments_is_finite_and_continuous() {
+        // Γ(x) ≈ 1/x − γ near 0; at 1e-320 the reflection formula overflowed to +∞.
+        for x in [1e-320f64, 5e-324, 1e-200] {
+            let v = ln_gamma(x);
+            assert!(v.is_finite() && (v + x.ln()).abs() < 1e-12, "{x}: {v}");
+        }
+        let euler_gamma = 0.577_215_664_901_532_9;
+        for x in [1e-16f64, 1e-12, 1e-8] {
+            let series = -x.ln() - euler_gamma * x;
+            assert!((ln_gamma(x) - series).abs() < 1e-12, "{x}");
+        }
+        assert!((ln_gamma(TINY * 0.999) - ln_gamma(TINY * 1.001)).abs() < 1e-2);
     }
 
     #[test]

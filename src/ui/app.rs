@@ -5,7 +5,7 @@ use crossterm::event::KeyEvent;
 
 use crate::experiment::dashboard::config::{SAMPLES_RANGE, TAU_RANGE};
 use crate::experiment::dashboard::protocol::Command;
-use crate::experiment::dashboard::snapshot::{Event, RunState, Snapshot};
+use crate::experiment::dashboard::snapshot::{RunState, Snapshot};
 use crate::ui::keys::{self, Action, MIN_SAMPLES, SAMPLES_STEP, TAU_FACTOR};
 
 /// Where the dashboard's data comes from.
@@ -72,7 +72,7 @@ pub struct App {
     pub tau_requested: Option<f64>,
     /// N last asked for, until the worker confirms it.
     pub samples_requested: Option<usize>,
-    last_event: Option<Event>,
+    events_seen: usize,
 }
 
 impl App {
@@ -92,7 +92,7 @@ impl App {
             pause_requested: false,
             tau_requested: None,
             samples_requested: None,
-            last_event: None,
+            events_seen: 0,
         }
     }
 
@@ -121,16 +121,21 @@ impl App {
         if self.snapshot.is_none() && self.mode == Mode::Live {
             self.message = "running: ? shows every key".into();
         }
-        if let Some(event) = snapshot.events.last()
-            && self.last_event.as_ref() != Some(event)
+        // Counted, not compared: a second export of a stopped run logs an equal event.
+        if snapshot.events.len() != self.events_seen
+            && let Some(event) = snapshot.events.last()
         {
             self.message = event.outcome.clone();
-            self.last_event = Some(event.clone());
         }
+        self.events_seen = snapshot.events.len();
         if snapshot.state == RunState::Error
             && let Some(error) = &snapshot.error
         {
-            self.message = format!("error: {error} (r restarts, q quits)");
+            let keys = match self.mode {
+                Mode::Live => "r restarts, q quits",
+                Mode::Replay(_) => "q quits",
+            };
+            self.message = format!("error: {error} ({keys})");
         }
         if matches!(snapshot.state, RunState::Done | RunState::Error) {
             self.pause_requested = false;
@@ -260,6 +265,39 @@ mod tests {
 
     fn key(c: char) -> Message {
         Message::Key(KeyEvent::new(KeyCode::Char(c), KeyModifiers::NONE))
+    }
+
+    #[test]
+    fn a_second_equal_event_still_replaces_the_footer() {
+        let mut app = live();
+        let mut snapshot = sample();
+        snapshot.state = RunState::Done;
+        let export = crate::experiment::dashboard::snapshot::Event {
+            sweep: 9,
+            command: Command::Export,
+            outcome: "exported to x.json".into(),
+        };
+        snapshot.events.push(export.clone());
+        app.update(Message::Snapshot(Box::new(snapshot.clone())));
+        assert_eq!(app.message, "exported to x.json");
+        app.update(key('e'));
+        assert!(app.message.starts_with("exporting"), "{}", app.message);
+        snapshot.events.push(export);
+        app.update(Message::Snapshot(Box::new(snapshot)));
+        assert_eq!(app.message, "exported to x.json");
+    }
+
+    #[test]
+    fn a_failed_run_in_replay_offers_no_restart() {
+        let mut snapshot = sample();
+        snapshot.state = RunState::Error;
+        snapshot.error = Some("numerical error: x".into());
+        let mut replay = App::new(Mode::Replay("f.json".into()));
+        replay.update(Message::Snapshot(Box::new(snapshot.clone())));
+        assert_eq!(replay.message, "error: numerical error: x (q quits)");
+        let mut live = App::new(Mode::Live);
+        live.update(Message::Snapshot(Box::new(snapshot)));
+        assert!(live.message.contains("r restarts"), "{}", live.message);
     }
 
     fn live() -> App {

@@ -1,8 +1,9 @@
 //! The terminal guard: raw mode + alternate screen while the dashboard runs, restored on
-//! drop and, through a panic hook, when the UI thread panics.
+//! drop, through a panic hook when the UI thread panics, and on SIGTERM, SIGINT, SIGHUP and
+//! SIGQUIT (signal-hook), after which the process exits with 128 + the signal's number.
 
 use std::io::{self, Stdout};
-use std::sync::Once;
+use std::sync::{Once, OnceLock};
 
 use crossterm::cursor::{Hide, Show};
 use crossterm::execute;
@@ -11,6 +12,8 @@ use crossterm::terminal::{
 };
 use ratatui::Terminal;
 use ratatui::backend::CrosstermBackend;
+use signal_hook::consts::{SIGHUP, SIGINT, SIGQUIT, SIGTERM};
+use signal_hook::iterator::Signals;
 
 /// Owns the terminal while the dashboard is up; dropping it restores the terminal.
 pub struct TerminalGuard {
@@ -21,6 +24,7 @@ impl TerminalGuard {
     /// Enters raw mode and the alternate screen, and installs the restoring panic hook.
     pub fn enter() -> io::Result<Self> {
         install_panic_hook();
+        install_signal_handler()?;
         enable_raw_mode()?;
         let guard_result = execute!(io::stdout(), EnterAlternateScreen, Hide)
             .and_then(|()| Terminal::new(CrosstermBackend::new(io::stdout())));
@@ -67,4 +71,27 @@ fn install_panic_hook() {
             }
         }));
     });
+}
+
+/// The signals that end the process and would leave the terminal raw: each restores it, then
+/// exits as a shell reports a death by that signal (128 + its number).
+const RESTORING_SIGNALS: [i32; 4] = [SIGTERM, SIGINT, SIGHUP, SIGQUIT];
+
+/// Starts (once) a thread that waits for [`RESTORING_SIGNALS`].
+fn install_signal_handler() -> io::Result<()> {
+    static INSTALLED: OnceLock<()> = OnceLock::new();
+    if INSTALLED.get().is_some() {
+        return Ok(());
+    }
+    let mut signals = Signals::new(RESTORING_SIGNALS)?;
+    std::thread::Builder::new()
+        .name("bmtl-signals".into())
+        .spawn(move || {
+            if let Some(signal) = signals.forever().next() {
+                restore();
+                std::process::exit(128 + signal);
+            }
+        })?;
+    let _ = INSTALLED.set(());
+    Ok(())
 }

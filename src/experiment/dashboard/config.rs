@@ -262,6 +262,32 @@ mod tests {
     }
 
     #[test]
+    fn a_prior_of_the_wrong_dimension_names_mu0_and_the_size() {
+        for (scenario, wrong, expected) in [("pendulum", 6, 30), ("regression", 30, 6)] {
+            let prior = format!(
+                "{{\"mu0\": {:?}, \"k0\": 1, \"nu0\": {wrong}, \"sigma0\": {:?}, \"alpha0\": 2, \"beta0\": 1}}",
+                vec![0.0; wrong],
+                (0..wrong)
+                    .map(|i| (0..wrong).map(|j| f64::from(u8::from(i == j))).collect())
+                    .collect::<Vec<Vec<f64>>>()
+            );
+            let text = format!("{{\"scenario\": \"{scenario}\", \"hyperprior\": {prior}}}");
+            let error = RunConfig::from_json(&text, "f")
+                .unwrap()
+                .validate()
+                .unwrap_err();
+            let message = error.to_string();
+            assert!(
+                message.starts_with("hyperprior.mu0: ")
+                    && message.contains(&format!("has {wrong} entries"))
+                    && message.contains(&format!("{expected} features")),
+                "{message}"
+            );
+            assert_eq!(error.exit_code(), 2);
+        }
+    }
+
+    #[test]
     fn flags_override_the_file() {
         let file = RunConfig::from_json("{\"tasks\": 4, \"tau\": 3.0}", "f").unwrap();
         let flags = RunConfig {

@@ -8,4 +8,6 @@ pub mod headless;
 pub mod jobs;
 pub mod protocol;
 pub mod snapshot;
+#[cfg(test)]
+mod soak;
 pub mod worker;

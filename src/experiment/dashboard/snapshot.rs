@@ -9,6 +9,7 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
+use crate::error::{Error, InvalidSetting};
 use crate::experiment::files;
 use crate::model::ModelSettings;
 
@@ -284,6 +285,16 @@ pub enum SnapshotError {
         /// What serde found.
         message: String,
     },
+    /// The file is valid JSON but holds what no run writes and the dashboard cannot draw
+    /// (see [`Snapshot::check`]), or it is not a JSON document at all.
+    Invalid {
+        /// The file.
+        path: PathBuf,
+        /// The field, e.g. `gibbs_trace[3].log_joint`.
+        field: String,
+        /// What is wrong and what is allowed.
+        problem: String,
+    },
     /// The file has another [`SCHEMA_VERSION`].
     WrongVersion {
         /// The file.
@@ -307,6 +318,11 @@ impl fmt::Display for SnapshotError {
                 "{}: line {line}, column {column}: not a bmtl snapshot: {message}",
                 path.display()
             ),
+            SnapshotError::Invalid {
+                path,
+                field,
+                problem,
+            } => write!(f, "{}: {field}: {problem}", path.display()),
             SnapshotError::WrongVersion { path, found } => write!(
                 f,
                 "{}: schema_version {found} is not supported (this build reads {SCHEMA_VERSION})",
@@ -334,12 +350,31 @@ pub fn export(snapshot: &Snapshot, dir: &Path) -> Result<PathBuf, SnapshotError>
     Ok(path)
 }
 
-/// Reads a snapshot written by [`export`], checking [`SCHEMA_VERSION`] first.
+/// Reads a snapshot written by [`export`] (at most [`files::MAX_INPUT_BYTES`]); see
+/// [`load_bounded`].
 pub fn load(path: &Path) -> Result<Snapshot, SnapshotError> {
-    let text = fs::read_to_string(path).map_err(|source| SnapshotError::Io {
+    load_bounded(path, files::MAX_INPUT_BYTES)
+}
+
+/// Reads a snapshot of at most `limit` bytes, checking [`SCHEMA_VERSION`] first and then
+/// [`Snapshot::check`]: what the dashboard cannot draw is refused, not drawn.
+pub fn load_bounded(path: &Path, limit: u64) -> Result<Snapshot, SnapshotError> {
+    let file = fs::File::open(path).map_err(|source| SnapshotError::Io {
         path: path.to_path_buf(),
         source,
     })?;
+    let invalid = |e: Error| match e {
+        Error::Invalid(InvalidSetting { field, problem }) => SnapshotError::Invalid {
+            path: path.to_path_buf(),
+            field,
+            problem,
+        },
+        other => SnapshotError::Io {
+            path: path.to_path_buf(),
+            source: io::Error::other(other.to_string()),
+        },
+    };
+    let text = files::read_json_text(file, "file", limit).map_err(invalid)?;
     let malformed = |e: serde_json::Error| SnapshotError::Malformed {
         path: path.to_path_buf(),
         line: e.line(),
@@ -357,7 +392,111 @@ pub fn load(path: &Path) -> Result<Snapshot, SnapshotError> {
             found: version.schema_version,
         });
     }
-    serde_json::from_str(&text).map_err(malformed)
+    let snapshot: Snapshot = serde_json::from_str(&text).map_err(malformed)?;
+    snapshot.check().map_err(invalid)?;
+    Ok(snapshot)
+}
+
+/// The largest magnitude of a number a snapshot may hold for the dashboard to draw it: far
+/// beyond any log joint, step count or MSE a run produces, far below where a chart's range
+/// overflows.
+pub const DRAWABLE_MAX: f64 = 1e12;
+
+/// `Ok` if `value` is finite and within ±[`DRAWABLE_MAX`].
+fn check_drawable(field: impl FnOnce() -> String, value: f64) -> Result<(), Error> {
+    if value.is_finite() && value.abs() <= DRAWABLE_MAX {
+        Ok(())
+    } else {
+        Err(Error::invalid(
+            field(),
+            format!("{value:e} is outside the drawable range ±{DRAWABLE_MAX:e}"),
+        ))
+    }
+}
+
+/// `Ok` if `index < len`.
+fn check_index(
+    field: impl FnOnce() -> String,
+    index: usize,
+    len: usize,
+    of: &str,
+) -> Result<(), Error> {
+    if index < len {
+        Ok(())
+    } else {
+        Err(Error::invalid(
+            field(),
+            format!("{index} is out of range: there are {len} {of}"),
+        ))
+    }
+}
+
+impl Snapshot {
+    /// Checks what a file could hold but no run writes: every number drawn or shown finite
+    /// and within ±[`DRAWABLE_MAX`], class and task indices in range, weight vectors of the
+    /// prior's dimension (or empty, before the first fit).
+    pub fn check(&self) -> Result<(), Error> {
+        let m = self.tasks.len();
+        let d = self.config.hyperprior.mu0.len();
+        check_drawable(|| "config.tau".into(), self.config.tau)?;
+        check_drawable(|| "elapsed_seconds".into(), self.elapsed_seconds)?;
+        if let Some(ari) = self.ari {
+            check_drawable(|| "ari".into(), ari)?;
+        }
+        let length = |field: String, len: usize| {
+            if len == 0 || len == d {
+                Ok(())
+            } else {
+                Err(Error::invalid(
+                    field,
+                    format!("has {len} entries; the prior's dimension is {d}"),
+                ))
+            }
+        };
+        for (i, task) in self.tasks.iter().enumerate() {
+            if let Some(c) = task.class {
+                check_index(|| format!("tasks[{i}].class"), c, m, "tasks")?;
+            }
+            length(format!("tasks[{i}].weights"), task.weights.len())?;
+            for (j, &w) in task.weights.iter().enumerate() {
+                check_drawable(|| format!("tasks[{i}].weights[{j}]"), w)?;
+            }
+        }
+        for (i, class) in self.classes.iter().enumerate() {
+            for (j, &t) in class.members.iter().enumerate() {
+                check_index(|| format!("classes[{i}].members[{j}]"), t, m, "tasks")?;
+            }
+            length(format!("classes[{i}].mu"), class.mu.len())?;
+            check_drawable(|| format!("classes[{i}].sigma2"), class.sigma2)?;
+        }
+        for (i, e) in self.gibbs_trace.iter().enumerate() {
+            check_drawable(|| format!("gibbs_trace[{i}].sweep"), e.sweep as f64)?;
+            check_drawable(|| format!("gibbs_trace[{i}].log_joint"), e.log_joint)?;
+        }
+        let scores = |field: &str, s: &MethodScores| -> Result<(), Error> {
+            for (name, v) in [("stl", s.stl), ("scmtl", s.scmtl), ("mcmtl", s.mcmtl)] {
+                check_drawable(|| format!("{field}.{name}"), v)?;
+            }
+            Ok(())
+        };
+        for (i, s) in self.balanced_steps.iter().enumerate() {
+            scores(&format!("balanced_steps[{i}]"), s)?;
+        }
+        for (i, h) in self.history.iter().enumerate() {
+            scores(&format!("history[{i}].balanced_steps"), &h.balanced_steps)?;
+            check_drawable(|| format!("history[{i}].tau"), h.tau)?;
+        }
+        for (i, e) in self.mse_improvement.iter().enumerate() {
+            check_drawable(|| format!("mse_improvement[{i}].scmtl"), e.scmtl)?;
+            check_drawable(|| format!("mse_improvement[{i}].mcmtl"), e.mcmtl)?;
+        }
+        for (i, c) in self.class_mse.iter().enumerate() {
+            for (name, v) in [("stl", c.stl), ("scmtl", c.scmtl), ("mcmtl", c.mcmtl)] {
+                check_drawable(|| format!("class_mse[{i}].{name}"), v)?;
+            }
+        }
+        Ok(())
+    }
 }
 
 #[cfg(test)]
@@ -380,13 +519,13 @@ pub(crate) mod tests {
                 true_class,
                 class: None,
                 params: Some(params),
-                weights: vec![0.5; 3],
+                weights: vec![0.5; 30],
             });
         }
         snapshot.set_assignment(&[0, 0]);
         snapshot.classes.push(ClassRecord {
             members: vec![0, 1],
-            mu: vec![0.1, 0.2],
+            mu: vec![0.1; 30],
             sigma2: 0.3,
         });
         snapshot.gibbs_trace.push(TraceEntry {
@@ -458,5 +597,79 @@ pub(crate) mod tests {
         fs::write(&old, "{\"schema_version\": 99}").unwrap();
         let message = load(&old).unwrap_err().to_string();
         assert!(message.contains("schema_version 99"), "{message}");
+    }
+
+    /// `sample()` changed by `edit`, written as JSON and loaded: the refusal's text.
+    fn refusal(edit: impl FnOnce(&mut Snapshot)) -> String {
+        let temp = crate::testing::temp_dir();
+        let mut snapshot = sample();
+        edit(&mut snapshot);
+        let path = temp.path().join("s.json");
+        fs::write(&path, serde_json::to_vec(&snapshot).unwrap()).unwrap();
+        match load(&path) {
+            Err(e @ SnapshotError::Invalid { .. }) => e.to_string(),
+            other => panic!("expected a refusal, got {other:?}"),
+        }
+    }
+
+    #[test]
+    fn load_refuses_what_the_dashboard_cannot_draw() {
+        let message = refusal(|s| s.gibbs_trace[0].log_joint = 1e307);
+        assert!(
+            message.contains("gibbs_trace[0].log_joint: 1e307 is outside"),
+            "{message}"
+        );
+        let message = refusal(|s| {
+            s.balanced_steps.push(MethodScores {
+                iteration: 1,
+                stl: 1.0,
+                scmtl: -3e300,
+                mcmtl: 1.0,
+            })
+        });
+        assert!(message.contains("balanced_steps[0].scmtl"), "{message}");
+        let message = refusal(|s| {
+            s.mse_improvement.push(Improvement {
+                iteration: 1,
+                scmtl: 0.5,
+                mcmtl: 2e13,
+            })
+        });
+        assert!(message.contains("mse_improvement[0].mcmtl"), "{message}");
+        let message = refusal(|s| s.elapsed_seconds = 1e300);
+        assert!(message.contains("elapsed_seconds"), "{message}");
+    }
+
+    #[test]
+    fn load_refuses_indices_and_lengths_out_of_range() {
+        let message = refusal(|s| s.tasks[1].class = Some(2));
+        assert!(
+            message.contains("tasks[1].class: 2 is out of range: there are 2 tasks"),
+            "{message}"
+        );
+        let message = refusal(|s| s.classes[0].members.push(5));
+        assert!(message.contains("classes[0].members[2]: 5"), "{message}");
+        let message = refusal(|s| s.tasks[1].weights.push(1.0));
+        assert!(
+            message.contains("tasks[1].weights: has 31 entries; the prior's dimension is 30"),
+            "{message}"
+        );
+        let message = refusal(|s| s.classes[0].mu.truncate(3));
+        assert!(
+            message.contains("classes[0].mu: has 3 entries"),
+            "{message}"
+        );
+    }
+
+    #[test]
+    fn load_stops_at_a_file_that_is_not_json_text() {
+        let temp = crate::testing::temp_dir();
+        let path = temp.path().join("zeros.json");
+        fs::write(&path, vec![0u8; 1000]).unwrap();
+        let message = load(&path).unwrap_err().to_string();
+        assert!(message.contains("byte 0 (0x00)"), "{message}");
+        fs::write(&path, serde_json::to_vec(&sample()).unwrap()).unwrap();
+        let message = load_bounded(&path, 100).unwrap_err().to_string();
+        assert!(message.contains("input limit of 100 bytes"), "{message}");
     }
 }

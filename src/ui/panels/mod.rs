@@ -15,7 +15,7 @@ use ratatui::style::{Color, Style};
 use ratatui::widgets::{Block, Clear, Paragraph, Wrap};
 
 use crate::experiment::dashboard::snapshot::RunState;
-use crate::ui::app::App;
+use crate::ui::app::{App, Mode};
 use crate::ui::keys;
 
 /// Smallest usable terminal width.
@@ -56,18 +56,20 @@ pub fn draw(frame: &mut Frame, app: &App) {
         && snapshot.state == RunState::Error
     {
         let message = snapshot.error.as_deref().unwrap_or("unknown error");
+        let keys = match app.mode {
+            Mode::Live => "r restarts with the next seed, q quits",
+            Mode::Replay(_) => "a replay of a failed run: q quits",
+        };
         let popup = centered(area, 70, 7);
         frame.render_widget(Clear, popup);
         frame.render_widget(
-            Paragraph::new(format!(
-                "{message}\n\nr restarts with the next seed, q quits"
-            ))
-            .wrap(Wrap { trim: true })
-            .block(
-                Block::bordered()
-                    .title(" ERROR ")
-                    .border_style(Style::new().fg(Color::Red)),
-            ),
+            Paragraph::new(format!("{message}\n\n{keys}"))
+                .wrap(Wrap { trim: true })
+                .block(
+                    Block::bordered()
+                        .title(" ERROR ")
+                        .border_style(Style::new().fg(Color::Red)),
+                ),
             popup,
         );
     }
@@ -93,10 +95,10 @@ fn bounds(values: impl Iterator<Item = f64>) -> [f64; 2] {
     let (lo, hi) = values.fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| {
         (lo.min(v), hi.max(v))
     });
-    if !lo.is_finite() || !hi.is_finite() {
+    let pad = ((hi - lo) * 0.05).max(hi.abs().max(1.0) * 1e-3);
+    if !(lo - pad).is_finite() || !(hi + pad).is_finite() {
         return [0.0, 1.0];
     }
-    let pad = ((hi - lo) * 0.05).max(hi.abs().max(1.0) * 1e-3);
     [lo - pad, hi + pad]
 }
 
@@ -128,10 +130,13 @@ fn end_labels(bounds: [f64; 2]) -> Vec<String> {
     bounds.iter().map(|&v| compact(v)).collect()
 }
 
-/// A number in at most about six characters; whole numbers without decimals.
+/// A number in at most about seven characters; whole numbers without decimals, 1e6 and
+/// beyond in exponent form.
 fn compact(v: f64) -> String {
     if (v - v.round()).abs() < 1e-9 && v.abs() < 1e4 {
         format!("{v:.0}")
+    } else if v.abs() >= 1e6 {
+        format!("{v:.1e}")
     } else if v.abs() >= 1e4 {
         format!("{:.1}k", v / 1e3)
     } else if v.abs() >= 100.0 {
@@ -318,5 +323,18 @@ pub(crate) mod tests {
             screen.contains("waiting for the first snapshot"),
             "{screen}"
         );
+    }
+
+    #[test]
+    fn huge_values_get_short_labels_and_finite_ranges() {
+        assert_eq!(compact(1e307), "1.0e307");
+        assert_eq!(compact(-2.5e7), "-2.5e7");
+        assert_eq!(compact(12_345.0), "12.3k");
+        for [lo, hi] in [
+            bounds([-1e308, 1e308].into_iter()),
+            bounds([f64::MAX, 0.0].into_iter()),
+        ] {
+            assert!(lo.is_finite() && hi.is_finite() && lo < hi, "{lo} {hi}");
+        }
     }
 }

@@ -1,0 +1,261 @@
+//! End-to-end tests of how the real `bmtl-tui` fails: closed or full output streams, endless
+//! or binary input, flag errors, an unwritable `--out-dir`. Each case ends at once with its
+//! documented exit code and, where stderr works, a one-line `error: <field>: <problem>`.
+
+use std::fs::File;
+use std::io::Write;
+use std::process::{Child, Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+const BIN: &str = env!("CARGO_BIN_EXE_bmtl-tui");
+
+const TASKS: &str = r#"{"noise": "white", "tasks": [
+  {"features": [[1, 0], [1, 1], [1, 2]], "targets": [0.1, 1.0, 2.1]},
+  {"features": [[1, 0.5], [1, 1.5]], "targets": [0.4, 1.6]}]}"#;
+
+/// Waits for `child` at most `timeout`; kills it (by its own handle) and fails if it runs on.
+fn finish(mut child: Child, timeout: Duration) -> Output {
+    let deadline = Instant::now() + timeout;
+    while child.try_wait().unwrap().is_none() {
+        if Instant::now() > deadline {
+            let _ = child.kill();
+            panic!("bmtl-tui still running after {timeout:?}");
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    child.wait_with_output().unwrap()
+}
+
+fn fit_command(extra: &[&str]) -> Command {
+    let mut command = Command::new(BIN);
+    command
+        .args(["fit", "--gibbs-per-task", "2", "--outer", "2"])
+        .args(extra);
+    command
+}
+
+fn data_file(name: &str) -> (tempfile::TempDir, String) {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join(name);
+    std::fs::write(&path, TASKS).unwrap();
+    let path = path.to_string_lossy().into_owned();
+    (dir, path)
+}
+
+#[test]
+fn a_closed_stdout_ends_quietly() {
+    let (_dir, data) = data_file("t.json");
+    let mut child = fit_command(&["--data", &data])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    drop(child.stdout.take());
+    let out = finish(child, Duration::from_secs(20));
+    assert_eq!(out.status.code(), Some(0));
+    assert_eq!(String::from_utf8_lossy(&out.stderr), "");
+}
+
+#[test]
+fn a_full_stdout_is_a_runtime_failure() {
+    let (_dir, data) = data_file("t.json");
+    let child = fit_command(&["--data", &data])
+        .stdout(File::create("/dev/full").unwrap())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let out = finish(child, Duration::from_secs(20));
+    assert_eq!(out.status.code(), Some(1));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(stderr.lines().count(), 1, "{stderr}");
+    assert!(stderr.starts_with("error: stdout: "), "{stderr}");
+}
+
+#[test]
+fn an_input_error_keeps_exit_2_when_stderr_is_full() {
+    let child = fit_command(&["--data", "/nonexistent/tasks.json"])
+        .stdout(Stdio::piped())
+        .stderr(File::create("/dev/full").unwrap())
+        .spawn()
+        .unwrap();
+    let out = finish(child, Duration::from_secs(20));
+    assert_eq!(out.status.code(), Some(2));
+    assert!(out.stdout.is_empty());
+    let child = Command::new(BIN)
+        .args(["--tasks", "x"])
+        .stderr(File::create("/dev/full").unwrap())
+        .spawn()
+        .unwrap();
+    assert_eq!(
+        finish(child, Duration::from_secs(20)).status.code(),
+        Some(2)
+    );
+}
+
+#[test]
+fn endless_or_binary_input_is_refused_at_its_first_bytes() {
+    for (source, why) in [
+        ("/dev/zero", "byte 0 (0x00) is a control byte"),
+        ("/dev/urandom", "byte 0 "),
+    ] {
+        let child = fit_command(&["--data", source])
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        let out = finish(child, Duration::from_secs(10));
+        assert_eq!(out.status.code(), Some(2), "{source}");
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(
+            stderr.starts_with(&format!("error: --data {source}: ")) && stderr.contains(why),
+            "{stderr}"
+        );
+    }
+    // `yes | bmtl-tui fit --data -`: an endless stream of valid bytes.
+    let mut child = fit_command(&["--data", "-"])
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut stdin = child.stdin.take().unwrap();
+    let feeder = std::thread::spawn(move || while stdin.write_all(b"y\n").is_ok() {});
+    let out = finish(child, Duration::from_secs(10));
+    feeder.join().unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains("byte 0 (0x79)"), "{stderr}");
+    let child = Command::new(BIN)
+        .args(["replay", "/dev/zero"])
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let out = finish(child, Duration::from_secs(10));
+    assert_eq!(out.status.code(), Some(2));
+}
+
+#[test]
+fn the_input_limit_is_documented_and_overridable() {
+    let (_dir, data) = data_file("t.json");
+    let child = fit_command(&["--data", &data])
+        .env("BMTL_MAX_INPUT_BYTES", "100")
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let out = finish(child, Duration::from_secs(10));
+    assert_eq!(out.status.code(), Some(2));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stderr.contains("input limit of 100 bytes") && stderr.contains("BMTL_MAX_INPUT_BYTES"),
+        "{stderr}"
+    );
+    let child = fit_command(&["--data", &data])
+        .env("BMTL_MAX_INPUT_BYTES", "lots")
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let out = finish(child, Duration::from_secs(10));
+    assert_eq!(out.status.code(), Some(2));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stderr.starts_with("error: BMTL_MAX_INPUT_BYTES: "),
+        "{stderr}"
+    );
+}
+
+#[test]
+fn flag_errors_are_one_line_naming_the_flag() {
+    for (args, flag) in [
+        (&["--tasks", "x"][..], "--tasks: "),
+        (&["fit", "--data", "-", "--tau", "-1"][..], "--tau: "),
+        (
+            &["fit", "--data", "-", "--method", "bogus"][..],
+            "--method: ",
+        ),
+        (&["--no-such-flag"][..], "--no-such-flag: "),
+        (&["fit"][..], "--data: is required"),
+        (
+            &["fit", "--data", "-", "--init", "x"][..],
+            "(allowed: singletons, one)",
+        ),
+    ] {
+        let out = Command::new(BIN)
+            .args(args)
+            .stdin(Stdio::null())
+            .output()
+            .unwrap();
+        assert_eq!(out.status.code(), Some(2), "{args:?}");
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(stderr.lines().count(), 1, "{args:?}: {stderr}");
+        assert!(
+            stderr.starts_with("error: ") && stderr.contains(flag),
+            "{args:?}: {stderr}"
+        );
+    }
+    let help = Command::new(BIN).arg("--help").output().unwrap();
+    assert_eq!(help.status.code(), Some(0));
+    assert!(String::from_utf8_lossy(&help.stdout).contains("--tasks"));
+}
+
+#[test]
+fn an_unwritable_out_dir_is_refused_before_the_run() {
+    // /proc takes no new files, even for root.
+    let out = Command::new(BIN)
+        .args([
+            "--headless",
+            "--tasks",
+            "2",
+            "--samples",
+            "10",
+            "--out-dir",
+            "/proc",
+        ])
+        .stdin(Stdio::null())
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stderr.starts_with("error: --out-dir /proc: not writable"),
+        "{stderr}"
+    );
+    assert!(out.stdout.is_empty());
+}
+
+#[test]
+fn replay_without_a_terminal_does_not_suggest_headless() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = Command::new(BIN)
+        .args([
+            "--headless",
+            "--tasks",
+            "2",
+            "--samples",
+            "10",
+            "--seed",
+            "4",
+        ])
+        .arg("--out-dir")
+        .arg(dir.path())
+        .stdin(Stdio::null())
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let snapshot = dir.path().join("bmtl-snapshot-4-10.json");
+    let out = Command::new(BIN)
+        .arg("replay")
+        .arg(&snapshot)
+        .stdin(Stdio::null())
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains("needs a terminal"), "{stderr}");
+    assert!(!stderr.contains("--headless"), "{stderr}");
+}

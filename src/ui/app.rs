@@ -342,11 +342,11 @@ impl App {
                     tau / TAU_FACTOR
                 };
                 if !TAU_RANGE.contains(&new) {
-                    self.message = format!("τ must stay in 1e-6..=1e6 (now {tau:.3})");
+                    self.message = format!("τ must stay in 1e-6..=1e6 (now {})", tau_text(tau));
                     return Effect::None;
                 }
                 self.tau_requested = Some(new);
-                self.message = format!("τ → {new:.3} at the next sweep");
+                self.message = format!("τ → {} at the next sweep", tau_text(new));
                 Command::SetTau(new)
             }
             Action::SamplesUp | Action::SamplesDown => {
@@ -395,6 +395,17 @@ impl App {
         };
         Effect::Send(command)
     }
+}
+
+/// τ for the screen: at most three decimals without trailing zeros (`2`, `4.5`, `1.333`),
+/// or three significant digits in exponent form below 5e-4, where three decimals would
+/// read `0` (`3.33e-4`, `1.00e-6`).
+pub fn tau_text(v: f64) -> String {
+    if v != 0.0 && v.abs() < 5e-4 {
+        return format!("{v:.2e}");
+    }
+    let text = format!("{v:.3}");
+    text.trim_end_matches('0').trim_end_matches('.').to_string()
 }
 
 #[cfg(test)]
@@ -456,12 +467,34 @@ mod tests {
     }
 
     #[test]
+    fn tau_is_written_short_and_small_tau_stays_readable() {
+        assert_eq!(tau_text(2.0), "2");
+        assert_eq!(tau_text(4.5), "4.5");
+        assert_eq!(tau_text(2.0 / 1.5), "1.333");
+        assert_eq!(tau_text(100.0), "100");
+        assert_eq!(tau_text(5e-4), "0.001");
+        assert_eq!(tau_text(1e-3 / 3.0), "3.33e-4");
+        assert_eq!(tau_text(1e-6), "1.00e-6");
+        let mut app = live();
+        let mut small = sample();
+        small.config.tau = 1.2e-6;
+        app.update(Message::Snapshot(Box::new(small)));
+        assert_eq!(app.update(key('-')), Effect::None);
+        assert_eq!(app.message, "τ must stay in 1e-6..=1e6 (now 1.20e-6)");
+        assert_eq!(
+            app.update(key('+')),
+            Effect::Send(Command::SetTau(1.2e-6 * TAU_FACTOR))
+        );
+        assert_eq!(app.message, "τ → 1.80e-6 at the next sweep");
+    }
+
+    #[test]
     fn tau_keys_compound_before_the_worker_confirms() {
         let mut app = live();
         assert_eq!(app.update(key('+')), Effect::Send(Command::SetTau(3.0)));
         assert_eq!(app.update(key('+')), Effect::Send(Command::SetTau(4.5)));
         assert_eq!(app.update(key('-')), Effect::Send(Command::SetTau(3.0)));
-        assert!(app.message.contains("τ → 3.000"));
+        assert!(app.message.contains("τ → 3 at"), "{}", app.message);
         let mut confirmed = sample();
         confirmed.config.tau = 3.0;
         app.update(Message::Snapshot(Box::new(confirmed)));

@@ -9,7 +9,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use crate::experiment::dashboard::config::RunConfig;
-use crate::experiment::dashboard::protocol::Command;
+use crate::experiment::dashboard::protocol::{Command, Pace};
 use crate::experiment::dashboard::snapshot::{RunState, Snapshot};
 use crate::experiment::dashboard::worker::WorkerHandle;
 use crate::experiment::dashboard::worker::fake::fast;
@@ -71,7 +71,14 @@ fn thousands_of_random_commands_keep_the_worker_consistent() {
     std::fs::write(&blocker, b"x").unwrap();
     let (mut config, _) = RunConfig::default().validate().unwrap();
     config.tasks = 3;
-    let worker = WorkerHandle::spawn(Box::new(fast(3, 15)), config, 0, blocker.clone()).unwrap();
+    let worker = WorkerHandle::spawn(
+        Box::new(fast(3, 15)),
+        config,
+        0,
+        Pace::Full,
+        blocker.clone(),
+    )
+    .unwrap();
     let mut rng = ChaCha8Rng::seed_from_u64(13);
     let mut previous: Option<Snapshot> = None;
     let mut seen = 0usize;

@@ -8,7 +8,7 @@ use ratatui::text::{Line, Span};
 use ratatui::widgets::{Block, Paragraph};
 
 use crate::experiment::dashboard::config::Scenario;
-use crate::ui::app::{App, Mode};
+use crate::ui::app::{App, Mode, tau_text};
 use crate::ui::theme::state_colour;
 
 /// Renders the header into `area` (4 rows).
@@ -60,12 +60,12 @@ pub fn render(frame: &mut Frame, area: Rect, app: &App) {
         s.progress.mcmtl_iteration,
         s.config.n_outer,
         s.progress.gibbs_sweep,
-        short(s.config.tau),
+        tau_text(s.config.tau),
         s.config.samples_per_task,
         s.tasks.len(),
     );
     if let Some(tau) = app.tau_requested {
-        second.push_str(&format!(" · τ → {} pending", short(tau)));
+        second.push_str(&format!(" · τ → {} pending", tau_text(tau)));
     }
     if let Some(n) = app.samples_requested {
         second.push_str(&format!(" · N → {n} pending"));
@@ -74,22 +74,4 @@ pub fn render(frame: &mut Frame, area: Rect, app: &App) {
         Paragraph::new(vec![Line::from(first), Line::raw(second)]).block(block),
         area,
     );
-}
-
-/// τ with at most three decimals and no trailing zeros: `2`, `4.5`, `1.333`.
-fn short(v: f64) -> String {
-    let text = format!("{v:.3}");
-    text.trim_end_matches('0').trim_end_matches('.').to_string()
-}
-
-#[cfg(test)]
-mod tests {
-    #[test]
-    fn tau_is_written_short() {
-        assert_eq!(super::short(2.0), "2");
-        assert_eq!(super::short(4.5), "4.5");
-        assert_eq!(super::short(2.0 / 1.5), "1.333");
-        assert_eq!(super::short(10.0), "10");
-        assert_eq!(super::short(100.0), "100");
-    }
 }

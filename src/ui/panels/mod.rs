@@ -19,7 +19,7 @@ use ratatui::style::{Color, Modifier, Style};
 use ratatui::text::{Line, Span};
 use ratatui::widgets::{Block, Clear, Paragraph, Wrap};
 
-use crate::experiment::dashboard::snapshot::{RunState, Snapshot};
+use crate::experiment::dashboard::snapshot::{DRAWABLE_MAX, RunState, Snapshot};
 use crate::ui::app::{App, Focus, Mode};
 use crate::ui::keys;
 
@@ -245,6 +245,20 @@ fn centered(area: Rect, width: u16, height: u16) -> Rect {
     )
 }
 
+/// The chart points ratatui can draw: non-finite ones dropped, the rest clamped to
+/// ±[`DRAWABLE_MAX`] (ratatui's line drawing never ends on coordinates of order 1e307).
+fn drawable(points: impl Iterator<Item = (f64, f64)>) -> Vec<(f64, f64)> {
+    points
+        .filter(|(x, y)| x.is_finite() && y.is_finite())
+        .map(|(x, y)| {
+            (
+                x.clamp(-DRAWABLE_MAX, DRAWABLE_MAX),
+                y.clamp(-DRAWABLE_MAX, DRAWABLE_MAX),
+            )
+        })
+        .collect()
+}
+
 /// `[min, max]` of the values, widened when flat so a chart always has a range.
 fn bounds(values: impl Iterator<Item = f64>) -> [f64; 2] {
     let (lo, hi) = values.fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| {
@@ -257,8 +271,10 @@ fn bounds(values: impl Iterator<Item = f64>) -> [f64; 2] {
     [lo - pad, hi + pad]
 }
 
-/// `[first, last]` of an x series, widened by one when it has a single point.
+/// `[first, last]` of an x series (clamped like [`drawable`]), widened by one when it has
+/// a single point.
 fn x_range(values: impl Iterator<Item = f64>) -> [f64; 2] {
+    let values = values.map(|v| v.clamp(-DRAWABLE_MAX, DRAWABLE_MAX));
     let (lo, hi) = values.fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| {
         (lo.min(v), hi.max(v))
     });
@@ -307,7 +323,7 @@ pub(crate) mod tests {
     use crate::experiment::dashboard::config::Scenario;
     use crate::experiment::dashboard::snapshot::tests::sample;
     use crate::experiment::dashboard::snapshot::{
-        ClassMse, Improvement, LogKind, MethodScores, TaskRecord, TraceEntry,
+        ClassMse, HistoryEntry, Improvement, LogKind, MethodScores, TaskRecord, TraceEntry,
     };
     use crate::ui::app::{Message, Mode};
     use ratatui::Terminal;
@@ -581,6 +597,52 @@ pub(crate) mod tests {
             screen.contains("waiting for the first snapshot"),
             "{screen}"
         );
+    }
+
+    /// A live app whose trace, balanced steps, MSE improvement and history all hold values
+    /// of order 1e307 renders within a few seconds (ratatui's charts used to loop for ever
+    /// on such values); the render runs on a thread so that a hang fails the test.
+    #[test]
+    fn extreme_finite_values_render_without_hanging() {
+        let mut snapshot = busy_snapshot(Scenario::Pendulum, 4);
+        for (i, e) in snapshot.gibbs_trace.iter_mut().enumerate() {
+            e.log_joint = if i % 2 == 0 { 1e307 } else { -1e307 };
+        }
+        for b in &mut snapshot.balanced_steps {
+            b.stl = 1e307;
+            b.mcmtl = -1e307;
+        }
+        for i in &mut snapshot.mse_improvement {
+            i.scmtl = 1e307;
+            i.mcmtl = -1e307;
+        }
+        for n in [10, 20] {
+            snapshot.history.push(HistoryEntry {
+                samples_per_task: n,
+                balanced_steps: MethodScores {
+                    iteration: 3,
+                    stl: 1e307,
+                    scmtl: -1e307,
+                    mcmtl: 5e306,
+                },
+                seed: 1,
+                tau: 2.0,
+                model: Default::default(),
+                ari: None,
+            });
+        }
+        let (done, finished) = std::sync::mpsc::channel();
+        std::thread::spawn(move || {
+            let mut app = App::new(Mode::Live);
+            app.update(Message::Resize(100, 30));
+            app.update(Message::Snapshot(Box::new(snapshot)));
+            let screen = text(&render(&app, 100, 30)).join("\n");
+            done.send(screen).unwrap();
+        });
+        let screen = finished
+            .recv_timeout(std::time::Duration::from_secs(20))
+            .expect("rendering 1e307 values did not finish in 20 s");
+        assert!(screen.contains("Gibbs trace"), "{screen}");
     }
 
     #[test]

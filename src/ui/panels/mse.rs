@@ -8,7 +8,7 @@ use ratatui::symbols::Marker;
 use ratatui::widgets::{Axis, Block, Chart, Dataset, GraphType};
 
 use crate::ui::app::App;
-use crate::ui::panels::{bounds, end_labels, fit_title, labels, with_legend};
+use crate::ui::panels::{bounds, drawable, end_labels, fit_title, labels, with_legend};
 use crate::ui::theme::METHOD_COLOURS;
 
 /// Renders the chart into `area`.
@@ -22,16 +22,16 @@ pub fn render(frame: &mut Frame, area: Rect, app: &App) {
         frame.render_widget(block, area);
         return;
     };
-    let scmtl: Vec<(f64, f64)> = s
-        .mse_improvement
-        .iter()
-        .map(|i| (i.iteration as f64, i.scmtl))
-        .collect();
-    let mcmtl: Vec<(f64, f64)> = s
-        .mse_improvement
-        .iter()
-        .map(|i| (i.iteration as f64, i.mcmtl))
-        .collect();
+    let scmtl = drawable(
+        s.mse_improvement
+            .iter()
+            .map(|i| (i.iteration as f64, i.scmtl)),
+    );
+    let mcmtl = drawable(
+        s.mse_improvement
+            .iter()
+            .map(|i| (i.iteration as f64, i.mcmtl)),
+    );
     let x = [1.0, s.config.policy_iterations.max(2) as f64];
     let y = bounds(scmtl.iter().chain(&mcmtl).map(|p| p.1).chain([0.0]));
     let chart_area = with_legend(

@@ -11,7 +11,7 @@ use ratatui::widgets::{Axis, Block, Cell, Chart, Dataset, GraphType, Row, Table}
 use crate::experiment::dashboard::config::Scenario;
 use crate::experiment::dashboard::snapshot::{MethodScores, Snapshot};
 use crate::ui::app::App;
-use crate::ui::panels::{end_labels, fit_title, labels, with_legend, x_range};
+use crate::ui::panels::{drawable, end_labels, fit_title, labels, with_legend, x_range};
 use crate::ui::theme::METHOD_COLOURS;
 
 /// Renders the chart(s) into `area`.
@@ -101,9 +101,9 @@ fn render_scores(
     x: [f64; 2],
 ) {
     let series: [Vec<(f64, f64)>; 3] = [
-        points.iter().map(|(x, s)| (*x, s.stl)).collect(),
-        points.iter().map(|(x, s)| (*x, s.scmtl)).collect(),
-        points.iter().map(|(x, s)| (*x, s.mcmtl)).collect(),
+        drawable(points.iter().map(|(x, s)| (*x, s.stl))),
+        drawable(points.iter().map(|(x, s)| (*x, s.scmtl))),
+        drawable(points.iter().map(|(x, s)| (*x, s.mcmtl))),
     ];
     // Balanced steps are counts ≥ 0: start the axis at 0, leave 5 % headroom.
     let top = series.iter().flatten().map(|p| p.1).fold(1.0, f64::max);

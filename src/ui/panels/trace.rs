@@ -12,7 +12,7 @@ use ratatui::widgets::{Axis, Block, Chart, Dataset, GraphType};
 use crate::experiment::dashboard::config::Scenario;
 use crate::experiment::dashboard::snapshot::TraceEntry;
 use crate::ui::app::{App, RECENT_SWEEPS, TraceView};
-use crate::ui::panels::{bounds, end_labels, labels, with_legend, x_range};
+use crate::ui::panels::{bounds, drawable, end_labels, labels, with_legend, x_range};
 
 /// Most outer-iteration markers drawn; with more in view only policy-iteration steps are
 /// marked, so the markers never hide the trace.
@@ -53,14 +53,8 @@ pub fn render(frame: &mut Frame, area: Rect, app: &App) {
         TraceView::Recent => s.gibbs_trace.len().saturating_sub(RECENT_SWEEPS),
     };
     let entries = &s.gibbs_trace[skip..];
-    let joint: Vec<(f64, f64)> = entries
-        .iter()
-        .map(|e| (e.sweep as f64, e.log_joint))
-        .collect();
-    let classes: Vec<(f64, f64)> = entries
-        .iter()
-        .map(|e| (e.sweep as f64, e.classes as f64))
-        .collect();
+    let joint = drawable(entries.iter().map(|e| (e.sweep as f64, e.log_joint)));
+    let classes = drawable(entries.iter().map(|e| (e.sweep as f64, e.classes as f64)));
     let x = x_range(joint.iter().map(|p| p.0));
     let (outer_starts, step_starts) = markers(entries);
     let [left, right] =

@@ -232,6 +232,16 @@ impl App {
         self.clamp_scroll();
     }
 
+    /// For a command that restarts the run, which always starts running: forgets a
+    /// requested pause and returns the footer's note when the run is or is about to be
+    /// paused (`, the pause ends`), else nothing.
+    fn end_pause(&mut self) -> &'static str {
+        let paused = self.pause_requested
+            || self.snapshot.as_ref().map(|s| s.state) == Some(RunState::Paused);
+        self.pause_requested = false;
+        if paused { ", the pause ends" } else { "" }
+    }
+
     /// τ as the next command will see it: the last request, else the snapshot's.
     fn tau(&self) -> Option<f64> {
         self.tau_requested
@@ -363,8 +373,8 @@ impl App {
                     return Effect::None;
                 }
                 self.samples_requested = Some(new);
-                self.pause_requested = false;
-                self.message = format!("N → {new}: restarting policy iteration");
+                let note = self.end_pause();
+                self.message = format!("N → {new}: restarting policy iteration{note}");
                 Command::SetSamples(new)
             }
             Action::Export => {
@@ -372,13 +382,13 @@ impl App {
                 Command::Export
             }
             Action::Restart => {
-                self.pause_requested = false;
-                self.message = "restarting with the next seed…".into();
+                let note = self.end_pause();
+                self.message = format!("restarting with the next seed{note}…");
                 Command::Restart
             }
             Action::ToggleModel => {
-                self.pause_requested = false;
-                self.message = "restarting with the other model…".into();
+                let note = self.end_pause();
+                self.message = format!("restarting with the other model{note}…");
                 Command::ToggleModel
             }
             Action::Quit
@@ -569,6 +579,45 @@ mod tests {
         paused.state = RunState::Paused;
         app.update(Message::Snapshot(Box::new(paused)));
         assert_eq!(app.update(key('.')), Effect::Send(Command::Step));
+    }
+
+    #[test]
+    fn restarts_while_paused_say_that_the_pause_ends() {
+        let mut app = live();
+        assert_eq!(app.update(key('r')), Effect::Send(Command::Restart));
+        assert_eq!(app.message, "restarting with the next seed…");
+        let mut paused = sample();
+        paused.state = RunState::Paused;
+        app.update(Message::Snapshot(Box::new(paused)));
+        assert_eq!(app.update(key('r')), Effect::Send(Command::Restart));
+        assert_eq!(
+            app.message,
+            "restarting with the next seed, the pause ends…"
+        );
+        assert!(matches!(
+            app.update(key(']')),
+            Effect::Send(Command::SetSamples(_))
+        ));
+        assert!(
+            app.message
+                .ends_with("restarting policy iteration, the pause ends"),
+            "{}",
+            app.message
+        );
+        assert_eq!(app.update(key('m')), Effect::Send(Command::ToggleModel));
+        assert_eq!(
+            app.message,
+            "restarting with the other model, the pause ends…"
+        );
+        let mut app = live();
+        app.update(key(' '));
+        assert!(app.pause_requested);
+        app.update(key('r'));
+        assert!(!app.pause_requested);
+        assert_eq!(
+            app.message,
+            "restarting with the next seed, the pause ends…"
+        );
     }
 
     fn press(code: KeyCode) -> Message {

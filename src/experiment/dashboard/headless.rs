@@ -18,8 +18,10 @@ pub struct HeadlessOutcome {
     pub export: Result<PathBuf, snapshot::SnapshotError>,
 }
 
-/// Runs `job` to its end on a worker thread, writing one progress line per outer MCMTL
-/// iteration to `progress`, then exports the final snapshot into `out_dir`.
+/// Runs `job` to its end on a worker thread, writing a progress line to `progress` each
+/// time a snapshot shows a new (policy iteration, outer MCMTL iteration) pair — snapshots
+/// go out at most every 50 ms, so quicker iterations share a line — then exports the final
+/// snapshot into `out_dir`.
 pub fn run_headless(
     job: Box<dyn Job>,
     config: JobConfig,

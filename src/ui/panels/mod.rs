@@ -591,6 +591,25 @@ pub(crate) mod tests {
     }
 
     #[test]
+    fn class_mse_numbers_fit_at_80_by_24() {
+        let mut app = App::new(Mode::Live);
+        app.update(Message::Resize(80, 24));
+        app.update(Message::Snapshot(Box::new(busy_snapshot(
+            Scenario::Regression,
+            4,
+        ))));
+        let lines = text(&render(&app, 80, 24));
+        let screen = lines.join("\n");
+        // The contingency table's c1 row starts the line; the MSE table's is further right.
+        let row = lines
+            .iter()
+            .filter_map(|l| l.rfind("│c1 ").filter(|&i| i > 0).map(|i| &l[i..]))
+            .next()
+            .unwrap_or_else(|| panic!("no c1 row in the MSE table:\n{screen}"));
+        assert!(row.starts_with("│c1 .50 .25 .1"), "{screen}");
+    }
+
+    #[test]
     fn empty_app_renders_waiting_panels() {
         let screen = text(&render(&App::new(Mode::Live), 80, 24)).join("\n");
         assert!(

@@ -61,26 +61,39 @@ pub fn render(frame: &mut Frame, area: Rect, app: &App) {
     }
 }
 
-/// The per-class MSE table of the regression scenario.
+/// Inner width the full per-class MSE table needs: columns 2, 3 and 3 × 5, spaced by one.
+const FULL_CLASS_TABLE: u16 = 24;
+
+/// The per-class MSE table of the regression scenario; where it does not fit (80×24) the
+/// task count goes and the MSEs get three characters each ([`three_chars`]).
 fn render_class_mse(frame: &mut Frame, area: Rect, s: &Snapshot) {
-    let header = Row::new(["c", "M", "STL", "SCMTL", "MCMTL"])
-        .style(Style::new().add_modifier(Modifier::BOLD));
+    let full = area.width.saturating_sub(2) >= FULL_CLASS_TABLE;
+    let (names, widths): (Vec<&str>, Vec<Constraint>) = if full {
+        (
+            vec!["c", "M", "STL", "SCMTL", "MCMTL"],
+            [2, 3, 5, 5, 5].map(Constraint::Length).to_vec(),
+        )
+    } else {
+        (
+            vec!["c", "STL", "SC", "MC"],
+            [2, 3, 3, 3].map(Constraint::Length).to_vec(),
+        )
+    };
+    let header = Row::new(names).style(Style::new().add_modifier(Modifier::BOLD));
     let rows = s.class_mse.iter().map(|c| {
-        Row::new(vec![
-            Cell::from(format!("c{}", c.class + 1)),
-            Cell::from(c.tasks.to_string()),
-            Cell::from(format!("{:.3}", c.stl)),
-            Cell::from(format!("{:.3}", c.scmtl)),
-            Cell::from(format!("{:.3}", c.mcmtl)),
-        ])
+        let mut cells = vec![Cell::from(format!("c{}", c.class + 1))];
+        if full {
+            cells.push(Cell::from(c.tasks.to_string()));
+        }
+        cells.extend([c.stl, c.scmtl, c.mcmtl].map(|v| {
+            Cell::from(if full {
+                format!("{v:.3}")
+            } else {
+                three_chars(v)
+            })
+        }));
+        Row::new(cells)
     });
-    let widths = [
-        Constraint::Length(2),
-        Constraint::Length(3),
-        Constraint::Length(5),
-        Constraint::Length(5),
-        Constraint::Length(5),
-    ];
     frame.render_widget(
         Table::new(rows, widths)
             .header(header)
@@ -91,6 +104,20 @@ fn render_class_mse(frame: &mut Frame, area: Rect, s: &Snapshot) {
             ))),
         area,
     );
+}
+
+/// A non-negative number in at most three characters: `.50`, `5.3`, `12`, `1e3`.
+fn three_chars(v: f64) -> String {
+    for decimals in [2, 1, 0] {
+        let text = format!("{v:.decimals$}");
+        let text = text
+            .strip_prefix("0.")
+            .map_or(text.clone(), |rest| format!(".{rest}"));
+        if text.chars().count() <= 3 {
+            return text;
+        }
+    }
+    format!("{v:.0e}")
 }
 
 fn render_scores(
@@ -138,4 +165,24 @@ fn render_scores(
             .y_axis(Axis::default().bounds(y).labels(labels(y))),
         chart_area,
     );
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn numbers_fit_three_characters() {
+        for (v, text) in [
+            (0.5, ".50"),
+            (0.996, "1.0"),
+            (5.3, "5.3"),
+            (9.97, "10"),
+            (12.3, "12"),
+            (999.0, "999"),
+            (1234.0, "1e3"),
+        ] {
+            assert_eq!(three_chars(v), text, "{v}");
+        }
+    }
 }

@@ -96,7 +96,8 @@ fn an_input_error_keeps_exit_2_when_stderr_is_full() {
 fn endless_or_binary_input_is_refused_at_its_first_bytes() {
     for (source, why) in [
         ("/dev/zero", "byte 0 (0x00) is a control byte"),
-        ("/dev/urandom", "byte 0 "),
+        // Its first bytes may be white space or `{` (about 2 % of runs), so the offset varies.
+        ("/dev/urandom", "byte "),
     ] {
         let child = fit_command(&["--data", source])
             .stdout(Stdio::piped())

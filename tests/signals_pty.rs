@@ -55,8 +55,7 @@ fn killed_by(signal: &str) -> String {
     });
     let seen = |text: &str| output.lock().unwrap().contains(text);
     assert!(
-        wait_until(Duration::from_secs(30), || seen("Cluster")
-            && seen("RUNNING")),
+        wait_until(Duration::from_secs(30), || seen("Tasks") && seen("RUNNING")),
         "panels not drawn: {}",
         output.lock().unwrap()
     );

@@ -135,29 +135,28 @@ fn endless_or_binary_input_is_refused_at_its_first_bytes() {
     assert_eq!(out.status.code(), Some(2));
 }
 
-#[test]
-fn the_input_limit_is_documented_and_overridable() {
-    let (_dir, data) = data_file("t.json");
-    let child = fit_command(&["--data", &data])
-        .env("BMTL_MAX_INPUT_BYTES", "100")
+/// `fit --data DATA` with `BMTL_MAX_INPUT_BYTES=limit`, to its end.
+fn fit_with_input_limit(data: &str, limit: &str) -> std::process::Output {
+    let child = fit_command(&["--data", data])
+        .env("BMTL_MAX_INPUT_BYTES", limit)
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    let out = finish(child, Duration::from_secs(10));
+    finish(child, Duration::from_secs(10))
+}
+
+#[test]
+fn the_input_limit_is_documented_and_overridable() {
+    let (_dir, data) = data_file("t.json");
+    let out = fit_with_input_limit(&data, "100");
     assert_eq!(out.status.code(), Some(2));
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(
         stderr.contains("input limit of 100 bytes") && stderr.contains("BMTL_MAX_INPUT_BYTES"),
         "{stderr}"
     );
-    let child = fit_command(&["--data", &data])
-        .env("BMTL_MAX_INPUT_BYTES", "lots")
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let out = finish(child, Duration::from_secs(10));
+    let out = fit_with_input_limit(&data, "lots");
     assert_eq!(out.status.code(), Some(2));
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(

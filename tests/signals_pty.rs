@@ -2,24 +2,15 @@
 //! SIGHUP or SIGQUIT: it must leave the alternate screen and give the terminal back in
 //! canonical mode with echo, which `stty -a`, run by the same shell afterwards, shows.
 
-use std::io::Read;
-use std::process::{Command, Stdio};
-use std::sync::{Arc, Mutex};
-use std::time::{Duration, Instant};
+use std::process::Command;
+use std::sync::Arc;
+use std::time::Duration;
+
+mod common;
+
+use common::{Script, script_available, wait_until};
 
 const BIN: &str = env!("CARGO_BIN_EXE_bmtl-tui");
-
-/// Polls `done` every 20 ms until it holds or `timeout` passes.
-fn wait_until(timeout: Duration, mut done: impl FnMut() -> bool) -> bool {
-    let deadline = Instant::now() + timeout;
-    while Instant::now() < deadline {
-        if done() {
-            return true;
-        }
-        std::thread::sleep(Duration::from_millis(20));
-    }
-    done()
-}
 
 /// Runs the dashboard in a pty, sends it `signal` once it has drawn, and returns what the
 /// pty showed (the dashboard, its exit status line, then `stty -a`).
@@ -31,28 +22,8 @@ fn killed_by(signal: &str) -> String {
          echo STATUS=$?=; stty -a",
         dir.path().display()
     );
-    let mut child = Command::new("script")
-        .args(["-qfec", &inner, "/dev/null"])
-        .env("TERM", "xterm-256color")
-        .stdin(Stdio::piped())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let output = Arc::new(Mutex::new(String::new()));
-    let mut stdout = child.stdout.take().unwrap();
-    let sink = Arc::clone(&output);
-    let reader = std::thread::spawn(move || {
-        let mut buffer = [0u8; 4096];
-        while let Ok(n) = stdout.read(&mut buffer) {
-            if n == 0 {
-                break;
-            }
-            sink.lock()
-                .unwrap()
-                .push_str(&String::from_utf8_lossy(&buffer[..n]));
-        }
-    });
+    let mut script = Script::spawn(&inner);
+    let output = Arc::clone(&script.output);
     let seen = |text: &str| output.lock().unwrap().contains(text);
     assert!(
         wait_until(Duration::from_secs(30), || seen("Tasks") && seen("RUNNING")),
@@ -71,20 +42,20 @@ fn killed_by(signal: &str) -> String {
         .unwrap();
     assert!(killed.success());
     assert!(
-        wait_until(Duration::from_secs(20), || child
+        wait_until(Duration::from_secs(20), || script
+            .child
             .try_wait()
             .unwrap()
             .is_some()),
         "the shell did not finish after SIG{signal}"
     );
-    reader.join().unwrap();
+    script.join_reader();
     output.lock().unwrap().clone()
 }
 
 #[test]
 fn every_terminating_signal_restores_the_terminal() {
-    if Command::new("script").arg("--version").output().is_err() {
-        eprintln!("skipped: util-linux `script` is not installed");
+    if !script_available() {
         return;
     }
     for (signal, number) in [("TERM", 15), ("INT", 2), ("HUP", 1), ("QUIT", 3)] {

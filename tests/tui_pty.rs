@@ -4,14 +4,17 @@
 //! that changes the pace, steps while paused and scrolls the task table — and the clear
 //! refusal to start the dashboard without a terminal.
 
-use std::io::{Read, Write};
+use std::io::Write;
 use std::path::PathBuf;
 use std::process::{Command, Stdio};
-use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use bmtl::experiment::dashboard::protocol::{Command as WorkerCommand, Pace};
 use bmtl::experiment::dashboard::snapshot::{self, RunState};
+
+mod common;
+
+use common::{Script, script_available, wait_until};
 
 const BIN: &str = env!("CARGO_BIN_EXE_bmtl-tui");
 
@@ -22,79 +25,38 @@ fn temp_dir(name: &str) -> PathBuf {
     dir
 }
 
-/// Polls `done` every 20 ms until it holds or `timeout` passes.
-fn wait_until(timeout: Duration, mut done: impl FnMut() -> bool) -> bool {
-    let deadline = Instant::now() + timeout;
-    while Instant::now() < deadline {
-        if done() {
-            return true;
-        }
-        std::thread::sleep(Duration::from_millis(20));
-    }
-    done()
-}
-
 /// The dashboard under a pseudo-terminal of `cols × rows`: its output so far, and its keys.
 struct Pty {
-    child: std::process::Child,
+    script: Script,
     stdin: std::process::ChildStdin,
-    output: Arc<Mutex<String>>,
-    reader: Option<std::thread::JoinHandle<()>>,
 }
 
 impl Pty {
     /// Starts `bmtl-tui ARGS`, or `None` when `script` is not installed.
     fn start(args: &str, cols: u16, rows: u16) -> Option<Pty> {
-        if Command::new("script").arg("--version").output().is_err() {
-            eprintln!("skipped: util-linux `script` is not installed");
+        if !script_available() {
             return None;
         }
         let inner = format!("stty cols {cols} rows {rows} && exec {BIN} {args}");
-        let mut child = Command::new("script")
-            .args(["-qfec", &inner, "/dev/null"])
-            .env("TERM", "xterm-256color")
-            .stdin(Stdio::piped())
-            .stdout(Stdio::piped())
-            .stderr(Stdio::piped())
-            .spawn()
-            .unwrap();
-        let output = Arc::new(Mutex::new(String::new()));
-        let mut stdout = child.stdout.take().unwrap();
-        let sink = Arc::clone(&output);
-        let reader = std::thread::spawn(move || {
-            let mut buffer = [0u8; 4096];
-            while let Ok(n) = stdout.read(&mut buffer) {
-                if n == 0 {
-                    break;
-                }
-                sink.lock()
-                    .unwrap()
-                    .push_str(&String::from_utf8_lossy(&buffer[..n]));
-            }
-        });
-        let stdin = child.stdin.take().unwrap();
-        Some(Pty {
-            child,
-            stdin,
-            output,
-            reader: Some(reader),
-        })
+        let mut script = Script::spawn(&inner);
+        let stdin = script.child.stdin.take().unwrap();
+        Some(Pty { script, stdin })
     }
 
     /// Waits up to `timeout` until every word was drawn (ratatui moves the cursor over
     /// unchanged cells, so look for words, not lines).
     fn expect(&self, timeout: Duration, words: &[&str]) {
-        let seen = |word: &str| self.output.lock().unwrap().contains(word);
+        let seen = |word: &str| self.script.output.lock().unwrap().contains(word);
         assert!(
             wait_until(timeout, || words.iter().all(|w| seen(w))),
             "not drawn: {words:?} in {}",
-            self.output.lock().unwrap()
+            self.script.output.lock().unwrap()
         );
     }
 
     /// Forgets the output so far (to look for what the next key draws).
     fn clear(&self) {
-        self.output.lock().unwrap().clear();
+        self.script.output.lock().unwrap().clear();
     }
 
     fn press(&mut self, keys: &str) {
@@ -108,18 +70,16 @@ impl Pty {
         self.press("q");
         let deadline = Instant::now() + Duration::from_secs(20);
         let status = loop {
-            if let Some(status) = self.child.try_wait().unwrap() {
+            if let Some(status) = self.script.child.try_wait().unwrap() {
                 break status;
             }
             if Instant::now() > deadline {
-                let _ = self.child.kill();
+                let _ = self.script.child.kill();
                 panic!("bmtl-tui did not quit on q");
             }
             std::thread::sleep(Duration::from_millis(20));
         };
-        if let Some(reader) = self.reader.take() {
-            reader.join().unwrap();
-        }
+        self.script.join_reader();
         status
     }
 }

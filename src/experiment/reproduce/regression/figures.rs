@@ -5,9 +5,7 @@
 
 use crate::benchmark::MeanSe;
 use crate::experiment::reproduce::regression::Experiment;
-use crate::experiment::reproduce::regression::report::{
-    CellKey, ClassScope, Metric, RegressionReport,
-};
+use crate::experiment::reproduce::regression::report::{ClassScope, Metric, RegressionReport};
 use crate::figures::{Figure, LineChart, Mark, Panel, Point, Reference, Series};
 use crate::rl::Method;
 
@@ -41,24 +39,6 @@ impl RegressionReport {
             c.mcmtl.model.label(),
             if c.quick { " · quick grid" } else { "" }
         )
-    }
-
-    fn summary(
-        &self,
-        experiment: Experiment,
-        class: &ClassScope,
-        n: usize,
-        m: usize,
-        metric: Metric,
-    ) -> Option<&MeanSe> {
-        let key = CellKey {
-            experiment,
-            class: class.clone(),
-            n,
-            m,
-            metric,
-        };
-        self.find(&key).map(|r| &r.summary)
     }
 
     /// One series per M of `metric` against N.

@@ -262,6 +262,25 @@ impl RegressionReport {
         self.rows.iter().find(|r| r.key() == *key)
     }
 
+    /// The mean ± s.e. of one cell and metric, if present.
+    pub(super) fn summary(
+        &self,
+        experiment: Experiment,
+        class: &ClassScope,
+        n: usize,
+        m: usize,
+        metric: Metric,
+    ) -> Option<&MeanSe> {
+        let key = CellKey {
+            experiment,
+            class: class.clone(),
+            n,
+            m,
+            metric,
+        };
+        self.find(&key).map(|r| &r.summary)
+    }
+
     fn cell(
         &self,
         experiment: Experiment,
@@ -270,15 +289,8 @@ impl RegressionReport {
         m: usize,
         metric: Metric,
     ) -> String {
-        let key = CellKey {
-            experiment,
-            class: class.clone(),
-            n,
-            m,
-            metric,
-        };
-        self.find(&key)
-            .map_or("—".to_string(), |r| format_cell(&r.summary, metric))
+        self.summary(experiment, class, n, m, metric)
+            .map_or("—".to_string(), |s| format_cell(s, metric))
     }
 
     fn has(&self, experiment: Experiment) -> bool {

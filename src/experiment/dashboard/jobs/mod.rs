@@ -39,13 +39,28 @@ pub(super) fn class_records(fit: &crate::inference::McmtlFit) -> Vec<ClassRecord
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::experiment::dashboard::config::RunConfig;
+    use crate::experiment::dashboard::config::{JobConfig, RunConfig};
     use crate::experiment::dashboard::protocol::{Command, Pace};
     use crate::experiment::dashboard::snapshot::{LogKind, RunState, Snapshot};
     use crate::experiment::dashboard::worker::WorkerHandle;
     use crate::rl::{EvaluationSettings, MseSettings};
     use crate::testing::{finished, wait_for_snapshot};
     use std::time::Duration;
+
+    /// Three pendulum tasks of 60 samples, one outer MCMTL iteration.
+    fn tiny_config(policy_iterations: usize, gibbs_per_task: usize) -> JobConfig {
+        let (mut config, _) = RunConfig {
+            tasks: Some(3),
+            samples_per_task: Some(60),
+            ..RunConfig::default()
+        }
+        .validate()
+        .unwrap();
+        config.policy_iterations = policy_iterations;
+        config.n_outer = 1;
+        config.gibbs_per_task = gibbs_per_task;
+        config
+    }
 
     fn small_job() -> PendulumJob {
         PendulumJob {
@@ -61,16 +76,7 @@ mod tests {
     }
 
     fn run(seed: u64, pace: Pace, commands: &[Command]) -> Snapshot {
-        let (mut config, _) = RunConfig {
-            tasks: Some(3),
-            samples_per_task: Some(60),
-            ..RunConfig::default()
-        }
-        .validate()
-        .unwrap();
-        config.policy_iterations = 2;
-        config.n_outer = 1;
-        config.gibbs_per_task = 2;
+        let config = tiny_config(2, 2);
         let worker = WorkerHandle::spawn(
             Box::new(small_job()),
             config,
@@ -132,16 +138,7 @@ mod tests {
 
     #[test]
     fn a_new_sample_count_reruns_the_same_tasks_and_keeps_history() {
-        let (mut config, _) = RunConfig {
-            tasks: Some(3),
-            samples_per_task: Some(60),
-            ..RunConfig::default()
-        }
-        .validate()
-        .unwrap();
-        config.policy_iterations = 1;
-        config.n_outer = 1;
-        config.gibbs_per_task = 1;
+        let config = tiny_config(1, 1);
         let job = Box::new(small_job());
         let worker = WorkerHandle::spawn(job, config, 2, Pace::Full, std::env::temp_dir()).unwrap();
         let wait_done = |n: usize| {

@@ -48,7 +48,7 @@ pub fn resolve_prior(
     em: &EmSettings,
 ) -> Result<ResolvedPrior> {
     let fixed = ModelPrior::new(prior, *model)?;
-    if model.hyperprior_scale == HyperpriorScale::Fixed && !model.empirical_mean {
+    if model.prior_is_fixed() {
         return Ok(ResolvedPrior {
             prior: fixed,
             scale: None,

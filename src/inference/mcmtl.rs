@@ -256,8 +256,9 @@ pub fn mcmtl(
     let mut trace = Vec::with_capacity(sweeps_total);
     let samples: Vec<f64> = stats.iter().map(|s| s.n as f64).collect();
     let mut kept = KeptDraws::new();
+    let mut fits = PartitionFits::default();
     for outer in 1..=settings.n_outer {
-        let fit = mcmtl_with_assignment_resolved(stats, &resolved, &assignment, &settings.em)?;
+        let fit = fits.fit(stats, &resolved, &assignment, &settings.em)?;
         let em = EmSummary::of(&fit);
         let weights = fit.weights();
         let residuals = TaskStats::residuals(stats, &weights);
@@ -313,7 +314,7 @@ pub fn mcmtl(
         }
     }
     let point = kept.point(settings.averaging.point).unwrap_or(&assignment);
-    let mut fit = final_fit(stats, prior, &resolved, point, settings)?;
+    let mut fit = final_fit(stats, prior, &resolved, point, settings, &mut fits)?;
     fit.trace = trace;
     fit.tau = Some(tau);
     fit.kept = kept;
@@ -323,20 +324,22 @@ pub fn mcmtl(
 /// Step 4 of docs/model.md §5.2 for a chosen partition: EM per class under the run's model,
 /// or under the paper's model and ψ0 when `model.paper_weights`; no trace, τ or kept draws.
 /// Applied by [`mcmtl`] to its point partition; [`refit_partition`] applies it to another
-/// (e.g. the last draw, to compare with the point partition).
+/// (e.g. the last draw, to compare with the point partition). Under the run's model it reuses
+/// the classes of `fits` whose members are unchanged.
 fn final_fit(
     stats: &[TaskStats],
     prior: &Hyperprior,
     resolved: &ResolvedPrior,
     assignment: &[usize],
     settings: &McmtlSettings,
+    fits: &mut PartitionFits,
 ) -> Result<McmtlFit> {
     if settings.model.paper_weights {
         let mut fit = mcmtl_with_assignment(stats, prior, assignment, &settings.em)?;
         fit.prior_scale = resolved.scale;
         Ok(fit)
     } else {
-        mcmtl_with_assignment_resolved(stats, resolved, assignment, &settings.em)
+        fits.fit(stats, resolved, assignment, &settings.em)
     }
 }
 
@@ -350,7 +353,14 @@ pub fn refit_partition(
     assignment: &[usize],
 ) -> Result<McmtlFit> {
     let resolved = resolve_prior(stats, prior, &settings.model, &settings.em)?;
-    let mut refit = final_fit(stats, prior, &resolved, assignment, settings)?;
+    let mut refit = final_fit(
+        stats,
+        prior,
+        &resolved,
+        assignment,
+        settings,
+        &mut PartitionFits::default(),
+    )?;
     refit.trace = fit.trace.clone();
     refit.tau = fit.tau;
     refit.kept = fit.kept.clone();
@@ -548,53 +558,86 @@ pub fn mcmtl_with_assignment_resolved(
     assignment: &[usize],
     em: &EmSettings,
 ) -> Result<McmtlFit> {
-    if assignment.len() != stats.len() {
-        return Err(Error::invalid(
-            "assignment",
-            format!("{} labels for {} tasks", assignment.len(), stats.len()),
-        ));
-    }
-    let labels = canonical_labels(assignment);
-    let k = labels.iter().copied().max().map_or(0, |v| v + 1);
-    if resolved.prior.settings().tied {
-        let refs: Vec<&TaskStats> = stats.iter().collect();
-        let fits = fit_tied_model(&refs, &labels, &resolved.prior, em)?;
-        let classes = fits
-            .into_iter()
-            .enumerate()
-            .map(|(c, mut fit)| {
-                fit.prior_scale = resolved.scale;
-                let members = (0..stats.len()).filter(|&t| labels[t] == c).collect();
-                McmtlClass { members, fit }
-            })
-            .collect();
-        return Ok(McmtlFit {
+    PartitionFits::default().fit(stats, resolved, assignment, em)
+}
+
+/// The EM fits of the classes of the last partition fitted, so that [`mcmtl`]'s next EM
+/// step refits only the classes whose members changed (docs/model.md §5.2, step 2).
+///
+/// Exact: EM per class is deterministic given its members in ascending order, the resolved
+/// prior and the EM settings, so a class with the same members gets bit for bit the fit it
+/// would get again. Under a tied covariance the classes are fitted jointly, so only an
+/// identical partition is reused. Only the last partition's classes are held, so memory stays
+/// that of one fit.
+#[derive(Debug, Default)]
+struct PartitionFits {
+    /// The last partition's classes.
+    classes: Vec<McmtlClass>,
+    /// The last partition's canonical labels.
+    labels: Vec<usize>,
+}
+
+impl PartitionFits {
+    /// [`mcmtl_with_assignment_resolved`], reusing the classes of the previous call whose
+    /// members are unchanged; `resolved` and `em` must be those of every earlier call.
+    fn fit(
+        &mut self,
+        stats: &[TaskStats],
+        resolved: &ResolvedPrior,
+        assignment: &[usize],
+        em: &EmSettings,
+    ) -> Result<McmtlFit> {
+        if assignment.len() != stats.len() {
+            return Err(Error::invalid(
+                "assignment",
+                format!("{} labels for {} tasks", assignment.len(), stats.len()),
+            ));
+        }
+        let labels = canonical_labels(assignment);
+        let k = labels.iter().copied().max().map_or(0, |v| v + 1);
+        let members_of =
+            |c: usize| -> Vec<usize> { (0..stats.len()).filter(|&t| labels[t] == c).collect() };
+        let classes = if labels == self.labels {
+            self.classes.clone()
+        } else if resolved.prior.settings().tied {
+            let refs: Vec<&TaskStats> = stats.iter().collect();
+            fit_tied_model(&refs, &labels, &resolved.prior, em)?
+                .into_iter()
+                .enumerate()
+                .map(|(c, mut fit)| {
+                    fit.prior_scale = resolved.scale;
+                    McmtlClass {
+                        members: members_of(c),
+                        fit,
+                    }
+                })
+                .collect()
+        } else {
+            (0..k)
+                .map(|c| {
+                    let members = members_of(c);
+                    if let Some(old) = self.classes.iter().find(|old| old.members == members) {
+                        return Ok(old.clone());
+                    }
+                    let refs: Vec<&TaskStats> = members.iter().map(|&t| &stats[t]).collect();
+                    fit_class_model(&refs, &resolved.prior, em).map(|mut fit| {
+                        fit.prior_scale = resolved.scale;
+                        McmtlClass { members, fit }
+                    })
+                })
+                .collect::<Result<Vec<_>>>()?
+        };
+        self.classes = classes.clone();
+        self.labels = labels.clone();
+        Ok(McmtlFit {
             assignment: labels,
             classes,
             trace: Vec::new(),
             tau: None,
             prior_scale: resolved.scale,
             kept: KeptDraws::new(),
-        });
-    }
-    let classes = (0..k)
-        .map(|c| {
-            let members: Vec<usize> = (0..stats.len()).filter(|&t| labels[t] == c).collect();
-            let refs: Vec<&TaskStats> = members.iter().map(|&t| &stats[t]).collect();
-            fit_class_model(&refs, &resolved.prior, em).map(|mut fit| {
-                fit.prior_scale = resolved.scale;
-                McmtlClass { members, fit }
-            })
         })
-        .collect::<Result<Vec<_>>>()?;
-    Ok(McmtlFit {
-        assignment: labels,
-        classes,
-        trace: Vec::new(),
-        tau: None,
-        prior_scale: resolved.scale,
-        kept: KeptDraws::new(),
-    })
+    }
 }
 
 #[cfg(test)]
@@ -630,6 +673,26 @@ mod tests {
     /// spread to the within-class scale). The DP evidence then favours the true classes.
     fn prior() -> Hyperprior {
         Hyperprior::isotropic(3, 0.01, 3.0, 0.1, 2.0, 1.0).unwrap()
+    }
+
+    #[test]
+    fn refitting_reuses_unchanged_classes_bit_for_bit() {
+        let stats = two_class_tasks(6, 12, 31);
+        let (first, second) = ([0, 0, 1, 1, 2, 2], [0, 0, 1, 1, 1, 3]);
+        for model in [ModelSettings::paper(), ModelSettings::extended()] {
+            let resolved = resolve_prior(&stats, &prior(), &model, &EmSettings::default())
+                .expect("resolved prior");
+            let em = EmSettings::default();
+            let mut fits = PartitionFits::default();
+            for assignment in [&first[..], &second, &second, &first] {
+                let cached = fits
+                    .fit(&stats, &resolved, assignment, &em)
+                    .expect("cached");
+                let fresh = mcmtl_with_assignment_resolved(&stats, &resolved, assignment, &em)
+                    .expect("fresh");
+                assert_eq!(cached, fresh, "{} on {assignment:?}", model.label());
+            }
+        }
     }
 
     fn settings() -> McmtlSettings {

@@ -336,7 +336,8 @@ impl Hyperprior {
         let normal = -d / 2.0 * (2.0 * PI).ln() + d / 2.0 * self.strength.ln()
             - 0.5 * ln_det_sigma
             - 0.5 * self.strength * class.cov_factor().quad_inv(&u);
-        let trace = class.cov_factor().solve_mat(&self.scale).trace();
+        // tr(Σ⁻¹Σ0) as Σ_ij (Σ⁻¹)_ij (Σ0)_ij from the prepared inverse: O(d²), not a solve.
+        let trace = class.cov_inv().dot(&self.scale);
         let inv_wishart = self.dof / 2.0 * self.scale_factor.ln_det()
             - self.dof * d / 2.0 * 2f64.ln()
             - ln_multigamma(self.dof / 2.0, self.dim())

@@ -69,6 +69,10 @@ impl PreparedClass {
     pub fn cov_factor(&self) -> &SpdFactor {
         &self.cov_factor
     }
+    /// `Σ⁻¹`, from the factor.
+    pub fn cov_inv(&self) -> &DMatrix<f64> {
+        &self.cov_inv
+    }
     /// `ln |Σ|`.
     pub fn ln_det_cov(&self) -> f64 {
         self.cov_factor.ln_det()

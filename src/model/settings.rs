@@ -177,6 +177,13 @@ impl ModelSettings {
         parts.join("·")
     }
 
+    /// True when the hyper-prior is ψ0 itself, whatever the tasks: neither its scale nor its
+    /// mean is estimated from them (docs/model.md §10.3, §10.7). Then STL on a task depends on
+    /// that task alone.
+    pub fn prior_is_fixed(&self) -> bool {
+        self.hyperprior_scale == HyperpriorScale::Fixed && !self.empirical_mean
+    }
+
     /// True for the paper's model (the default).
     pub fn is_paper(&self) -> bool {
         *self == Self::paper()

@@ -291,8 +291,13 @@ impl<'t> PolicyIteration<'t> {
     /// §8); task m's episodes use its [`Purpose::Evaluation`] stream, so every method
     /// meets the same start states. The random policy before the first step scores 0.
     pub fn mean_balanced_steps(&self, evaluation: &EvaluationSettings) -> f64 {
-        let total: f64 = self
-            .tasks
+        mean_over_tasks(&self.balanced_steps_per_task(evaluation))
+    }
+
+    /// The balanced steps of each task's current policy, in task order; their mean is
+    /// [`PolicyIteration::mean_balanced_steps`].
+    pub fn balanced_steps_per_task(&self, evaluation: &EvaluationSettings) -> Vec<f64> {
+        self.tasks
             .iter()
             .zip(&self.policies)
             .enumerate()
@@ -303,9 +308,15 @@ impl<'t> PolicyIteration<'t> {
                 }
                 Policy::Random => 0.0,
             })
-            .sum();
-        total / self.tasks.len() as f64
+            .collect()
     }
+}
+
+/// The mean of per-task values, summed in task order (the order
+/// [`PolicyIteration::mean_balanced_steps`] sums in, so a mean of a cached prefix is bit for
+/// bit the mean policy iteration on that prefix would report).
+pub fn mean_over_tasks(values: &[f64]) -> f64 {
+    values.iter().sum::<f64>() / values.len() as f64
 }
 
 impl Step {

@@ -20,8 +20,8 @@ pub use features::{
 };
 pub use iteration::{
     IterationObserver, IterationReport, IterationSummary, NoIterationObserver, PendulumTask,
-    PolicyIteration, PolicyIterationResult, PolicyIterationSettings, Step, policy_iteration,
-    task_stats,
+    PolicyIteration, PolicyIterationResult, PolicyIterationSettings, Step, mean_over_tasks,
+    policy_iteration, task_stats,
 };
 pub use lstd::{DISCOUNT, lstd_moments, lstd_weights, next_actions};
 pub use mse::{MseReference, MseReport, MseSettings};

@@ -2,6 +2,9 @@
 //! cell policy iteration with STL, SCMTL and MCMTL, the balanced-steps evaluation and the log
 //! joint of fixed partitions (a diagnostic). Used by [`super::run`] and the benchmarks.
 
+use std::collections::BTreeMap;
+use std::collections::btree_map::Entry;
+
 use rand::Rng;
 use serde::{Deserialize, Serialize};
 
@@ -15,7 +18,7 @@ use crate::inference::{
 use crate::model::TaskStats;
 use crate::rl::{
     EvaluationSettings, Method, PendulumTask, Policy, PolicyIteration, PolicyIterationSettings,
-    Purpose, lstd_moments, next_actions, stream_rng,
+    Purpose, lstd_moments, mean_over_tasks, next_actions, stream_rng,
 };
 
 /// The seed of run `run`.
@@ -107,9 +110,36 @@ pub fn run_cell(
     evaluation: &EvaluationSettings,
     seed: u64,
 ) -> Result<CellResult> {
+    let stl = stl_balanced_per_task(tasks, settings, evaluation, seed)?;
+    run_cell_given_stl(tasks, settings, evaluation, seed, &stl)
+}
+
+/// The balanced steps of each task after STL policy iteration, in task order.
+fn stl_balanced_per_task(
+    tasks: &[PendulumTask],
+    settings: &PolicyIterationSettings,
+    evaluation: &EvaluationSettings,
+    seed: u64,
+) -> Result<Vec<f64>> {
+    let mut run = PolicyIteration::new(tasks, Method::Stl, seed)?;
+    for _ in 0..settings.iterations {
+        run.step(settings, &mut NoObserver)?;
+    }
+    Ok(run.balanced_steps_per_task(evaluation))
+}
+
+/// [`run_cell`] with STL's per-task balanced steps already known (`stl[m]` for task m).
+fn run_cell_given_stl(
+    tasks: &[PendulumTask],
+    settings: &PolicyIterationSettings,
+    evaluation: &EvaluationSettings,
+    seed: u64,
+    stl: &[f64],
+) -> Result<CellResult> {
     let mut balanced = [0.0; 3];
+    balanced[Method::Stl.index()] = mean_over_tasks(stl);
     let mut last_mcmtl = None;
-    for method in Method::ALL {
+    for method in [Method::Scmtl, Method::Mcmtl] {
         let mut run = PolicyIteration::new(tasks, method, seed)?;
         let mut last = None;
         for _ in 0..settings.iterations {
@@ -231,28 +261,71 @@ fn symmetric_rank(c: &nalgebra::DMatrix<f64>) -> usize {
     eig.eigenvalues.iter().filter(|&&v| v > tol).count()
 }
 
-/// One run: draws the largest task set once and evaluates every cell on its prefixes
-/// (docs/model.md §9: a task's first N samples do not depend on N, nor its draw on M).
-pub fn run_one(config: &PendulumSettings, run: usize) -> Result<RunResult> {
-    let seed = run_seed(config.seed, run);
+/// The policy-iteration settings of every run: the paper's, with the configured steps, model
+/// and averaging.
+pub fn run_settings(config: &PendulumSettings) -> Result<PolicyIterationSettings> {
     let mut settings = PolicyIterationSettings {
         iterations: config.iterations,
         ..paper::pendulum_policy_iteration()?
     };
     settings.mcmtl.model = config.model;
     settings.mcmtl.averaging = config.averaging;
+    Ok(settings)
+}
+
+/// The largest task set of the run with seed `seed` (the largest M, each task with the
+/// largest N); every cell takes a prefix of it.
+pub fn run_tasks(config: &PendulumSettings, seed: u64) -> Vec<PendulumTask> {
     let cells = config.cells();
     let max_m = cells.iter().map(|c| c.0).max().unwrap_or(1);
     let max_n = cells.iter().map(|c| c.1).max().unwrap_or(1);
-    let all: Vec<PendulumTask> = (0..max_m)
+    (0..max_m)
         .map(|m| PendulumTask::draw(&config.classes, seed, m as u64, max_n))
-        .collect();
-    let cells = cells
-        .iter()
-        .map(|&(m, n)| {
-            let tasks: Vec<PendulumTask> = all[..m].iter().map(|t| t.truncated(n)).collect();
-            run_cell(&tasks, &settings, &config.evaluation, seed)
-        })
-        .collect::<Result<Vec<_>>>()?;
-    Ok(RunResult { run, seed, cells })
+        .collect()
+}
+
+/// One run: draws the largest task set once and evaluates every cell on its prefixes
+/// (docs/model.md §9: a task's first N samples do not depend on N, nor its draw on M).
+pub fn run_one(config: &PendulumSettings, run: usize) -> Result<RunResult> {
+    let seed = run_seed(config.seed, run);
+    let settings = run_settings(config)?;
+    let cells = config.cells();
+    let all = run_tasks(config, seed);
+    // Under a fixed hyper-prior, STL on task m depends on task m alone (its samples, policy
+    // and evaluation streams are indexed by m), so one STL run on the largest M at each N
+    // serves every smaller M at that N, bit for bit.
+    let mut stl_at: BTreeMap<usize, Vec<f64>> = BTreeMap::new();
+    let mut results = Vec::with_capacity(cells.len());
+    for &(m, n) in &cells {
+        let tasks: Vec<PendulumTask> = all[..m].iter().map(|t| t.truncated(n)).collect();
+        let stl = if settings.mcmtl.model.prior_is_fixed() {
+            let per_task = match stl_at.entry(n) {
+                Entry::Occupied(known) => known.into_mut(),
+                Entry::Vacant(slot) => {
+                    let largest: Vec<PendulumTask> = all.iter().map(|t| t.truncated(n)).collect();
+                    slot.insert(stl_balanced_per_task(
+                        &largest,
+                        &settings,
+                        &config.evaluation,
+                        seed,
+                    )?)
+                }
+            };
+            per_task[..m].to_vec()
+        } else {
+            stl_balanced_per_task(&tasks, &settings, &config.evaluation, seed)?
+        };
+        results.push(run_cell_given_stl(
+            &tasks,
+            &settings,
+            &config.evaluation,
+            seed,
+            &stl,
+        )?);
+    }
+    Ok(RunResult {
+        run,
+        seed,
+        cells: results,
+    })
 }

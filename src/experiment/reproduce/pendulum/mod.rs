@@ -27,7 +27,9 @@ use crate::inference::AveragingSettings;
 use crate::model::ModelSettings;
 use crate::rl::EvaluationSettings;
 
-pub use cells::{CellResult, PartitionLogJoint, RunResult, run_cell, run_one, run_seed};
+pub use cells::{
+    CellResult, PartitionLogJoint, RunResult, run_cell, run_one, run_seed, run_settings, run_tasks,
+};
 pub use report::PendulumReport;
 
 /// Which figure(s) to reproduce.
@@ -316,6 +318,7 @@ pub fn merge(mut parts: Vec<PendulumReport>) -> Result<PendulumReport> {
 mod tests {
     use super::*;
     use crate::experiment::reproduce::Report;
+    use crate::rl::PendulumTask;
     use crate::testing::temp_dir;
 
     fn tiny(runs: usize, threads: usize) -> PendulumSettings {
@@ -337,6 +340,32 @@ mod tests {
             max_steps: 200,
         };
         settings
+    }
+
+    #[test]
+    fn cells_that_reuse_a_larger_cells_stl_equal_cells_run_alone() {
+        let mut config = tiny(1, 1);
+        config.task_counts = vec![1, 2, 3];
+        config.figure = Figure::Fig5c;
+        let run = run_one(&config, 0).unwrap();
+        let settings = run_settings(&config).unwrap();
+        let all = run_tasks(&config, run.seed);
+        assert_eq!(run.cells.len(), 3 * config.samples.len());
+        for cell in &run.cells {
+            let tasks: Vec<PendulumTask> = all[..cell.tasks]
+                .iter()
+                .map(|t| t.truncated(cell.samples))
+                .collect();
+            let alone = run_cell(&tasks, &settings, &config.evaluation, run.seed).unwrap();
+            let json = |c: &CellResult| serde_json::to_string(c).unwrap();
+            assert_eq!(
+                json(cell),
+                json(&alone),
+                "M = {}, N = {}",
+                cell.tasks,
+                cell.samples
+            );
+        }
     }
 
     #[test]

@@ -297,15 +297,30 @@ impl<'t> PolicyIteration<'t> {
     /// The balanced steps of each task's current policy, in task order; their mean is
     /// [`PolicyIteration::mean_balanced_steps`].
     pub fn balanced_steps_per_task(&self, evaluation: &EvaluationSettings) -> Vec<f64> {
+        self.balanced_steps_reusing(evaluation, &[])
+    }
+
+    /// [`PolicyIteration::balanced_steps_per_task`], taking task m's value from `known[m]`
+    /// (a policy and its balanced steps on the same tasks and seed, e.g. another method's)
+    /// when task m's policy is that policy bit for bit: the evaluation is a function of the
+    /// task, its stream and the policy, so the value is the one evaluating would give.
+    pub fn balanced_steps_reusing(
+        &self,
+        evaluation: &EvaluationSettings,
+        known: &[(Policy, f64)],
+    ) -> Vec<f64> {
         self.tasks
             .iter()
             .zip(&self.policies)
             .enumerate()
             .map(|(m, (task, policy))| match policy {
-                Policy::Greedy(greedy) => {
-                    let mut rng = stream_rng(self.seed, m as u64, Purpose::Evaluation);
-                    balanced_steps(&task.params, greedy, evaluation, &mut rng)
-                }
+                Policy::Greedy(greedy) => match known.get(m) {
+                    Some((Policy::Greedy(seen), value)) if seen.bits_eq(greedy) => *value,
+                    _ => {
+                        let mut rng = stream_rng(self.seed, m as u64, Purpose::Evaluation);
+                        balanced_steps(&task.params, greedy, evaluation, &mut rng)
+                    }
+                },
                 Policy::Random => 0.0,
             })
             .collect()
@@ -492,6 +507,28 @@ mod tests {
             &mut stream_rng(11, 0, Purpose::Evaluation),
         );
         assert!(steps > 2500.0, "balanced steps {steps}");
+    }
+
+    #[test]
+    fn balanced_steps_are_reused_only_for_the_same_policy_bit_for_bit() {
+        let tasks = [nominal_task(100, 5), nominal_task(100, 6)];
+        let evaluation = EvaluationSettings {
+            episodes: 2,
+            max_steps: 50,
+        };
+        let mut run = PolicyIteration::new(&tasks, Method::Stl, 5).unwrap();
+        let step = run.step(&small_settings(), &mut NoObserver).unwrap();
+        let fresh = run.balanced_steps_per_task(&evaluation);
+        let policies = run.policies().to_vec();
+        // A marker value is taken for task 0, whose policy matches; task 1's known policy
+        // differs in one weight's sign bit (−0.0 for 0.0 would do too), so it is evaluated.
+        let mut weights = step.weights[1].clone();
+        weights[0] = -weights[0];
+        let changed = Policy::Greedy(GreedyPolicy::new(&weights).unwrap());
+        let known = [(policies[0], -7.0), (changed, -7.0)];
+        let reused = run.balanced_steps_reusing(&evaluation, &known);
+        assert_eq!(reused, [-7.0, fresh[1]]);
+        assert_eq!(run.balanced_steps_reusing(&evaluation, &[]), fresh);
     }
 
     fn small_settings() -> PolicyIterationSettings {

@@ -41,6 +41,15 @@ impl GreedyPolicy {
         })
     }
 
+    /// Whether both policies have the same weights bit for bit (so they act alike in every
+    /// state; `==` would also equate 0.0 with −0.0).
+    pub fn bits_eq(&self, other: &GreedyPolicy) -> bool {
+        self.weights
+            .iter()
+            .zip(&other.weights)
+            .all(|(a, b)| a.to_bits() == b.to_bits())
+    }
+
     /// `argmax_a Q(s, a)`, ties to the lowest index.
     #[inline]
     pub fn action(&self, block: &StateBlock) -> usize {

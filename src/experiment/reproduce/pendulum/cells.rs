@@ -139,15 +139,21 @@ fn run_cell_given_stl(
     let mut balanced = [0.0; 3];
     balanced[Method::Stl.index()] = mean_over_tasks(stl);
     let mut last_mcmtl = None;
+    // SCMTL's final policies and their balanced steps: where MCMTL ends with the same policy
+    // (one class, as under the paper's model), its evaluation is SCMTL's.
+    let mut scmtl: Vec<(Policy, f64)> = Vec::new();
     for method in [Method::Scmtl, Method::Mcmtl] {
         let mut run = PolicyIteration::new(tasks, method, seed)?;
         let mut last = None;
         for _ in 0..settings.iterations {
             last = Some(run.step(settings, &mut NoObserver)?);
         }
-        balanced[method.index()] = run.mean_balanced_steps(evaluation);
+        let per_task = run.balanced_steps_reusing(evaluation, &scmtl);
+        balanced[method.index()] = mean_over_tasks(&per_task);
         if method == Method::Mcmtl {
             last_mcmtl = last;
+        } else {
+            scmtl = run.policies().iter().copied().zip(per_task).collect();
         }
     }
     let prior_scale = last_mcmtl.as_ref().and_then(|step| step.prior_scale);

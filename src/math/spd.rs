@@ -116,14 +116,17 @@ impl SpdFactor {
         self.ln_det
     }
 
-    /// `A⁻¹`, symmetrised — for a covariance that is needed as a matrix (a task posterior's
-    /// `Σ_w`, the class's `Σ⁻¹`); never used to solve.
+    /// `A⁻¹` — for a covariance that is needed as a matrix (a task posterior's `Σ_w`, the
+    /// class's `Σ⁻¹`); never used to solve. Exactly symmetric.
     ///
     /// Column j solves `L Lᵀ x = e_j` with nalgebra's operations (docs/model.md §3.1), for
     /// [`LANES`] columns at a time: the columns' operation sequences are independent, so
     /// interleaving them hides the latency of each sequence's divisions and dot-product
-    /// reductions without changing a bit. The forward pass of a block starts at its first
-    /// column's row, since `(L⁻¹ e_j)_i = 0` for i < j.
+    /// reductions. Only the lower triangle is solved for: the forward pass of a block starts
+    /// at its first column's row, since `(L⁻¹ e_j)_i = 0` for i < j, and the backward pass
+    /// stops there, since row i of the backward pass reads only rows below i. The upper
+    /// triangle is the mirror of the lower. Cost `d³/3` multiply–adds, against `2d³/3`
+    /// for full solves (whose upper triangle agrees with the mirror up to rounding).
     pub fn inverse(&self) -> DMatrix<f64> {
         let d = self.dim();
         let l = self.chol.l_dirty().as_slice();
@@ -135,21 +138,14 @@ impl SpdFactor {
                 *row = std::array::from_fn(|c| f64::from(u8::from(c < width && k == first + c)));
             }
             forward_lanes(l, d, &mut x, first);
-            backward_lanes(l, d, &mut x);
+            backward_lanes(l, d, &mut x, first);
             let data = inv.as_mut_slice();
             for c in 0..width {
-                let column = &mut data[(first + c) * d..(first + c + 1) * d];
-                for (v, row) in column.iter_mut().zip(&x) {
-                    *v = row[c];
+                let j = first + c;
+                for (i, row) in x.iter().enumerate().skip(j) {
+                    data[i + j * d] = row[c];
+                    data[j + i * d] = row[c];
                 }
-            }
-        }
-        let data = inv.as_mut_slice();
-        for j in 0..d {
-            for i in j + 1..d {
-                let v = (data[i + j * d] + data[j + i * d]) * 0.5;
-                data[i + j * d] = v;
-                data[j + i * d] = v;
             }
         }
         inv
@@ -247,10 +243,11 @@ fn forward_lanes(l: &[f64], d: usize, x: &mut [[f64; LANES]], start: usize) {
     }
 }
 
-/// [`backward_in_place`] for [`LANES`] right-hand sides at once; each lane's dot product has
-/// the accumulators and reduction order of [`dot_unrolled`].
-fn backward_lanes(l: &[f64], d: usize, x: &mut [[f64; LANES]]) {
-    for i in (0..d).rev() {
+/// [`backward_in_place`] for [`LANES`] right-hand sides at once, rows `d−1` down to `stop`
+/// (the rows above keep their input); each lane's dot product has the accumulators and
+/// reduction order of [`dot_unrolled`].
+fn backward_lanes(l: &[f64], d: usize, x: &mut [[f64; LANES]], stop: usize) {
+    for i in (stop..d).rev() {
         let column = &l[i * d + i + 1..i * d + d];
         let (head, rest) = x.split_at_mut(i + 1);
         let mut acc = [[0.0_f64; LANES]; 8];
@@ -380,12 +377,15 @@ mod tests {
             assert_eq!(ours.solve(&b), theirs.solve(&b), "solve, d = {d}");
             let m = DMatrix::from_fn(d, 3, |i, j| (i as f64 - j as f64 * 0.5).cos());
             assert_eq!(ours.solve_mat(&m), theirs.solve(&m), "solve_mat, d = {d}");
-            assert_eq!(
-                ours.inverse(),
-                symmetrize(theirs.inverse()),
-                "inverse, d = {d}"
-            );
-            assert!((&ours.inverse() * &a - DMatrix::identity(d, d)).amax() < 1e-6);
+            // The lower triangle is nalgebra's solve bit for bit; the upper its mirror.
+            let (inv, full) = (ours.inverse(), theirs.inverse());
+            for j in 0..d {
+                for i in j..d {
+                    assert_eq!(inv[(i, j)].to_bits(), full[(i, j)].to_bits(), "d = {d}");
+                    assert_eq!(inv[(j, i)].to_bits(), inv[(i, j)].to_bits(), "d = {d}");
+                }
+            }
+            assert!((&inv * &a - DMatrix::identity(d, d)).amax() < 1e-6);
         }
     }
 

@@ -1,5 +1,6 @@
 //! Criterion benchmarks of the pendulum experiment: simulated steps per second with greedy
-//! action selection, and one full cell of Fig. 5b (M = 10, N = 500, 10 policy-iteration
+//! action selection (one stream step by step; and the balanced-steps evaluation of eight
+//! tasks, one task after another and in lockstep), and one full cell of Fig. 5b (M = 10, N = 500, 10 policy-iteration
 //! steps with STL, SCMTL and MCMTL at the paper's settings, evaluation included).
 
 use std::hint::black_box;
@@ -8,8 +9,8 @@ use bmtl::env::{PendulumParams, default_classes, step};
 use bmtl::experiment::paper;
 use bmtl::experiment::reproduce::pendulum::run_cell;
 use bmtl::rl::{
-    EvaluationSettings, FEATURE_DIM, GreedyPolicy, PendulumTask, Purpose, random_start,
-    state_block, stream_rng,
+    BLOCK_LEN, EvaluationJob, EvaluationSettings, FEATURE_DIM, GreedyPolicy, PendulumTask, Purpose,
+    RBF_CENTRES, balanced_steps, balanced_steps_batch, random_start, state_block, stream_rng,
 };
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use nalgebra::DVector;
@@ -41,6 +42,48 @@ fn greedy_steps(c: &mut Criterion) {
     group.finish();
 }
 
+/// Eight tasks of Fig. 5's classes evaluated as `mean_balanced_steps` does (30 episodes of at
+/// most 3000 steps, each task's own stream) under a bang-bang policy that pushes against
+/// θ + θ̇/2, so that episodes are long as under a learned policy.
+fn evaluation_steps(c: &mut Criterion) {
+    let classes = default_classes();
+    let tasks: Vec<PendulumParams> = (0..8)
+        .map(|m| classes.draw(&mut stream_rng(2010, m, Purpose::TaskDraw)).1)
+        .collect();
+    let mut weights = DVector::zeros(FEATURE_DIM);
+    for (i, &(angle, velocity)) in RBF_CENTRES.iter().enumerate() {
+        weights[2 * BLOCK_LEN + 1 + i] = angle + velocity / 2.0;
+        weights[1 + i] = -(angle + velocity / 2.0);
+    }
+    let policy = GreedyPolicy::new(&weights).expect("30 finite weights");
+    let settings = EvaluationSettings::default();
+    let jobs = || {
+        tasks.iter().enumerate().map(|(m, params)| EvaluationJob {
+            params,
+            policy: &policy,
+            rng: stream_rng(1, m as u64, Purpose::Evaluation),
+        })
+    };
+    // Balanced steps only: a failing step per failed episode is not counted, so the
+    // throughput is a lower bound.
+    let balanced: f64 = balanced_steps_batch(jobs(), &settings).iter().sum();
+    let steps = (balanced * settings.episodes as f64).round() as u64;
+    let mut group = c.benchmark_group("pendulum");
+    group.sample_size(20);
+    group.throughput(Throughput::Elements(steps));
+    group.bench_function("evaluation_steps_sequential", |b| {
+        b.iter(|| {
+            jobs()
+                .map(|mut job| balanced_steps(job.params, job.policy, &settings, &mut job.rng))
+                .sum::<f64>()
+        })
+    });
+    group.bench_function("evaluation_steps_batch", |b| {
+        b.iter(|| balanced_steps_batch(jobs(), &settings))
+    });
+    group.finish();
+}
+
 fn fig5b_largest_cell(c: &mut Criterion) {
     let settings = paper::pendulum_policy_iteration().expect("paper settings are valid");
     let classes = default_classes();
@@ -58,5 +101,5 @@ fn fig5b_largest_cell(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, greedy_steps, fig5b_largest_cell);
+criterion_group!(benches, greedy_steps, evaluation_steps, fig5b_largest_cell);
 criterion_main!(benches);

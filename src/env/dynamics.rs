@@ -39,6 +39,115 @@ impl PendulumParams {
     };
 }
 
+/// The per-task constants of [`derivative`], computed once per task instead of once per
+/// call: `α = 1/(m + M_c)`, `α m l` and `4l/3`.
+///
+/// Each is the left-associated prefix of the expression [`derivative`] is written with
+/// (`α m l θ̇²…` is `((α·m)·l)·θ̇…`, `4l/3` is `(4·l)/3`), so hoisting them changes no bit.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Dynamics {
+    alpha: f64,
+    alpha_m_l: f64,
+    four_l_thirds: f64,
+}
+
+impl Dynamics {
+    /// The constants of one task.
+    #[inline]
+    pub fn new(params: &PendulumParams) -> Self {
+        let (m, l) = (params.pole_mass, params.pole_length);
+        let alpha = 1.0 / (m + params.cart_mass);
+        Dynamics {
+            alpha,
+            alpha_m_l: alpha * m * l,
+            four_l_thirds: 4.0 * l / 3.0,
+        }
+    }
+
+    /// θ̈ of [`derivative`] from `sin θ`, `cos θ`, `θ̇` and the force `u`; split from the
+    /// `sin_cos` so that batched callers can issue several lanes' `sin_cos` back to back.
+    #[inline(always)]
+    pub fn acceleration(&self, (sin, cos): (f64, f64), omega: f64, force: f64) -> f64 {
+        // sin(2θ)/2 = sin θ cos θ.
+        let numerator =
+            GRAVITY * sin - self.alpha_m_l * omega * omega * sin * cos - self.alpha * cos * force;
+        let denominator = self.four_l_thirds - self.alpha_m_l * cos * cos;
+        numerator / denominator
+    }
+
+    /// `(θ̇, θ̈)` at `(θ, θ̇)`: [`derivative`] on plain numbers.
+    #[inline(always)]
+    pub fn derivative(&self, theta: f64, omega: f64, force: f64) -> (f64, f64) {
+        (omega, self.acceleration(theta.sin_cos(), omega, force))
+    }
+
+    /// [`rk4_step`] on plain numbers.
+    #[inline(always)]
+    pub fn rk4_step(&self, start: (f64, f64), force: f64) -> (f64, f64) {
+        let mut stages = Rk4::new(start);
+        for stage in 0..RK4_STAGES {
+            let (theta, omega) = stages.point(stage);
+            stages.push(stage, self.derivative(theta, omega, force));
+        }
+        stages.result()
+    }
+}
+
+/// Number of derivative evaluations in one RK4 step.
+pub const RK4_STAGES: usize = 4;
+
+/// The four stages of one classical RK4 step of length [`STEP_SECONDS`], driven from outside:
+/// for `stage` in `0..RK4_STAGES`, [`Rk4::point`] is where the derivative is wanted and
+/// [`Rk4::push`] takes it. Lets a batched caller run several lanes' stages in lockstep with
+/// exactly the arithmetic of [`rk4_step`].
+#[derive(Debug, Clone, Copy)]
+pub struct Rk4 {
+    start: (f64, f64),
+    k: [(f64, f64); RK4_STAGES],
+}
+
+impl Rk4 {
+    /// The stages of a step from `start`.
+    #[inline(always)]
+    pub fn new(start: (f64, f64)) -> Self {
+        Rk4 {
+            start,
+            k: [(0.0, 0.0); RK4_STAGES],
+        }
+    }
+
+    /// The point of stage 0, 1, 2, 3: `s`, `s + h k1/2`, `s + h k2/2`, `s + h k3` (stages
+    /// before `stage` must have been pushed).
+    #[inline(always)]
+    pub fn point(&self, stage: usize) -> (f64, f64) {
+        let (s, h) = (self.start, STEP_SECONDS);
+        let along = |k: (f64, f64), t: f64| (s.0 + k.0 * t, s.1 + k.1 * t);
+        match stage {
+            0 => s,
+            1 => along(self.k[0], h / 2.0),
+            2 => along(self.k[1], h / 2.0),
+            _ => along(self.k[2], h),
+        }
+    }
+
+    /// Records the derivative at [`Rk4::point`] of `stage` (< [`RK4_STAGES`]).
+    #[inline(always)]
+    pub fn push(&mut self, stage: usize, k: (f64, f64)) {
+        self.k[stage] = k;
+    }
+
+    /// `s + h (k1 + 2 k2 + 2 k3 + k4)/6`, once all four stages are pushed.
+    #[inline(always)]
+    pub fn result(&self) -> (f64, f64) {
+        let (s, [k1, k2, k3, k4]) = (self.start, self.k);
+        let h = STEP_SECONDS;
+        (
+            s.0 + (k1.0 + (k2.0 + k3.0) * 2.0 + k4.0) * (h / 6.0),
+            s.1 + (k1.1 + (k2.1 + k3.1) * 2.0 + k4.1) * (h / 6.0),
+        )
+    }
+}
+
 /// The time derivative of the state `s = (θ, θ̇)` under a constant force `u`.
 ///
 /// # Formula
@@ -52,14 +161,8 @@ impl PendulumParams {
 /// The denominator is positive for every valid parameter set, since `α m < 1`.
 #[inline]
 pub fn derivative(params: &PendulumParams, state: Vector2<f64>, force: f64) -> Vector2<f64> {
-    let (theta, omega) = (state.x, state.y);
-    let (m, l) = (params.pole_mass, params.pole_length);
-    let alpha = 1.0 / (m + params.cart_mass);
-    let (sin, cos) = theta.sin_cos();
-    // sin(2θ)/2 = sin θ cos θ.
-    let numerator = GRAVITY * sin - alpha * m * l * omega * omega * sin * cos - alpha * cos * force;
-    let denominator = 4.0 * l / 3.0 - alpha * m * l * cos * cos;
-    Vector2::new(omega, numerator / denominator)
+    let (d_theta, d_omega) = Dynamics::new(params).derivative(state.x, state.y, force);
+    Vector2::new(d_theta, d_omega)
 }
 
 /// One classical fourth-order Runge–Kutta step of length [`STEP_SECONDS`].
@@ -70,18 +173,29 @@ pub fn derivative(params: &PendulumParams, state: Vector2<f64>, force: f64) -> V
 /// `s' = s + h (k1 + 2 k2 + 2 k3 + k4)/6`, `h = 0.1 s`, `f` = [`derivative`] at fixed `u`.
 #[inline]
 pub fn rk4_step(params: &PendulumParams, state: Vector2<f64>, force: f64) -> Vector2<f64> {
-    let h = STEP_SECONDS;
-    let k1 = derivative(params, state, force);
-    let k2 = derivative(params, state + k1 * (h / 2.0), force);
-    let k3 = derivative(params, state + k2 * (h / 2.0), force);
-    let k4 = derivative(params, state + k3 * h, force);
-    state + (k1 + (k2 + k3) * 2.0 + k4) * (h / 6.0)
+    let (theta, omega) = Dynamics::new(params).rk4_step((state.x, state.y), force);
+    Vector2::new(theta, omega)
+}
+
+/// The force of `action` plus the noise `U[−η, η)`: one uniform draw in [0, 1) mapped to
+/// [−η, η), cheaper than a range sampler, and consumed even when η = 0 so the stream stays
+/// aligned across tasks.
+#[inline(always)]
+pub fn noisy_force(params: &PendulumParams, action: usize, rng: &mut impl Rng) -> f64 {
+    let noise = params.noise * (2.0 * rng.random::<f64>() - 1.0);
+    ACTION_FORCES[action] + noise
 }
 
 /// Whether a state has failed: `|θ| > π/2`.
 #[inline]
 pub fn has_failed(state: Vector2<f64>) -> bool {
-    state.x.abs() > FAILURE_ANGLE
+    angle_has_failed(state.x)
+}
+
+/// Whether a state with angle `theta` has failed: `|θ| > π/2`.
+#[inline(always)]
+pub fn angle_has_failed(theta: f64) -> bool {
+    theta.abs() > FAILURE_ANGLE
 }
 
 /// The result of one control step.
@@ -105,10 +219,7 @@ pub fn step(
     action: usize,
     rng: &mut impl Rng,
 ) -> StepOutcome {
-    // One uniform draw in [0, 1) mapped to [−η, η): cheaper than a range sampler, and the
-    // draw is consumed even when η = 0 so the stream stays aligned across tasks.
-    let noise = params.noise * (2.0 * rng.random::<f64>() - 1.0);
-    let next = rk4_step(params, state, ACTION_FORCES[action] + noise);
+    let next = rk4_step(params, state, noisy_force(params, action, rng));
     let failed = has_failed(next);
     StepOutcome {
         next,

@@ -7,8 +7,9 @@ mod dynamics;
 mod tasks;
 
 pub use dynamics::{
-    ACTION_FORCES, FAILURE_ANGLE, GRAVITY, N_ACTIONS, PendulumParams, STEP_SECONDS, StepOutcome,
-    derivative, has_failed, rk4_step, step,
+    ACTION_FORCES, Dynamics, FAILURE_ANGLE, GRAVITY, N_ACTIONS, PendulumParams, RK4_STAGES, Rk4,
+    STEP_SECONDS, StepOutcome, angle_has_failed, derivative, has_failed, noisy_force, rk4_step,
+    step,
 };
 pub use tasks::{
     MIN_LENGTH, MIN_MASS, ParamDistribution, PendulumClasses, TaskClass, default_classes,

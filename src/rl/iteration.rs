@@ -17,7 +17,7 @@ use crate::inference::{
     stl_with,
 };
 use crate::model::{Hyperprior, TaskStats};
-use crate::rl::evaluate::{EvaluationSettings, balanced_steps};
+use crate::rl::evaluate::{EvaluationJob, EvaluationSettings, balanced_steps_batch};
 use crate::rl::features::FEATURE_DIM;
 use crate::rl::lstd::{lstd_moments, next_actions};
 use crate::rl::mse::{MseReference, MseReport};
@@ -290,17 +290,29 @@ impl<'t> PolicyIteration<'t> {
     /// Balanced steps of each task's current policy, averaged over tasks (docs/model.md
     /// §8); task m's episodes use its [`Purpose::Evaluation`] stream, so every method
     /// meets the same start states. The random policy before the first step scores 0.
+    ///
+    /// The greedy tasks run in lockstep ([`balanced_steps_batch`]); each task's score is the
+    /// one [`crate::rl::balanced_steps`] gives it alone, and the scores are summed in task order.
     pub fn mean_balanced_steps(&self, evaluation: &EvaluationSettings) -> f64 {
-        let total: f64 = self
+        let jobs = self
             .tasks
             .iter()
             .zip(&self.policies)
             .enumerate()
-            .map(|(m, (task, policy))| match policy {
-                Policy::Greedy(greedy) => {
-                    let mut rng = stream_rng(self.seed, m as u64, Purpose::Evaluation);
-                    balanced_steps(&task.params, greedy, evaluation, &mut rng)
-                }
+            .filter_map(|(m, (task, policy))| match policy {
+                Policy::Greedy(greedy) => Some(EvaluationJob {
+                    params: &task.params,
+                    policy: greedy,
+                    rng: stream_rng(self.seed, m as u64, Purpose::Evaluation),
+                }),
+                Policy::Random => None,
+            });
+        let mut scores = balanced_steps_batch(jobs, evaluation).into_iter();
+        let total: f64 = self
+            .policies
+            .iter()
+            .map(|policy| match policy {
+                Policy::Greedy(_) => scores.next().unwrap_or(0.0),
                 Policy::Random => 0.0,
             })
             .sum();

@@ -14,7 +14,9 @@ mod samples;
 mod streams;
 
 pub use crate::inference::Method;
-pub use evaluate::{EvaluationSettings, balanced_steps};
+pub use evaluate::{
+    EVALUATION_LANES, EvaluationJob, EvaluationSettings, balanced_steps, balanced_steps_batch,
+};
 pub use features::{
     BLOCK_LEN, FEATURE_DIM, N_RBF, RBF_CENTRES, StateBlock, feature_vector, state_block,
 };

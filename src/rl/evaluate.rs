@@ -77,8 +77,11 @@ pub struct EvaluationJob<'a, R> {
     pub rng: R,
 }
 
-/// Number of jobs [`balanced_steps_batch`] steps in lockstep.
-pub const EVALUATION_LANES: usize = 4;
+/// Number of jobs [`balanced_steps_batch`] steps in lockstep. Two beat three, four and eight
+/// on the 2-core machine (12.0 – 12.5 against 10.4 – 11.2 M steps per CPU-second for four):
+/// two lanes' state stays in registers across the `sin_cos` calls, and the out-of-order window
+/// holds about two calls' worth of instructions anyway.
+pub const EVALUATION_LANES: usize = 2;
 
 /// A job being evaluated in one lane.
 struct Lane<'a, R> {

@@ -276,6 +276,37 @@ mod tests {
         assert!((got.x - (t0 - 0.063)).abs() < 0.005, "θ' = {}", got.x);
     }
 
+    /// The formula as written before the constants were hoisted, on `Vector2`.
+    fn unhoisted_rk4(p: &PendulumParams, s: Vector2<f64>, u: f64) -> Vector2<f64> {
+        let f = |s: Vector2<f64>| {
+            let (m, l) = (p.pole_mass, p.pole_length);
+            let alpha = 1.0 / (m + p.cart_mass);
+            let (sin, cos) = s.x.sin_cos();
+            let num = GRAVITY * sin - alpha * m * l * s.y * s.y * sin * cos - alpha * cos * u;
+            Vector2::new(s.y, num / (4.0 * l / 3.0 - alpha * m * l * cos * cos))
+        };
+        let h = STEP_SECONDS;
+        let k1 = f(s);
+        let k2 = f(s + k1 * (h / 2.0));
+        let k3 = f(s + k2 * (h / 2.0));
+        let k4 = f(s + k3 * h);
+        s + (k1 + (k2 + k3) * 2.0 + k4) * (h / 6.0)
+    }
+
+    /// Hoisting α, α m l and 4l/3 and the staged RK4 change no bit (the README's balanced-steps
+    /// tables depend on it).
+    #[test]
+    fn hoisted_constants_change_no_bit() {
+        let classes = crate::env::default_classes();
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        for _ in 0..2000 {
+            let (_, p) = classes.draw(&mut rng);
+            let s = Vector2::new(rng.random_range(-1.6..1.6), rng.random_range(-4.0..4.0));
+            let u = rng.random_range(-60.0..60.0);
+            assert_eq!(rk4_step(&p, s, u), unhoisted_rk4(&p, s, u));
+        }
+    }
+
     #[test]
     fn failure_gives_reward_minus_one_and_noise_is_bounded() {
         let p = PendulumParams {

@@ -17,7 +17,7 @@ use crate::inference::{
     stl_with,
 };
 use crate::model::{Hyperprior, TaskStats};
-use crate::rl::evaluate::{EvaluationSettings, balanced_steps};
+use crate::rl::evaluate::{EvaluationJob, EvaluationSettings, balanced_steps_batch};
 use crate::rl::features::FEATURE_DIM;
 use crate::rl::lstd::{lstd_moments, next_actions};
 use crate::rl::mse::{MseReference, MseReport};
@@ -290,6 +290,9 @@ impl<'t> PolicyIteration<'t> {
     /// Balanced steps of each task's current policy, averaged over tasks (docs/model.md
     /// §8); task m's episodes use its [`Purpose::Evaluation`] stream, so every method
     /// meets the same start states. The random policy before the first step scores 0.
+    ///
+    /// The greedy tasks run in lockstep ([`balanced_steps_batch`]); each task's score is the
+    /// one [`crate::rl::balanced_steps`] gives it alone, and the scores are summed in task order.
     pub fn mean_balanced_steps(&self, evaluation: &EvaluationSettings) -> f64 {
         mean_over_tasks(&self.balanced_steps_per_task(evaluation))
     }
@@ -303,24 +306,38 @@ impl<'t> PolicyIteration<'t> {
     /// [`PolicyIteration::balanced_steps_per_task`], taking task m's value from `known[m]`
     /// (a policy and its balanced steps on the same tasks and seed, e.g. another method's)
     /// when task m's policy is that policy bit for bit: the evaluation is a function of the
-    /// task, its stream and the policy, so the value is the one evaluating would give.
+    /// task, its stream and the policy, so the value is the one evaluating would give. The
+    /// other greedy tasks run in lockstep ([`balanced_steps_batch`]).
     pub fn balanced_steps_reusing(
         &self,
         evaluation: &EvaluationSettings,
         known: &[(Policy, f64)],
     ) -> Vec<f64> {
-        self.tasks
+        let reused = |m: usize, greedy: &GreedyPolicy| match known.get(m) {
+            Some((Policy::Greedy(seen), value)) if seen.bits_eq(greedy) => Some(*value),
+            _ => None,
+        };
+        let jobs = self
+            .tasks
             .iter()
             .zip(&self.policies)
             .enumerate()
-            .map(|(m, (task, policy))| match policy {
-                Policy::Greedy(greedy) => match known.get(m) {
-                    Some((Policy::Greedy(seen), value)) if seen.bits_eq(greedy) => *value,
-                    _ => {
-                        let mut rng = stream_rng(self.seed, m as u64, Purpose::Evaluation);
-                        balanced_steps(&task.params, greedy, evaluation, &mut rng)
-                    }
-                },
+            .filter_map(|(m, (task, policy))| match policy {
+                Policy::Greedy(greedy) if reused(m, greedy).is_none() => Some(EvaluationJob {
+                    params: &task.params,
+                    policy: greedy,
+                    rng: stream_rng(self.seed, m as u64, Purpose::Evaluation),
+                }),
+                _ => None,
+            });
+        let mut scores = balanced_steps_batch(jobs, evaluation).into_iter();
+        self.policies
+            .iter()
+            .enumerate()
+            .map(|(m, policy)| match policy {
+                Policy::Greedy(greedy) => {
+                    reused(m, greedy).unwrap_or_else(|| scores.next().unwrap_or(0.0))
+                }
                 Policy::Random => 0.0,
             })
             .collect()

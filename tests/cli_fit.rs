@@ -148,10 +148,17 @@ fn last_draw_partition_reproduces_the_paper_algorithm_bit_for_bit() {
     );
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     // Golden values: the same command without `--partition` by the build before kept draws
-    // existed (commit e84d209), whose MCMTL always returned the last draw.
-    assert_eq!(v["tasks"][0]["mean"][0], 0.0056386925775897805);
-    assert_eq!(v["tasks"][0]["mean"][1], 1.8892968900938498);
-    assert_eq!(v["gibbs_trace"][89]["log_joint"], -2.3318181943913663);
+    // existed (commit e84d209), whose MCMTL always returned the last draw. Equal to rounding:
+    // since then the posterior covariance's upper triangle is the mirror of its lower one
+    // rather than the average of two solves (docs/model.md §3.1), which moves the last bits
+    // (here 5e-16 relative); a different chain or partition would move them by far more.
+    let close = |got: &serde_json::Value, want: f64| {
+        let got = got.as_f64().unwrap();
+        assert!((got - want).abs() <= 1e-12 * want.abs(), "{got} vs {want}");
+    };
+    close(&v["tasks"][0]["mean"][0], 0.0056386925775897805);
+    close(&v["tasks"][0]["mean"][1], 1.8892968900938498);
+    close(&v["gibbs_trace"][89]["log_joint"], -2.3318181943913663);
     assert_eq!(v["partition"]["rule"], "last-draw");
     // The default point partition comes from the same chain and reports its kept draws.
     let binder = run(&common, "");

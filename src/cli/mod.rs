@@ -121,10 +121,7 @@ pub fn run() -> ExitCode {
     };
     let result = match &cli.command {
         Some(Command::Fit(args)) => fit::run(args),
-        // `reproduce` prints its tables itself; nothing is left to print.
-        Some(Command::Reproduce(command)) => reproduce::run(command)
-            .map(|()| String::new())
-            .map_err(Failure::from),
+        Some(Command::Reproduce(command)) => reproduce::run(command),
         Some(Command::Replay { file, figures }) => dashboard::replay(file, figures.as_deref()),
         None => dashboard::run(&cli.dashboard),
     };

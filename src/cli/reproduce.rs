@@ -1,13 +1,15 @@
 //! `bmtl-tui reproduce regression|pendulum|merge`: the clap flags of the two runners, mapped
 //! to the library's raw configurations ([`RegressionConfig`], [`PendulumConfig`]); field
 //! names in the library's errors are mapped back to flag names (`grid_n` → `--grid-n`). The
-//! tables go to stdout, the files to `--out`, a progress bar to stderr when it is a terminal.
+//! files go to `--out`, the tables are returned for the caller to print on stdout (the one
+//! writer that ends quietly on a closed pipe), a progress bar goes to stderr when it is a
+//! terminal.
 //! `merge` reads the `results.json` of pendulum shards (`--shard I/N`) and writes the report
 //! of the single run they add up to.
 
-use std::io::Write;
 use std::path::{Path, PathBuf};
 
+use crate::cli::Failure;
 use crate::cli::averaging::AveragingArgs;
 use crate::cli::model::ModelArgs;
 use bmtl::Error;
@@ -266,10 +268,10 @@ impl PendulumArgs {
     }
 }
 
-/// Runs the experiment: tables on stdout, files in `--out`. Exit codes follow
-/// [`Error::exit_code`]: 2 for bad flags or input files, 1 for failures while running or
-/// writing.
-pub fn run(command: &Reproduce) -> Result<(), Error> {
+/// Runs the experiment, writes its files into `--out` and returns its Markdown tables. Exit
+/// codes follow [`Error::exit_code`]: 2 for bad flags or input files, 1 for failures while
+/// running or writing; when the files cannot be written the tables still go to stdout.
+pub fn run(command: &Reproduce) -> Result<String, Failure> {
     match command {
         Reproduce::Regression(args) => {
             let settings = args
@@ -315,15 +317,12 @@ fn read_shard(dir: &Path) -> Result<pendulum::PendulumReport, Error> {
     })
 }
 
-/// Prints the Markdown tables on stdout, then writes the files into `out`.
-fn publish(report: &impl Report, out: Option<&Path>) -> Result<(), Error> {
-    let mut stdout = std::io::stdout().lock();
-    writeln!(stdout, "{}", report.markdown().trim_end())
-        .and_then(|()| stdout.flush())
-        .map_err(|e| Error::io("stdout", &e))?;
-    match out {
-        Some(dir) => report.write(dir),
-        None => Ok(()),
+/// Writes the files into `out` and returns the Markdown tables (also with a failed write).
+fn publish(report: &impl Report, out: Option<&Path>) -> Result<String, Failure> {
+    let tables = report.markdown();
+    match out.map(|dir| report.write(dir)) {
+        Some(Err(e)) => Err(Failure::from(e).with_stdout(tables)),
+        _ => Ok(tables),
     }
 }
 

@@ -577,7 +577,7 @@ impl KnownCovFamily {
     /// The family of the shared covariance `cov` under ψ0's `μ0, k0, α0, β0`.
     pub fn new(prior: &Hyperprior, cov: &DMatrix<f64>) -> Result<Self> {
         let factor = nalgebra::Cholesky::new(cov.clone())
-            .ok_or_else(|| Error::non_finite("shared class covariance Σ is not SPD"))?;
+            .ok_or_else(|| Error::not_spd("shared class covariance Σ"))?;
         let ln_det = 2.0 * factor.l().diagonal().iter().map(|v| v.ln()).sum::<f64>();
         let mean0 = factor
             .l()

@@ -306,6 +306,11 @@ pub struct Snapshot {
     pub schema_version: u32,
     /// Seed of this run.
     pub seed: u64,
+    /// Which run of the dashboard session this is: 1 for the first, one more at every
+    /// restart, new N or model switch (the seed alone does not tell two runs apart). Files
+    /// without it read as 1.
+    #[serde(default = "first_run")]
+    pub run: u64,
     /// Settings of this run (τ and N as currently applied).
     pub config: JobConfig,
     /// Where the run is.
@@ -353,12 +358,18 @@ pub struct Snapshot {
     pub elapsed_seconds: f64,
 }
 
+/// [`Snapshot::run`] of the first run (and of files written before the field existed).
+fn first_run() -> u64 {
+    1
+}
+
 impl Snapshot {
-    /// The empty snapshot of a run that is about to start.
+    /// The empty snapshot of a session's first run (see [`Snapshot::run`]).
     pub fn new(seed: u64, config: JobConfig, history: Vec<HistoryEntry>) -> Self {
         Snapshot {
             schema_version: SCHEMA_VERSION,
             seed,
+            run: first_run(),
             config,
             progress: Progress::default(),
             state: RunState::Running,
@@ -655,6 +666,7 @@ impl Snapshot {
             length(format!("classes[{i}].mu"), class.mu.len())?;
             check_drawable(|| format!("classes[{i}].sigma2"), class.sigma2)?;
         }
+        self.check_co_clustering()?;
         for (i, e) in self.gibbs_trace.iter().enumerate() {
             check_drawable(|| format!("gibbs_trace[{i}].sweep"), e.sweep as f64)?;
             check_drawable(|| format!("gibbs_trace[{i}].log_joint"), e.log_joint)?;
@@ -680,6 +692,44 @@ impl Snapshot {
             for (name, v) in [("stl", c.stl), ("scmtl", c.scmtl), ("mcmtl", c.mcmtl)] {
                 check_drawable(|| format!("class_mse[{i}].{name}"), v)?;
             }
+        }
+        Ok(())
+    }
+
+    /// The co-clustering map is drawn from both fields: an M × M matrix of probabilities
+    /// and one class index per task (below M), or neither (before the first fit ends).
+    fn check_co_clustering(&self) -> Result<(), Error> {
+        let m = self.tasks.len();
+        if self.co_clustering.is_empty() && self.partition.is_empty() {
+            return Ok(());
+        }
+        let per_task = |field: String, len: usize| {
+            if len == m {
+                Ok(())
+            } else {
+                Err(Error::invalid(
+                    field,
+                    format!("has {len} entries; there are {m} tasks"),
+                ))
+            }
+        };
+        per_task("partition".into(), self.partition.len())?;
+        per_task("co_clustering".into(), self.co_clustering.len())?;
+        for (i, row) in self.co_clustering.iter().enumerate() {
+            per_task(format!("co_clustering[{i}]"), row.len())?;
+            if let Some((j, p)) = row
+                .iter()
+                .enumerate()
+                .find(|(_, p)| !(0.0..=1.0).contains(*p))
+            {
+                return Err(Error::invalid(
+                    format!("co_clustering[{i}][{j}]"),
+                    format!("{p} is not a probability in [0, 1]"),
+                ));
+            }
+        }
+        for (i, &c) in self.partition.iter().enumerate() {
+            check_index(|| format!("partition[{i}]"), c, m, "tasks")?;
         }
         Ok(())
     }
@@ -897,6 +947,44 @@ pub(crate) mod tests {
             message.contains("classes[0].mu: has 3 entries"),
             "{message}"
         );
+    }
+
+    #[test]
+    fn load_refuses_a_co_clustering_map_that_does_not_fit_the_tasks() {
+        // Drawn as p[partition order][partition order]: a short row or partition panicked.
+        let fitted = |s: &mut Snapshot| {
+            s.partition = vec![0, 1];
+            s.co_clustering = vec![vec![1.0, 0.25], vec![0.25, 1.0]];
+        };
+        let mut good = sample();
+        fitted(&mut good);
+        good.check().unwrap();
+        for (edit, expected) in [
+            (
+                (|s: &mut Snapshot| s.partition.push(0)) as fn(&mut Snapshot),
+                "partition: has 3 entries; there are 2 tasks",
+            ),
+            (
+                |s| s.co_clustering.truncate(1),
+                "co_clustering: has 1 entries",
+            ),
+            (
+                |s| s.co_clustering[1].truncate(1),
+                "co_clustering[1]: has 1 entries",
+            ),
+            (
+                |s| s.co_clustering[0][1] = 1.5,
+                "co_clustering[0][1]: 1.5 is not a probability",
+            ),
+            (|s| s.partition[1] = 2, "partition[1]: 2 is out of range"),
+            (|s| s.partition.clear(), "partition: has 0 entries"),
+        ] {
+            let message = refusal(|s| {
+                fitted(s);
+                edit(s);
+            });
+            assert!(message.contains(expected), "{message}");
+        }
     }
 
     #[test]

@@ -1,33 +1,34 @@
 //! Soak test of the worker's command handling (`#[cfg(test)]`): two thousand random commands
 //! — pause, resume, τ, N, export into a directory that cannot exist, restart, model switch —
 //! sent to a fast fake job, with the invariants checked on every snapshot the UI side sees.
+//!
+//! No sleeps and no timing: the commands go in random sequences of one to six, each followed
+//! by a probe (a τ no other command sets); the test waits for the snapshot that logs the
+//! probe, so the worker has applied the whole sequence. Runs are told apart by
+//! [`Snapshot::run`], so the run count and the log are checked exactly against the sequence.
 
-use std::collections::HashSet;
 use std::time::{Duration, Instant};
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use crate::experiment::dashboard::config::RunConfig;
+use crate::experiment::dashboard::config::{RunConfig, check_samples};
 use crate::experiment::dashboard::protocol::{Command, Pace};
-use crate::experiment::dashboard::snapshot::{RunState, Snapshot};
+use crate::experiment::dashboard::snapshot::{Event, RunState, Snapshot};
 use crate::experiment::dashboard::worker::WorkerHandle;
 use crate::experiment::dashboard::worker::fake::fast;
 
-/// What identifies one run: a restart, a new N or a model switch starts another (the first
-/// event is the command that started it, with the previous run's sweep).
-fn run_key(s: &Snapshot) -> (u64, usize, String, usize, Option<String>) {
-    (
-        s.seed,
-        s.config.samples_per_task,
-        s.config.model.label(),
-        s.history.len(),
-        s.events.first().map(|e| format!("{e:?}")),
-    )
+/// How long the test waits for one snapshot: generous, the fake job needs microseconds.
+const PATIENCE: Duration = Duration::from_secs(10);
+
+/// The `i`-th probe's τ: distinct, and above the random commands' range.
+fn probe_tau(i: usize) -> f64 {
+    200.0 + i as f64
 }
 
-/// Checks one snapshot, and that it follows `previous` if both are of the same run.
-fn check(s: &Snapshot, previous: Option<&Snapshot>) {
+/// Checks what holds for every snapshot: no error, a trace of one entry per sweep, and a
+/// log in sweep order after the event that started the run.
+fn check(s: &Snapshot) {
     assert_ne!(s.state, RunState::Error, "{:?}", s.error);
     assert_eq!(s.progress.gibbs_sweep, s.gibbs_trace.len());
     assert!(
@@ -43,23 +44,87 @@ fn check(s: &Snapshot, previous: Option<&Snapshot>) {
         "{:?}",
         s.events
     );
-    // A run's log only grows: a snapshot that extends the previous one's log is of its run.
-    // Two runs can start with the same event (a model switch there and back at sweep 1, the
-    // run between them unseen), so the log must also hold a command the run itself applied.
-    if let Some(p) = previous
-        && p.events.len() >= 2
-        && run_key(p) == run_key(s)
-        && s.events.len() >= p.events.len()
-        && s.events[..p.events.len()] == p.events[..]
-    {
+}
+
+/// Checks that `s` follows `previous`: a later snapshot of the same run only grows (sweeps
+/// and log), a new run has a higher number.
+fn check_follows(s: &Snapshot, previous: &Snapshot) {
+    if s.run == previous.run {
         assert!(
-            s.progress.gibbs_sweep >= p.progress.gibbs_sweep,
-            "sweeps went back within a run: {} after {} ({:?}, then {:?})",
+            s.progress.gibbs_sweep >= previous.progress.gibbs_sweep,
+            "sweeps went back within run {}: {} after {}",
+            s.run,
             s.progress.gibbs_sweep,
-            p.progress.gibbs_sweep,
-            p.events,
+            previous.progress.gibbs_sweep
+        );
+        assert!(
+            s.events.starts_with(&previous.events),
+            "the log of run {} changed: {:?}, then {:?}",
+            s.run,
+            previous.events,
             s.events
         );
+    } else {
+        // Runs between two snapshots may go unseen; the count is checked at each probe.
+        assert!(
+            s.run > previous.run,
+            "run {} after run {}",
+            s.run,
+            previous.run
+        );
+    }
+}
+
+/// Whether `command` ends the run it is applied to (a valid N does, a rejected one not).
+fn restarts(command: &Command) -> bool {
+    match command {
+        Command::Restart | Command::ToggleModel => true,
+        Command::SetSamples(n) => check_samples(*n).is_ok(),
+        _ => false,
+    }
+}
+
+/// Matches `commands`, in order, against the head of `events`: each command is logged once,
+/// pause and resume only when they change the state. Returns the events left over.
+fn logged<'e>(commands: &[Command], mut events: &'e [Event]) -> &'e [Event] {
+    for command in commands {
+        match events.split_first() {
+            Some((e, rest)) if e.command == *command => events = rest,
+            _ if matches!(command, Command::Pause | Command::Resume) => {}
+            next => panic!("{command:?} is not logged next: {next:?}"),
+        }
+    }
+    events
+}
+
+/// A random command: pause, resume, τ, N (now and then outside the allowed range: rejected,
+/// logged, no restart), export, restart, model switch.
+fn random_command(rng: &mut ChaCha8Rng) -> Command {
+    match rng.random_range(0..10) {
+        0 | 1 => Command::Pause,
+        2 | 3 => Command::Resume,
+        4 => Command::SetTau(rng.random_range(0.01..100.0)),
+        5 => Command::SetSamples(rng.random_range(5..200)),
+        6 | 7 => Command::Export,
+        8 => Command::Restart,
+        _ => Command::ToggleModel,
+    }
+}
+
+/// Receives snapshots until one logs the `i`-th probe; checks each on the way.
+fn wait_for_probe(worker: &WorkerHandle, i: usize, last: &mut Snapshot) -> Snapshot {
+    let probe = Command::SetTau(probe_tau(i));
+    loop {
+        let s = worker
+            .snapshots()
+            .recv_timeout(PATIENCE)
+            .unwrap_or_else(|e| panic!("no snapshot logs probe {i}: {e}"));
+        check(&s);
+        check_follows(&s, last);
+        *last = (*s).clone();
+        if s.events.last().is_some_and(|e| e.command == probe) {
+            return *s;
+        }
     }
 }
 
@@ -80,63 +145,71 @@ fn thousands_of_random_commands_keep_the_worker_consistent() {
     )
     .unwrap();
     let mut rng = ChaCha8Rng::seed_from_u64(13);
-    let mut previous: Option<Snapshot> = None;
-    let mut seen = 0usize;
-    let mut last_samples = 0;
-    let mut failed_exports = HashSet::new();
     let started = Instant::now();
-    for i in 0..2000 {
-        let command = match rng.random_range(0..10) {
-            0 | 1 => Command::Pause,
-            2 | 3 => Command::Resume,
-            4 => Command::SetTau(rng.random_range(0.01..100.0)),
-            5 => {
-                let n = rng.random_range(10..200);
-                if n == last_samples {
-                    continue;
-                }
-                last_samples = n;
-                Command::SetSamples(n)
-            }
-            6 | 7 => Command::Export,
-            8 => Command::Restart,
-            _ => Command::ToggleModel,
+    let mut last = *worker
+        .snapshots()
+        .recv_timeout(PATIENCE)
+        .expect("the worker publishes its first run");
+    assert_eq!(last.run, 1);
+    let mut acknowledged = last.clone();
+    let (mut sent, mut round, mut runs, mut failed_exports) = (0, 0, 1, 0);
+    while sent < 2000 {
+        // A sequence of one to six commands, then the probe.
+        let batch: Vec<Command> = (0..rng.random_range(1..=6))
+            .map(|_| random_command(&mut rng))
+            .collect();
+        for command in &batch {
+            assert!(worker.send(command.clone()), "the worker stopped");
+        }
+        assert!(worker.send(Command::SetTau(probe_tau(round))));
+        let s = wait_for_probe(&worker, round, &mut last);
+        let restarted = batch.iter().filter(|c| restarts(c)).count() as u64;
+        assert_eq!(s.run, acknowledged.run + restarted, "{batch:?}");
+        runs += restarted;
+        // The log the snapshot shows: from the last restart on (its command first), or the
+        // acknowledged log and all of the sequence.
+        let (shown, new_events) = match batch.iter().rposition(restarts) {
+            Some(j) => (&batch[j..], &s.events[..]),
+            None => (&batch[..], &s.events[acknowledged.events.len()..]),
         };
-        assert!(worker.send(command), "the worker stopped at command {i}");
-        if i % 7 == 0 {
-            std::thread::sleep(Duration::from_micros(200));
+        let left = logged(shown, new_events);
+        assert!(
+            matches!(left, [probe] if probe.command == Command::SetTau(probe_tau(round))),
+            "after {batch:?}: {left:?} is not the probe alone"
+        );
+        for e in new_events.iter().filter(|e| e.command == Command::Export) {
+            assert!(e.outcome.starts_with("export failed"), "{}", e.outcome);
+            failed_exports += 1;
         }
-        while let Ok(s) = worker.snapshots().try_recv() {
-            check(&s, previous.as_ref());
-            for e in s
-                .events
-                .iter()
-                .filter(|e| e.outcome.starts_with("export failed"))
-            {
-                failed_exports.insert((run_key(&s), e.sweep, e.outcome.clone()));
-            }
-            previous = Some(*s);
-            seen += 1;
-        }
+        acknowledged = s;
+        sent += batch.len();
+        round += 1;
     }
+    assert_eq!(acknowledged.run, runs);
+    assert!(runs > 100, "only {runs} runs");
+    assert!(
+        failed_exports > 100,
+        "only {failed_exports} exports seen failing"
+    );
     // Whatever state the last command left, a resume and a restart end in a finished run.
     assert!(worker.send(Command::Resume) && worker.send(Command::Restart));
-    let deadline = Instant::now() + Duration::from_secs(10);
-    let last = loop {
+    let done = loop {
         let s = worker
             .snapshots()
-            .recv_timeout(Duration::from_secs(5))
+            .recv_timeout(PATIENCE)
             .expect("the worker went quiet");
-        check(&s, previous.as_ref());
-        if s.state == RunState::Done || Instant::now() > deadline {
+        check(&s);
+        check_follows(&s, &last);
+        last = (*s).clone();
+        if s.state == RunState::Done && s.run == runs + 1 {
             break s;
         }
-        previous = Some(*s);
     };
-    assert_eq!(last.state, RunState::Done);
+    assert_eq!(
+        done.progress.gibbs_sweep, 45,
+        "three iterations of 15 sweeps"
+    );
     drop(worker);
-    assert!(seen > 50, "only {seen} snapshots seen");
-    assert!(!failed_exports.is_empty(), "no export was attempted");
     let left: Vec<_> = std::fs::read_dir(temp.path()).unwrap().collect();
     assert_eq!(left.len(), 1, "only the blocking file remains: {left:?}");
     assert!(started.elapsed() < Duration::from_secs(20));

@@ -614,7 +614,9 @@ fn run_worker(job: &mut dyn Job, session: &mut Session) {
         }
         let events = std::mem::take(&mut session.snapshot.events);
         let log = std::mem::take(&mut session.snapshot.log);
+        let run = session.snapshot.run + 1;
         session.snapshot = Snapshot::new(seed, config, history.clone());
+        session.snapshot.run = run;
         // The command that started this run is the first event of its log; the event log
         // goes on across runs.
         session.snapshot.events = events.into_iter().last().into_iter().collect();

@@ -193,10 +193,16 @@ pub fn check_tau(tau: f64) -> Result<()> {
     if tau.is_finite() && TAU_RANGE.contains(&tau) {
         Ok(())
     } else {
+        // In exponent form far from 1: `{}` writes 1e-320 with 320 zeros.
+        let value = if tau.is_finite() && tau != 0.0 && !(1e-3..1e7).contains(&tau.abs()) {
+            format!("{tau:e}")
+        } else {
+            format!("{tau}")
+        };
         Err(Error::invalid(
             "tau",
             format!(
-                "{tau} is outside the allowed range {:e}..={:e}",
+                "{value} is outside the allowed range {:e}..={:e}",
                 TAU_RANGE.start(),
                 TAU_RANGE.end()
             ),
@@ -222,6 +228,21 @@ mod tests {
             ..RunConfig::default()
         };
         assert!(regression.validate().unwrap().0.model.is_paper());
+    }
+
+    #[test]
+    fn a_tau_out_of_range_is_written_short() {
+        for (tau, text) in [
+            (1e-320, "1e-320 is outside"),
+            (1e-7, "1e-7 is outside"),
+            (-1.0, "-1 is outside"),
+            (0.0, "0 is outside"),
+            (2e6, "2000000 is outside"),
+            (1e300, "1e300 is outside"),
+        ] {
+            let message = check_tau(tau).unwrap_err().to_string();
+            assert!(message.starts_with(&format!("tau: {text}")), "{message}");
+        }
     }
 
     #[test]

@@ -159,6 +159,7 @@ fn last_draw_partition_reproduces_the_paper_algorithm_bit_for_bit() {
     assert_eq!(b["gibbs_trace"], v["gibbs_trace"]);
     assert_eq!(b["partition"]["rule"], "binder");
     assert_eq!(b["partition"]["kept_draws"], 15);
+    assert_eq!(b["partition"]["thin_used"], 1);
     let p = b["co_clustering"].as_array().unwrap();
     assert_eq!(p.len(), 6);
     assert_eq!(p[2][2], 1.0);

@@ -212,7 +212,7 @@ pub struct FitOutput {
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub gibbs_trace: Vec<GibbsTraceEntry>,
     /// The co-clustering matrix `P_ij` of the kept draws, row by row (MCMTL only;
-    /// docs/model.md §10.5).
+    /// docs/model.md §10.5), written only up to [`CO_CLUSTERING_MAX_TASKS`] tasks.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub co_clustering: Option<Vec<Vec<f64>>>,
     /// The returned partition and how it was chosen (MCMTL only).
@@ -234,7 +234,14 @@ pub struct PartitionOutput {
     pub kept_draws: usize,
     /// How many of them are distinct partitions.
     pub distinct_draws: usize,
+    /// The thinning Δ of the kept draws: `--thin`, doubled as often as the label budget
+    /// needed ([`crate::inference::averaging::KEPT_LABEL_BUDGET`]).
+    pub thin_used: usize,
 }
+
+/// The most tasks for which `fit` writes the M×M `co_clustering` matrix (10⁶ entries, about
+/// 20 MB of JSON); above, it is omitted.
+pub const CO_CLUSTERING_MAX_TASKS: usize = 1000;
 
 impl PartitionOutput {
     /// The partition of an MCMTL fit, `None` if it kept no draws.
@@ -245,6 +252,7 @@ impl PartitionOutput {
             binder_loss: fit.kept.binder_loss(&fit.assignment),
             kept_draws: fit.kept.len(),
             distinct_draws: fit.kept.distinct().count(),
+            thin_used: fit.kept.thin_used(),
         })
     }
 }
@@ -327,7 +335,8 @@ pub fn run_fit(
                 &mut NoObserver,
             )?;
             partition = PartitionOutput::of(&fit, settings.averaging.point);
-            co_clustering = partition.is_some().then(|| rows(&fit.kept.co_clustering()));
+            co_clustering = (partition.is_some() && data.stats.len() <= CO_CLUSTERING_MAX_TASKS)
+                .then(|| rows(&fit.kept.co_clustering()));
             let classes = fit
                 .classes
                 .into_iter()

@@ -456,15 +456,13 @@ impl<'a> GibbsState<'a> {
 
 /// Relabels an assignment by order of first appearance: `[5, 2, 5, 7] → [0, 1, 0, 2]`.
 pub fn canonical_labels(assignment: &[usize]) -> Vec<usize> {
-    let mut seen: Vec<usize> = Vec::new();
+    // A map, not a scan of the labels seen: O(M), not O(M·K) (K ~ M from singletons).
+    let mut seen: std::collections::HashMap<usize, usize> = std::collections::HashMap::new();
     assignment
         .iter()
-        .map(|c| match seen.iter().position(|s| s == c) {
-            Some(i) => i,
-            None => {
-                seen.push(*c);
-                seen.len() - 1
-            }
+        .map(|&c| {
+            let next = seen.len();
+            *seen.entry(c).or_insert(next)
         })
         .collect()
 }

@@ -255,7 +255,7 @@ pub fn mcmtl(
     let mut tau = settings.tau;
     let mut trace = Vec::with_capacity(sweeps_total);
     let samples: Vec<f64> = stats.iter().map(|s| s.n as f64).collect();
-    let mut kept = KeptDraws::new();
+    let mut kept = KeptDraws::for_sweeps(&settings.averaging, sweeps_per_outer);
     for outer in 1..=settings.n_outer {
         let fit = mcmtl_with_assignment_resolved(stats, &resolved, &assignment, &settings.em)?;
         let em = EmSummary::of(&fit);
@@ -271,8 +271,8 @@ pub fn mcmtl(
                 gibbs.split_merge(tau, rng)?;
             }
             assignment = gibbs.assignment();
-            if outer == settings.n_outer && settings.averaging.keeps(sweep, sweeps_per_outer) {
-                kept.push(&assignment);
+            if outer == settings.n_outer {
+                kept.offer(sweep, &assignment);
             }
             let entry = GibbsTraceEntry {
                 sweep: trace.len() + 1,

@@ -166,6 +166,41 @@ fn last_draw_partition_reproduces_the_paper_algorithm_bit_for_bit() {
 }
 
 #[test]
+fn co_clustering_is_omitted_above_1000_tasks() {
+    // 1 001 tasks of two classes, three exact samples each (deterministic, no noise).
+    let tasks: Vec<serde_json::Value> = (0..1001)
+        .map(|t| {
+            let (a, b) = if t % 2 == 0 { (1.0, -1.0) } else { (4.0, 1.0) };
+            let xs = [-0.5, 0.1 * (t % 7) as f64, 0.8];
+            serde_json::json!({
+                "features": xs.iter().map(|&x| [1.0, x]).collect::<Vec<_>>(),
+                "targets": xs.iter().map(|&x| a + b * x).collect::<Vec<_>>(),
+            })
+        })
+        .collect();
+    let data = serde_json::json!({"noise": "white", "tasks": tasks}).to_string();
+    let args = [
+        "fit",
+        "--data",
+        "-",
+        "--gibbs-per-task",
+        "1",
+        "--outer",
+        "1",
+    ];
+    let out = run(&args, &data);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert!(v.get("co_clustering").is_none());
+    assert_eq!(v["partition"]["labels"].as_array().unwrap().len(), 1001);
+    assert!(v["partition"]["thin_used"].as_u64().unwrap() >= 1);
+}
+
+#[test]
 fn bad_kept_draw_flags_are_rejected_naming_the_flag() {
     assert_bad(
         &["fit", "--data", "-", "--burn-in", "1"],

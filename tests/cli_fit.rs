@@ -166,9 +166,45 @@ fn last_draw_partition_reproduces_the_paper_algorithm_bit_for_bit() {
     assert_eq!(b["gibbs_trace"], v["gibbs_trace"]);
     assert_eq!(b["partition"]["rule"], "binder");
     assert_eq!(b["partition"]["kept_draws"], 15);
+    assert_eq!(b["partition"]["thin_used"], 1);
     let p = b["co_clustering"].as_array().unwrap();
     assert_eq!(p.len(), 6);
     assert_eq!(p[2][2], 1.0);
+}
+
+#[test]
+fn co_clustering_is_omitted_above_1000_tasks() {
+    // 1 001 tasks of two classes, three exact samples each (deterministic, no noise).
+    let tasks: Vec<serde_json::Value> = (0..1001)
+        .map(|t| {
+            let (a, b) = if t % 2 == 0 { (1.0, -1.0) } else { (4.0, 1.0) };
+            let xs = [-0.5, 0.1 * (t % 7) as f64, 0.8];
+            serde_json::json!({
+                "features": xs.iter().map(|&x| [1.0, x]).collect::<Vec<_>>(),
+                "targets": xs.iter().map(|&x| a + b * x).collect::<Vec<_>>(),
+            })
+        })
+        .collect();
+    let data = serde_json::json!({"noise": "white", "tasks": tasks}).to_string();
+    let args = [
+        "fit",
+        "--data",
+        "-",
+        "--gibbs-per-task",
+        "1",
+        "--outer",
+        "1",
+    ];
+    let out = run(&args, &data);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert!(v.get("co_clustering").is_none());
+    assert_eq!(v["partition"]["labels"].as_array().unwrap().len(), 1001);
+    assert!(v["partition"]["thin_used"].as_u64().unwrap() >= 1);
 }
 
 #[test]

@@ -13,7 +13,7 @@
 //! itself rather than relying on serde's messages, so that every error names the offending
 //! field by its path, e.g. `classes[2].mean: expected 6 numbers, got 5`.
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use serde_json::{Map, Value};
 
 use crate::benchmark::features::POLYNOMIAL_DIM;
@@ -23,7 +23,7 @@ use crate::error::{Error, Result};
 pub const DEFAULT_CLASSES_JSON: &str = include_str!("../../assets/regression-classes.json");
 
 /// One class: `w ~ N(mean, diag(var))`, `y = φ(x)ᵀw + N(0, noise_var)`.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct TaskClass {
     /// A short name, e.g. `c1`.
     pub name: String,
@@ -35,8 +35,10 @@ pub struct TaskClass {
     pub noise_var: f64,
 }
 
-/// A validated, non-empty set of task classes with unique names.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+/// A validated, non-empty set of task classes with unique names (none named `all`, which
+/// the reports use for "tasks from every class"). Deserialising (a report's record of the
+/// classes) reads the validated form back without checking it again.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct RegressionClasses {
     /// Free text describing where the classes come from.
     pub description: String,
@@ -102,6 +104,12 @@ fn parse_class(value: &Value, path: &str) -> Result<TaskClass> {
     check_keys(object, path, &["name", "mean", "var", "noise_var"])?;
     let name = match object.get("name") {
         None => return Err(Error::invalid(format!("{path}.name"), "missing")),
+        Some(Value::String(s)) if s == "all" => {
+            return Err(Error::invalid(
+                format!("{path}.name"),
+                "\"all\" is reserved for tasks from every class",
+            ));
+        }
         Some(Value::String(s)) if !s.trim().is_empty() => s.clone(),
         Some(Value::String(_)) => {
             return Err(Error::invalid(format!("{path}.name"), "must not be empty"));
@@ -267,6 +275,8 @@ mod tests {
         );
         let duplicate = GOOD.replace("\"b\"", "\"a\"");
         assert!(error_of(&duplicate).starts_with("classes[1].name:"));
+        let all = GOOD.replace("\"b\"", "\"all\"");
+        assert!(error_of(&all).contains("reserved"), "{}", error_of(&all));
         assert_eq!(
             error_of(r#"{"classes": []}"#),
             "classes: must hold at least one class"

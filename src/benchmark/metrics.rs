@@ -117,11 +117,20 @@ pub fn adjusted_rand_index(a: &[usize], b: &[usize]) -> Result<f64> {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct MeanSe {
     /// The sample mean.
+    #[serde(deserialize_with = "nan_if_null")]
     pub mean: f64,
     /// The standard error of the mean.
+    #[serde(deserialize_with = "nan_if_null")]
     pub se: f64,
     /// The number of values.
     pub n: usize,
+}
+
+/// Reads a number written by serde_json, which writes NaN as `null`.
+fn nan_if_null<'de, D: serde::Deserializer<'de>>(
+    deserializer: D,
+) -> std::result::Result<f64, D::Error> {
+    Ok(Option::<f64>::deserialize(deserializer)?.unwrap_or(f64::NAN))
 }
 
 impl MeanSe {

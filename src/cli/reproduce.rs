@@ -2,8 +2,8 @@
 //! to the library's raw configurations ([`RegressionConfig`], [`PendulumConfig`]); field
 //! names in the library's errors are mapped back to flag names (`grid_n` → `--grid-n`). The
 //! tables go to stdout, the files to `--out`, a progress bar to stderr when it is a terminal.
-//! `merge` reads the `results.json` of pendulum shards (`--shard I/N`) and writes the report
-//! of the single run they add up to.
+//! `merge` reads the `results.json` of the shards (`--shard I/N`) of either runner and writes
+//! the report of the single run they add up to.
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -15,7 +15,7 @@ use bmtl::error::InvalidSetting;
 use bmtl::experiment::paper;
 use bmtl::experiment::reproduce::pendulum::{self, Figure, PendulumConfig};
 use bmtl::experiment::reproduce::regression::{self, Experiment, RegressionConfig};
-use bmtl::experiment::reproduce::{ProgressBar, Report, Shard};
+use bmtl::experiment::reproduce::{self, AnyReport, ProgressBar, Report, Shard};
 use bmtl::inference::TransferMode;
 use clap::{Args, Subcommand, ValueEnum};
 
@@ -26,7 +26,8 @@ pub enum Reproduce {
     Regression(RegressionArgs),
     /// Inverted pendulum, paper Fig. 5b/5c (docs/model.md §8).
     Pendulum(PendulumArgs),
-    /// Merge the results.json of `reproduce pendulum --shard I/N` runs into one report.
+    /// Merge the results.json of `reproduce regression|pendulum --shard I/N` runs into one
+    /// report.
     Merge(MergeArgs),
 }
 
@@ -104,6 +105,10 @@ pub struct RegressionArgs {
     /// E3's MCMTL transfer: the mixture over the kept draws, or the paper's last draw.
     #[arg(long, value_enum, default_value_t = TransferArg::Averaged)]
     pub transfer: TransferArg,
+    /// Run only shard I of N (1 ≤ I ≤ N ≤ runs): a contiguous block of the runs, for
+    /// `reproduce merge`.
+    #[arg(long, value_name = "I/N", value_parser = parse_shard)]
+    pub shard: Option<Shard>,
     #[command(flatten)]
     pub averaging: AveragingArgs,
     #[command(flatten)]
@@ -190,6 +195,7 @@ const REGRESSION_FLAGS: &[(&str, &str)] = &[
     ("classes", "--classes"),
     ("transfer_tasks", "--transfer-tasks"),
     ("gibbs_per_task", "--gibbs-per-task"),
+    ("shard", "--shard"),
     ("model.split_merge", "--split-merge"),
     ("averaging.burn_in", "--burn-in"),
     ("averaging.thin", "--thin"),
@@ -237,6 +243,7 @@ impl RegressionArgs {
                 TransferArg::Averaged => TransferMode::Averaged,
                 TransferArg::LastDraw => TransferMode::LastDraw,
             },
+            shard: self.shard,
         }
     }
 }
@@ -293,26 +300,11 @@ pub fn run(command: &Reproduce) -> Result<(), Error> {
             let parts = args
                 .dirs
                 .iter()
-                .map(|dir| read_shard(dir))
+                .map(|dir| AnyReport::read(&dir.join("results.json")))
                 .collect::<Result<Vec<_>, Error>>()?;
-            publish(&pendulum::merge(parts)?, args.out.as_deref())
+            publish(&reproduce::merge(parts)?, args.out.as_deref())
         }
     }
-}
-
-/// Reads `dir/results.json` of a pendulum shard; a missing or malformed file is bad input
-/// naming the path.
-fn read_shard(dir: &Path) -> Result<pendulum::PendulumReport, Error> {
-    let path = dir.join("results.json");
-    let field = path.display().to_string();
-    let text = std::fs::read_to_string(&path)
-        .map_err(|e| Error::invalid(field.clone(), format!("cannot read: {e}")))?;
-    serde_json::from_str(&text).map_err(|e| {
-        Error::invalid(
-            field,
-            format!("not the results.json of a pendulum shard: {e}"),
-        )
-    })
 }
 
 /// Prints the Markdown tables on stdout, then writes the files into `out`.
@@ -386,6 +378,7 @@ mod tests {
             ("regression --transfer-tasks 0", "--transfer-tasks:"),
             ("regression --gibbs-per-task 0", "--gibbs-per-task:"),
             ("regression --classes /nonexistent/c.json", "--classes:"),
+            ("regression --runs 2 --shard 3/3", "--shard:"),
             ("pendulum --runs 0", "--runs:"),
             ("pendulum --samples 100", "--samples:"),
             ("pendulum --task-counts 0", "--task-counts:"),
@@ -436,6 +429,10 @@ mod tests {
         let config = args.config();
         assert_eq!(config.experiments, [Experiment::E2]);
         assert_eq!((config.quick, config.runs), (true, Some(3)));
+        let Reproduce::Regression(args) = parse("regression --shard 1/2") else {
+            panic!("not regression")
+        };
+        assert_eq!(args.config().shard, Some(Shard { index: 1, count: 2 }));
         let Reproduce::Pendulum(args) = parse("pendulum --figure 5c --tasks 4") else {
             panic!("not pendulum")
         };

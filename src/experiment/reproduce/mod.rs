@@ -10,8 +10,9 @@
 //! The progress bar of both runners is [`ProgressBar`].
 //!
 //! Runs are independent and seeded by their index, so a [`Shard`] (`--shard I/N`) computes
-//! exactly its block of runs and [`pendulum::merge`] reassembles the blocks into the report
-//! of a single run (docs/model.md §9).
+//! exactly its block of runs, and [`merge`] ([`pendulum::merge`], [`regression::merge`])
+//! reassembles the blocks, read back from their `results.json` as [`AnyReport`]s, into the
+//! report of a single run (docs/model.md §9.5).
 
 pub mod pendulum;
 pub mod regression;
@@ -26,6 +27,8 @@ use crate::benchmark::MeanSe;
 use crate::error::{Error, Result};
 use crate::experiment::files;
 use crate::figures::Figure;
+use pendulum::PendulumReport;
+use regression::RegressionReport;
 
 /// What a reproduction produced: a serialisable record with a Markdown summary and CSV
 /// tables.
@@ -100,6 +103,186 @@ impl Shard {
     pub fn runs(self, total: usize) -> Range<usize> {
         (self.index - 1) * total / self.count..self.index * total / self.count
     }
+}
+
+/// The settings of a runner whose runs can be split into [`Shard`]s.
+pub(crate) trait ShardedSettings: Serialize + Clone {
+    /// The shard of the runs, `None` for every run.
+    fn shard(&self) -> Option<Shard>;
+
+    /// The worker threads (which do not affect the results).
+    fn threads(&self) -> usize;
+
+    /// A copy for every run (no shard) on `threads` threads.
+    fn whole(&self, threads: usize) -> Self;
+}
+
+/// Checks that `parts` are the shards `1..=N` of one configuration (`settings` of each part;
+/// the thread count may differ), each once, and sorts them by index. Returns the settings of
+/// the whole run, with the first shard's thread count. Errors name the field `shard`.
+pub(crate) fn sort_shards<T, S: ShardedSettings>(
+    parts: &mut [T],
+    settings: impl Fn(&T) -> &S,
+) -> Result<S> {
+    let shard_of = |p: &T| settings(p).shard();
+    let config_of = |p: &T| serde_json::to_value(settings(p).whole(0));
+    let not_a_shard = || Error::invalid("shard", "a report of every run is not a shard");
+    let first = parts
+        .first()
+        .ok_or_else(|| Error::invalid("shard", "nothing to merge"))?;
+    let count = shard_of(first).ok_or_else(not_a_shard)?.count;
+    let config = |p: &T| config_of(p).map_err(|e| Error::Internal(e.to_string()));
+    let reference = config(first)?;
+    for p in parts.iter() {
+        if config(p)? != reference {
+            return Err(Error::invalid(
+                "shard",
+                "the shards were run with different configurations",
+            ));
+        }
+    }
+    parts.sort_by_key(|p| shard_of(p).map_or(0, |s| s.index));
+    let indices = parts
+        .iter()
+        .map(|p| {
+            shard_of(p)
+                .map(|s| (s.index, s.count))
+                .ok_or_else(not_a_shard)
+        })
+        .collect::<Result<Vec<_>>>()?;
+    if indices != (1..=count).map(|i| (i, count)).collect::<Vec<_>>() {
+        let found: Vec<String> = indices.iter().map(|(i, n)| format!("{i}/{n}")).collect();
+        return Err(Error::invalid(
+            "shard",
+            format!(
+                "need each of shards 1/{count} … {count}/{count} once, got {}",
+                found.join(", ")
+            ),
+        ));
+    }
+    let first = settings(&parts[0]);
+    Ok(first.whole(first.threads()))
+}
+
+/// The report of either runner, as read back from its `results.json` (by `reproduce
+/// merge`); it serialises and writes exactly as the report it holds.
+#[derive(Debug, Clone, Serialize)]
+#[serde(untagged)]
+pub enum AnyReport {
+    /// From `reproduce pendulum`.
+    Pendulum(Box<PendulumReport>),
+    /// From `reproduce regression`.
+    Regression(Box<RegressionReport>),
+}
+
+impl AnyReport {
+    /// Parses the text of a `results.json`: a regression report holds `rows`, a pendulum
+    /// report `runs`. Errors name `origin` (the file) and the line and column.
+    pub fn from_json(text: &str, origin: &str) -> Result<AnyReport> {
+        let value: serde_json::Value = serde_json::from_str(text)
+            .map_err(|e| Error::invalid(origin, format!("not valid JSON: {e}")))?;
+        let bad = |kind: &str, e: serde_json::Error| {
+            Error::invalid(origin, format!("not the results.json of a {kind} run: {e}"))
+        };
+        if value.get("rows").is_some() {
+            serde_json::from_str(text)
+                .map(|r| AnyReport::Regression(Box::new(r)))
+                .map_err(|e| bad("regression", e))
+        } else if value.get("runs").is_some() {
+            serde_json::from_str(text)
+                .map(|r| AnyReport::Pendulum(Box::new(r)))
+                .map_err(|e| bad("pendulum", e))
+        } else {
+            Err(Error::invalid(
+                origin,
+                "not the results.json of a reproduce run: it has neither \"rows\" (regression) nor \"runs\" (pendulum)",
+            ))
+        }
+    }
+
+    /// Reads `path` (at most [`files::max_input_bytes`]) with [`AnyReport::from_json`];
+    /// errors name the path.
+    pub fn read(path: &Path) -> Result<AnyReport> {
+        let origin = path.display().to_string();
+        let file = std::fs::File::open(path)
+            .map_err(|e| Error::invalid(origin.clone(), format!("cannot read: {e}")))?;
+        let text = files::read_json_text(file, &origin, files::max_input_bytes()?)?;
+        AnyReport::from_json(&text, &origin)
+    }
+
+    /// `pendulum` or `regression`.
+    pub fn kind(&self) -> &'static str {
+        match self {
+            AnyReport::Pendulum(_) => "pendulum",
+            AnyReport::Regression(_) => "regression",
+        }
+    }
+}
+
+impl Report for AnyReport {
+    fn markdown(&self) -> String {
+        match self {
+            AnyReport::Pendulum(r) => r.markdown(),
+            AnyReport::Regression(r) => r.markdown(),
+        }
+    }
+
+    fn csv_files(&self) -> Vec<(&'static str, String)> {
+        match self {
+            AnyReport::Pendulum(r) => r.csv_files(),
+            AnyReport::Regression(r) => r.csv_files(),
+        }
+    }
+
+    fn figures(&self) -> Vec<(&'static str, Figure)> {
+        match self {
+            AnyReport::Pendulum(r) => r.figures(),
+            AnyReport::Regression(r) => r.figures(),
+        }
+    }
+}
+
+/// Merges the shards of one reproduction, all of one kind, with [`pendulum::merge`] or
+/// [`regression::merge`]; a mix of kinds is an error naming `shard`.
+pub fn merge(parts: Vec<AnyReport>) -> Result<AnyReport> {
+    let kind = parts
+        .first()
+        .ok_or_else(|| Error::invalid("shard", "nothing to merge"))?
+        .kind();
+    match kind {
+        "pendulum" => {
+            let parts = all_of(parts, kind, |p| match p {
+                AnyReport::Pendulum(r) => Some(*r),
+                AnyReport::Regression(_) => None,
+            })?;
+            pendulum::merge(parts).map(|r| AnyReport::Pendulum(Box::new(r)))
+        }
+        _ => {
+            let parts = all_of(parts, kind, |p| match p {
+                AnyReport::Regression(r) => Some(*r),
+                AnyReport::Pendulum(_) => None,
+            })?;
+            regression::merge(parts).map(|r| AnyReport::Regression(Box::new(r)))
+        }
+    }
+}
+
+/// The reports `pick` accepts, or an error naming `shard` if it rejects one.
+fn all_of<T>(
+    parts: Vec<AnyReport>,
+    kind: &str,
+    pick: fn(AnyReport) -> Option<T>,
+) -> Result<Vec<T>> {
+    parts
+        .into_iter()
+        .map(pick)
+        .collect::<Option<Vec<_>>>()
+        .ok_or_else(|| {
+            Error::invalid(
+                "shard",
+                format!("cannot merge the shards of a {kind} run with those of another kind"),
+            )
+        })
 }
 
 /// [`files::write_atomic`] with a failure as [`Error::Io`] naming `path`.
@@ -239,6 +422,81 @@ mod tests {
         }
         assert!(Shard { index: 1, count: 5 }.validate(4).is_err());
         assert!(Shard { index: 4, count: 4 }.validate(4).is_ok());
+    }
+
+    /// Shard `index` of 2 of each kind, without any run computed.
+    fn empty_shards(index: usize) -> (AnyReport, AnyReport) {
+        let shard = Some(Shard { index, count: 2 });
+        let mut regression = regression::RegressionConfig {
+            runs: Some(2),
+            ..regression::RegressionConfig::default()
+        }
+        .validate()
+        .unwrap();
+        regression.shard = shard;
+        let mut pendulum = pendulum::PendulumConfig {
+            runs: Some(2),
+            ..pendulum::PendulumConfig::default()
+        }
+        .validate()
+        .unwrap();
+        pendulum.shard = shard;
+        (
+            AnyReport::Regression(Box::new(RegressionReport::new(&regression, &[], 1.0))),
+            AnyReport::Pendulum(Box::new(PendulumReport {
+                config: pendulum,
+                wall_seconds: 1.0,
+                runs: Vec::new(),
+            })),
+        )
+    }
+
+    #[test]
+    fn shards_of_two_kinds_are_not_merged() {
+        let (regression, pendulum) = empty_shards(1);
+        let (regression_2, pendulum_2) = empty_shards(2);
+        let err = merge(vec![regression.clone(), pendulum_2]).unwrap_err();
+        assert_eq!(
+            err.to_string(),
+            "shard: cannot merge the shards of a regression run with those of another kind"
+        );
+        let err = merge(vec![pendulum, regression_2.clone()]).unwrap_err();
+        assert!(err.to_string().contains("of a pendulum run"), "{err}");
+        let merged = merge(vec![regression_2, regression]).unwrap();
+        assert_eq!(merged.kind(), "regression");
+        assert!(matches!(&merged, AnyReport::Regression(r) if r.config.shard.is_none()));
+    }
+
+    #[test]
+    fn a_results_file_is_read_back_as_its_kind_or_rejected_naming_it() {
+        let dir = temp_dir();
+        for report in <[AnyReport; 2]>::from(empty_shards(1)) {
+            report.write(dir.path()).unwrap();
+            let back = AnyReport::read(&dir.path().join("results.json")).unwrap();
+            assert_eq!(back.kind(), report.kind());
+        }
+        let err = |text: &str| AnyReport::from_json(text, "a/results.json").unwrap_err();
+        let broken = err("{\n  \"rows\": [\n");
+        assert!(
+            broken
+                .to_string()
+                .starts_with("a/results.json: not valid JSON")
+        );
+        assert!(broken.to_string().contains("line 3"), "{broken}");
+        assert_eq!(broken.exit_code(), 2);
+        let wrong = err("{\"config\": {},\n \"rows\": []}");
+        assert!(
+            wrong.to_string().starts_with(
+                "a/results.json: not the results.json of a regression run: missing field"
+            ),
+            "{wrong}"
+        );
+        assert!(err("{}").to_string().contains("neither \"rows\""));
+        let missing = AnyReport::read(&dir.path().join("none.json")).unwrap_err();
+        assert!(
+            missing.to_string().contains("none.json: cannot read"),
+            "{missing}"
+        );
     }
 
     #[test]

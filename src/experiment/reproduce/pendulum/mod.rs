@@ -22,7 +22,7 @@ use crate::env::{PendulumClasses, default_classes};
 use crate::error::{Error, Result};
 use crate::experiment::paper;
 use crate::experiment::parallel::{ordered_map, resolve_threads};
-use crate::experiment::reproduce::{Shard, at_least_one, grid};
+use crate::experiment::reproduce::{Shard, ShardedSettings, at_least_one, grid, sort_shards};
 use crate::inference::AveragingSettings;
 use crate::model::ModelSettings;
 use crate::rl::EvaluationSettings;
@@ -144,6 +144,24 @@ pub struct PendulumSettings {
     pub averaging: AveragingSettings,
 }
 
+impl ShardedSettings for PendulumSettings {
+    fn shard(&self) -> Option<Shard> {
+        self.shard
+    }
+
+    fn threads(&self) -> usize {
+        self.threads
+    }
+
+    fn whole(&self, threads: usize) -> Self {
+        PendulumSettings {
+            shard: None,
+            threads,
+            ..self.clone()
+        }
+    }
+}
+
 impl PendulumConfig {
     /// Resolves the defaults, reads the classes and checks every field.
     pub fn validate(&self) -> Result<PendulumSettings> {
@@ -256,49 +274,7 @@ pub fn run(
 /// and as wall time the sum of the shards'. Field `shard` names what does not fit: a report
 /// without a shard, a missing or repeated shard, or configurations that differ.
 pub fn merge(mut parts: Vec<PendulumReport>) -> Result<PendulumReport> {
-    let shard_of = |p: &PendulumReport| {
-        p.config
-            .shard
-            .ok_or_else(|| Error::invalid("shard", "a report of every run is not a shard"))
-    };
-    let first = parts
-        .first()
-        .ok_or_else(|| Error::invalid("shard", "nothing to merge"))?;
-    let count = shard_of(first)?.count;
-    let comparable = |p: &PendulumReport| -> Result<serde_json::Value> {
-        let config = PendulumSettings {
-            shard: None,
-            threads: first.config.threads,
-            ..p.config.clone()
-        };
-        serde_json::to_value(config).map_err(|e| Error::Internal(e.to_string()))
-    };
-    let reference = comparable(first)?;
-    for p in &parts {
-        if comparable(p)? != reference {
-            return Err(Error::invalid(
-                "shard",
-                "the shards were run with different configurations",
-            ));
-        }
-    }
-    parts.sort_by_key(|p| p.config.shard.map_or(0, |s| s.index));
-    let indices = parts
-        .iter()
-        .map(|p| shard_of(p).map(|s| (s.index, s.count)))
-        .collect::<Result<Vec<_>>>()?;
-    if indices != (1..=count).map(|i| (i, count)).collect::<Vec<_>>() {
-        let found: Vec<String> = indices.iter().map(|(i, n)| format!("{i}/{n}")).collect();
-        return Err(Error::invalid(
-            "shard",
-            format!(
-                "need each of shards 1/{count} … {count}/{count} once, got {}",
-                found.join(", ")
-            ),
-        ));
-    }
-    let mut config = parts[0].config.clone();
-    config.shard = None;
+    let config = sort_shards(&mut parts, |p| &p.config)?;
     let wall_seconds = parts.iter().map(|p| p.wall_seconds).sum();
     let runs: Vec<RunResult> = parts.into_iter().flat_map(|p| p.runs).collect();
     if !runs.iter().map(|r| r.run).eq(0..config.runs) {

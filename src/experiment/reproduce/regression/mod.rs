@@ -12,7 +12,9 @@
 //!
 //! Reproducibility (docs/model.md §9): each job uses only random streams derived from
 //! `(seed, run, scope, purpose, index)`, and results are assembled by job index, so the
-//! output is identical for every thread count.
+//! output is identical for every thread count. So a [`Shard`] of the runs (`--shard I/N`)
+//! computes exactly the single run's values of its runs, and [`merge`] reassembles the
+//! shards' reports (read back from their `results.json`) into the single run's report.
 
 mod figures;
 mod jobs;
@@ -21,13 +23,14 @@ mod report;
 use std::path::PathBuf;
 use std::time::Instant;
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
+use crate::benchmark::MeanSe;
 use crate::benchmark::RegressionClasses;
 use crate::error::{Error, Result};
 use crate::experiment::paper;
 use crate::experiment::parallel::{ordered_map, resolve_threads};
-use crate::experiment::reproduce::{at_least_one, grid};
+use crate::experiment::reproduce::{Shard, ShardedSettings, at_least_one, grid, sort_shards};
 use crate::inference::{
     AveragingSettings, EmSettings, InitialAssignment, McmtlSettings, PointPartition, TransferMode,
 };
@@ -37,7 +40,7 @@ pub use jobs::{FourClassCell, Job, JobContext, JobOutput, OneClassCell, Transfer
 pub use report::{CellKey, ClassScope, Metric, RegressionReport, ResultRow};
 
 /// One of the three regression experiments.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Experiment {
     /// One class: SCMTL vs STL.
@@ -96,6 +99,8 @@ pub struct RegressionConfig {
     pub averaging: AveragingSettings,
     /// E3's MCMTL transfer.
     pub transfer: TransferMode,
+    /// Only this shard's block of runs (`None`: every run).
+    pub shard: Option<Shard>,
 }
 
 impl Default for RegressionConfig {
@@ -116,12 +121,13 @@ impl Default for RegressionConfig {
             model: ModelSettings::paper(),
             averaging: AveragingSettings::default(),
             transfer: TransferMode::default(),
+            shard: None,
         }
     }
 }
 
 /// MCMTL settings as recorded in outputs.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct McmtlConfig {
     /// τ.
     pub tau: f64,
@@ -132,7 +138,7 @@ pub struct McmtlConfig {
     /// The initial assignment.
     pub init: InitialAssignment,
     /// The model of every learner; omitted for the paper's model.
-    #[serde(skip_serializing_if = "ModelSettings::is_paper")]
+    #[serde(default, skip_serializing_if = "ModelSettings::is_paper")]
     pub model: ModelSettings,
     /// Burn-in fraction of the last outer iteration (docs/model.md §10.5).
     pub burn_in: f64,
@@ -145,7 +151,7 @@ pub struct McmtlConfig {
 }
 
 /// EM settings as recorded in outputs.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct EmConfig {
     /// ε_EM.
     pub tolerance: f64,
@@ -153,8 +159,10 @@ pub struct EmConfig {
     pub max_iterations: usize,
 }
 
-/// The validated configuration of a run; with the seed it determines every number.
-#[derive(Debug, Clone, Serialize)]
+/// The validated configuration of a run; with the seed it determines every number. It is
+/// what `results.json` records and reads back ([`RegressionSettings::mcmtl_settings`] and
+/// [`RegressionSettings::prior`] rebuild the learners' settings from it).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct RegressionSettings {
     /// E1, E2, E3 in order, each at most once.
     pub experiments: Vec<Experiment>,
@@ -188,12 +196,27 @@ pub struct RegressionSettings {
     pub mcmtl: McmtlConfig,
     /// EM settings.
     pub em: EmConfig,
-    /// ψ0, validated.
-    #[serde(skip)]
-    pub prior: Hyperprior,
-    /// MCMTL settings, validated (EM settings inside).
-    #[serde(skip)]
-    pub mcmtl_settings: McmtlSettings,
+    /// The shard of the runs this report holds; omitted when it holds every run.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub shard: Option<Shard>,
+}
+
+impl ShardedSettings for RegressionSettings {
+    fn shard(&self) -> Option<Shard> {
+        self.shard
+    }
+
+    fn threads(&self) -> usize {
+        self.threads
+    }
+
+    fn whole(&self, threads: usize) -> Self {
+        RegressionSettings {
+            shard: None,
+            threads,
+            ..self.clone()
+        }
+    }
 }
 
 impl RegressionConfig {
@@ -282,8 +305,7 @@ impl RegressionConfig {
                 tolerance: mcmtl.em.tolerance,
                 max_iterations: mcmtl.em.max_iterations,
             },
-            prior,
-            mcmtl_settings: mcmtl,
+            shard: self.shard.map(|s| s.validate(runs)).transpose()?,
         })
     }
 }
@@ -291,16 +313,42 @@ impl RegressionConfig {
 impl RegressionSettings {
     /// The EM settings of STL, SCMTL and the oracle.
     pub fn em(&self) -> EmSettings {
-        self.mcmtl_settings.em
+        EmSettings {
+            tolerance: self.em.tolerance,
+            max_iterations: self.em.max_iterations,
+        }
     }
 
-    /// What every job reads.
-    pub fn context(&self) -> JobContext<'_> {
+    /// The MCMTL settings recorded in [`RegressionSettings::mcmtl`] (EM settings inside).
+    pub fn mcmtl_settings(&self) -> McmtlSettings {
+        let m = &self.mcmtl;
+        McmtlSettings {
+            tau: m.tau,
+            n_outer: m.n_outer,
+            gibbs_per_task: m.gibbs_per_task,
+            init: m.init,
+            em: self.em(),
+            model: m.model,
+            averaging: AveragingSettings {
+                burn_in: m.burn_in,
+                thin: m.thin,
+                point: m.partition,
+            },
+        }
+    }
+
+    /// ψ0, validated from [`RegressionSettings::hyperprior`].
+    pub fn prior(&self) -> Result<Hyperprior> {
+        self.hyperprior.validate()
+    }
+
+    /// What every job reads, with `prior` = [`RegressionSettings::prior`].
+    pub fn context<'a>(&'a self, prior: &'a Hyperprior) -> JobContext<'a> {
         JobContext {
             classes: &self.classes,
-            prior: &self.prior,
+            prior,
             em: self.em(),
-            mcmtl: self.mcmtl_settings,
+            mcmtl: self.mcmtl_settings(),
             transfer: self.mcmtl.transfer,
             seed: self.seed,
             grid_m: &self.grid_m,
@@ -311,11 +359,20 @@ impl RegressionSettings {
         }
     }
 
-    /// Every job, in the canonical order used to assemble results (experiment, run, class, N).
+    /// The runs this configuration computes: the shard's block, or every run.
+    pub fn run_indices(&self) -> std::ops::Range<usize> {
+        match self.shard {
+            Some(shard) => shard.runs(self.runs),
+            None => 0..self.runs,
+        }
+    }
+
+    /// Every job of [`RegressionSettings::run_indices`], in the canonical order used to
+    /// assemble results (experiment, run, class, N).
     pub fn jobs(&self) -> Vec<Job> {
         let mut jobs = Vec::new();
         for experiment in &self.experiments {
-            for run in 0..self.runs {
+            for run in self.run_indices() {
                 match experiment {
                     Experiment::E1 => {
                         for class in 0..self.classes.len() {
@@ -344,7 +401,8 @@ pub fn run(
     progress: impl FnMut(usize, usize) + Send,
 ) -> Result<RegressionReport> {
     let start = Instant::now();
-    let ctx = settings.context();
+    let prior = settings.prior()?;
+    let ctx = settings.context(&prior);
     let outputs = ordered_map(
         &settings.jobs(),
         settings.threads,
@@ -359,9 +417,57 @@ pub fn run(
     ))
 }
 
+/// Reassembles the shards `1..=N` of one reproduction (any order) into the report of a
+/// single run: the same configuration (the first shard's thread count), each row's values of
+/// every shard in run order with the summary recomputed from them, and as wall time the sum
+/// of the shards'. Field `shard` names what does not fit: a report without a shard, a
+/// missing or repeated shard, configurations that differ, or a shard whose rows do not hold
+/// the values of its runs.
+pub fn merge(mut parts: Vec<RegressionReport>) -> Result<RegressionReport> {
+    let config = sort_shards(&mut parts, |p| &p.config)?;
+    let mut rows: Vec<ResultRow> = parts[0]
+        .rows
+        .iter()
+        .map(|r| ResultRow {
+            values: Vec::with_capacity(config.runs),
+            ..r.clone()
+        })
+        .collect();
+    for part in &parts {
+        let shard = part.config.shard.unwrap_or(Shard { index: 1, count: 1 });
+        let runs = shard.runs(config.runs).len();
+        let fits = part.rows.len() == rows.len()
+            && rows
+                .iter()
+                .zip(&part.rows)
+                .all(|(row, p)| row.key() == p.key() && p.values.len() == runs);
+        if !fits {
+            return Err(Error::invalid(
+                "shard",
+                format!(
+                    "shard {}/{} does not hold {runs} values in each cell of the other shards",
+                    shard.index, shard.count
+                ),
+            ));
+        }
+        for (row, p) in rows.iter_mut().zip(&part.rows) {
+            row.values.extend(&p.values);
+        }
+    }
+    for row in &mut rows {
+        row.summary = MeanSe::of(&row.values);
+    }
+    Ok(RegressionReport {
+        config,
+        wall_seconds: parts.iter().map(|p| p.wall_seconds).sum(),
+        rows,
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::experiment::reproduce::{AnyReport, Report};
     use crate::testing::temp_dir;
 
     #[test]
@@ -389,13 +495,19 @@ mod tests {
     #[test]
     fn bad_fields_are_rejected_with_the_field_name() {
         type Spoil = fn(&mut RegressionConfig);
-        let cases: [(&str, Spoil); 7] = [
+        let cases: [(&str, Spoil); 8] = [
             ("runs", |c| c.runs = Some(0)),
             ("grid_m", |c| c.grid_m = Some(vec![0, 20])),
             ("threads", |c| c.threads = Some(0)),
             ("transfer_tasks", |c| c.transfer_tasks = Some(0)),
             ("gibbs_per_task", |c| c.gibbs_per_task = Some(0)),
             ("experiments", |c| c.experiments.clear()),
+            ("shard", |c| {
+                c.shard = Some(Shard {
+                    index: 1,
+                    count: 101,
+                })
+            }),
             ("classes", |c| {
                 c.classes = Some("/nonexistent/classes.json".into())
             }),
@@ -431,6 +543,104 @@ mod tests {
         );
     }
 
+    /// Every experiment on a grid of one cell each, small enough for a debug build.
+    fn tiny(shard: Option<Shard>) -> RegressionSettings {
+        RegressionConfig {
+            runs: Some(4),
+            grid_n: Some(vec![20]),
+            grid_m: Some(vec![4]),
+            grid_m_transfer: Some(vec![4]),
+            transfer_tasks: Some(2),
+            gibbs_per_task: Some(2),
+            threads: Some(1),
+            seed: 3,
+            shard,
+            ..RegressionConfig::default()
+        }
+        .validate()
+        .unwrap()
+    }
+
+    /// Runs shard `index` of `count` and reads it back from its results.json.
+    fn shard_through_json(index: usize, count: usize) -> RegressionReport {
+        let part = run(&tiny(Some(Shard { index, count })), |_, _| {}).unwrap();
+        let dir = temp_dir();
+        part.write(dir.path()).unwrap();
+        match AnyReport::read(&dir.path().join("results.json")).unwrap() {
+            AnyReport::Regression(report) => *report,
+            other => panic!("read back as {}", other.kind()),
+        }
+    }
+
+    #[test]
+    fn three_shards_merged_are_the_single_run_byte_for_byte() {
+        let whole = run(&tiny(None), |_, _| {}).unwrap();
+        let mut parts: Vec<RegressionReport> =
+            [3, 1, 2].map(|index| shard_through_json(index, 3)).into();
+        assert_eq!(parts[1].rows[0].values.len(), 1, "shard 1/3 holds run 0");
+        for part in &parts {
+            // Runs are seeded by their index: a shard's values are the single run's.
+            let runs = part.config.run_indices();
+            assert_eq!(part.rows.len(), whole.rows.len());
+            for (row, all) in part.rows.iter().zip(&whole.rows) {
+                assert_eq!(row.values, all.values[runs.clone()], "{:?}", row.key());
+            }
+        }
+        let mut merged = merge(parts.clone()).unwrap();
+        merged.wall_seconds = whole.wall_seconds;
+        let (a, b) = (temp_dir(), temp_dir());
+        whole.write(a.path()).unwrap();
+        merged.write(b.path()).unwrap();
+        let names = |dir: &std::path::Path| {
+            let mut names: Vec<_> = std::fs::read_dir(dir)
+                .unwrap()
+                .map(|e| e.unwrap().file_name())
+                .collect();
+            names.sort();
+            names
+        };
+        let files = names(a.path());
+        assert_eq!(files, names(b.path()));
+        // results.json, .csv and .md, and five figures as SVG and PNG.
+        assert_eq!(files.len(), 3 + 2 * 5, "{files:?}");
+        for name in files {
+            let left = std::fs::read(a.path().join(&name)).unwrap();
+            let right = std::fs::read(b.path().join(&name)).unwrap();
+            assert!(left == right, "{name:?} differs");
+        }
+        parts[0].rows[0].values.pop();
+        let err = merge(parts.clone()).unwrap_err().to_string();
+        assert!(
+            err.starts_with("shard: shard 3/3 does not hold 2 values"),
+            "{err}"
+        );
+    }
+
+    #[test]
+    fn shards_that_do_not_add_up_are_not_merged() {
+        let report = |shard| RegressionReport::new(&tiny(shard), &[], 1.0);
+        let shard = |index| report(Some(Shard { index, count: 3 }));
+        let err = |parts| merge(parts).unwrap_err().to_string();
+        let missing = err(vec![shard(1), shard(3)]);
+        assert!(
+            missing.starts_with("shard: need each of shards"),
+            "{missing}"
+        );
+        let repeated = err(vec![shard(1), shard(2), shard(2), shard(3)]);
+        assert!(repeated.ends_with("got 1/3, 2/3, 2/3, 3/3"), "{repeated}");
+        let mut other = shard(2);
+        other.config.seed += 1;
+        assert!(err(vec![shard(1), other, shard(3)]).contains("different configurations"));
+        assert!(err(vec![report(None)]).contains("not a shard"));
+        assert!(err(vec![]).contains("nothing to merge"));
+        let mut threads = shard(2);
+        threads.config.threads += 1;
+        assert!(
+            merge(vec![shard(1), threads, shard(3)]).is_ok(),
+            "threads may differ"
+        );
+    }
+
     #[test]
     fn jobs_cover_every_experiment_run_and_n() {
         let settings = RegressionConfig {
@@ -444,5 +654,15 @@ mod tests {
         .unwrap();
         // E1: 4 classes × 3 runs × 2 N; E2: 3 runs × 2 N; E3: 3 runs.
         assert_eq!(settings.jobs().len(), 24 + 6 + 3);
+        let last = RegressionSettings {
+            shard: Some(Shard { index: 2, count: 2 }),
+            ..settings
+        };
+        // Shard 2/2 of 3 runs: runs 1 and 2 only.
+        assert_eq!(last.jobs().len(), 16 + 4 + 2);
+        assert!(last.jobs().iter().all(|job| match *job {
+            Job::OneClass { run, .. } | Job::FourClasses { run, .. } | Job::Transfer { run } =>
+                run >= 1,
+        }));
     }
 }

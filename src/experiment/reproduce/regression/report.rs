@@ -1,11 +1,12 @@
 //! Aggregation of the regression jobs into mean ± standard error per cell, and the outputs:
 //! Markdown tables (stdout, `results.md`), `results.json` (full configuration, seed, every
-//! run's value) and `results.csv` (one row per cell and metric).
+//! run's value; read back by `reproduce merge`) and `results.csv` (one row per cell and
+//! metric).
 
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 
-use serde::{Serialize, Serializer};
+use serde::{Deserialize, Deserializer, Serialize, Serializer};
 
 use crate::benchmark::MeanSe;
 use crate::experiment::reproduce::regression::{Experiment, JobOutput, RegressionSettings};
@@ -15,7 +16,7 @@ use crate::figures::Figure;
 /// What one result row measures.
 ///
 /// Declared in the alphabetical order of the names, which is the row order of the outputs.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Metric {
     /// Adjusted Rand index of MCMTL's assignment against the true classes (E2).
@@ -97,6 +98,8 @@ impl std::fmt::Display for Metric {
 }
 
 /// The tasks of a cell: all from one class (E1, by name) or drawn from all classes.
+///
+/// Serialised as the class name or `all` (a name no class may have).
 #[derive(Debug, Clone, PartialEq, Eq, PartialOrd, Ord, Hash)]
 pub enum ClassScope {
     /// E1: every task from the named class.
@@ -120,6 +123,17 @@ impl Serialize for ClassScope {
     }
 }
 
+impl<'de> Deserialize<'de> for ClassScope {
+    fn deserialize<D: Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
+        let name = String::deserialize(deserializer)?;
+        Ok(if name == "all" {
+            ClassScope::All
+        } else {
+            ClassScope::One(name)
+        })
+    }
+}
+
 /// Which cell and metric a row holds; rows are sorted by it.
 #[derive(Debug, Clone, PartialEq, Eq, PartialOrd, Ord, Hash)]
 pub struct CellKey {
@@ -136,7 +150,7 @@ pub struct CellKey {
 }
 
 /// One metric of one cell, over all runs.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ResultRow {
     /// The experiment.
     pub experiment: Experiment,
@@ -150,7 +164,8 @@ pub struct ResultRow {
     pub metric: Metric,
     /// Mean ± standard error over runs.
     pub summary: MeanSe,
-    /// The value of every run, in run order.
+    /// The value of every run, in run order (an undefined value is `null` in JSON).
+    #[serde(deserialize_with = "nan_if_null")]
     pub values: Vec<f64>,
 }
 
@@ -167,8 +182,8 @@ impl ResultRow {
     }
 }
 
-/// The results of `reproduce regression`.
-#[derive(Debug, Clone, Serialize)]
+/// The results of `reproduce regression`, as written to and read from `results.json`.
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct RegressionReport {
     /// The configuration, including the seed.
     pub config: RegressionSettings,
@@ -536,6 +551,12 @@ impl Report for RegressionReport {
     fn csv_files(&self) -> Vec<(&'static str, String)> {
         vec![("results.csv", self.csv())]
     }
+}
+
+/// Reads numbers written by serde_json, which writes NaN as `null`.
+fn nan_if_null<'de, D: Deserializer<'de>>(deserializer: D) -> Result<Vec<f64>, D::Error> {
+    let values = Vec::<Option<f64>>::deserialize(deserializer)?;
+    Ok(values.into_iter().map(|v| v.unwrap_or(f64::NAN)).collect())
 }
 
 /// `45.64 ± 5.60` (fractions in percent) or `3.95 ± 0.08`; a trailing `*` on differences

@@ -1,6 +1,7 @@
 //! End-to-end checks of the regression benchmark (docs/model.md §7) through the public API and the
 //! `bmtl-tui reproduce regression` binary: the paper's qualitative claims on small fixed-seed
-//! problems, reproducibility across thread counts and grids, and clear errors.
+//! problems, reproducibility across thread counts and grids, shards merged by `reproduce
+//! merge` into the whole run, and clear errors.
 
 use bmtl::experiment::reproduce::Report;
 use bmtl::experiment::reproduce::regression::{
@@ -173,4 +174,47 @@ fn last_draw_options_make_mcmtl_the_paper_algorithm() {
         compared += 1;
     }
     assert_eq!(compared, 4 + 2);
+}
+
+#[test]
+fn the_binary_merges_two_shards_into_the_whole_run() {
+    let temp = tempfile::tempdir().unwrap();
+    let bmtl = |args: &[&str]| {
+        let output = std::process::Command::new(env!("CARGO_BIN_EXE_bmtl-tui"))
+            .current_dir(temp.path())
+            .args(args)
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&output.stderr).into_owned();
+        (output.status.code(), stderr)
+    };
+    let run = |extra: &[&str]| {
+        let mut args = vec![
+            "reproduce",
+            "regression",
+            "--experiment",
+            "e1",
+            "--runs",
+            "3",
+        ];
+        args.extend(["--grid-n", "20", "--grid-m", "4", "--threads", "1"]);
+        args.extend(extra);
+        let (code, stderr) = bmtl(&args);
+        assert_eq!(code, Some(0), "{stderr}");
+    };
+    run(&["--out", "whole"]);
+    run(&["--shard", "2/2", "--out", "b"]);
+    run(&["--shard", "1/2", "--out", "a"]);
+    let (code, stderr) = bmtl(&["reproduce", "merge", "b", "a", "--out", "merged"]);
+    assert_eq!(code, Some(0), "{stderr}");
+    let read = |path: &str| std::fs::read(temp.path().join(path)).unwrap();
+    assert!(read("whole/results.csv") == read("merged/results.csv"));
+    let (code, stderr) = bmtl(&["reproduce", "merge", "a", "a"]);
+    assert_eq!(code, Some(2), "{stderr}");
+    assert!(stderr.contains("shard: need each of shards"), "{stderr}");
+    std::fs::write(temp.path().join("b/results.json"), "{\n  \"rows\": 3\n}\n").unwrap();
+    let (code, stderr) = bmtl(&["reproduce", "merge", "a", "b"]);
+    assert_eq!(code, Some(2), "{stderr}");
+    assert!(stderr.contains("b/results.json: not the results.json of a regression run"));
+    assert!(stderr.contains("line 2"), "{stderr}");
 }

@@ -4,8 +4,8 @@
 //! files go to `--out`, the tables are returned for the caller to print on stdout (the one
 //! writer that ends quietly on a closed pipe), a progress bar goes to stderr when it is a
 //! terminal.
-//! `merge` reads the `results.json` of pendulum shards (`--shard I/N`) and writes the report
-//! of the single run they add up to.
+//! `merge` reads the `results.json` of the shards (`--shard I/N`) of either runner and writes
+//! the report of the single run they add up to.
 
 use std::path::{Path, PathBuf};
 
@@ -17,7 +17,7 @@ use bmtl::error::InvalidSetting;
 use bmtl::experiment::paper;
 use bmtl::experiment::reproduce::pendulum::{self, Figure, PendulumConfig};
 use bmtl::experiment::reproduce::regression::{self, Experiment, RegressionConfig};
-use bmtl::experiment::reproduce::{ProgressBar, Report, Shard};
+use bmtl::experiment::reproduce::{self, AnyReport, ProgressBar, Report, Shard};
 use bmtl::inference::TransferMode;
 use clap::{Args, Subcommand, ValueEnum};
 
@@ -28,7 +28,8 @@ pub enum Reproduce {
     Regression(RegressionArgs),
     /// Inverted pendulum, paper Fig. 5b/5c (docs/model.md §8).
     Pendulum(PendulumArgs),
-    /// Merge the results.json of `reproduce pendulum --shard I/N` runs into one report.
+    /// Merge the results.json of `reproduce regression|pendulum --shard I/N` runs into one
+    /// report.
     Merge(MergeArgs),
 }
 
@@ -106,6 +107,10 @@ pub struct RegressionArgs {
     /// E3's MCMTL transfer: the mixture over the kept draws, or the paper's last draw.
     #[arg(long, value_enum, default_value_t = TransferArg::Averaged)]
     pub transfer: TransferArg,
+    /// Run only shard I of N (1 ≤ I ≤ N ≤ runs): a contiguous block of the runs, for
+    /// `reproduce merge`.
+    #[arg(long, value_name = "I/N", value_parser = parse_shard)]
+    pub shard: Option<Shard>,
     #[command(flatten)]
     pub averaging: AveragingArgs,
     #[command(flatten)]
@@ -192,6 +197,7 @@ const REGRESSION_FLAGS: &[(&str, &str)] = &[
     ("classes", "--classes"),
     ("transfer_tasks", "--transfer-tasks"),
     ("gibbs_per_task", "--gibbs-per-task"),
+    ("shard", "--shard"),
     ("model.split_merge", "--split-merge"),
     ("averaging.burn_in", "--burn-in"),
     ("averaging.thin", "--thin"),
@@ -239,6 +245,7 @@ impl RegressionArgs {
                 TransferArg::Averaged => TransferMode::Averaged,
                 TransferArg::LastDraw => TransferMode::LastDraw,
             },
+            shard: self.shard,
         }
     }
 }
@@ -295,26 +302,11 @@ pub fn run(command: &Reproduce) -> Result<String, Failure> {
             let parts = args
                 .dirs
                 .iter()
-                .map(|dir| read_shard(dir))
+                .map(|dir| AnyReport::read(&dir.join("results.json")))
                 .collect::<Result<Vec<_>, Error>>()?;
-            publish(&pendulum::merge(parts)?, args.out.as_deref())
+            publish(&reproduce::merge(parts)?, args.out.as_deref())
         }
     }
-}
-
-/// Reads `dir/results.json` of a pendulum shard; a missing or malformed file is bad input
-/// naming the path.
-fn read_shard(dir: &Path) -> Result<pendulum::PendulumReport, Error> {
-    let path = dir.join("results.json");
-    let field = path.display().to_string();
-    let text = std::fs::read_to_string(&path)
-        .map_err(|e| Error::invalid(field.clone(), format!("cannot read: {e}")))?;
-    serde_json::from_str(&text).map_err(|e| {
-        Error::invalid(
-            field,
-            format!("not the results.json of a pendulum shard: {e}"),
-        )
-    })
 }
 
 /// Writes the files into `out` and returns the Markdown tables (also with a failed write).
@@ -385,6 +377,7 @@ mod tests {
             ("regression --transfer-tasks 0", "--transfer-tasks:"),
             ("regression --gibbs-per-task 0", "--gibbs-per-task:"),
             ("regression --classes /nonexistent/c.json", "--classes:"),
+            ("regression --runs 2 --shard 3/3", "--shard:"),
             ("pendulum --runs 0", "--runs:"),
             ("pendulum --samples 100", "--samples:"),
             ("pendulum --task-counts 0", "--task-counts:"),
@@ -435,6 +428,10 @@ mod tests {
         let config = args.config();
         assert_eq!(config.experiments, [Experiment::E2]);
         assert_eq!((config.quick, config.runs), (true, Some(3)));
+        let Reproduce::Regression(args) = parse("regression --shard 1/2") else {
+            panic!("not regression")
+        };
+        assert_eq!(args.config().shard, Some(Shard { index: 1, count: 2 }));
         let Reproduce::Pendulum(args) = parse("pendulum --figure 5c --tasks 4") else {
             panic!("not pendulum")
         };

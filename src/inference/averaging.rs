@@ -80,7 +80,6 @@ impl AveragingSettings {
             burn_in: self.burn_in_sweeps(sweeps),
             sweeps,
             thin: self.thin,
-            budget: KEPT_LABEL_BUDGET,
         }
         .keeps(s)
     }
@@ -108,7 +107,6 @@ struct Schedule {
     burn_in: usize,
     sweeps: usize,
     thin: usize,
-    budget: usize,
 }
 
 impl Schedule {
@@ -141,6 +139,8 @@ pub struct KeptDraws {
     /// `(sweep, partition)` of every kept draw, in order.
     draws: Vec<(usize, usize)>,
     schedule: Schedule,
+    /// The most labels stored, [`KEPT_LABEL_BUDGET`] unless set otherwise.
+    label_budget: usize,
 }
 
 impl Default for KeptDraws {
@@ -156,7 +156,6 @@ impl KeptDraws {
             burn_in: 0,
             sweeps: 0,
             thin: 1,
-            budget: KEPT_LABEL_BUDGET,
         })
     }
 
@@ -166,13 +165,12 @@ impl KeptDraws {
             burn_in: settings.burn_in_sweeps(sweeps),
             sweeps,
             thin: settings.thin,
-            budget: KEPT_LABEL_BUDGET,
         })
     }
 
     /// The same with another label budget (≥ M keeps at least one draw in any case).
     pub fn with_label_budget(mut self, labels: usize) -> Self {
-        self.schedule.budget = labels;
+        self.label_budget = labels;
         self
     }
 
@@ -184,6 +182,7 @@ impl KeptDraws {
             index: HashMap::new(),
             draws: Vec::new(),
             schedule,
+            label_budget: KEPT_LABEL_BUDGET,
         }
     }
 
@@ -208,7 +207,7 @@ impl KeptDraws {
         let found = self.find(hash, &labels);
         if found.is_none() {
             while !self.partitions.is_empty()
-                && (self.partitions.len() + 1).saturating_mul(labels.len()) > self.schedule.budget
+                && (self.partitions.len() + 1).saturating_mul(labels.len()) > self.label_budget
                 && self.schedule.keeps(sweep)
             {
                 self.double_thin();

@@ -313,33 +313,38 @@ impl<'t> PolicyIteration<'t> {
         evaluation: &EvaluationSettings,
         known: &[(Policy, f64)],
     ) -> Vec<f64> {
-        let reused = |m: usize, greedy: &GreedyPolicy| match known.get(m) {
+        // Per task: its known score, or the job that computes it (`None` for a random policy).
+        let known_score = |m: usize, greedy: &GreedyPolicy| match known.get(m) {
             Some((Policy::Greedy(seen), value)) if seen.bits_eq(greedy) => Some(*value),
             _ => None,
         };
+        let scores: Vec<Option<f64>> = self
+            .policies
+            .iter()
+            .enumerate()
+            .map(|(m, policy)| match policy {
+                Policy::Greedy(greedy) => known_score(m, greedy),
+                Policy::Random => Some(0.0),
+            })
+            .collect();
         let jobs = self
             .tasks
             .iter()
             .zip(&self.policies)
+            .zip(&scores)
             .enumerate()
-            .filter_map(|(m, (task, policy))| match policy {
-                Policy::Greedy(greedy) if reused(m, greedy).is_none() => Some(EvaluationJob {
+            .filter_map(|(m, ((task, policy), score))| match (policy, score) {
+                (Policy::Greedy(greedy), None) => Some(EvaluationJob {
                     params: &task.params,
                     policy: greedy,
                     rng: stream_rng(self.seed, m as u64, Purpose::Evaluation),
                 }),
                 _ => None,
             });
-        let mut scores = balanced_steps_batch(jobs, evaluation).into_iter();
-        self.policies
-            .iter()
-            .enumerate()
-            .map(|(m, policy)| match policy {
-                Policy::Greedy(greedy) => {
-                    reused(m, greedy).unwrap_or_else(|| scores.next().unwrap_or(0.0))
-                }
-                Policy::Random => 0.0,
-            })
+        let mut evaluated = balanced_steps_batch(jobs, evaluation).into_iter();
+        scores
+            .into_iter()
+            .map(|score| score.or_else(|| evaluated.next()).unwrap_or(0.0))
             .collect()
     }
 }

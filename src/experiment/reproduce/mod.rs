@@ -245,20 +245,17 @@ impl Report for AnyReport {
 /// Merges the shards of one reproduction, all of one kind, with [`pendulum::merge`] or
 /// [`regression::merge`]; a mix of kinds is an error naming `shard`.
 pub fn merge(parts: Vec<AnyReport>) -> Result<AnyReport> {
-    let kind = parts
-        .first()
-        .ok_or_else(|| Error::invalid("shard", "nothing to merge"))?
-        .kind();
-    match kind {
-        "pendulum" => {
-            let parts = all_of(parts, kind, |p| match p {
+    match parts.first() {
+        None => Err(Error::invalid("shard", "nothing to merge")),
+        Some(AnyReport::Pendulum(_)) => {
+            let parts = all_of(parts, "pendulum", |p| match p {
                 AnyReport::Pendulum(r) => Some(*r),
                 AnyReport::Regression(_) => None,
             })?;
             pendulum::merge(parts).map(|r| AnyReport::Pendulum(Box::new(r)))
         }
-        _ => {
-            let parts = all_of(parts, kind, |p| match p {
+        Some(AnyReport::Regression(_)) => {
+            let parts = all_of(parts, "regression", |p| match p {
                 AnyReport::Regression(r) => Some(*r),
                 AnyReport::Pendulum(_) => None,
             })?;

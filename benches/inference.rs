@@ -1,12 +1,13 @@
-//! Criterion benchmarks of the inference hot loops (issue 2): one Gibbs sweep at d = 30,
-//! M = 100, K ≈ 4; one EM iteration at d = 30, M = 100; the sweep at d ∈ {10, 30, 60}.
+//! Criterion benchmarks of the inference hot loops: one Gibbs sweep at d = 30, M = 100,
+//! K ≈ 4, for the paper's full family and for the tied family of `--model extended`; the
+//! full family's sweep at d ∈ {10, 30, 60}; one EM iteration at d = 30, M = 100.
 //!
 //! Two sweeps are measured: "cold", from a state whose weight caches are empty, so every
 //! (task, class) predictive is computed — the O(M·K·d²) cost, as after each EM step — and
 //! "settled", the steady state of a long chain whose classes no longer change.
 
-use bmtl::inference::{GibbsState, e_step, m_step, objective};
-use bmtl::model::{Hyperprior, TaskStats};
+use bmtl::inference::{Gibbs, e_step, m_step, objective};
+use bmtl::model::{ComponentFamily, FullFamily, Hyperprior, KnownCovFamily, TaskObs, TaskStats};
 use criterion::{BatchSize, BenchmarkId, Criterion, criterion_group, criterion_main};
 use nalgebra::{DMatrix, DVector};
 use rand::{Rng, SeedableRng};
@@ -17,59 +18,68 @@ const TASKS: usize = 100;
 const CLASSES: usize = 4;
 
 /// ŵ of `TASKS` tasks in `CLASSES` well-separated clusters, with n and q, so K stays ≈ 4.
-fn observations(d: usize, rng: &mut ChaCha8Rng) -> (Vec<DVector<f64>>, Vec<f64>, Vec<f64>) {
+fn observations(d: usize, rng: &mut ChaCha8Rng) -> Vec<TaskObs> {
     let centres: Vec<DVector<f64>> = (0..CLASSES)
         .map(|_| DVector::from_fn(d, |_, _| 10.0 * rng.sample::<f64, _>(StandardNormal)))
         .collect();
-    let w = (0..TASKS)
-        .map(|m| {
-            &centres[m % CLASSES]
-                + DVector::from_fn(d, |_, _| 0.1 * rng.sample::<f64, _>(StandardNormal))
+    (0..TASKS)
+        .map(|m| TaskObs {
+            w: &centres[m % CLASSES]
+                + DVector::from_fn(d, |_, _| 0.1 * rng.sample::<f64, _>(StandardNormal)),
+            n: 50.0,
+            q: rng.random_range(40.0..60.0),
         })
-        .collect();
-    (
-        w,
-        vec![50.0; TASKS],
-        (0..TASKS).map(|_| rng.random_range(40.0..60.0)).collect(),
-    )
+        .collect()
 }
 
 fn prior(d: usize) -> Hyperprior {
     Hyperprior::isotropic(d, 0.01, d as f64, 1.0, 2.0, 1.0).expect("valid prior")
 }
 
-fn sweep(c: &mut Criterion) {
-    for (name, settled) in [
-        ("gibbs_sweep_cold_M100_K4", false),
-        ("gibbs_sweep_settled_M100_K4", true),
-    ] {
-        let mut group = c.benchmark_group(name);
-        for d in [10, 30, 60] {
-            let mut rng = ChaCha8Rng::seed_from_u64(d as u64);
-            let p = prior(d);
-            let (w, n, q) = observations(d, &mut rng);
-            let truth: Vec<usize> = (0..TASKS).map(|m| m % CLASSES).collect();
-            let fresh = GibbsState::new(&p, w, n, q, &truth).expect("state");
-            let mut state = fresh.clone();
-            group.bench_with_input(BenchmarkId::from_parameter(d), &d, |b, _| {
-                if settled {
-                    b.iter(|| state.sweep(2.0, &mut rng).expect("sweep"));
-                } else {
-                    b.iter_batched_ref(
-                        || fresh.clone(),
-                        |s| s.sweep(2.0, &mut rng).expect("sweep"),
-                        BatchSize::SmallInput,
-                    );
-                }
-            });
-            assert!(
-                (3..=5).contains(&state.num_classes()),
-                "K drifted to {}",
-                state.num_classes()
-            );
-        }
-        group.finish();
+/// Benchmarks one Gibbs sweep of `family` at dimension `d`: each iteration from a fresh state
+/// (cold) or on one long chain (settled); checks that K stayed near the true 4.
+fn bench_family<F: ComponentFamily>(
+    c: &mut Criterion,
+    name: &str,
+    d: usize,
+    family: &F,
+    task_noise: bool,
+) {
+    let mut rng = ChaCha8Rng::seed_from_u64(d as u64);
+    let mut obs = observations(d, &mut rng);
+    if task_noise {
+        obs.iter_mut().for_each(|o| (o.n, o.q) = (0.0, 0.0));
     }
+    let truth: Vec<usize> = (0..TASKS).map(|m| m % CLASSES).collect();
+    let fresh = Gibbs::new(family, &obs, &truth).expect("state");
+    for (kind, settled) in [("cold", false), ("settled", true)] {
+        let mut state = fresh.clone();
+        let id = format!("gibbs_sweep_{kind}_M100_K4/{name}");
+        c.bench_with_input(BenchmarkId::new(id, d), &d, |b, _| {
+            if settled {
+                b.iter(|| state.sweep(2.0, &mut rng).expect("sweep"));
+            } else {
+                b.iter_batched_ref(
+                    || fresh.clone(),
+                    |s| s.sweep(2.0, &mut rng).expect("sweep"),
+                    BatchSize::SmallInput,
+                );
+            }
+        });
+        let k = state.num_classes();
+        assert!((3..=5).contains(&k), "K drifted to {k}");
+    }
+}
+
+fn sweep(c: &mut Criterion) {
+    for d in [10, 30, 60] {
+        let p = prior(d);
+        bench_family(c, "full", d, &FullFamily::new(&p), false);
+    }
+    // `--model extended`: a known (tied) covariance; the class sees n = q = 0 (task noise).
+    let d = 30;
+    let family = KnownCovFamily::new(&prior(d), &(DMatrix::identity(d, d) * 0.01)).expect("Σ");
+    bench_family(c, "tied", d, &family, true);
 }
 
 fn em_iteration(c: &mut Criterion) {

@@ -28,6 +28,7 @@ fn model(noise: NoiseScope, cov: ClassCov, scale: HyperpriorScale, sm: usize) ->
         tied: false,
         empirical_mean: false,
         paper_weights: false,
+        gibbs_sweeps: None,
     }
 }
 

@@ -34,6 +34,10 @@ pub struct ModelArgs {
     /// Returned weights from the paper's model; the options choose the partition (§10.8).
     #[arg(long, value_name = "BOOL")]
     paper_weights: Option<bool>,
+    /// MCMTL's Gibbs sweeps per outer iteration, whatever the number of tasks M
+    /// (1..=1000000; docs/model.md §10.10) [default: the paper's --gibbs-per-task × M].
+    #[arg(long, value_name = "S")]
+    gibbs_sweeps: Option<usize>,
 }
 
 #[derive(Debug, Clone, Copy, ValueEnum)]
@@ -99,6 +103,7 @@ impl ModelArgs {
         if let Some(on) = self.paper_weights {
             model.paper_weights = on;
         }
+        model.gibbs_sweeps = self.gibbs_sweeps.or(model.gibbs_sweeps);
         model
     }
 
@@ -112,6 +117,7 @@ impl ModelArgs {
             || self.tied.is_some()
             || self.empirical_mean.is_some()
             || self.paper_weights.is_some()
+            || self.gibbs_sweeps.is_some()
     }
 }
 
@@ -119,6 +125,7 @@ impl ModelArgs {
 pub fn flag_of(field: &str) -> Option<&'static str> {
     Some(match field {
         "model.split_merge" => "--split-merge",
+        "model.gibbs_sweeps" => "--gibbs-sweeps",
         "model" => "--model",
         _ => return None,
     })
@@ -164,5 +171,6 @@ mod tests {
         let untied = parse(&["--model", "extended", "--tied", "false"]);
         assert!(!untied.tied && untied.paper_weights);
         assert!(Cli::try_parse_from(["x", "--model", "magic"]).is_err());
+        assert_eq!(parse(&["--gibbs-sweeps", "3"]).gibbs_sweeps, Some(3));
     }
 }

@@ -146,6 +146,7 @@ mod tests {
             tied: false,
             empirical_mean: false,
             paper_weights: false,
+            gibbs_sweeps: None,
         }
     }
 
@@ -195,6 +196,7 @@ mod tests {
                 hyperprior_scale: scale,
                 empirical_mean: true,
                 paper_weights: false,
+                gibbs_sweeps: None,
                 tied: true,
                 ..settings(ClassCov::Diag)
             };

@@ -1,32 +1,27 @@
 //! Collapsed Gibbs sampling over task→class assignments under a Dirichlet process
-//! (Neal 2000, Algorithm 3; docs/model.md §5).
+//! (Neal 2000, Algorithm 3; docs/model.md §5), for any [`ComponentFamily`]: the one sampler
+//! of every model, with the split–merge moves of [`crate::inference::split_merge`].
 //!
-//! Each class keeps running sums and its conjugate posterior ψ_c with a Cholesky factor of
-//! Σ', so removing or inserting a task is a rank-one update, O(d²), and one predictive is a
-//! triangular solve, O(d²): a sweep costs O(M·K·d²).
+//! Each task's observations are prepared once by [`ComponentFamily::observe`] (the tied
+//! family whitens them). A step weighs every class by [`ComponentFamily::ln_weight_join`]
+//! and the task's own class by [`ComponentFamily::ln_weight_own`] — the task stays in
+//! place, so a step that keeps its class (the common case once classes settle) changes
+//! nothing; the full family evaluates that weight by the matrix-determinant lemma.
 //!
-//! A task is not taken out of its class to weigh its options: the predictive under its own
-//! class without it follows from the class's current factor by the matrix-determinant lemma,
-//! so a step that keeps the class (the common case once classes settle) changes nothing.
-//!
-//! Every class state carries a stamp, renewed whenever it changes, and every task caches its
-//! weights per class stamp and the distribution drawn from: once the classes settle, a step
-//! recomputes nothing and costs one uniform draw. The cache only skips recomputing values
-//! that would come out bit-identical, so results do not depend on it. It holds K + 1 entries
-//! per task only while K ≤ [`CACHED_CLASSES_MAX`]; above that (the singleton start of a large
-//! M) each step computes its weights into one shared buffer, so memory stays O(M + K·d²)
-//! there and O(M · min(K, [`CACHED_CLASSES_MAX`])) overall, never O(M²).
+//! Every class carries a stamp, renewed whenever it changes, and every task caches its
+//! weights per class stamp and the distribution drawn from: a task's weight under a class
+//! depends only on the class's state, which the stamp names, so once the classes settle a
+//! step recomputes nothing and costs one uniform draw. The cache only skips recomputing
+//! values that would come out bit-identical, so results do not depend on it. It holds
+//! K + 1 entries per task only while K ≤ [`CACHED_CLASSES_MAX`]; above that (the singleton
+//! start of a large M) each step computes its weights into one shared buffer, so memory
+//! stays O(M · min(K, [`CACHED_CLASSES_MAX`])), never O(M²).
 
-use nalgebra::DVector;
 use rand::Rng;
 
 use crate::error::{Error, Result};
 use crate::math::{Categorical, ln_gamma};
-use crate::model::{ClassSums, Hyperprior, PredictiveTerms};
-
-/// Rank-one up/downdates of a class posterior between rebuilds from its sums: bounds the
-/// round-off drift of repeated updates at an amortised O(d³/32) per move.
-const REFRESH_AFTER_UPDATES: usize = 32;
+use crate::model::{ComponentFamily, TaskObs};
 
 /// The most classes for which every task keeps its weights cached; with more, a step
 /// recomputes them (as it must anyway while the classes still move). 64 entries per task keep
@@ -36,136 +31,24 @@ const CACHED_CLASSES_MAX: usize = 64;
 /// A stamp no class state carries: marks a cache entry as never computed.
 const NO_STAMP: u64 = u64::MAX;
 
-/// One class in the sampler: its tasks' running sums, its conjugate posterior ψ_c, and the
-/// cached task-independent parts of the two predictives a step needs (see
-/// [`GibbsState::ln_weights`]), with one-entry caches keyed by the task's n.
+/// The sampler's state: the fixed observations of every task, the current assignment, one
+/// component per non-empty class with its stamp, and the tasks' weight caches.
 #[derive(Debug, Clone)]
-struct ClassState {
-    sums: ClassSums,
-    posterior: Hyperprior,
-    /// For a task outside the class: ψ_c's predictive terms and `ln M_c`.
-    terms: PredictiveTerms,
-    ln_count: f64,
-    /// `ln Γ(α + n/2)` for the last n seen.
-    memo_join: (f64, f64),
-    /// For a task inside the class: `ln(M_c − 1)` plus the ψ_c-only terms of
-    /// `ln p(ŵ, R | ψ_{c,−m})` (see [`GibbsState::ln_weights`]).
-    own_base: f64,
-    /// `ln Γ(α' − n/2)` for the last n seen.
-    memo_own: (f64, f64),
-    /// Unique per state of the class: renewed on every change.
-    stamp: u64,
-    /// Up/downdates since the posterior was last rebuilt from the sums.
-    updates: usize,
-    /// The class's terms of the log joint: `ln Γ(M_c)` and `ln p(data_c | ψ0)`.
-    ln_gamma_count: f64,
-    ln_evidence: f64,
-}
-
-impl ClassState {
-    fn new(sums: ClassSums, posterior: Hyperprior, stamp: u64, prior: &Hyperprior) -> Self {
-        let mut state = ClassState {
-            terms: PredictiveTerms::new(&posterior),
-            sums,
-            posterior,
-            ln_count: f64::NAN,
-            memo_join: (f64::NAN, f64::NAN),
-            own_base: f64::NAN,
-            memo_own: (f64::NAN, f64::NAN),
-            stamp,
-            updates: 0,
-            ln_gamma_count: f64::NAN,
-            ln_evidence: f64::NAN,
-        };
-        state.recache(stamp, prior);
-        state
-    }
-
-    /// Recomputes the cached terms after `posterior` changed, under a new stamp.
-    fn recache(&mut self, stamp: u64, prior: &Hyperprior) {
-        self.stamp = stamp;
-        self.ln_gamma_count = ln_gamma(self.sums.count as f64);
-        self.ln_evidence = prior.ln_evidence(
-            self.sums.count,
-            self.posterior.scale_factor().ln_det(),
-            self.posterior.shape(),
-            self.posterior.rate(),
-        );
-        let post = &self.posterior;
-        self.terms = PredictiveTerms::new(post);
-        let count = self.sums.count as f64;
-        self.ln_count = count.ln();
-        let d = post.dim() as f64;
-        let (k, nu, ln_det) = (post.strength(), post.dof(), self.terms.ln_det);
-        self.own_base = (count - 1.0).ln() - d / 2.0 * std::f64::consts::PI.ln()
-            + d / 2.0 * ((k - 1.0) / k).ln()
-            - 0.5 * ln_det
-            + ln_gamma(nu / 2.0)
-            - ln_gamma((nu - d) / 2.0)
-            + ln_gamma(post.shape())
-            - post.shape() * post.rate().ln();
-        self.memo_join = (f64::NAN, f64::NAN);
-        self.memo_own = (f64::NAN, f64::NAN);
-    }
-
-    fn ln_gamma_join(&mut self, n: f64) -> f64 {
-        if self.memo_join.0 != n {
-            self.memo_join = (n, self.terms.ln_gamma_shape_plus(n));
-        }
-        self.memo_join.1
-    }
-
-    /// The weight `ln M_{−m,c} + ln p(ŵ_m, R_m | ψ_{c,−m})` of a task with observations
-    /// `(w, n, q)`, inside the class if `own` (see [`GibbsState::ln_weights`]); `None` if the
-    /// in-place downdate is non-positive through round-off.
-    fn weight(&mut self, own: bool, w: &[f64], n: f64, q: f64, scratch: &mut [f64]) -> Option<f64> {
-        let post = &self.posterior;
-        let s = post
-            .scale_factor()
-            .mahalanobis_sq(w, post.mean().as_slice(), scratch);
-        if !own {
-            let lg = self.ln_gamma_join(n);
-            return Some(self.ln_count + self.terms.ln_predictive(s, n, q, lg));
-        }
-        if self.sums.count == 1 {
-            return Some(f64::NEG_INFINITY);
-        }
-        let k_full = post.strength();
-        let ratio = 1.0 - k_full / (k_full - 1.0) * s;
-        if ratio.is_nan() || ratio <= 0.0 {
-            return None;
-        }
-        let shape = post.shape() - n / 2.0;
-        let rate = post.rate() - q / 2.0;
-        let dof = post.dof() - 1.0;
-        Some(self.own_base + dof / 2.0 * ratio.ln() - self.ln_gamma_own(n) + shape * rate.ln())
-    }
-
-    fn ln_gamma_own(&mut self, n: f64) -> f64 {
-        if self.memo_own.0 != n {
-            self.memo_own = (n, ln_gamma(self.posterior.shape() - n / 2.0));
-        }
-        self.memo_own.1
-    }
-}
-
-/// The sampler's state: the fixed observations `(ŵ_m, n_m, q_m)` of every task, the
-/// current assignment and the per-class states.
-#[derive(Debug, Clone)]
-pub struct GibbsState<'a> {
-    prior: &'a Hyperprior,
-    weights: Vec<DVector<f64>>,
-    samples: Vec<f64>,
-    residuals: Vec<f64>,
-    /// `ln p(ŵ_m, R_m | ψ0)`, fixed while the observations are: cached per task.
+pub struct Gibbs<'f, F: ComponentFamily> {
+    pub(crate) family: &'f F,
+    pub(crate) obs: Vec<F::Obs>,
+    /// `ln p(obs_m | ψ0)`, the new-class predictive, fixed while the observations are.
     ln_new: Vec<f64>,
-    assignment: Vec<Option<usize>>,
-    classes: Vec<ClassState>,
+    /// Internal class label of each task, `None` while it is removed.
+    pub(crate) assignment: Vec<Option<usize>>,
+    pub(crate) classes: Vec<F::Component>,
+    /// `stamps[c]` names the current state of `classes[c]`.
+    stamps: Vec<u64>,
+    next_stamp: u64,
     scratch: Vec<f64>,
     caches: Vec<TaskCache>,
     /// The weights of the task being stepped while K > [`CACHED_CLASSES_MAX`].
     uncached: TaskCache,
-    next_stamp: u64,
 }
 
 /// One task's cached weights: `weights[c]` is valid while class c carries `stamps[c]`;
@@ -179,83 +62,45 @@ struct TaskCache {
     dist_valid: bool,
 }
 
-impl<'a> GibbsState<'a> {
+impl<'f, F: ComponentFamily> Gibbs<'f, F> {
     /// Builds the state from observations and an initial assignment (any labels; they are
-    /// compacted). `weights[m]` is ŵ_m, `samples[m]` is n_m, `residuals[m]` is q_m(ŵ_m).
-    pub fn new(
-        prior: &'a Hyperprior,
-        weights: Vec<DVector<f64>>,
-        samples: Vec<f64>,
-        residuals: Vec<f64>,
-        assignment: &[usize],
-    ) -> Result<Self> {
-        let m = weights.len();
-        if samples.len() != m || residuals.len() != m || assignment.len() != m {
+    /// compacted by first appearance).
+    pub fn new(family: &'f F, obs: &[TaskObs], assignment: &[usize]) -> Result<Self> {
+        if assignment.len() != obs.len() {
             return Err(Error::invalid(
                 "assignment",
-                format!("{} labels for {m} tasks", assignment.len()),
+                format!("{} labels for {} tasks", assignment.len(), obs.len()),
             ));
         }
-        let d = prior.dim();
-        let mut scratch = vec![0.0; d];
-        let ln_new = (0..m)
-            .map(|t| {
-                prior.ln_predictive_with(
-                    weights[t].as_slice(),
-                    samples[t],
-                    residuals[t],
-                    &mut scratch,
-                )
-            })
+        let obs: Vec<F::Obs> = obs.iter().map(|o| family.observe(o)).collect();
+        let empty = family.empty();
+        let ln_new = obs
+            .iter()
+            .map(|o| family.ln_predictive(&empty, o))
             .collect();
-        let mut state = GibbsState {
-            prior,
-            weights,
-            samples,
-            residuals,
-            ln_new,
-            assignment: vec![None; m],
-            classes: Vec::new(),
-            scratch,
-            caches: vec![TaskCache::default(); m],
-            uncached: TaskCache::default(),
-            next_stamp: 0,
-        };
         let labels = canonical_labels(assignment);
         let k = labels.iter().copied().max().map_or(0, |v| v + 1);
-        let mut sums = vec![ClassSums::empty(d); k];
-        for (t, &c) in labels.iter().enumerate() {
-            sums[c].add(&state.weights[t], state.samples[t], state.residuals[t]);
-            state.assignment[t] = Some(c);
+        let mut members: Vec<Vec<&F::Obs>> = vec![Vec::new(); k];
+        for (o, &c) in obs.iter().zip(&labels) {
+            members[c].push(o);
         }
-        for s in sums {
-            let posterior = prior.posterior(&s)?;
-            let stamp = state.stamp();
-            state
-                .classes
-                .push(ClassState::new(s, posterior, stamp, prior));
-        }
-        Ok(state)
-    }
-
-    /// A fresh stamp.
-    fn stamp(&mut self) -> u64 {
-        self.next_stamp += 1;
-        self.next_stamp
-    }
-
-    /// After an up/downdate of class `c`: rebuild from the sums if the update failed or
-    /// enough updates accumulated, then renew the cached terms and the stamp.
-    fn after_update(&mut self, c: usize, updated: bool) -> Result<()> {
-        let stamp = self.stamp();
-        let class = &mut self.classes[c];
-        class.updates += 1;
-        if !updated || class.updates >= REFRESH_AFTER_UPDATES {
-            class.posterior = self.prior.posterior(&class.sums)?;
-            class.updates = 0;
-        }
-        class.recache(stamp, self.prior);
-        Ok(())
+        let classes = members
+            .iter()
+            .map(|m| family.collect(m))
+            .collect::<Result<Vec<_>>>()?;
+        let m = obs.len();
+        Ok(Gibbs {
+            family,
+            obs,
+            ln_new,
+            assignment: labels.into_iter().map(Some).collect(),
+            stamps: (1..=k as u64).collect(),
+            next_stamp: k as u64,
+            classes,
+            scratch: Vec::new(),
+            caches: vec![TaskCache::default(); m],
+            uncached: TaskCache::default(),
+        })
     }
 
     /// K, the number of non-empty classes.
@@ -273,14 +118,9 @@ impl<'a> GibbsState<'a> {
         canonical_labels(&raw)
     }
 
-    /// The running sums of class `c` (internal label).
-    pub fn class_sums(&self, c: usize) -> &ClassSums {
-        &self.classes[c].sums
-    }
-
-    /// The cached posterior ψ_c of class `c` (internal label).
-    pub fn class_posterior(&self, c: usize) -> &Hyperprior {
-        &self.classes[c].posterior
+    /// The component of class `c` (internal label).
+    pub fn class(&self, c: usize) -> &F::Component {
+        &self.classes[c]
     }
 
     /// The internal class label of task `m`, `None` while it is removed.
@@ -288,50 +128,63 @@ impl<'a> GibbsState<'a> {
         self.assignment[m]
     }
 
-    /// Takes task `m` out of its class (O(d²)); an emptied class is dropped.
+    /// A fresh stamp.
+    fn stamp(&mut self) -> u64 {
+        self.next_stamp += 1;
+        self.next_stamp
+    }
+
+    /// Replaces class `c`'s component (a new state, so a new stamp).
+    pub(crate) fn set_class(&mut self, c: usize, class: F::Component) {
+        self.classes[c] = class;
+        self.stamps[c] = self.stamp();
+    }
+
+    /// Appends a class; returns its label.
+    pub(crate) fn push_class(&mut self, class: F::Component) -> usize {
+        let stamp = self.stamp();
+        self.classes.push(class);
+        self.stamps.push(stamp);
+        self.classes.len() - 1
+    }
+
+    /// Removes the (empty or about to be forgotten) class `c`; the last class takes its
+    /// label, with its stamp.
+    pub(crate) fn drop_class(&mut self, c: usize) {
+        self.classes.swap_remove(c);
+        self.stamps.swap_remove(c);
+        let moved = self.classes.len();
+        for label in self.assignment.iter_mut().flatten() {
+            if *label == moved {
+                *label = c;
+            }
+        }
+    }
+
+    /// Takes task `m` out of its class; an emptied class is dropped.
     pub fn remove(&mut self, m: usize) -> Result<()> {
         let Some(c) = self.assignment[m].take() else {
             return Ok(());
         };
-        if self.classes[c].sums.count == 1 {
-            self.classes.swap_remove(c);
-            let moved = self.classes.len();
-            for label in self.assignment.iter_mut().flatten() {
-                if *label == moved {
-                    *label = c;
-                }
-            }
+        if self.family.count(&self.classes[c]) == 1 {
+            self.drop_class(c);
             return Ok(());
         }
-        let (w, n, q) = (&self.weights[m], self.samples[m], self.residuals[m]);
-        let class = &mut self.classes[c];
-        class.sums.remove(w, n, q);
-        let updated = class.posterior.remove_task(w, n, q).is_ok();
-        self.after_update(c, updated)
+        self.family.remove(&mut self.classes[c], &self.obs[m])?;
+        self.stamps[c] = self.stamp();
+        Ok(())
     }
 
-    /// Puts the removed task `m` into class `c`, or into a new class for `None` (O(d²)).
+    /// Puts the removed task `m` into class `c`, or into a new class for `None`.
     pub fn insert(&mut self, m: usize, class: Option<usize>) -> Result<()> {
         let c = match class {
             Some(c) => c,
-            None => {
-                let empty = ClassSums::empty(self.prior.dim());
-                let stamp = self.stamp();
-                self.classes.push(ClassState::new(
-                    empty,
-                    self.prior.clone(),
-                    stamp,
-                    self.prior,
-                ));
-                self.classes.len() - 1
-            }
+            None => self.push_class(self.family.empty()),
         };
-        let (w, n, q) = (&self.weights[m], self.samples[m], self.residuals[m]);
-        let state = &mut self.classes[c];
-        state.sums.add(w, n, q);
-        let updated = state.posterior.add_task(w, n, q).is_ok();
+        self.family.add(&mut self.classes[c], &self.obs[m])?;
+        self.stamps[c] = self.stamp();
         self.assignment[m] = Some(c);
-        self.after_update(c, updated)
+        Ok(())
     }
 
     /// The unnormalised log-probabilities of task `m` joining each class (current labels),
@@ -339,16 +192,10 @@ impl<'a> GibbsState<'a> {
     ///
     /// # Formula
     ///
-    /// `ln P(c_m = c) = ln M_{−m,c} + ln p(ŵ_m, R_m | ψ_{c,−m})`, `ln P(new) = ln τ + ln p(ŵ_m, R_m | ψ0)`.
-    ///
-    /// If `m` is in class c (current ψ' = (μ', k', ν', Σ', α', β')), ψ_{c,−m} has
-    /// `k = k'−1, ν = ν'−1, α = α' − n/2, β = β' − q/2`, its `Σ⁺` is `Σ'`, and
-    /// `ln|Σ| = ln|Σ'| + ln r`, `r = 1 − (k'/k) s'`, `s' = (ŵ−μ')ᵀΣ'⁻¹(ŵ−μ')` (downdate by
-    /// the determinant lemma, since `ŵ − μ = (k'/k)(ŵ − μ')`). The predictive of docs/model.md §5 is then
-    /// `[−(d/2) ln π + (d/2) ln(k/k') − ½ ln|Σ'| + ln Γ(ν'/2) − ln Γ((ν'−d)/2) + ln Γ(α') − α' ln β']`
-    /// `+ (ν/2) ln r − ln Γ(α) + α ln β`, the bracket cached per class.
-    /// A class holding only `m` gets `−∞`: leaving it empty is the "new" option. Returns
-    /// `None` if round-off makes `r` non-positive (the caller then removes `m` explicitly).
+    /// `ln P(c_m = c) = ln M_{−m,c} + ln p(obs_m | class c without m)`,
+    /// `ln P(new) = ln τ + ln p(obs_m | ψ0)` (docs/model.md §5). A class holding only `m`
+    /// gets `−∞`: leaving it empty is the "new" option. Returns `None` if the family cannot
+    /// weigh `m` inside its own class in place (the caller then removes `m` explicitly).
     pub fn ln_weights(&mut self, m: usize, tau: f64) -> Option<&[f64]> {
         self.update_weights(m, tau)?;
         Some(&self.cache(m).weights)
@@ -368,11 +215,7 @@ impl<'a> GibbsState<'a> {
     fn update_weights(&mut self, m: usize, tau: f64) -> Option<bool> {
         let k = self.classes.len();
         let own = self.assignment[m];
-        let (w, n, q) = (
-            self.weights[m].as_slice(),
-            self.samples[m],
-            self.residuals[m],
-        );
+        let obs = &self.obs[m];
         let cache = if k <= CACHED_CLASSES_MAX {
             &mut self.caches[m]
         } else {
@@ -384,13 +227,20 @@ impl<'a> GibbsState<'a> {
         let mut changed = cache.stamps.len() != k || cache.tau != tau;
         cache.stamps.resize(k, NO_STAMP);
         cache.weights.resize(k + 1, f64::NAN);
-        for (c, class) in self.classes.iter_mut().enumerate() {
-            if cache.stamps[c] != class.stamp {
-                cache.stamps[c] = NO_STAMP;
-                cache.weights[c] = class.weight(own == Some(c), w, n, q, &mut self.scratch)?;
-                cache.stamps[c] = class.stamp;
-                changed = true;
+        for (c, class) in self.classes.iter().enumerate() {
+            if cache.stamps[c] == self.stamps[c] {
+                continue;
             }
+            cache.stamps[c] = NO_STAMP;
+            cache.weights[c] = if own != Some(c) {
+                self.family.ln_weight_join(class, obs, &mut self.scratch)
+            } else if self.family.count(class) == 1 {
+                f64::NEG_INFINITY
+            } else {
+                self.family.ln_weight_own(class, obs, &mut self.scratch)?
+            };
+            cache.stamps[c] = self.stamps[c];
+            changed = true;
         }
         cache.weights[k] = tau.ln() + self.ln_new[m];
         cache.tau = tau;
@@ -419,7 +269,7 @@ impl<'a> GibbsState<'a> {
         }
         let k = cache.weights.len() - 1;
         let choice = cache.dist.sample(rng);
-        let singleton = own.is_some_and(|c| self.classes[c].sums.count == 1);
+        let singleton = own.is_some_and(|c| self.family.count(&self.classes[c]) == 1);
         let stays = own == Some(choice) || (choice == k && singleton);
         if stays {
             return Ok(());
@@ -437,20 +287,30 @@ impl<'a> GibbsState<'a> {
 
     /// One sweep: every `c_m` updated once, in task order.
     pub fn sweep(&mut self, tau: f64, rng: &mut impl Rng) -> Result<()> {
-        for m in 0..self.weights.len() {
+        for m in 0..self.obs.len() {
             self.step(m, tau, rng)?;
         }
         Ok(())
     }
 
-    /// The log joint `ln p({c}) + Σ_c ln p(data_c | ψ0)` of the current assignment (docs/model.md §5,
-    /// Gibbs trace), with the CRP prior `K ln τ + ln Γ(τ) − ln Γ(τ+M) + Σ_c ln Γ(M_c)`.
+    /// The log joint `ln p({c}) + Σ_c ln p(data_c | ψ0)` of the current assignment
+    /// (docs/model.md §5, Gibbs trace), with the CRP prior
+    /// `K ln τ + ln Γ(τ) − ln Γ(τ+M) + Σ_c ln Γ(M_c)`.
     pub fn log_joint(&self, tau: f64) -> f64 {
-        let m = self.weights.len() as f64;
+        let m = self.obs.len() as f64;
         let k = self.classes.len() as f64;
+        let family = self.family;
         let crp = k * tau.ln() + ln_gamma(tau) - ln_gamma(tau + m)
-            + self.classes.iter().map(|c| c.ln_gamma_count).sum::<f64>();
-        crp + self.classes.iter().map(|c| c.ln_evidence).sum::<f64>()
+            + self
+                .classes
+                .iter()
+                .map(|c| ln_gamma(family.count(c) as f64))
+                .sum::<f64>();
+        crp + self
+            .classes
+            .iter()
+            .map(|c| family.ln_evidence(c))
+            .sum::<f64>()
     }
 }
 
@@ -470,30 +330,37 @@ pub fn canonical_labels(assignment: &[usize]) -> Vec<usize> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::testing::all_partitions;
+    use crate::model::{
+        ClassCov, ClassSums, FullFamily, Hyperprior, KnownCovFamily, ModelPrior, ModelSettings,
+        NoiseScope,
+    };
+    use nalgebra::{DMatrix, DVector};
     use rand::SeedableRng;
     use rand_chacha::ChaCha8Rng;
-    use std::collections::HashMap;
 
     fn prior(d: usize) -> Hyperprior {
         Hyperprior::isotropic(d, 1.0, d as f64 + 1.0, 1.0, 2.0, 1.0).unwrap()
     }
 
-    fn observations(
-        m: usize,
-        d: usize,
-        rng: &mut ChaCha8Rng,
-    ) -> (Vec<DVector<f64>>, Vec<f64>, Vec<f64>) {
-        let w = (0..m)
-            .map(|t| {
-                DVector::from_fn(d, |i, _| {
+    fn observations(m: usize, d: usize, rng: &mut ChaCha8Rng) -> Vec<TaskObs> {
+        (0..m)
+            .map(|t| TaskObs {
+                w: DVector::from_fn(d, |i, _| {
                     (t % 3) as f64 * 1.5 + 0.2 * rng.random::<f64>() + i as f64 * 0.1
-                })
+                }),
+                n: rng.random_range(5..15) as f64,
+                q: rng.random_range(1.0..8.0),
             })
-            .collect();
-        let n = (0..m).map(|_| rng.random_range(5..15) as f64).collect();
-        let q = (0..m).map(|_| rng.random_range(1.0..8.0)).collect();
-        (w, n, q)
+            .collect()
+    }
+
+    fn variance_prior(p: &Hyperprior, class_cov: ClassCov) -> ModelPrior {
+        let settings = ModelSettings {
+            class_cov,
+            noise_scope: NoiseScope::Class,
+            ..ModelSettings::paper()
+        };
+        ModelPrior::new(p, settings).unwrap()
     }
 
     #[test]
@@ -501,8 +368,9 @@ mod tests {
         let mut rng = ChaCha8Rng::seed_from_u64(61);
         let (d, m) = (4, 12);
         let p = prior(d);
-        let (w, n, q) = observations(m, d, &mut rng);
-        let mut g = GibbsState::new(&p, w.clone(), n.clone(), q.clone(), &vec![0; m]).unwrap();
+        let obs = observations(m, d, &mut rng);
+        let family = FullFamily::new(&p);
+        let mut g = Gibbs::new(&family, &obs, &vec![0; m]).unwrap();
         for _ in 0..300 {
             let t = rng.random_range(0..m);
             g.remove(t).unwrap();
@@ -513,9 +381,9 @@ mod tests {
         for c in 0..g.num_classes() {
             let mut batch = ClassSums::empty(d);
             for t in (0..m).filter(|&t| g.class_of(t) == Some(c)) {
-                batch.add(&w[t], n[t], q[t]);
+                batch.add(&obs[t].w, obs[t].n, obs[t].q);
             }
-            let run = g.class_sums(c);
+            let run = g.class(c).sums();
             assert_eq!(run.count, batch.count);
             assert!((&run.sum_w - &batch.sum_w).norm() < 1e-10);
             assert!((&run.sum_wwt - &batch.sum_wwt).norm() < 1e-9);
@@ -523,99 +391,58 @@ mod tests {
                 (run.sum_n - batch.sum_n).abs() < 1e-9 && (run.sum_q - batch.sum_q).abs() < 1e-9
             );
             let exact = p.posterior(&batch).unwrap();
-            let cached = g.class_posterior(c);
+            let cached = g.class(c).posterior();
             assert!((cached.scale_factor().matrix() - exact.scale()).norm() < 1e-8);
             assert!((cached.mean() - exact.mean()).norm() < 1e-10);
         }
     }
 
-    #[test]
-    fn gibbs_matches_exact_posterior_by_enumeration() {
-        // M = 4 tasks, d = 2: two pairs of nearby weights, so several partitions carry mass.
-        let p = Hyperprior::isotropic(2, 1.0, 3.0, 1.0, 2.0, 1.0).unwrap();
-        let w = vec![
-            DVector::from_vec(vec![0.0, 0.2]),
-            DVector::from_vec(vec![0.4, 0.0]),
-            DVector::from_vec(vec![1.6, 1.2]),
-            DVector::from_vec(vec![1.9, 1.7]),
-        ];
-        let n = vec![6.0, 8.0, 6.0, 10.0];
-        let q = vec![5.0, 9.0, 4.0, 12.0];
-        let tau = 1.3;
-        let partitions = all_partitions(4);
-        assert_eq!(partitions.len(), 15);
-        let ln_joint: Vec<f64> = partitions
-            .iter()
-            .map(|a| {
-                GibbsState::new(&p, w.clone(), n.clone(), q.clone(), a)
-                    .unwrap()
-                    .log_joint(tau)
-            })
-            .collect();
-        let z = crate::math::ln_sum_exp(&ln_joint);
-        let exact: Vec<f64> = ln_joint.iter().map(|l| (l - z).exp()).collect();
-        assert!(
-            exact.iter().cloned().fold(0.0, f64::max) < 0.6,
-            "posterior too peaked to test: {exact:?}"
-        );
-
-        let mut rng = ChaCha8Rng::seed_from_u64(62);
-        let mut g = GibbsState::new(&p, w, n, q, &[0, 1, 2, 3]).unwrap();
-        let (burn_in, draws) = (500, 60_000);
-        let mut counts: HashMap<Vec<usize>, usize> = HashMap::new();
-        for s in 0..burn_in + draws {
-            g.sweep(tau, &mut rng).unwrap();
-            if s >= burn_in {
-                *counts.entry(g.assignment()).or_default() += 1;
-            }
-        }
-        let tv: f64 = partitions
-            .iter()
-            .zip(&exact)
-            .map(|(a, pr)| (counts.get(a).copied().unwrap_or(0) as f64 / draws as f64 - pr).abs())
-            .sum::<f64>()
-            / 2.0;
-        assert!(tv < 0.03, "total variation {tv}");
-    }
-
-    #[test]
-    fn in_place_weights_equal_weights_after_explicit_removal() {
-        let mut rng = ChaCha8Rng::seed_from_u64(64);
-        let (d, m) = (3, 7);
-        let p = prior(d);
-        let (w, n, q) = observations(m, d, &mut rng);
+    /// The in-place weights of a few tasks equal those computed from classes rebuilt
+    /// without the task, by the family's own `collect` and `ln_predictive`.
+    fn check_in_place_weights<F: ComponentFamily>(family: &F, obs: &[TaskObs]) {
         let a = [0, 1, 0, 2, 1, 0, 1];
         let tau = 1.7;
-        let mut g = GibbsState::new(&p, w.clone(), n.clone(), q.clone(), &a).unwrap();
+        let mut g = Gibbs::new(family, obs, &a).unwrap();
+        let prepared: Vec<F::Obs> = obs.iter().map(|o| family.observe(o)).collect();
         for t in [0, 3, 4] {
             let in_place = g.ln_weights(t, tau).unwrap().to_vec();
-            let mut removed = g.clone();
-            removed.remove(t).unwrap();
             let mut expected: Vec<f64> = (0..g.num_classes())
                 .map(|c| {
-                    let members = (0..m)
+                    let members: Vec<&F::Obs> = (0..obs.len())
                         .filter(|&u| u != t && g.class_of(u) == Some(c))
-                        .count();
-                    if members == 0 {
+                        .map(|u| &prepared[u])
+                        .collect();
+                    if members.is_empty() {
                         return f64::NEG_INFINITY;
                     }
-                    let mut sums = ClassSums::empty(d);
-                    (0..m)
-                        .filter(|&u| u != t && g.class_of(u) == Some(c))
-                        .for_each(|u| sums.add(&w[u], n[u], q[u]));
-                    (members as f64).ln()
-                        + p.posterior(&sums).unwrap().ln_predictive(&w[t], n[t], q[t])
+                    let class = family.collect(&members).unwrap();
+                    (members.len() as f64).ln() + family.ln_predictive(&class, &prepared[t])
                 })
                 .collect();
-            expected.push(tau.ln() + p.ln_predictive(&w[t], n[t], q[t]));
+            let empty = family.empty();
+            expected.push(tau.ln() + family.ln_predictive(&empty, &prepared[t]));
+            assert_eq!(in_place.len(), expected.len());
             for (a, b) in in_place.iter().zip(&expected) {
                 assert!(
                     (a - b).abs() < 1e-9 || (a.is_infinite() && b.is_infinite()),
                     "{in_place:?} vs {expected:?}"
                 );
             }
-            assert_eq!(in_place.len(), expected.len());
         }
+    }
+
+    #[test]
+    fn in_place_weights_equal_weights_after_explicit_removal_for_every_family() {
+        let mut rng = ChaCha8Rng::seed_from_u64(64);
+        let d = 3;
+        let p = prior(d);
+        let obs = observations(7, d, &mut rng);
+        check_in_place_weights(&FullFamily::new(&p), &obs);
+        for cov in [ClassCov::Diag, ClassCov::Iso] {
+            check_in_place_weights(&variance_prior(&p, cov).variance_family(), &obs);
+        }
+        let cov = DMatrix::from_fn(d, d, |i, j| if i == j { 1.0 } else { 0.2 });
+        check_in_place_weights(&KnownCovFamily::new(&p, &cov).unwrap(), &obs);
     }
 
     #[test]
@@ -623,26 +450,27 @@ mod tests {
         let mut rng = ChaCha8Rng::seed_from_u64(63);
         let (d, m) = (3, 5);
         let p = prior(d);
-        let (w, n, q) = observations(m, d, &mut rng);
+        let obs = observations(m, d, &mut rng);
         let a = [0, 1, 0, 1, 1];
-        let g = GibbsState::new(&p, w.clone(), n.clone(), q.clone(), &a).unwrap();
-        // Sequential CRP × predictive chain, task by task.
+        let family = FullFamily::new(&p);
+        let g = Gibbs::new(&family, &obs, &a).unwrap();
+        // Sequential CRP × predictive chain, task by task, from the hyper-prior's own formulas.
         let tau: f64 = 0.8;
         let mut chain = 0.0;
         let mut posts: Vec<Hyperprior> = Vec::new();
         let mut counts: Vec<usize> = Vec::new();
-        for t in 0..m {
+        for (t, o) in obs.iter().enumerate() {
             let c = a[t];
             if c == posts.len() {
-                chain += tau.ln() - (t as f64 + tau).ln() + p.ln_predictive(&w[t], n[t], q[t]);
+                chain += tau.ln() - (t as f64 + tau).ln() + p.ln_predictive(&o.w, o.n, o.q);
                 let mut post = p.clone();
-                post.add_task(&w[t], n[t], q[t]).unwrap();
+                post.add_task(&o.w, o.n, o.q).unwrap();
                 posts.push(post);
                 counts.push(1);
             } else {
                 chain += (counts[c] as f64).ln() - (t as f64 + tau).ln()
-                    + posts[c].ln_predictive(&w[t], n[t], q[t]);
-                posts[c].add_task(&w[t], n[t], q[t]).unwrap();
+                    + posts[c].ln_predictive(&o.w, o.n, o.q);
+                posts[c].add_task(&o.w, o.n, o.q).unwrap();
                 counts[c] += 1;
             }
         }
@@ -659,10 +487,11 @@ mod tests {
         let mut rng = ChaCha8Rng::seed_from_u64(65);
         let (d, m) = (2, 300);
         let p = prior(d);
-        let (w, n, q) = observations(m, d, &mut rng);
+        let obs = observations(m, d, &mut rng);
+        let family = FullFamily::new(&p);
         let start: Vec<usize> = (0..m).collect();
-        let mut g = GibbsState::new(&p, w, n, q, &start).unwrap();
-        let entries = |g: &GibbsState| -> usize {
+        let mut g = Gibbs::new(&family, &obs, &start).unwrap();
+        let entries = |g: &Gibbs<FullFamily>| -> usize {
             g.caches
                 .iter()
                 .map(|c| c.stamps.capacity() + c.weights.capacity())
@@ -691,9 +520,10 @@ mod tests {
         let mut rng = ChaCha8Rng::seed_from_u64(66);
         let (d, m) = (2, CACHED_CLASSES_MAX + 6);
         let p = prior(d);
-        let (w, n, q) = observations(m, d, &mut rng);
+        let obs = observations(m, d, &mut rng);
+        let family = FullFamily::new(&p);
         let start: Vec<usize> = (0..m).map(|t| t / 2 * 2 % (m - 2)).collect();
-        let mut g = GibbsState::new(&p, w, n, q, &start).unwrap();
+        let mut g = Gibbs::new(&family, &obs, &start).unwrap();
         assert!(g.num_classes() <= CACHED_CLASSES_MAX);
         let cached: Vec<Vec<f64>> = (0..m)
             .map(|t| g.ln_weights(t, 1.5).unwrap().to_vec())
@@ -701,8 +531,7 @@ mod tests {
         let c = g.class_of(0).unwrap();
         let mut big = g.clone();
         for _ in 0..(CACHED_CLASSES_MAX + 1 - g.num_classes()) {
-            big.classes.push(big.classes[c].clone());
-            big.classes.last_mut().unwrap().sums.count = 2;
+            big.push_class(big.classes[c].clone());
         }
         assert!(big.num_classes() > CACHED_CLASSES_MAX);
         let k = g.num_classes();

@@ -2,9 +2,9 @@
 //! class alternated with collapsed Gibbs sampling over the task→class assignments, under the
 //! paper's model or an extension of docs/model.md §10 ([`McmtlSettings::model`]).
 //!
-//! Sampler choice: the paper's optimised [`GibbsState`] for a full covariance without
-//! split–merge moves (under task noise it sees `n = q = 0`, which removes exactly the class
-//! IG factor), the generic [`FamilyGibbs`] otherwise.
+//! One sampler, [`Gibbs`], runs every model: the model picks its component family (full,
+//! diagonal or isotropic, or the tied family of the fit's shared Σ); under task noise the
+//! classes see `n = q = 0`, which removes exactly the class IG factor.
 
 use nalgebra::DVector;
 use rand::Rng;
@@ -14,11 +14,10 @@ use crate::error::{Error, Result};
 use crate::inference::averaging::{AveragingSettings, KeptDraws};
 use crate::inference::em::{ClassFit, EmSettings, fit_class_model, fit_tied_model};
 use crate::inference::empirical::{ResolvedPrior, resolve_prior};
-use crate::inference::family_gibbs::FamilyGibbs;
-use crate::inference::gibbs::{GibbsState, canonical_labels};
+use crate::inference::gibbs::{Gibbs, canonical_labels};
 use crate::model::{
-    ClassCov, FullFamily, Hyperprior, KnownCovFamily, ModelPrior, ModelSettings, TaskPosterior,
-    TaskStats, VarianceFamily,
+    ClassCov, ComponentFamily, FullFamily, Hyperprior, KnownCovFamily, ModelPrior, ModelSettings,
+    TaskObs, TaskPosterior, TaskStats, VarianceFamily,
 };
 
 /// Where the first EM step starts (docs/model.md §5 step 1).
@@ -39,7 +38,8 @@ pub struct McmtlSettings {
     pub tau: f64,
     /// n_outer ≥ 1, EM/Gibbs alternations.
     pub n_outer: usize,
-    /// Gibbs sweeps per outer iteration = `gibbs_per_task × M`.
+    /// Gibbs sweeps per outer iteration = `gibbs_per_task × M` (unless
+    /// `model.gibbs_sweeps` sets a number independent of M).
     pub gibbs_per_task: usize,
     /// The initial assignment.
     pub init: InitialAssignment,
@@ -73,6 +73,14 @@ impl McmtlSettings {
             gibbs_per_task: 20,
             ..Self::regression()
         }
+    }
+
+    /// Gibbs sweeps per outer iteration for M tasks: `model.gibbs_sweeps` if set, else the
+    /// paper's `gibbs_per_task × M`.
+    pub fn sweeps_per_outer(&self, tasks: usize) -> usize {
+        self.model
+            .gibbs_sweeps
+            .unwrap_or(self.gibbs_per_task * tasks)
     }
 
     /// Checks every field; errors name it and the allowed range.
@@ -246,73 +254,46 @@ pub fn mcmtl(
     }
     let resolved = resolve_prior(stats, prior, &settings.model, &settings.em)?;
     let families = Families::new(&resolved.prior);
-    let mut assignment: Vec<usize> = match settings.init {
+    let assignment: Vec<usize> = match settings.init {
         InitialAssignment::Singletons => (0..m).collect(),
         InitialAssignment::One => vec![0; m],
     };
-    let sweeps_per_outer = settings.gibbs_per_task * m;
+    let sweeps_per_outer = settings.sweeps_per_outer(m);
     let sweeps_total = sweeps_per_outer * settings.n_outer;
-    let mut tau = settings.tau;
-    let mut trace = Vec::with_capacity(sweeps_total);
+    let mut chain = Chain {
+        tau: settings.tau,
+        trace: Vec::with_capacity(sweeps_total),
+        kept: KeptDraws::for_sweeps(&settings.averaging, sweeps_per_outer),
+        assignment,
+        sweeps_total,
+    };
     let samples: Vec<f64> = stats.iter().map(|s| s.n as f64).collect();
-    let mut kept = KeptDraws::for_sweeps(&settings.averaging, sweeps_per_outer);
     let mut fits = PartitionFits::default();
     for outer in 1..=settings.n_outer {
-        let fit = fits.fit(stats, &resolved, &assignment, &settings.em)?;
-        let em = EmSummary::of(&fit);
+        let fit = fits.fit(stats, &resolved, &chain.assignment, &settings.em)?;
         let weights = fit.weights();
         let residuals = TaskStats::residuals(stats, &weights);
-        let noise_factor = task_noise_factor(&resolved.prior, &samples, &residuals);
         let known = shared_family(&resolved.prior, &fit)?;
-        let mut gibbs =
-            families.sampler(weights, &samples, &residuals, &assignment, known.as_ref())?;
-        for sweep in 1..=sweeps_per_outer {
-            gibbs.sweep(tau, rng)?;
-            for _ in 0..settings.model.split_merge {
-                gibbs.split_merge(tau, rng)?;
-            }
-            assignment = gibbs.assignment();
-            if outer == settings.n_outer {
-                kept.offer(sweep, &assignment);
-            }
-            let entry = GibbsTraceEntry {
-                sweep: trace.len() + 1,
-                outer,
-                classes: gibbs.num_classes(),
-                log_joint: gibbs.log_joint(tau) + noise_factor,
-            };
-            if !entry.log_joint.is_finite() {
-                return Err(Error::non_finite(format!(
-                    "Gibbs log joint at sweep {}",
-                    entry.sweep
-                )));
-            }
-            trace.push(entry);
-            let info = SweepInfo {
-                outer,
-                sweep: entry.sweep,
-                sweeps_total,
-                classes: entry.classes,
-                log_joint: entry.log_joint,
-                assignment: &assignment,
-                tau,
-                em,
-            };
-            match observer.on_sweep(&info) {
-                Directive::Continue => {}
-                Directive::SetTau(new_tau) => {
-                    if !(new_tau.is_finite() && new_tau > 0.0) {
-                        return Err(Error::invalid(
-                            "tau",
-                            format!("{new_tau} must be > 0 and finite"),
-                        ));
-                    }
-                    tau = new_tau;
-                }
-                Directive::Cancel => return Err(Error::Cancelled),
-            }
-        }
+        let phase = Phase {
+            outer,
+            sweeps: sweeps_per_outer,
+            keep: outer == settings.n_outer,
+            split_merge: settings.model.split_merge,
+            em: EmSummary::of(&fit),
+            noise_factor: task_noise_factor(&resolved.prior, &samples, &residuals),
+            chain: &mut chain,
+            rng: &mut *rng,
+            observer: &mut *observer,
+        };
+        families.run(known.as_ref(), weights, &samples, &residuals, phase)?;
     }
+    let Chain {
+        tau,
+        trace,
+        kept,
+        assignment,
+        ..
+    } = chain;
     let point = kept.point(settings.averaging.point).unwrap_or(&assignment);
     let mut fit = final_fit(stats, prior, &resolved, point, settings, &mut fits)?;
     fit.trace = trace;
@@ -392,12 +373,11 @@ struct Families<'p> {
     variance: VarianceFamily,
 }
 
-/// The sampler of a model: the paper's fast path or the generic one.
-enum Sampler<'a> {
-    Paper(GibbsState<'a>),
-    Full(FamilyGibbs<'a, FullFamily<'a>>),
-    Variance(FamilyGibbs<'a, VarianceFamily>),
-    Known(FamilyGibbs<'a, KnownCovFamily>),
+/// Work written once for every family, run by [`Families::run`] with the model's family
+/// and the tasks' observations.
+trait FamilyTask {
+    type Output;
+    fn run<F: ComponentFamily>(self, family: &F, obs: &[TaskObs]) -> Result<Self::Output>;
 }
 
 impl<'p> Families<'p> {
@@ -409,85 +389,144 @@ impl<'p> Families<'p> {
         }
     }
 
-    /// A sampler over the observations `(ŵ_m, n_m, q_m)` (the class sees `n = q = 0` under
+    /// Runs `task` with the model's family (the tied family of the fit's shared Σ when
+    /// `known`) over the observations `(ŵ_m, n_m, q_m)` (the class sees `n = q = 0` under
     /// task noise).
-    fn sampler<'a>(
-        &'a self,
+    fn run<T: FamilyTask>(
+        &self,
+        known: Option<&KnownCovFamily>,
         weights: Vec<DVector<f64>>,
         samples: &[f64],
         residuals: &[f64],
-        assignment: &[usize],
-        known: Option<&'a KnownCovFamily>,
-    ) -> Result<Sampler<'a>> {
-        let obs: Vec<_> = weights
+        task: T,
+    ) -> Result<T::Output> {
+        let obs: Vec<TaskObs> = weights
             .into_iter()
             .zip(samples.iter().zip(residuals))
             .map(|(w, (&n, &q))| self.prior.class_obs(w, n, q))
             .collect();
-        let model = self.prior.settings();
-        if let Some(family) = known {
-            return Ok(Sampler::Known(FamilyGibbs::new(family, obs, assignment)?));
+        match (known, self.prior.settings().class_cov) {
+            (Some(family), _) => task.run(family, &obs),
+            (None, ClassCov::Full) => task.run(&self.full, &obs),
+            (None, ClassCov::Diag | ClassCov::Iso) => task.run(&self.variance, &obs),
         }
-        Ok(match model.class_cov {
-            ClassCov::Full if model.split_merge == 0 => {
-                let (n, q) = obs.iter().map(|o| (o.n, o.q)).unzip();
-                let w = obs.into_iter().map(|o| o.w).collect();
-                Sampler::Paper(GibbsState::new(self.prior.niw(), w, n, q, assignment)?)
-            }
-            ClassCov::Full => Sampler::Full(FamilyGibbs::new(&self.full, obs, assignment)?),
-            ClassCov::Diag | ClassCov::Iso => {
-                Sampler::Variance(FamilyGibbs::new(&self.variance, obs, assignment)?)
-            }
-        })
     }
 }
 
-impl Sampler<'_> {
-    fn sweep(&mut self, tau: f64, rng: &mut impl Rng) -> Result<()> {
-        match self {
-            Sampler::Paper(g) => g.sweep(tau, rng),
-            Sampler::Full(g) => g.sweep(tau, rng),
-            Sampler::Variance(g) => g.sweep(tau, rng),
-            Sampler::Known(g) => g.sweep(tau, rng),
-        }
-    }
+/// The state MCMTL carries across outer iterations: τ (an observer may change it), the
+/// trace, the kept draws and the current assignment.
+struct Chain {
+    tau: f64,
+    trace: Vec<GibbsTraceEntry>,
+    kept: KeptDraws,
+    assignment: Vec<usize>,
+    sweeps_total: usize,
+}
 
-    /// One split–merge attempt; the paper's sampler has none (it is only chosen when
-    /// `split_merge = 0`).
-    fn split_merge(&mut self, tau: f64, rng: &mut impl Rng) -> Result<bool> {
-        match self {
-            Sampler::Paper(_) => Ok(false),
-            Sampler::Full(g) => g.split_merge(tau, rng),
-            Sampler::Variance(g) => g.split_merge(tau, rng),
-            Sampler::Known(g) => g.split_merge(tau, rng),
+impl Chain {
+    /// Records a sweep of outer iteration `outer` in the trace and shows it to the observer.
+    fn record(
+        &mut self,
+        outer: usize,
+        classes: usize,
+        log_joint: f64,
+        em: EmSummary,
+        observer: &mut impl McmtlObserver,
+    ) -> Result<()> {
+        let sweep = self.trace.len() + 1;
+        if !log_joint.is_finite() {
+            return Err(Error::non_finite(format!(
+                "Gibbs log joint at sweep {sweep}"
+            )));
         }
+        self.trace.push(GibbsTraceEntry {
+            sweep,
+            outer,
+            classes,
+            log_joint,
+        });
+        let info = SweepInfo {
+            outer,
+            sweep,
+            sweeps_total: self.sweeps_total,
+            classes,
+            log_joint,
+            assignment: &self.assignment,
+            tau: self.tau,
+            em,
+        };
+        match observer.on_sweep(&info) {
+            Directive::Continue => {}
+            Directive::SetTau(new_tau) => {
+                if !(new_tau.is_finite() && new_tau > 0.0) {
+                    return Err(Error::invalid(
+                        "tau",
+                        format!("{new_tau} must be > 0 and finite"),
+                    ));
+                }
+                self.tau = new_tau;
+            }
+            Directive::Cancel => return Err(Error::Cancelled),
+        }
+        Ok(())
     }
+}
 
-    fn assignment(&self) -> Vec<usize> {
-        match self {
-            Sampler::Paper(g) => g.assignment(),
-            Sampler::Full(g) => g.assignment(),
-            Sampler::Variance(g) => g.assignment(),
-            Sampler::Known(g) => g.assignment(),
+/// The Gibbs sweeps (each followed by `split_merge` split–merge attempts) of one outer
+/// iteration, from the chain's assignment.
+struct Phase<'a, R, O> {
+    outer: usize,
+    sweeps: usize,
+    /// Offer the draws to the kept draws (the last outer iteration).
+    keep: bool,
+    split_merge: usize,
+    em: EmSummary,
+    /// The tasks' own noise factors, added to the sampler's log joint.
+    noise_factor: f64,
+    chain: &'a mut Chain,
+    rng: &'a mut R,
+    observer: &'a mut O,
+}
+
+impl<R: Rng, O: McmtlObserver> FamilyTask for Phase<'_, R, O> {
+    type Output = ();
+
+    fn run<F: ComponentFamily>(self, family: &F, obs: &[TaskObs]) -> Result<()> {
+        let chain = self.chain;
+        let mut gibbs = Gibbs::new(family, obs, &chain.assignment)?;
+        for sweep in 1..=self.sweeps {
+            gibbs.sweep(chain.tau, self.rng)?;
+            for _ in 0..self.split_merge {
+                gibbs.split_merge(chain.tau, self.rng)?;
+            }
+            chain.assignment = gibbs.assignment();
+            if self.keep {
+                chain.kept.offer(sweep, &chain.assignment);
+            }
+            let log_joint = gibbs.log_joint(chain.tau) + self.noise_factor;
+            chain.record(
+                self.outer,
+                gibbs.num_classes(),
+                log_joint,
+                self.em,
+                self.observer,
+            )?;
         }
+        Ok(())
     }
+}
 
-    fn num_classes(&self) -> usize {
-        match self {
-            Sampler::Paper(g) => g.num_classes(),
-            Sampler::Full(g) => g.num_classes(),
-            Sampler::Variance(g) => g.num_classes(),
-            Sampler::Known(g) => g.num_classes(),
-        }
-    }
+/// The log joint of a fixed assignment under τ.
+struct LogJoint<'a> {
+    assignment: &'a [usize],
+    tau: f64,
+}
 
-    fn log_joint(&self, tau: f64) -> f64 {
-        match self {
-            Sampler::Paper(g) => g.log_joint(tau),
-            Sampler::Full(g) => g.log_joint(tau),
-            Sampler::Variance(g) => g.log_joint(tau),
-            Sampler::Known(g) => g.log_joint(tau),
-        }
+impl FamilyTask for LogJoint<'_> {
+    type Output = f64;
+
+    fn run<F: ComponentFamily>(self, family: &F, obs: &[TaskObs]) -> Result<f64> {
+        Ok(Gibbs::new(family, obs, self.assignment)?.log_joint(self.tau))
     }
 }
 
@@ -531,8 +570,8 @@ pub fn log_joint_given_weights(
     } else {
         None
     };
-    let sampler = families.sampler(weights, &samples, &residuals, assignment, known.as_ref())?;
-    Ok(sampler.log_joint(tau) + noise_factor)
+    let log_joint = LogJoint { assignment, tau };
+    Ok(families.run(known.as_ref(), weights, &samples, &residuals, log_joint)? + noise_factor)
 }
 
 /// EM per class for a fixed assignment (docs/model.md §5 step 2) under the paper's model; also the

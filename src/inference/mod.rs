@@ -8,7 +8,8 @@
 mod averaging;
 mod em;
 mod empirical;
-mod family_gibbs;
+#[cfg(test)]
+mod geweke;
 mod gibbs;
 mod mcmtl;
 mod method;
@@ -24,8 +25,7 @@ pub use em::{
 pub use empirical::{
     LN_SCALE_RANGE, LN_SCALE_TOLERANCE, ResolvedPrior, empirical_scale, resolve_prior,
 };
-pub use family_gibbs::FamilyGibbs;
-pub use gibbs::GibbsState;
+pub use gibbs::Gibbs;
 pub use mcmtl::{
     Directive, EmSummary, GibbsTraceEntry, InitialAssignment, McmtlClass, McmtlFit, McmtlObserver,
     McmtlSettings, NoObserver, SweepInfo, log_joint_given_weights, mcmtl, mcmtl_with_assignment,

@@ -1,4 +1,4 @@
-//! Split–merge moves for the generic sampler (Jain & Neal 2004, "A Split-Merge Markov Chain
+//! Split–merge moves for the Gibbs sampler (Jain & Neal 2004, "A Split-Merge Markov Chain
 //! Monte Carlo Procedure for the Dirichlet Process Mixture Model", J. Comp. Graph. Stat.
 //! 13(1); the conjugate version with restricted Gibbs scans; docs/model.md §10.4).
 //!
@@ -8,7 +8,7 @@
 use rand::Rng;
 
 use crate::error::{Error, Result};
-use crate::inference::family_gibbs::FamilyGibbs;
+use crate::inference::gibbs::Gibbs;
 use crate::math::ln_gamma;
 use crate::model::ComponentFamily;
 
@@ -25,7 +25,7 @@ struct Launch<C> {
     side_i: Vec<bool>,
 }
 
-impl<F: ComponentFamily> FamilyGibbs<'_, F> {
+impl<F: ComponentFamily> Gibbs<'_, F> {
     /// One split–merge attempt (Jain & Neal 2004): picks tasks i ≠ j uniformly; proposes
     /// splitting their class if shared, merging their classes otherwise; accepts by the
     /// Metropolis–Hastings ratio. Returns whether the proposal was accepted.
@@ -49,9 +49,18 @@ impl<F: ComponentFamily> FamilyGibbs<'_, F> {
         if j >= i {
             j += 1;
         }
-        let (ci, cj) = (self.assignment[i], self.assignment[j]);
+        let (Some(ci), Some(cj)) = (self.assignment[i], self.assignment[j]) else {
+            return Err(Error::invalid(
+                "split–merge",
+                "a task is outside every class",
+            ));
+        };
         let members: Vec<usize> = (0..m)
-            .filter(|&k| k != i && k != j && (self.assignment[k] == ci || self.assignment[k] == cj))
+            .filter(|&k| {
+                k != i
+                    && k != j
+                    && (self.assignment[k] == Some(ci) || self.assignment[k] == Some(cj))
+            })
             .collect();
         let mut launch = self.launch(i, j, members, rng)?;
         for _ in 0..LAUNCH_SCANS {
@@ -71,26 +80,30 @@ impl<F: ComponentFamily> FamilyGibbs<'_, F> {
             if !accept(ln_accept, rng) {
                 return Ok(false);
             }
-            let new = self.classes.len();
+            self.set_class(ci, launch.with_i);
+            let new = Some(self.push_class(launch.with_j));
             for (&k, &side_i) in launch.members.iter().zip(&launch.side_i) {
                 if !side_i {
                     self.assignment[k] = new;
                 }
             }
             self.assignment[j] = new;
-            self.classes[ci] = launch.with_i;
-            self.classes.push(launch.with_j);
             Ok(true)
         } else {
             let current: Vec<bool> = launch
                 .members
                 .iter()
-                .map(|&k| self.assignment[k] == ci)
+                .map(|&k| self.assignment[k] == Some(ci))
                 .collect();
             let ln_q = self.restricted_scan(&mut launch, Some(&current), rng)?;
             let mut merged = self.classes[ci].clone();
             let mut moved = vec![j];
-            moved.extend(launch.members.iter().filter(|&&k| self.assignment[k] == cj));
+            moved.extend(
+                launch
+                    .members
+                    .iter()
+                    .filter(|&&k| self.assignment[k] == Some(cj)),
+            );
             for &k in &moved {
                 family.add(&mut merged, &self.obs[k])?;
             }
@@ -107,9 +120,9 @@ impl<F: ComponentFamily> FamilyGibbs<'_, F> {
                 return Ok(false);
             }
             for &k in &moved {
-                self.assignment[k] = ci;
+                self.assignment[k] = Some(ci);
             }
-            self.classes[ci] = merged;
+            self.set_class(ci, merged);
             self.drop_class(cj);
             Ok(true)
         }
@@ -212,7 +225,8 @@ fn accept(ln_accept: f64, rng: &mut impl Rng) -> bool {
 mod tests {
     use super::*;
     use crate::model::{
-        ClassCov, FullFamily, Hyperprior, ModelPrior, ModelSettings, NoiseScope, TaskObs,
+        ClassCov, FullFamily, Hyperprior, KnownCovFamily, ModelPrior, ModelSettings, NoiseScope,
+        TaskObs,
     };
     use crate::testing::all_partitions;
     use nalgebra::{DMatrix, DVector};
@@ -244,11 +258,7 @@ mod tests {
         assert_eq!(partitions.len(), 15);
         let ln_joint: Vec<f64> = partitions
             .iter()
-            .map(|a| {
-                FamilyGibbs::new(family, obs.clone(), a)
-                    .unwrap()
-                    .log_joint(tau)
-            })
+            .map(|a| Gibbs::new(family, &obs, a).unwrap().log_joint(tau))
             .collect();
         let z = crate::math::ln_sum_exp(&ln_joint);
         let exact: Vec<f64> = ln_joint.iter().map(|l| (l - z).exp()).collect();
@@ -257,7 +267,7 @@ mod tests {
             "posterior too peaked to test: {exact:?}"
         );
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        let mut g = FamilyGibbs::new(family, obs, &[0, 0, 0, 0]).unwrap();
+        let mut g = Gibbs::new(family, &obs, &[0, 0, 0, 0]).unwrap();
         let (burn_in, draws) = (500, 40_000);
         let mut counts: HashMap<Vec<usize>, usize> = HashMap::new();
         for s in 0..burn_in + draws {
@@ -279,9 +289,9 @@ mod tests {
             / 2.0
     }
 
-    fn diag_prior(p: &Hyperprior) -> ModelPrior {
+    fn variance_prior(p: &Hyperprior, class_cov: ClassCov) -> ModelPrior {
         let settings = ModelSettings {
-            class_cov: ClassCov::Diag,
+            class_cov,
             noise_scope: NoiseScope::Class,
             ..ModelSettings::paper()
         };
@@ -289,36 +299,32 @@ mod tests {
     }
 
     #[test]
-    fn gibbs_with_split_merge_matches_exact_posterior_by_enumeration() {
-        // 40 000 draws; the Monte Carlo TV over 15 states is ≈ 0.01 for independent draws.
+    fn every_family_matches_exact_posterior_by_enumeration() {
+        // For every family: Gibbs sweeps alone, Gibbs with split–merge, and split–merge
+        // alone (which checks the Metropolis–Hastings ratio itself: a wrong proposal
+        // probability biases it). 40 000 draws; the Monte Carlo TV over 15 states is ≈ 0.01
+        // for independent draws, and 0.03 leaves room for the chains' autocorrelation.
         let p = Hyperprior::isotropic(2, 1.0, 3.0, 1.0, 2.0, 1.0).unwrap();
-        let diag = diag_prior(&p);
-        let tv_diag = tv_to_exact(&diag.variance_family(), 1, 1, 101);
-        assert!(tv_diag < 0.03, "diag: total variation {tv_diag}");
-        let tv_full = tv_to_exact(&FullFamily::new(&p), 1, 1, 102);
-        assert!(tv_full < 0.03, "full: total variation {tv_full}");
         let cov = DMatrix::from_row_slice(2, 2, &[0.6, 0.1, 0.1, 0.4]);
-        let known = crate::model::KnownCovFamily::new(&p, &cov).unwrap();
-        let tv_known = tv_to_exact(&known, 1, 1, 104);
-        assert!(
-            tv_known < 0.03,
-            "tied (known Σ): total variation {tv_known}"
-        );
-        let tv_known_sm = tv_to_exact(&known, 0, 3, 105);
-        assert!(
-            tv_known_sm < 0.03,
-            "tied, split–merge only: total variation {tv_known_sm}"
-        );
-    }
-
-    #[test]
-    fn split_merge_alone_matches_exact_posterior_by_enumeration() {
-        // Without Gibbs sweeps the chain moves by split and merge only: this checks the
-        // Metropolis–Hastings ratio itself (a wrong proposal probability biases it).
-        let p = Hyperprior::isotropic(2, 1.0, 3.0, 1.0, 2.0, 1.0).unwrap();
-        let diag = diag_prior(&p);
-        let tv = tv_to_exact(&diag.variance_family(), 0, 3, 103);
-        assert!(tv < 0.03, "total variation {tv}");
+        let known = KnownCovFamily::new(&p, &cov).unwrap();
+        let diag = variance_prior(&p, ClassCov::Diag).variance_family();
+        let iso = variance_prior(&p, ClassCov::Iso).variance_family();
+        let full = FullFamily::new(&p);
+        for (i, (sweeps, moves)) in [(1, 0), (1, 1), (0, 3)].into_iter().enumerate() {
+            let seed = 100 + 10 * i as u64;
+            let tvs = [
+                ("full", tv_to_exact(&full, sweeps, moves, seed)),
+                ("diag", tv_to_exact(&diag, sweeps, moves, seed + 1)),
+                ("iso", tv_to_exact(&iso, sweeps, moves, seed + 2)),
+                ("tied", tv_to_exact(&known, sweeps, moves, seed + 3)),
+            ];
+            for (family, tv) in tvs {
+                assert!(
+                    tv < 0.03,
+                    "{family}, {sweeps} sweeps + {moves} split–merge: total variation {tv}"
+                );
+            }
+        }
     }
 
     /// Twelve tasks in three tight, well-separated clusters of weights (d = 3).
@@ -343,7 +349,7 @@ mod tests {
         limit: usize,
     ) -> Option<usize> {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        let mut g = FamilyGibbs::new(family, three_clusters(), &[0; 12]).unwrap();
+        let mut g = Gibbs::new(family, &three_clusters(), &[0; 12]).unwrap();
         for sweep in 1..=limit {
             g.sweep(1.0, &mut rng).unwrap();
             for _ in 0..moves {
@@ -366,22 +372,22 @@ mod tests {
         // sweeps; plain Gibbs stays at K = 1 for all 200 sweeps.
         let p = Hyperprior::isotropic(3, 1e-6, 4.0, 0.1, 2.0, 1.0).unwrap();
         let truth: Vec<usize> = (0..12).map(|t| t % 3).collect();
-        let diag = diag_prior(&p).variance_family();
+        let diag = variance_prior(&p, ClassCov::Diag).variance_family();
         let full = FullFamily::new(&p);
         for (one, three) in [
             (
-                FamilyGibbs::new(&diag, three_clusters(), &[0; 12])
+                Gibbs::new(&diag, &three_clusters(), &[0; 12])
                     .unwrap()
                     .log_joint(1.0),
-                FamilyGibbs::new(&diag, three_clusters(), &truth)
+                Gibbs::new(&diag, &three_clusters(), &truth)
                     .unwrap()
                     .log_joint(1.0),
             ),
             (
-                FamilyGibbs::new(&full, three_clusters(), &[0; 12])
+                Gibbs::new(&full, &three_clusters(), &[0; 12])
                     .unwrap()
                     .log_joint(1.0),
-                FamilyGibbs::new(&full, three_clusters(), &truth)
+                Gibbs::new(&full, &three_clusters(), &truth)
                     .unwrap()
                     .log_joint(1.0),
             ),
@@ -391,7 +397,7 @@ mod tests {
         for family_kind in 0..2 {
             for seed in 0..5 {
                 let (with, without) = if family_kind == 0 {
-                    let f = diag_prior(&p).variance_family();
+                    let f = variance_prior(&p, ClassCov::Diag).variance_family();
                     (
                         sweeps_to_three(&f, 5, seed, 30),
                         sweeps_to_three(&f, 0, seed, 200),

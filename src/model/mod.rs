@@ -4,17 +4,19 @@
 //!
 //! Nothing here loops over EM iterations or Gibbs sweeps; see [`crate::inference`].
 
-mod family;
+pub mod family;
 mod hyperprior;
 mod params;
+mod prior;
 mod settings;
 mod stats;
 
 pub use family::{
-    ComponentFamily, FullComponent, FullFamily, KnownCovFamily, KnownCovSums, ModelPrior, TaskObs,
-    VarianceFamily, VariancePrior, VarianceSums, set_evidence,
+    ComponentFamily, FullComponent, FullFamily, KnownCovFamily, KnownCovSums, TaskObs,
+    VarianceFamily, VarianceSums, set_evidence,
 };
 pub use hyperprior::{ClassSums, Hyperprior, HyperpriorConfig, PredictiveTerms};
 pub use params::{ClassParams, PreparedClass, TaskPosterior};
+pub use prior::{ModelPrior, VariancePrior};
 pub use settings::{ClassCov, HyperpriorScale, MAX_SPLIT_MERGE, ModelSettings, NoiseScope};
 pub use stats::{LstdMoments, NoiseModel, TaskStats, Transitions};

@@ -77,10 +77,17 @@ pub struct ModelSettings {
     /// the paper's. Not serialised when false.
     #[serde(skip_serializing_if = "std::ops::Not::not")]
     pub paper_weights: bool,
+    /// MCMTL only: Gibbs sweeps per outer iteration, whatever M (docs/model.md §10.10);
+    /// `None` is the paper's schedule, `gibbs_per_task × M`. Not serialised when `None`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub gibbs_sweeps: Option<usize>,
 }
 
 /// The largest accepted `split_merge`: each attempt costs about one sweep.
 pub const MAX_SPLIT_MERGE: usize = 1000;
+
+/// The accepted range of `gibbs_sweeps`.
+pub const GIBBS_SWEEPS_RANGE: std::ops::RangeInclusive<usize> = 1..=1_000_000;
 
 impl ModelSettings {
     /// The paper's model: class noise, full covariance, fixed hyper-prior, no split–merge.
@@ -93,6 +100,7 @@ impl ModelSettings {
             tied: false,
             empirical_mean: false,
             paper_weights: false,
+            gibbs_sweeps: None,
         }
     }
 
@@ -128,6 +136,7 @@ impl ModelSettings {
             tied: true,
             empirical_mean: true,
             paper_weights: true,
+            gibbs_sweeps: None,
         }
     }
 
@@ -174,6 +183,9 @@ impl ModelSettings {
                 parts.push(name.into());
             }
         }
+        if let Some(sweeps) = self.gibbs_sweeps {
+            parts.push(format!("sweeps{sweeps}"));
+        }
         parts.join("·")
     }
 
@@ -195,6 +207,16 @@ impl ModelSettings {
             return Err(Error::invalid(
                 "model.split_merge",
                 format!("{} must be ≤ {MAX_SPLIT_MERGE}", self.split_merge),
+            ));
+        }
+        if let Some(sweeps) = self
+            .gibbs_sweeps
+            .filter(|s| !GIBBS_SWEEPS_RANGE.contains(s))
+        {
+            let (low, high) = (GIBBS_SWEEPS_RANGE.start(), GIBBS_SWEEPS_RANGE.end());
+            return Err(Error::invalid(
+                "model.gibbs_sweeps",
+                format!("{sweeps} must be in {low}..={high}"),
             ));
         }
         Ok(())
@@ -255,5 +277,20 @@ mod tests {
             ..ModelSettings::paper()
         };
         assert_eq!(mixed.label(), "iso·sm3");
+        let budget = ModelSettings {
+            gibbs_sweeps: Some(5),
+            ..ModelSettings::paper()
+        };
+        assert_eq!(budget.label(), "sweeps5");
+        assert!(
+            ModelSettings {
+                gibbs_sweeps: Some(0),
+                ..budget
+            }
+            .validate()
+            .unwrap_err()
+            .to_string()
+            .starts_with("model.gibbs_sweeps")
+        );
     }
 }

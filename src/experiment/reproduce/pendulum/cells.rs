@@ -13,9 +13,9 @@ use crate::error::{Error, Result};
 use crate::experiment::paper;
 use crate::experiment::reproduce::pendulum::PendulumSettings;
 use crate::inference::{
-    GibbsState, NoObserver, mcmtl_with_assignment, partition_log_joint, resolve_prior,
+    Gibbs, NoObserver, mcmtl_with_assignment, partition_log_joint, resolve_prior,
 };
-use crate::model::TaskStats;
+use crate::model::{FullFamily, TaskObs, TaskStats};
 use crate::rl::{
     EvaluationSettings, Method, PendulumTask, Policy, PolicyIteration, PolicyIterationSettings,
     Purpose, lstd_moments, mean_over_tasks, next_actions, stream_rng,
@@ -209,8 +209,15 @@ fn partition_log_joints(
         let weights = fit.weights();
         let residuals = TaskStats::residuals(stats, &weights);
         let total_q = residuals.iter().sum();
-        let samples = stats.iter().map(|s| s.n as f64).collect();
-        let state = GibbsState::new(&settings.prior, weights, samples, residuals, assignment)?;
+        let obs: Vec<TaskObs> = (weights.into_iter().zip(stats).zip(residuals))
+            .map(|((w, s), q)| TaskObs {
+                w,
+                n: s.n as f64,
+                q,
+            })
+            .collect();
+        let family = FullFamily::new(&settings.prior);
+        let state = Gibbs::new(&family, &obs, assignment)?;
         Ok((state.log_joint(settings.mcmtl.tau), total_q))
     };
     let one = vec![0; tasks.len()];

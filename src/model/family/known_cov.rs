@@ -1,0 +1,234 @@
+//! The tied class model (docs/model.md §10.6): a Gaussian class mean under a covariance Σ
+//! known to the sampler and shared by all classes (the tied EM's estimate), times the class
+//! noise factor. Computed in whitened coordinates, so a predictive is O(d).
+
+use nalgebra::{DMatrix, DVector};
+use std::f64::consts::PI;
+
+use crate::error::{Error, Result};
+use crate::math::squared_distance;
+use crate::model::Hyperprior;
+use crate::model::family::{ComponentFamily, TaskObs, ln_noise_evidence};
+
+/// The Gaussian family of a class mean under a known covariance Σ shared by all classes
+/// (`tied`, docs/model.md §10.6): `ŵ_m ~ N(μ_c, Σ)`, `μ_c ~ N(μ0, Σ/k0)`, times the class
+/// noise factor `IG(σ²; α0, β0)`. Computed in whitened coordinates `z = L⁻¹ŵ` (`Σ = LLᵀ`),
+/// where Σ becomes the identity.
+#[derive(Debug, Clone)]
+pub struct KnownCovFamily {
+    factor: nalgebra::Cholesky<f64, nalgebra::Dyn>,
+    ln_det: f64,
+    mean0: DVector<f64>,
+    strength: f64,
+    noise_shape: f64,
+    noise_rate: f64,
+}
+
+/// A task's observations for a [`KnownCovFamily`]: `z = L⁻¹ŵ`, `‖z‖²`, n and q.
+#[derive(Debug, Clone, PartialEq)]
+pub struct WhitenedObs {
+    z: DVector<f64>,
+    z2: f64,
+    n: f64,
+    q: f64,
+}
+
+/// Running sums of one class of a [`KnownCovFamily`]: K, `Σz`, `Σ‖z‖²`, `Σn`, `Σq`, and
+/// what its predictive needs of them, refreshed on every change: the whitened posterior
+/// mean `μ'`, `k' = k0 + K` and the predictive's normaliser.
+#[derive(Debug, Clone, PartialEq)]
+pub struct KnownCovSums {
+    count: usize,
+    sum_z: DVector<f64>,
+    sum_z2: f64,
+    sum_n: f64,
+    sum_q: f64,
+    mean: DVector<f64>,
+    strength: f64,
+    ln_norm: f64,
+}
+
+impl KnownCovFamily {
+    /// The family of the shared covariance `cov` under ψ0's `μ0, k0, α0, β0`.
+    pub fn new(prior: &Hyperprior, cov: &DMatrix<f64>) -> Result<Self> {
+        let factor = nalgebra::Cholesky::new(cov.clone())
+            .ok_or_else(|| Error::not_spd("shared class covariance Σ"))?;
+        let ln_det = 2.0 * factor.l().diagonal().iter().map(|v| v.ln()).sum::<f64>();
+        let mean0 = factor
+            .l()
+            .solve_lower_triangular(prior.mean())
+            .ok_or_else(|| Error::non_finite("whitened μ0"))?;
+        Ok(KnownCovFamily {
+            factor,
+            ln_det,
+            mean0,
+            strength: prior.strength(),
+            noise_shape: prior.shape(),
+            noise_rate: prior.rate(),
+        })
+    }
+
+    fn whiten(&self, w: &DVector<f64>) -> DVector<f64> {
+        self.factor
+            .l()
+            .solve_lower_triangular(w)
+            .unwrap_or_else(|| DVector::from_element(w.len(), f64::NAN))
+    }
+
+    /// Recomputes the class's posterior mean (whitened), `k' = k0 + K` and the predictive's
+    /// normaliser `−(d/2) ln(2π(1 + 1/k')) − ½ ln|Σ|` from its sums.
+    fn refresh(&self, class: &mut KnownCovSums) {
+        let df = self.mean0.len() as f64;
+        let k = self.strength + class.count as f64;
+        for ((mean, &mean0), &sum) in class.mean.iter_mut().zip(&self.mean0).zip(&class.sum_z) {
+            *mean = (mean0 * self.strength + sum) / k;
+        }
+        class.strength = k;
+        let inflate = 1.0 + 1.0 / k;
+        class.ln_norm = -0.5 * df * (2.0 * PI * inflate).ln() - 0.5 * self.ln_det;
+    }
+}
+
+impl ComponentFamily for KnownCovFamily {
+    type Component = KnownCovSums;
+    type Obs = WhitenedObs;
+
+    fn observe(&self, obs: &TaskObs) -> WhitenedObs {
+        let z = self.whiten(&obs.w);
+        WhitenedObs {
+            z2: z.norm_squared(),
+            z,
+            n: obs.n,
+            q: obs.q,
+        }
+    }
+
+    fn empty(&self) -> KnownCovSums {
+        let mut class = KnownCovSums {
+            count: 0,
+            sum_z: DVector::zeros(self.mean0.len()),
+            sum_z2: 0.0,
+            sum_n: 0.0,
+            sum_q: 0.0,
+            mean: DVector::zeros(self.mean0.len()),
+            strength: 0.0,
+            ln_norm: 0.0,
+        };
+        self.refresh(&mut class);
+        class
+    }
+
+    fn add(&self, class: &mut KnownCovSums, obs: &WhitenedObs) -> Result<()> {
+        class.count += 1;
+        class.sum_z2 += obs.z2;
+        class.sum_z += &obs.z;
+        class.sum_n += obs.n;
+        class.sum_q += obs.q;
+        self.refresh(class);
+        Ok(())
+    }
+
+    fn remove(&self, class: &mut KnownCovSums, obs: &WhitenedObs) -> Result<()> {
+        if class.count == 0 {
+            return Err(Error::invalid(
+                "class",
+                "removing a task from an empty class",
+            ));
+        }
+        class.count -= 1;
+        if class.count == 0 {
+            *class = self.empty();
+            return Ok(());
+        }
+        class.sum_z2 -= obs.z2;
+        class.sum_z -= &obs.z;
+        class.sum_n -= obs.n;
+        class.sum_q -= obs.q;
+        self.refresh(class);
+        Ok(())
+    }
+
+    fn count(&self, class: &KnownCovSums) -> usize {
+        class.count
+    }
+
+    /// # Formula
+    ///
+    /// `N(ŵ; μ'_c, Σ(1 + 1/k'))` with `μ'_c = (k0 μ0 + Σŵ)/k'`, `k' = k0 + K`, plus the noise
+    /// part `ln Γ(α' + n/2) − ln Γ(α') + α' ln β' − (α' + n/2) ln(β' + q/2)`.
+    fn ln_predictive(&self, class: &KnownCovSums, obs: &WhitenedObs) -> f64 {
+        let inflate = 1.0 + 1.0 / class.strength;
+        let dist = squared_distance(obs.z.as_slice(), class.mean.as_slice());
+        let alpha = self.noise_shape + class.sum_n / 2.0;
+        let beta = self.noise_rate + class.sum_q / 2.0;
+        class.ln_norm - dist / (2.0 * inflate) + ln_noise_evidence(alpha, beta, obs.n, obs.q)
+    }
+
+    /// # Formula
+    ///
+    /// `−(Kd/2) ln 2π − (K/2) ln|Σ| + (d/2) ln(k0/k') − ½ (Σ‖z‖² + k0‖z0‖² − k'‖μ'‖²)` in
+    /// whitened coordinates (`z0 = L⁻¹μ0`), plus the noise part
+    /// `ln Γ(α0 + ½Σn) − ln Γ(α0) + α0 ln β0 − α' ln β'`.
+    fn ln_evidence(&self, class: &KnownCovSums) -> f64 {
+        if class.count == 0 {
+            return 0.0;
+        }
+        let df = self.mean0.len() as f64;
+        let count = class.count as f64;
+        let (mu, k) = (&class.mean, class.strength);
+        let scatter =
+            class.sum_z2 + self.strength * self.mean0.norm_squared() - k * mu.norm_squared();
+        -count * df / 2.0 * (2.0 * PI).ln() - count / 2.0 * self.ln_det
+            + df / 2.0 * (self.strength / k).ln()
+            - 0.5 * scatter
+            + ln_noise_evidence(self.noise_shape, self.noise_rate, class.sum_n, class.sum_q)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::family::{
+        set_evidence,
+        testing::{check_predictive_is_ratio, prior},
+    };
+
+    #[test]
+    fn predictive_is_ratio_of_set_evidences() {
+        let d = 3;
+        let cov = DMatrix::from_fn(d, d, |i, j| if i == j { 1.0 + i as f64 } else { 0.3 });
+        check_predictive_is_ratio(&KnownCovFamily::new(&prior(d), &cov).unwrap(), d, 3);
+    }
+
+    #[test]
+    fn known_cov_evidence_is_the_joint_gaussian_of_the_tasks() {
+        // Independent dense check: with μ_c ~ N(μ0, Σ/k0) integrated out, (ŵ_1, …, ŵ_K) is
+        // jointly Gaussian with mean 1⊗μ0 and covariance (I + 11ᵀ/k0) ⊗ Σ; noise factor
+        // excluded by n = q = 0.
+        let (d, k) = (2, 3);
+        let p = prior(d);
+        let cov = DMatrix::from_row_slice(2, 2, &[1.5, 0.4, 0.4, 0.8]);
+        let family = KnownCovFamily::new(&p, &cov).unwrap();
+        let ws = [[0.3, -0.2], [1.1, 0.7], [-0.5, 0.9]];
+        let obs: Vec<TaskObs> = ws
+            .iter()
+            .map(|w| TaskObs {
+                w: DVector::from_row_slice(w),
+                n: 0.0,
+                q: 0.0,
+            })
+            .collect();
+        let k0 = p.strength();
+        let big = DMatrix::from_fn(k * d, k * d, |r, c| {
+            let between = if r / d == c / d { 1.0 } else { 0.0 } + 1.0 / k0;
+            between * cov[(r % d, c % d)]
+        });
+        let x = DVector::from_fn(k * d, |r, _| ws[r / d][r % d] - p.mean()[r % d]);
+        let inv = big.clone().try_inverse().unwrap();
+        let dense = -0.5 * (k * d) as f64 * (2.0 * PI).ln()
+            - 0.5 * big.determinant().ln()
+            - 0.5 * x.dot(&(&inv * &x));
+        let evidence = set_evidence(&family, &obs).unwrap();
+        assert!((evidence - dense).abs() < 1e-10, "{evidence} vs {dense}");
+    }
+}

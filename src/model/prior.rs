@@ -1,0 +1,263 @@
+//! The resolved hyper-prior of a model (docs/model.md §10): the paper's ψ0 mapped to the
+//! chosen covariance family, possibly rescaled by the empirical-Bayes scale, with the prior
+//! densities and modes EM needs and the component family the sampler uses.
+//!
+//! Used by EM (prior densities, modes), by MCMTL (which family, which observations) and by
+//! the empirical-Bayes scale search (evidence of a set of weights).
+
+use nalgebra::{DMatrix, DVector};
+use std::f64::consts::PI;
+
+use crate::error::{Error, Result};
+use crate::math::ln_gamma;
+use crate::model::family::{FullFamily, TaskObs, VarianceFamily, ln_noise_evidence, set_evidence};
+use crate::model::settings::{ClassCov, ModelSettings, NoiseScope};
+use crate::model::{ClassParams, Hyperprior, PreparedClass};
+
+/// The hyper-prior of a model: ψ0 for the full family, `(μ0, k0, a_v, b_v)` for the
+/// diagonal and isotropic ones, `(α0, β0)` for the noise in all.
+///
+/// # Formula
+///
+/// Mapping of the paper's ψ0 to the Normal-inverse-Gamma families (docs/model.md §10.2):
+/// under `Σ ~ IW(ν0, Σ0)` each diagonal entry is marginally `Σ_jj ~ IG((ν0 − d + 1)/2, Σ0_jj/2)`,
+/// so `a_v = (ν0 − d + 1)/2` and `b_vj = Σ0_jj / 2` (diag); the isotropic family takes the
+/// same `a_v` and `b_v = tr(Σ0) / (2d)`. With the empirical scale `s` (docs/model.md §10.3),
+/// `Σ0 = s·I` (full) or `b_v = s` (diag, iso).
+#[derive(Debug, Clone)]
+pub struct ModelPrior {
+    settings: ModelSettings,
+    niw: Hyperprior,
+    variance: VariancePrior,
+}
+
+/// The Normal-inverse-Gamma hyper-prior of the diagonal / isotropic families:
+/// `μ_cj | v ~ N(μ0j, v/k0)`, `v ~ IG(a_v, b_v)` (one `b_v` per dimension for diag, one
+/// for iso).
+#[derive(Debug, Clone, PartialEq)]
+pub struct VariancePrior {
+    /// a_v.
+    pub shape: f64,
+    /// b_v: length d (diag) or 1 (iso).
+    pub rates: DVector<f64>,
+}
+
+impl ModelPrior {
+    /// The model's prior from the paper's ψ0 (mapping in the type's doc).
+    pub fn new(prior: &Hyperprior, settings: ModelSettings) -> Result<Self> {
+        settings.validate()?;
+        let d = prior.dim();
+        let shape = (prior.dof() - d as f64 + 1.0) / 2.0;
+        let diagonal = prior.scale().diagonal() / 2.0;
+        let rates = match settings.class_cov {
+            ClassCov::Iso => DVector::from_element(1, diagonal.mean()),
+            ClassCov::Full | ClassCov::Diag => diagonal,
+        };
+        Ok(ModelPrior {
+            settings,
+            niw: prior.clone(),
+            variance: VariancePrior { shape, rates },
+        })
+    }
+
+    /// The same model with scale `s`: `Σ0 = s·I` (full) or every `b_v = s` (diag, iso).
+    pub fn with_scale(&self, scale: f64) -> Result<Self> {
+        if !(scale.is_finite() && scale > 0.0) {
+            return Err(Error::invalid(
+                "hyperprior scale s",
+                format!("{scale} must be > 0 and finite"),
+            ));
+        }
+        let mut out = self.clone();
+        match self.settings.class_cov {
+            ClassCov::Full => {
+                let h = &self.niw;
+                out.niw = Hyperprior::new(
+                    h.mean().clone(),
+                    h.strength(),
+                    h.dof(),
+                    DMatrix::identity(h.dim(), h.dim()) * scale,
+                    h.shape(),
+                    h.rate(),
+                )?;
+            }
+            ClassCov::Diag | ClassCov::Iso => out.variance.rates.fill(scale),
+        }
+        Ok(out)
+    }
+
+    /// The model settings.
+    pub fn settings(&self) -> &ModelSettings {
+        &self.settings
+    }
+    /// ψ0 (with the rescaled Σ0 under the full family and an empirical scale).
+    pub fn niw(&self) -> &Hyperprior {
+        &self.niw
+    }
+    /// `(a_v, b_v)` of the diagonal / isotropic families.
+    pub fn variance(&self) -> &VariancePrior {
+        &self.variance
+    }
+    /// The feature dimension d.
+    pub fn dim(&self) -> usize {
+        self.niw.dim()
+    }
+
+    /// The mode of `p(μ, Σ | ψ)` with the noise mode `β0/(α0+1)`; EM's starting point.
+    ///
+    /// # Formula
+    ///
+    /// Full: `Σ = Σ0/(ν0+d+2)`; diag: `v_j = b_vj/(a_v + 3/2)`; iso: `v = b_v/(a_v + 1 + d/2)`
+    /// (the M-steps of docs/model.md §10.2 with no tasks).
+    pub fn mode(&self) -> ClassParams {
+        let mut mode = self.niw.mode();
+        let d = self.dim() as f64;
+        let a = self.variance.shape;
+        match self.settings.class_cov {
+            ClassCov::Full => {}
+            ClassCov::Diag => {
+                mode.cov = DMatrix::from_diagonal(&(&self.variance.rates / (a + 1.5)));
+            }
+            ClassCov::Iso => {
+                let v = self.variance.rates[0] / (a + 1.0 + d / 2.0);
+                mode.cov = DMatrix::identity(self.dim(), self.dim()) * v;
+            }
+        }
+        mode
+    }
+
+    /// `ln p(μ, Σ | ψ)` with all normalising constants (the noise factor excluded).
+    ///
+    /// # Formula
+    ///
+    /// Full: `ln N(μ; μ0, Σ/k0) + ln IW(Σ; ν0, Σ0)`; diag: `Σ_j ln N(μ_j; μ0j, v_j/k0) +
+    /// ln IG(v_j; a_v, b_vj)`; iso: `Σ_j ln N(μ_j; μ0j, v/k0) + ln IG(v; a_v, b_v)`
+    /// (docs/model.md §10.2).
+    pub fn ln_density_mean_cov(&self, class: &PreparedClass) -> f64 {
+        let p = class.params();
+        let k0 = self.niw.strength();
+        let mu0 = self.niw.mean();
+        let a = self.variance.shape;
+        let normal = |j: usize, v: f64| {
+            -0.5 * (2.0 * PI * v / k0).ln() - k0 * (p.mean[j] - mu0[j]).powi(2) / (2.0 * v)
+        };
+        match self.settings.class_cov {
+            ClassCov::Full => self.niw.ln_density_niw(class),
+            ClassCov::Diag => (0..self.dim())
+                .map(|j| {
+                    let v = p.cov[(j, j)];
+                    normal(j, v) + ln_inv_gamma(v, a, self.variance.rates[j])
+                })
+                .sum(),
+            ClassCov::Iso => {
+                let v = p.cov[(0, 0)];
+                (0..self.dim()).map(|j| normal(j, v)).sum::<f64>()
+                    + ln_inv_gamma(v, a, self.variance.rates[0])
+            }
+        }
+    }
+
+    /// `ln IG(σ²; α0, β0)`, the prior density of one noise variance.
+    pub fn ln_density_noise(&self, noise_var: f64) -> f64 {
+        ln_inv_gamma(noise_var, self.niw.shape(), self.niw.rate())
+    }
+
+    /// The observations a class sees of a task with weights `w`, `n` samples and residual
+    /// `q`: `(w, n, q)` under class noise, `(w, 0, 0)` under task noise (the σ²_m factor does
+    /// not depend on the class; docs/model.md §10.1).
+    pub fn class_obs(&self, w: DVector<f64>, n: f64, q: f64) -> TaskObs {
+        match self.settings.noise_scope {
+            NoiseScope::Class => TaskObs { w, n, q },
+            NoiseScope::Task => TaskObs { w, n: 0.0, q: 0.0 },
+        }
+    }
+
+    /// The factor of one task's own σ²_m in the log joint: `ln p(R | ψ0)`'s IG part under
+    /// task noise, 0 under class noise (where it lives in the class evidence).
+    ///
+    /// # Formula
+    ///
+    /// `ln Γ(α0 + n/2) − ln Γ(α0) + α0 ln β0 − (α0 + n/2) ln(β0 + q/2)` (docs/model.md §10.1).
+    pub fn ln_task_noise_evidence(&self, n: f64, q: f64) -> f64 {
+        match self.settings.noise_scope {
+            NoiseScope::Class => 0.0,
+            NoiseScope::Task => ln_noise_evidence(self.niw.shape(), self.niw.rate(), n, q),
+        }
+    }
+
+    /// The one-class evidence of a set of weight vectors alone (no noise factor): the
+    /// objective of the empirical-Bayes scale (docs/model.md §10.3).
+    pub fn ln_weights_evidence(&self, weights: &[DVector<f64>]) -> Result<f64> {
+        let obs: Vec<TaskObs> = weights
+            .iter()
+            .map(|w| TaskObs {
+                w: w.clone(),
+                n: 0.0,
+                q: 0.0,
+            })
+            .collect();
+        match self.settings.class_cov {
+            ClassCov::Full => set_evidence(&FullFamily::new(&self.niw), &obs),
+            ClassCov::Diag | ClassCov::Iso => set_evidence(&self.variance_family(), &obs),
+        }
+    }
+
+    /// The diagonal or isotropic family of this prior (by `settings.class_cov`; the full
+    /// family is [`FullFamily`] over [`ModelPrior::niw`]).
+    pub fn variance_family(&self) -> VarianceFamily {
+        VarianceFamily {
+            mean: self.niw.mean().clone(),
+            strength: self.niw.strength(),
+            shape: self.variance.shape,
+            rates: self.variance.rates.clone(),
+            isotropic: self.settings.class_cov == ClassCov::Iso,
+            noise_shape: self.niw.shape(),
+            noise_rate: self.niw.rate(),
+        }
+    }
+}
+
+/// `ln IG(x; a, b) = a ln b − ln Γ(a) − (a+1) ln x − b/x`.
+fn ln_inv_gamma(x: f64, a: f64, b: f64) -> f64 {
+    a * b.ln() - ln_gamma(a) - (a + 1.0) * x.ln() - b / x
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::family::testing::{model, prior};
+
+    #[test]
+    fn task_noise_hides_n_and_q_from_the_class() {
+        let p = prior(2);
+        let class = ModelPrior::new(&p, model(ClassCov::Diag, NoiseScope::Class)).unwrap();
+        let task = ModelPrior::new(&p, model(ClassCov::Diag, NoiseScope::Task)).unwrap();
+        let w = DVector::from_vec(vec![0.5, 1.0]);
+        assert_eq!(class.class_obs(w.clone(), 7.0, 2.0).n, 7.0);
+        let hidden = task.class_obs(w, 7.0, 2.0);
+        assert_eq!((hidden.n, hidden.q), (0.0, 0.0));
+        assert_eq!(class.ln_task_noise_evidence(7.0, 2.0), 0.0);
+        // The task factor is the IG part of the paper's predictive under ψ0.
+        let expected = ln_gamma(2.0 + 3.5) - ln_gamma(2.0) + 2.0 * 1.5f64.ln()
+            - (2.0 + 3.5) * (1.5f64 + 1.0).ln();
+        assert!((task.ln_task_noise_evidence(7.0, 2.0) - expected).abs() < 1e-12);
+    }
+
+    #[test]
+    fn scale_replaces_sigma0_or_b_v_and_is_validated() {
+        let p = prior(3);
+        let full = ModelPrior::new(&p, model(ClassCov::Full, NoiseScope::Class)).unwrap();
+        let scaled = full.with_scale(0.25).unwrap();
+        assert_eq!(scaled.niw().scale(), &(DMatrix::identity(3, 3) * 0.25));
+        let iso = ModelPrior::new(&p, model(ClassCov::Iso, NoiseScope::Class)).unwrap();
+        assert_eq!(iso.variance().rates.len(), 1);
+        assert!((iso.variance().rates[0] - 1.0).abs() < 1e-15); // tr(Σ0)/(2d) = 6/6
+        assert_eq!(iso.with_scale(4.0).unwrap().variance().rates[0], 4.0);
+        assert!(
+            full.with_scale(-1.0)
+                .unwrap_err()
+                .to_string()
+                .starts_with("hyperprior scale")
+        );
+    }
+}

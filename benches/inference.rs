@@ -6,7 +6,7 @@
 //! "settled", the steady state of a long chain whose classes no longer change.
 
 use bmtl::inference::{GibbsState, e_step, m_step, objective};
-use bmtl::model::{Hyperprior, TaskStats};
+use bmtl::model::{ClassParams, Hyperprior, ModelPrior, ModelSettings, TaskStats};
 use criterion::{BatchSize, BenchmarkId, Criterion, criterion_group, criterion_main};
 use nalgebra::{DMatrix, DVector};
 use rand::{Rng, SeedableRng};
@@ -83,15 +83,20 @@ fn em_iteration(c: &mut Criterion) {
         })
         .collect();
     let refs: Vec<&TaskStats> = stats.iter().collect();
-    let p = prior(d);
-    let start = p.mode().prepare().expect("mode");
-    let posts = e_step(&refs, &start).expect("e-step");
+    let p = ModelPrior::new(&prior(d), ModelSettings::paper()).expect("prior");
+    let labels = vec![0; TASKS];
+    let mode = p.mode();
+    let start = [mode.prepare().expect("mode")];
+    let posts = e_step(&refs, &labels, &start, &vec![mode.noise_var; TASKS]).expect("e-step");
     c.bench_function("em_iteration_d30_M100", |b| {
         b.iter(|| {
-            let params = m_step(&refs, &posts, &p);
-            let prepared = params.prepare().expect("prepare");
-            let next = e_step(&refs, &prepared).expect("e-step");
-            objective(&next, &p, &prepared)
+            let (params, noise) = m_step(&refs, &labels, &posts, &p);
+            let prepared: Vec<_> = params
+                .iter()
+                .map(|c| ClassParams::prepare(c).expect("prepare"))
+                .collect();
+            let next = e_step(&refs, &labels, &prepared, &noise).expect("e-step");
+            objective(&next, &p, &prepared, &noise)
         })
     });
 }

@@ -1,6 +1,12 @@
-//! EM for the MAP class parameters of one class of tasks (SCMTL, docs/model.md §4), and STL as the
-//! same EM run on one task at a time; under the paper's model ([`fit_class`]) or any
-//! [`ModelSettings`] of docs/model.md §10 ([`fit_class_model`], [`scmtl_with`], [`stl_with`]).
+//! EM for the MAP class parameters (docs/model.md §4, §10): one loop for C classes that share
+//! one covariance Σ (the tied form of docs/model.md §10.6) under any [`ModelPrior`]. C = 1 is
+//! SCMTL's EM, and STL is that EM on one task at a time; MCMTL runs it per class (C = 1) or,
+//! under a tied covariance, once over all its classes.
+//!
+//! Sums are formed in the paper's order (docs/model.md §4.2), so the paper's model gives the
+//! same bits whatever the number of classes: Σ's numerator starts at Σ0, then adds
+//! `k0 (μ_c−μ0)(μ_c−μ0)ᵀ` per class, then `Σ_wm + (μ_wm−μ_c)(μ_wm−μ_c)ᵀ` per task in task
+//! order; the objective is `Σ_m ln p(R_m | θ) + (ln p(θ_1 | ψ0) + noise prior) + Σ_{c≥2} …`.
 
 use nalgebra::DMatrix;
 
@@ -44,9 +50,7 @@ impl EmSettings {
         }
         Ok(())
     }
-}
 
-impl EmSettings {
     /// Appends the objective `value` of a new iteration to `trace` (which holds at least
     /// the starting value) and reports whether the stop rule `|L_t − L_{t−1}| ≤ ε |L_{t−1}|`
     /// holds (docs/model.md §4.3); a non-finite objective is an error.
@@ -94,238 +98,51 @@ pub struct ClassFit {
     pub prior_scale: Option<f64>,
 }
 
-/// EM for the MAP estimate of θ given the tasks of one class (docs/model.md §4).
-///
-/// Starts at the hyper-prior mode, alternates [`e_step`] and [`m_step`], and stops on the
-/// relative-change rule or the cap. The returned posteriors match the returned θ.
-pub fn fit_class(stats: &[&TaskStats], prior: &Hyperprior, em: &EmSettings) -> Result<ClassFit> {
+impl ClassFit {
+    /// The posterior means `μ_wm` of the class's tasks, in task order.
+    pub fn means(self) -> Vec<nalgebra::DVector<f64>> {
+        self.tasks.into_iter().map(|t| t.mean).collect()
+    }
+}
+
+/// EM for one class holding every task of `stats` (SCMTL; STL on one task): [`fit_classes`]
+/// with C = 1.
+pub fn fit_class(stats: &[&TaskStats], prior: &ModelPrior, em: &EmSettings) -> Result<ClassFit> {
     if stats.is_empty() {
         return Err(Error::invalid("tasks", "a class needs at least one task"));
     }
-    let mut params = prior.mode();
-    let mut prepared = params.prepare()?;
-    let mut tasks = e_step(stats, &prepared)?;
-    let mut trace = vec![objective(&tasks, prior, &prepared)];
-    let mut converged = false;
-    let mut iterations = 0;
-    while iterations < em.max_iterations {
-        params = m_step(stats, &tasks, prior);
-        prepared = params.prepare()?;
-        tasks = e_step(stats, &prepared)?;
-        let value = objective(&tasks, prior, &prepared);
-        iterations += 1;
-        if em.record(&mut trace, value)? {
-            converged = true;
-            break;
-        }
-    }
-    Ok(ClassFit {
-        params,
-        tasks,
-        report: EmReport {
-            iterations,
-            converged,
-            objective_trace: trace,
-        },
-        task_noise: None,
-        prior_scale: None,
-    })
+    let mut fits = fit_classes(stats, &vec![0; stats.len()], prior, em)?;
+    Ok(fits.swap_remove(0))
 }
 
-/// EM for the MAP class parameters under any model (docs/model.md §10): the paper's
-/// [`fit_class`] (bit-identical) for a full covariance with class noise, otherwise the same
-/// loop with the family's [`m_step_model`] and objective [`objective_model`]. Under task
-/// noise every task has its own σ²_m, initialised at the mode `β0/(α0+1)`.
-pub fn fit_class_model(
-    stats: &[&TaskStats],
-    prior: &ModelPrior,
-    em: &EmSettings,
-) -> Result<ClassFit> {
-    let model = prior.settings();
-    if model.class_cov == ClassCov::Full && model.noise_scope == NoiseScope::Class {
-        return fit_class(stats, prior.niw(), em);
-    }
-    if stats.is_empty() {
-        return Err(Error::invalid("tasks", "a class needs at least one task"));
-    }
-    let mut params = prior.mode();
-    let mut noise = vec![params.noise_var; stats.len()];
-    let mut prepared = params.prepare()?;
-    let mut tasks = e_step_model(stats, &prepared, &noise)?;
-    let mut trace = vec![objective_model(&tasks, prior, &prepared, &noise)];
-    let mut converged = false;
-    let mut iterations = 0;
-    while iterations < em.max_iterations {
-        (params, noise) = m_step_model(stats, &tasks, prior);
-        prepared = params.prepare()?;
-        tasks = e_step_model(stats, &prepared, &noise)?;
-        let value = objective_model(&tasks, prior, &prepared, &noise);
-        iterations += 1;
-        if em.record(&mut trace, value)? {
-            converged = true;
-            break;
-        }
-    }
-    let task_noise = (model.noise_scope == NoiseScope::Task).then_some(noise);
-    Ok(ClassFit {
-        params,
-        tasks,
-        report: EmReport {
-            iterations,
-            converged,
-            objective_trace: trace,
-        },
-        task_noise,
-        prior_scale: None,
-    })
-}
-
-/// `tr(G Σ_w) = Σ_ij G_ij (Σ_w)_ij` for symmetric `G` and `Σ_w`, summed in storage order
-/// (the order of nalgebra's `component_mul(..).sum()`, so the same bits) without a d×d
-/// temporary.
-fn trace_of_product(gram: &DMatrix<f64>, cov: &DMatrix<f64>) -> f64 {
-    gram.iter()
-        .zip(cov.iter())
-        .fold(0.0, |acc, (g, c)| acc + g * c)
-}
-
-/// E-step with one noise variance per task (`noise[m]` is σ²_m; docs/model.md §10.1).
-pub fn e_step_model(
-    stats: &[&TaskStats],
-    class: &PreparedClass,
-    noise: &[f64],
-) -> Result<Vec<TaskPosterior>> {
-    stats
-        .iter()
-        .zip(noise)
-        .map(|(s, &s2)| class.posterior_with_noise(s, s2))
-        .collect()
-}
-
-/// M-step under any model: the exact maximiser of the expected complete-data log posterior.
-/// Returns θ and the noise variance of every task (all equal under class noise).
+/// EM for C classes sharing one covariance (docs/model.md §4, §10.6): class means `μ_c`, one Σ
+/// (of family `class_cov`), noise per class or per task. `labels` are canonical (0..C, every
+/// class non-empty); returns one [`ClassFit`] per class, its tasks in ascending order, all
+/// with the same Σ and EM report.
 ///
-/// # Formula
-///
-/// `μ = (k0 μ0 + Σ μ_wm)/(k0 + M)`; with `S = Σ_m (Σ_wm + (μ_wm−μ)(μ_wm−μ)ᵀ)` and
-/// `e_m = q_m(μ_wm) + tr(G_m Σ_wm)` (docs/model.md §10.1, §10.2):
-/// - full: `Σ = [Σ0 + k0 (μ−μ0)(μ−μ0)ᵀ + S] / (ν0 + M + d + 2)`;
-/// - diag: `v_j = (b_vj + ½ (S_jj + k0 (μ_j − μ0j)²)) / (a_v + 1 + (M + 1)/2)`;
-/// - iso: `v = (b_v + ½ Σ_j (S_jj + k0 (μ_j − μ0j)²)) / (a_v + 1 + d(M + 1)/2)`;
-/// - class noise: `σ² = (β0 + ½ Σ_m e_m) / (α0 + 1 + ½ Σ_m n_m)`;
-/// - task noise: `σ²_m = (β0 + ½ e_m) / (α0 + 1 + ½ n_m)`.
-pub fn m_step_model(
-    stats: &[&TaskStats],
-    tasks: &[TaskPosterior],
-    prior: &ModelPrior,
-) -> (ClassParams, Vec<f64>) {
-    let niw = prior.niw();
-    let m = tasks.len() as f64;
-    let d = niw.dim();
-    let df = d as f64;
-    let k0 = niw.strength();
-    let mut mean = niw.mean() * k0;
-    for t in tasks {
-        mean += &t.mean;
-    }
-    mean /= k0 + m;
-    let dev0 = &mean - niw.mean();
-    let mut scatter = &dev0 * dev0.transpose() * k0;
-    let mut expected_residual = Vec::with_capacity(tasks.len());
-    for (s, t) in stats.iter().zip(tasks) {
-        let dev = &t.mean - &mean;
-        scatter += &t.cov;
-        scatter.ger(1.0, &dev, &dev, 1.0);
-        expected_residual.push(s.residual(&t.mean) + trace_of_product(&s.gram, &t.cov));
-    }
-    let variance = prior.variance();
-    let cov = match prior.settings().class_cov {
-        ClassCov::Full => symmetrize((niw.scale() + scatter) / (niw.dof() + m + df + 2.0)),
-        ClassCov::Diag => {
-            let denominator = variance.shape + 1.0 + (m + 1.0) / 2.0;
-            let v = (&variance.rates + scatter.diagonal() * 0.5) / denominator;
-            DMatrix::from_diagonal(&v)
-        }
-        ClassCov::Iso => {
-            let denominator = variance.shape + 1.0 + df * (m + 1.0) / 2.0;
-            let v = (variance.rates[0] + 0.5 * scatter.trace()) / denominator;
-            DMatrix::identity(d, d) * v
-        }
-    };
-    let (alpha, beta) = (niw.shape(), niw.rate());
-    let noise: Vec<f64> = match prior.settings().noise_scope {
-        NoiseScope::Class => {
-            let samples: f64 = stats.iter().map(|s| s.n as f64).sum();
-            let total: f64 = expected_residual.iter().sum();
-            vec![(beta + 0.5 * total) / (alpha + 1.0 + 0.5 * samples); tasks.len()]
-        }
-        NoiseScope::Task => stats
-            .iter()
-            .zip(&expected_residual)
-            .map(|(s, e)| (beta + 0.5 * e) / (alpha + 1.0 + 0.5 * s.n as f64))
-            .collect(),
-    };
-    let noise_var = noise.iter().sum::<f64>() / noise.len().max(1) as f64;
-    (
-        ClassParams {
-            mean,
-            cov,
-            noise_var,
-        },
-        noise,
-    )
-}
-
-/// The EM objective under any model: `Σ_m ln p(R_m | θ, σ²_m) + ln p(μ, Σ | ψ0)` plus the
-/// noise prior, `ln IG(σ²; α0, β0)` once (class noise) or per task (task noise).
-pub fn objective_model(
-    tasks: &[TaskPosterior],
-    prior: &ModelPrior,
-    class: &PreparedClass,
-    noise: &[f64],
-) -> f64 {
-    let noise_prior = match prior.settings().noise_scope {
-        NoiseScope::Class => prior.ln_density_noise(class.params().noise_var),
-        NoiseScope::Task => noise.iter().map(|&s2| prior.ln_density_noise(s2)).sum(),
-    };
-    tasks.iter().map(|t| t.ln_marginal).sum::<f64>()
-        + prior.ln_density_mean_cov(class)
-        + noise_prior
-}
-
-/// EM for a partition of tasks under a covariance shared by all classes (`tied`,
-/// docs/model.md §10.6): class means `μ_c`, one Σ (of family `class_cov`), noise per class or
-/// per task. `labels` are canonical (0..C, by first appearance); returns one [`ClassFit`] per
-/// class, its tasks in ascending order, all with the same Σ and EM report.
-///
-/// The objective is `Σ_m ln p(R_m | θ_c(m), σ²_m) + Σ_c ln N(μ_c; μ0, Σ/k0) + ln p(Σ)` plus
-/// the noise priors; it never decreases (the M-step is [`m_step_tied`]).
-pub fn fit_tied_model(
+/// Starts at the prior's mode (noise `β0/(α0+1)` for every task), alternates [`e_step`] and
+/// [`m_step`], and stops on the relative-change rule or the cap; the returned posteriors match
+/// the returned θ. The objective ([`objective`]) never decreases.
+pub fn fit_classes(
     stats: &[&TaskStats],
     labels: &[usize],
     prior: &ModelPrior,
     em: &EmSettings,
 ) -> Result<Vec<ClassFit>> {
-    if stats.is_empty() || labels.len() != stats.len() {
-        return Err(Error::invalid(
-            "assignment",
-            format!("{} labels for {} tasks", labels.len(), stats.len()),
-        ));
-    }
-    let k = labels.iter().copied().max().map_or(0, |v| v + 1);
+    let k = class_count(stats, labels)?;
     let mode = prior.mode();
     let mut params = vec![mode.clone(); k];
     let mut noise = vec![mode.noise_var; stats.len()];
     let mut prepared = prepare_all(&params)?;
-    let mut tasks = e_step_tied(stats, labels, &prepared, &noise)?;
-    let mut trace = vec![objective_tied(&tasks, prior, &prepared, &noise)];
+    let mut tasks = e_step(stats, labels, &prepared, &noise)?;
+    let mut trace = vec![objective(&tasks, prior, &prepared, &noise)];
     let mut converged = false;
     let mut iterations = 0;
     while iterations < em.max_iterations {
-        (params, noise) = m_step_tied(stats, labels, &tasks, prior);
+        (params, noise) = m_step(stats, labels, &tasks, prior);
         prepared = prepare_all(&params)?;
-        tasks = e_step_tied(stats, labels, &prepared, &noise)?;
-        let value = objective_tied(&tasks, prior, &prepared, &noise);
+        tasks = e_step(stats, labels, &prepared, &noise)?;
+        let value = objective(&tasks, prior, &prepared, &noise);
         iterations += 1;
         if em.record(&mut trace, value)? {
             converged = true;
@@ -338,28 +155,59 @@ pub fn fit_tied_model(
         objective_trace: trace,
     };
     let task_scope = prior.settings().noise_scope == NoiseScope::Task;
+    let mut members: Vec<Vec<TaskPosterior>> = vec![Vec::new(); k];
+    let mut member_noise: Vec<Vec<f64>> = vec![Vec::new(); k];
+    for ((t, &c), s2) in tasks.into_iter().zip(labels).zip(noise) {
+        members[c].push(t);
+        member_noise[c].push(s2);
+    }
     Ok(params
         .into_iter()
-        .enumerate()
-        .map(|(c, params)| {
-            let members: Vec<usize> = (0..stats.len()).filter(|&t| labels[t] == c).collect();
-            ClassFit {
-                params,
-                tasks: members.iter().map(|&t| tasks[t].clone()).collect(),
-                report: report.clone(),
-                task_noise: task_scope.then(|| members.iter().map(|&t| noise[t]).collect()),
-                prior_scale: None,
-            }
+        .zip(members.into_iter().zip(member_noise))
+        .map(|(params, (tasks, noise))| ClassFit {
+            params,
+            tasks,
+            report: report.clone(),
+            task_noise: task_scope.then_some(noise),
+            prior_scale: None,
         })
         .collect())
+}
+
+/// C, checking that `labels` has one canonical label per task and every class a task.
+fn class_count(stats: &[&TaskStats], labels: &[usize]) -> Result<usize> {
+    let k = labels.iter().copied().max().map_or(0, |v| v + 1);
+    let mut seen = vec![false; k];
+    labels.iter().for_each(|&c| seen[c] = true);
+    if stats.is_empty() || labels.len() != stats.len() || seen.contains(&false) {
+        return Err(Error::invalid(
+            "assignment",
+            format!(
+                "{} labels for {} tasks, every class of 0..{k} non-empty",
+                labels.len(),
+                stats.len()
+            ),
+        ));
+    }
+    Ok(k)
 }
 
 fn prepare_all(params: &[ClassParams]) -> Result<Vec<PreparedClass>> {
     params.iter().map(ClassParams::prepare).collect()
 }
 
-/// E-step of the tied model: each task's posterior under its class's `(μ_c, Σ)`.
-pub fn e_step_tied(
+/// `tr(G Σ_w) = Σ_ij G_ij (Σ_w)_ij` for symmetric `G` and `Σ_w`, summed in storage order
+/// (the order of nalgebra's `component_mul(..).sum()`, so the same bits) without a d×d
+/// temporary.
+fn trace_of_product(gram: &DMatrix<f64>, cov: &DMatrix<f64>) -> f64 {
+    gram.iter()
+        .zip(cov.iter())
+        .fold(0.0, |acc, (g, c)| acc + g * c)
+}
+
+/// E-step: each task's posterior under its class's `(μ_c, Σ)` and its noise variance
+/// `noise[m]` (docs/model.md §3, §10.1).
+pub fn e_step(
     stats: &[&TaskStats],
     labels: &[usize],
     classes: &[PreparedClass],
@@ -373,19 +221,22 @@ pub fn e_step_tied(
         .collect()
 }
 
-/// M-step of the tied model: the exact maximiser of the expected complete-data log posterior.
+/// M-step: the exact maximiser of the expected complete-data log posterior. Returns θ_c per
+/// class and the noise variance of every task (its class's under class noise).
 ///
 /// # Formula
 ///
 /// `μ_c = (k0 μ0 + Σ_{m∈c} μ_wm)/(k0 + M_c)`; with `S = Σ_c k0 (μ_c−μ0)(μ_c−μ0)ᵀ +
-/// Σ_m (Σ_wm + (μ_wm−μ_c(m))(μ_wm−μ_c(m))ᵀ)` over C classes and M tasks:
-/// - full: `Σ = (Σ0 + S) / (ν0 + M + C + d + 1)`;
+/// Σ_m (Σ_wm + (μ_wm−μ_c(m))(μ_wm−μ_c(m))ᵀ)` over C classes and M tasks, and
+/// `e_m = q_m(μ_wm) + tr(G_m Σ_wm)` (docs/model.md §4, §10.1, §10.2, §10.6):
+/// - full: `Σ = (Σ0 + S) / (ν0 + M + d + C + 1)`;
 /// - diag: `v_j = (b_vj + ½ S_jj) / (a_v + 1 + (M + C)/2)`;
 /// - iso: `v = (b_v + ½ tr S) / (a_v + 1 + d(M + C)/2)`;
-/// - noise: as [`m_step_model`], per class (class noise) or per task (task noise).
+/// - class noise: `σ²_c = (β0 + ½ Σ_{m∈c} e_m) / (α0 + 1 + ½ Σ_{m∈c} n_m)`;
+/// - task noise: `σ²_m = (β0 + ½ e_m) / (α0 + 1 + ½ n_m)`, and `θ_c`'s σ² their mean.
 ///
-/// With C = 1 these are the formulas of [`m_step_model`].
-pub fn m_step_tied(
+/// With C = 1, full covariance and class noise these are the paper's M-step (docs/model.md §4).
+pub fn m_step(
     stats: &[&TaskStats],
     labels: &[usize],
     tasks: &[TaskPosterior],
@@ -393,10 +244,8 @@ pub fn m_step_tied(
 ) -> (Vec<ClassParams>, Vec<f64>) {
     let niw = prior.niw();
     let d = niw.dim();
-    let df = d as f64;
     let k0 = niw.strength();
     let k = labels.iter().copied().max().map_or(0, |v| v + 1);
-    let m = tasks.len() as f64;
     let mut means = vec![niw.mean() * k0; k];
     let mut counts = vec![0.0; k];
     for (t, &c) in tasks.iter().zip(labels) {
@@ -406,10 +255,13 @@ pub fn m_step_tied(
     for (mean, &count) in means.iter_mut().zip(&counts) {
         *mean /= k0 + count;
     }
-    let mut scatter = DMatrix::zeros(d, d);
+    let mut scatter = match prior.settings().class_cov {
+        ClassCov::Full => niw.scale().clone(),
+        ClassCov::Diag | ClassCov::Iso => DMatrix::zeros(d, d),
+    };
     for mean in &means {
         let dev0 = mean - niw.mean();
-        scatter.ger(k0, &dev0, &dev0, 1.0);
+        scatter += &dev0 * dev0.transpose() * k0;
     }
     let mut expected_residual = Vec::with_capacity(tasks.len());
     for ((s, t), &c) in stats.iter().zip(tasks).zip(labels) {
@@ -418,61 +270,93 @@ pub fn m_step_tied(
         scatter.ger(1.0, &dev, &dev, 1.0);
         expected_residual.push(s.residual(&t.mean) + trace_of_product(&s.gram, &t.cov));
     }
-    let variance = prior.variance();
-    let kc = k as f64;
-    let cov = match prior.settings().class_cov {
-        ClassCov::Full => symmetrize((niw.scale() + scatter) / (niw.dof() + m + kc + df + 1.0)),
-        ClassCov::Diag => {
-            let denominator = variance.shape + 1.0 + (m + kc) / 2.0;
-            DMatrix::from_diagonal(&((&variance.rates + scatter.diagonal() * 0.5) / denominator))
-        }
-        ClassCov::Iso => {
-            let denominator = variance.shape + 1.0 + df * (m + kc) / 2.0;
-            DMatrix::identity(d, d) * ((variance.rates[0] + 0.5 * scatter.trace()) / denominator)
-        }
-    };
-    let (alpha, beta) = (niw.shape(), niw.rate());
-    let noise: Vec<f64> = match prior.settings().noise_scope {
-        NoiseScope::Class => {
-            let mut sum_e = vec![0.0; k];
-            let mut sum_n = vec![0.0; k];
-            for ((s, e), &c) in stats.iter().zip(&expected_residual).zip(labels) {
-                sum_e[c] += e;
-                sum_n[c] += s.n as f64;
-            }
-            labels
-                .iter()
-                .map(|&c| (beta + 0.5 * sum_e[c]) / (alpha + 1.0 + 0.5 * sum_n[c]))
-                .collect()
-        }
-        NoiseScope::Task => stats
-            .iter()
-            .zip(&expected_residual)
-            .map(|(s, e)| (beta + 0.5 * e) / (alpha + 1.0 + 0.5 * s.n as f64))
-            .collect(),
-    };
+    let cov = shared_cov(prior, scatter, tasks.len() as f64, k as f64);
+    let noise = noise_m_step(prior, stats, labels, &expected_residual, k);
     let params = means
         .into_iter()
         .enumerate()
-        .map(|(c, mean)| {
-            let (sum, count) = labels
-                .iter()
-                .zip(&noise)
-                .filter(|(l, _)| **l == c)
-                .fold((0.0, 0.0), |(a, b), (_, v)| (a + v, b + 1.0));
-            ClassParams {
-                mean,
-                cov: cov.clone(),
-                noise_var: sum / f64::max(count, 1.0),
-            }
+        .map(|(c, mean)| ClassParams {
+            mean,
+            cov: cov.clone(),
+            noise_var: class_noise_summary(prior, labels, &noise, c),
         })
         .collect();
     (params, noise)
 }
 
-/// The tied model's EM objective: `Σ_m ln p(R_m | θ) + ln p(μ_0, Σ | ψ0) + Σ_{c≥1} ln N(μ_c; μ0,
-/// Σ/k0)` (the first class carries Σ's prior) plus the noise priors (per class or per task).
-pub fn objective_tied(
+/// Σ from the scatter `S` (plus Σ0 for the full family) of [`m_step`], `m` tasks, `c` classes.
+fn shared_cov(prior: &ModelPrior, scatter: DMatrix<f64>, m: f64, c: f64) -> DMatrix<f64> {
+    let niw = prior.niw();
+    let d = niw.dim();
+    let df = d as f64;
+    let variance = prior.variance();
+    match prior.settings().class_cov {
+        ClassCov::Full => symmetrize(scatter / (niw.dof() + m + df + (c + 1.0))),
+        ClassCov::Diag => {
+            let denominator = variance.shape + 1.0 + (m + c) / 2.0;
+            DMatrix::from_diagonal(&((&variance.rates + scatter.diagonal() * 0.5) / denominator))
+        }
+        ClassCov::Iso => {
+            let denominator = variance.shape + 1.0 + df * (m + c) / 2.0;
+            DMatrix::identity(d, d) * ((variance.rates[0] + 0.5 * scatter.trace()) / denominator)
+        }
+    }
+}
+
+/// The noise variance of every task from the expected residuals `e_m` of [`m_step`].
+fn noise_m_step(
+    prior: &ModelPrior,
+    stats: &[&TaskStats],
+    labels: &[usize],
+    expected_residual: &[f64],
+    k: usize,
+) -> Vec<f64> {
+    let niw = prior.niw();
+    let (alpha, beta) = (niw.shape(), niw.rate());
+    match prior.settings().noise_scope {
+        NoiseScope::Class => {
+            let mut sum_e = vec![0.0; k];
+            let mut sum_n = vec![0.0; k];
+            for ((s, e), &c) in stats.iter().zip(expected_residual).zip(labels) {
+                sum_e[c] += e;
+                sum_n[c] += s.n as f64;
+            }
+            let class: Vec<f64> = sum_e
+                .iter()
+                .zip(&sum_n)
+                .map(|(e, n)| (beta + 0.5 * e) / (alpha + 1.0 + 0.5 * n))
+                .collect();
+            labels.iter().map(|&c| class[c]).collect()
+        }
+        NoiseScope::Task => stats
+            .iter()
+            .zip(expected_residual)
+            .map(|(s, e)| (beta + 0.5 * e) / (alpha + 1.0 + 0.5 * s.n as f64))
+            .collect(),
+    }
+}
+
+/// Class `c`'s σ²: its own under class noise, the mean of its tasks' σ²_m under task noise.
+fn class_noise_summary(prior: &ModelPrior, labels: &[usize], noise: &[f64], c: usize) -> f64 {
+    let mut own = labels.iter().zip(noise).filter(|(l, _)| **l == c);
+    match prior.settings().noise_scope {
+        NoiseScope::Class => own.next().map_or(f64::NAN, |(_, &v)| v),
+        NoiseScope::Task => {
+            let (sum, count) = own.fold((0.0, 0.0), |(a, b), (_, v)| (a + v, b + 1.0));
+            sum / f64::max(count, 1.0)
+        }
+    }
+}
+
+/// The EM objective `L(θ)`: the tasks' marginals, the first class's `ln p(μ_1, Σ | ψ0)` (it
+/// carries Σ's prior) with the noise priors, and `ln N(μ_c; μ0, Σ/k0)` for the other classes.
+///
+/// # Formula
+///
+/// `L = Σ_m ln p(R_m | θ_c(m), σ²_m) + [ln p(μ_1, Σ | ψ0) + N] + Σ_{c≥2} ln N(μ_c; μ0, Σ/k0)`,
+/// `N = Σ_c ln IG(σ²_c; α0, β0)` (class noise) or `Σ_m ln IG(σ²_m; α0, β0)` (task noise).
+/// With C = 1 under the paper's model, `Σ_m ln p(R_m | θ) + ln p(θ | ψ0)` (docs/model.md §4).
+pub fn objective(
     tasks: &[TaskPosterior],
     prior: &ModelPrior,
     classes: &[PreparedClass],
@@ -481,16 +365,6 @@ pub fn objective_tied(
     let niw = prior.niw();
     let df = niw.dim() as f64;
     let k0 = niw.strength();
-    let mean_prior: f64 = classes
-        .iter()
-        .skip(1)
-        .map(|c| {
-            let dev = &c.params().mean - niw.mean();
-            -0.5 * df * (2.0 * std::f64::consts::PI / k0).ln()
-                - 0.5 * c.ln_det_cov()
-                - 0.5 * k0 * c.cov_factor().quad_inv(&dev)
-        })
-        .sum();
     let noise_prior: f64 = match prior.settings().noise_scope {
         NoiseScope::Class => classes
             .iter()
@@ -498,10 +372,14 @@ pub fn objective_tied(
             .sum(),
         NoiseScope::Task => noise.iter().map(|&s2| prior.ln_density_noise(s2)).sum(),
     };
-    tasks.iter().map(|t| t.ln_marginal).sum::<f64>()
-        + prior.ln_density_mean_cov(&classes[0])
-        + mean_prior
-        + noise_prior
+    let mut ln_prior = prior.ln_density_mean_cov(&classes[0]) + noise_prior;
+    for c in &classes[1..] {
+        let dev = &c.params().mean - niw.mean();
+        ln_prior += -0.5 * df * (2.0 * std::f64::consts::PI / k0).ln()
+            - 0.5 * c.ln_det_cov()
+            - 0.5 * k0 * c.cov_factor().quad_inv(&dev);
+    }
+    tasks.iter().map(|t| t.ln_marginal).sum::<f64>() + ln_prior
 }
 
 /// SCMTL under `model` (docs/model.md §10): the hyper-prior is resolved first (an empirical
@@ -523,7 +401,7 @@ pub fn scmtl_resolved(
     em: &EmSettings,
 ) -> Result<ClassFit> {
     let refs: Vec<&TaskStats> = stats.iter().collect();
-    let mut fit = fit_class_model(&refs, &resolved.prior, em)?;
+    let mut fit = fit_class(&refs, &resolved.prior, em)?;
     fit.prior_scale = resolved.scale;
     Ok(fit)
 }
@@ -549,7 +427,7 @@ pub fn stl_resolved(
     stats
         .iter()
         .map(|s| {
-            let mut fit = fit_class_model(&[s], &resolved.prior, em)?;
+            let mut fit = fit_class(&[s], &resolved.prior, em)?;
             fit.prior_scale = resolved.scale;
             Ok(fit)
         })
@@ -558,58 +436,12 @@ pub fn stl_resolved(
 
 /// SCMTL: all tasks in one class (docs/model.md §4).
 pub fn scmtl(stats: &[TaskStats], prior: &Hyperprior, em: &EmSettings) -> Result<ClassFit> {
-    let refs: Vec<&TaskStats> = stats.iter().collect();
-    fit_class(&refs, prior, em)
+    scmtl_with(stats, prior, &ModelSettings::paper(), em)
 }
 
 /// STL: the EM of docs/model.md §4 on one task at a time; one [`ClassFit`] per task.
 pub fn stl(stats: &[TaskStats], prior: &Hyperprior, em: &EmSettings) -> Result<Vec<ClassFit>> {
-    stats.iter().map(|s| fit_class(&[s], prior, em)).collect()
-}
-
-/// E-step: the posterior of every task's weights given θ (docs/model.md §3).
-pub fn e_step(stats: &[&TaskStats], class: &PreparedClass) -> Result<Vec<TaskPosterior>> {
-    stats.iter().map(|s| class.posterior(s)).collect()
-}
-
-/// M-step: the exact maximiser of the expected complete-data log posterior (docs/model.md §4).
-///
-/// # Formula
-///
-/// `μ = (k0 μ0 + Σ μ_wm)/(k0 + M)`,
-/// `Σ = [Σ0 + k0 (μ−μ0)(μ−μ0)ᵀ + Σ (Σ_wm + (μ_wm−μ)(μ_wm−μ)ᵀ)] / (ν0 + M + d + 2)`,
-/// `σ² = [β0 + ½ Σ (q_m(μ_wm) + tr(G_m Σ_wm))] / (α0 + 1 + ½ Σ n_m)`.
-pub fn m_step(stats: &[&TaskStats], tasks: &[TaskPosterior], prior: &Hyperprior) -> ClassParams {
-    let m = tasks.len() as f64;
-    let d = prior.dim() as f64;
-    let k0 = prior.strength();
-    let mut mean = prior.mean() * k0;
-    for t in tasks {
-        mean += &t.mean;
-    }
-    mean /= k0 + m;
-    let dev0 = &mean - prior.mean();
-    let mut scatter = prior.scale() + &dev0 * dev0.transpose() * k0;
-    let mut expected_residual = 0.0;
-    let mut samples = 0.0;
-    for (s, t) in stats.iter().zip(tasks) {
-        let dev = &t.mean - &mean;
-        scatter += &t.cov;
-        scatter.ger(1.0, &dev, &dev, 1.0);
-        expected_residual += s.residual(&t.mean) + trace_of_product(&s.gram, &t.cov);
-        samples += s.n as f64;
-    }
-    ClassParams {
-        mean,
-        cov: symmetrize(scatter / (prior.dof() + m + d + 2.0)),
-        noise_var: (prior.rate() + 0.5 * expected_residual) / (prior.shape() + 1.0 + 0.5 * samples),
-    }
-}
-
-/// The EM objective `L(θ) = Σ_m ln p(R_m | θ) + ln p(θ | ψ0)` (docs/model.md §4), from the E-step's
-/// marginals.
-pub fn objective(tasks: &[TaskPosterior], prior: &Hyperprior, class: &PreparedClass) -> f64 {
-    tasks.iter().map(|t| t.ln_marginal).sum::<f64>() + prior.ln_density(class)
+    stl_with(stats, prior, &ModelSettings::paper(), em)
 }
 
 #[cfg(test)]
@@ -638,6 +470,10 @@ mod tests {
 
     fn prior(d: usize) -> Hyperprior {
         Hyperprior::isotropic(d, 1.0, d as f64 + 1.0, 2.0, 2.0, 1.0).unwrap()
+    }
+
+    fn paper(d: usize) -> ModelPrior {
+        ModelPrior::new(&prior(d), ModelSettings::paper()).unwrap()
     }
 
     /// The expected complete-data log posterior `Q(θ) = E_w[ln p(R, w | θ)] + ln p(θ)`, up to
@@ -687,8 +523,11 @@ mod tests {
         let stats = tasks(5, 12, 3, 31);
         let refs: Vec<&TaskStats> = stats.iter().collect();
         let p = prior(3);
-        let post = e_step(&refs, &p.mode().prepare().unwrap()).unwrap();
-        let theta = m_step(&refs, &post, &p);
+        let mp = paper(3);
+        let labels = [0; 5];
+        let start = [p.mode().prepare().unwrap()];
+        let post = e_step(&refs, &labels, &start, &[p.mode().noise_var; 5]).unwrap();
+        let theta = m_step(&refs, &labels, &post, &mp).0.remove(0);
         let best = expected_complete(&refs, &post, &theta, &p);
         for other in perturbations(&theta) {
             assert!(expected_complete(&refs, &post, &other, &p) < best);
@@ -698,17 +537,23 @@ mod tests {
     #[test]
     fn converged_em_is_a_local_maximum_of_the_objective() {
         let stats = tasks(6, 10, 3, 32);
-        let p = prior(3);
         let tight = EmSettings {
             tolerance: 1e-12,
             max_iterations: 5000,
         };
-        let fit = scmtl(&stats, &p, &tight).unwrap();
-        assert!(fit.report.converged);
         let refs: Vec<&TaskStats> = stats.iter().collect();
+        let mp = paper(3);
+        let fit = fit_class(&refs, &mp, &tight).unwrap();
+        assert!(fit.report.converged);
         let at = |theta: &ClassParams| {
-            let c = theta.prepare().unwrap();
-            objective(&e_step(&refs, &c).unwrap(), &p, &c)
+            let c = [theta.prepare().unwrap()];
+            let noise = [theta.noise_var; 6];
+            objective(
+                &e_step(&refs, &[0; 6], &c, &noise).unwrap(),
+                &mp,
+                &c,
+                &noise,
+            )
         };
         let best = at(&fit.params);
         assert!((best - fit.report.objective()).abs() < 1e-9);
@@ -721,9 +566,10 @@ mod tests {
     fn objective_never_decreases() {
         for seed in 0..5 {
             let stats = tasks(8, 6, 4, 40 + seed);
-            let fit = scmtl(
-                &stats,
-                &prior(4),
+            let refs: Vec<&TaskStats> = stats.iter().collect();
+            let fit = fit_class(
+                &refs,
+                &paper(4),
                 &EmSettings {
                     tolerance: 1e-10,
                     max_iterations: 300,
@@ -793,9 +639,11 @@ mod tests {
         let refs: Vec<&TaskStats> = stats.iter().collect();
         for (cov, scope) in ALL_MODELS {
             let p = model_prior(3, cov, scope);
-            let start = p.mode().prepare().unwrap();
-            let post = e_step_model(&refs, &start, &[0.7, 1.1, 0.9, 1.3, 0.5]).unwrap();
-            let (theta, noise) = m_step_model(&refs, &post, &p);
+            let start = [p.mode().prepare().unwrap()];
+            let labels = [0; 5];
+            let post = e_step(&refs, &labels, &start, &[0.7, 1.1, 0.9, 1.3, 0.5]).unwrap();
+            let (mut thetas, noise) = m_step(&refs, &labels, &post, &p);
+            let theta = thetas.remove(0);
             let best = expected_complete_model(&refs, &post, &theta, &noise, &p);
             for eps in [1e-3, -1e-3] {
                 let mut others = Vec::new();
@@ -871,8 +719,8 @@ mod tests {
             let p = model_prior(3, cov, scope);
             let start = vec![p.mode().prepare().unwrap(); 3];
             let noise0 = [0.7, 1.1, 0.9, 1.3, 0.5, 0.8];
-            let post = e_step_tied(&refs, &labels, &start, &noise0).unwrap();
-            let (thetas, noise) = m_step_tied(&refs, &labels, &post, &p);
+            let post = e_step(&refs, &labels, &start, &noise0).unwrap();
+            let (thetas, noise) = m_step(&refs, &labels, &post, &p);
             let best = expected_complete_tied(&refs, &labels, &post, &thetas, &noise, &p);
             for eps in [1e-3, -1e-3] {
                 let mut others = Vec::new();
@@ -910,7 +758,7 @@ mod tests {
     }
 
     #[test]
-    fn tied_em_objective_never_decreases_and_one_class_is_the_class_em() {
+    fn tied_em_objective_never_decreases_and_shares_sigma() {
         let em = EmSettings {
             tolerance: 1e-10,
             max_iterations: 300,
@@ -919,7 +767,7 @@ mod tests {
             let stats = tasks(8, 6, 4, 70);
             let refs: Vec<&TaskStats> = stats.iter().collect();
             let p = model_prior(4, cov, scope);
-            let fits = fit_tied_model(&refs, &[0, 0, 1, 1, 0, 2, 2, 1], &p, &em).unwrap();
+            let fits = fit_classes(&refs, &[0, 0, 1, 1, 0, 2, 2, 1], &p, &em).unwrap();
             assert_eq!(fits.len(), 3);
             let trace = &fits[0].report.objective_trace;
             assert!(trace.len() > 3, "{cov:?}/{scope:?}");
@@ -932,11 +780,7 @@ mod tests {
                 );
             }
             assert!(fits.iter().all(|f| f.params.cov == fits[0].params.cov));
-            // C = 1: the tied M-step is the one-class M-step, so EM agrees with it.
-            let one = fit_tied_model(&refs, &[0; 8], &p, &em).unwrap();
-            let class = fit_class_model(&refs, &p, &em).unwrap();
-            let gap = (&one[0].params.mean - &class.params.mean).amax();
-            assert!(gap < 1e-6, "{cov:?}/{scope:?}: {gap}");
+            assert!(fits.iter().map(|f| f.tasks.len()).eq([3, 3, 2]));
         }
     }
 
@@ -946,7 +790,7 @@ mod tests {
             for seed in 0..3 {
                 let stats = tasks(8, 6, 4, 60 + seed);
                 let refs: Vec<&TaskStats> = stats.iter().collect();
-                let fit = fit_class_model(
+                let fit = fit_class(
                     &refs,
                     &model_prior(4, cov, scope),
                     &EmSettings {
@@ -976,8 +820,9 @@ mod tests {
         stats[2] = tasks(1, 25, 3, 35).remove(0);
         let refs: Vec<&TaskStats> = stats.iter().collect();
         let p = model_prior(3, ClassCov::Diag, NoiseScope::Task);
-        let post = e_step_model(&refs, &p.mode().prepare().unwrap(), &[1.0; 3]).unwrap();
-        let (_, noise) = m_step_model(&refs, &post, &p);
+        let start = [p.mode().prepare().unwrap()];
+        let post = e_step(&refs, &[0; 3], &start, &[1.0; 3]).unwrap();
+        let (_, noise) = m_step(&refs, &[0; 3], &post, &p);
         for ((s, t), got) in refs.iter().zip(&post).zip(&noise) {
             let q = s.energy - 2.0 * s.cross.dot(&t.mean) + t.mean.dot(&(&s.gram * &t.mean));
             let expected =
@@ -990,20 +835,80 @@ mod tests {
         );
     }
 
+    /// The paper's M-step (docs/model.md §4) summed in the paper's order: Σ0 first, then
+    /// `k0 (μ−μ0)(μ−μ0)ᵀ`, then each task's `Σ_wm + (μ_wm−μ)(μ_wm−μ)ᵀ`; σ² from one running sum.
+    fn paper_order_m_step(
+        stats: &[&TaskStats],
+        tasks: &[TaskPosterior],
+        p: &Hyperprior,
+    ) -> ClassParams {
+        let (m, d, k0) = (tasks.len() as f64, p.dim() as f64, p.strength());
+        let mut mean = p.mean() * k0;
+        tasks.iter().for_each(|t| mean += &t.mean);
+        mean /= k0 + m;
+        let dev0 = &mean - p.mean();
+        let mut scatter = p.scale() + &dev0 * dev0.transpose() * k0;
+        let (mut e, mut n) = (0.0, 0.0);
+        for (s, t) in stats.iter().zip(tasks) {
+            let dev = &t.mean - &mean;
+            scatter += &t.cov;
+            scatter.ger(1.0, &dev, &dev, 1.0);
+            e += s.residual(&t.mean) + s.gram.component_mul(&t.cov).sum();
+            n += s.n as f64;
+        }
+        ClassParams {
+            mean,
+            cov: symmetrize(scatter / (p.dof() + m + d + 2.0)),
+            noise_var: (p.rate() + 0.5 * e) / (p.shape() + 1.0 + 0.5 * n),
+        }
+    }
+
     #[test]
-    fn paper_model_em_is_the_paper_em_bit_for_bit() {
+    fn paper_model_m_step_and_objective_keep_the_paper_order_bit_for_bit() {
         let stats = tasks(5, 9, 3, 36);
         let refs: Vec<&TaskStats> = stats.iter().collect();
+        let (p, mp) = (prior(3), paper(3));
+        let fit = fit_class(&refs, &mp, &EmSettings::default()).unwrap();
+        let (mut got, noise) = m_step(&refs, &[0; 5], &fit.tasks, &mp);
+        let expected = paper_order_m_step(&refs, &fit.tasks, &p);
+        assert_eq!(got[0], expected);
+        assert!(noise.iter().all(|&s2| s2 == expected.noise_var));
+        let class = [got.remove(0).prepare().unwrap()];
+        let post = e_step(&refs, &[0; 5], &class, &noise).unwrap();
+        let paper_objective =
+            post.iter().map(|t| t.ln_marginal).sum::<f64>() + p.ln_density(&class[0]);
+        assert_eq!(objective(&post, &mp, &class, &noise), paper_objective);
+        assert!(fit.task_noise.is_none() && fit.report.converged);
+    }
+
+    #[test]
+    fn em_on_merged_statistics_is_em_on_the_batch() {
+        // One task's data in two halves: TaskStats::merge of the halves and the statistics of
+        // the whole batch are the same numbers up to rounding, so EM must agree.
+        let mut rng = ChaCha8Rng::seed_from_u64(39);
+        let x = DMatrix::from_fn(20, 3, |_, _| rng.random_range(-1.0..1.0));
+        let y = DVector::from_fn(20, |i, _| x[(i, 0)] - 2.0 * x[(i, 2)] + 0.1 * i as f64);
+        let half = |r: std::ops::Range<usize>| {
+            let rows: Vec<usize> = r.collect();
+            TaskStats::from_regression(&x.select_rows(&rows), &y.select_rows(&rows)).unwrap()
+        };
+        let merged = half(0..12).merge(&half(12..20));
+        let batch = TaskStats::from_regression(&x, &y).unwrap();
         let em = EmSettings::default();
-        let paper = ModelPrior::new(&prior(3), ModelSettings::paper()).unwrap();
-        assert_eq!(
-            fit_class_model(&refs, &paper, &em).unwrap(),
-            fit_class(&refs, &prior(3), &em).unwrap()
-        );
-        assert_eq!(
-            scmtl_with(&stats, &prior(3), &ModelSettings::paper(), &em).unwrap(),
-            scmtl(&stats, &prior(3), &em).unwrap()
-        );
+        for (cov, scope) in ALL_MODELS {
+            let p = model_prior(3, cov, scope);
+            let a = fit_class(&[&merged, &stats_of(40)], &p, &em).unwrap();
+            let b = fit_class(&[&batch, &stats_of(40)], &p, &em).unwrap();
+            for (s, t) in a.tasks.iter().zip(&b.tasks) {
+                let gap = (&s.mean - &t.mean).amax();
+                assert!(gap < 1e-9, "{cov:?}/{scope:?}: {gap}");
+            }
+            assert!((a.params.noise_var / b.params.noise_var - 1.0).abs() < 1e-9);
+        }
+    }
+
+    fn stats_of(seed: u64) -> TaskStats {
+        tasks(1, 15, 3, seed).remove(0)
     }
 
     #[test]

@@ -10,7 +10,7 @@
 use nalgebra::DVector;
 
 use crate::error::{Error, Result};
-use crate::inference::em::{EmSettings, fit_class_model};
+use crate::inference::em::{EmSettings, fit_class};
 use crate::model::{Hyperprior, HyperpriorScale, ModelPrior, ModelSettings, TaskStats};
 
 /// The search interval of `ln s`: `[ln 1e-6, ln 1e6]`.
@@ -59,7 +59,7 @@ pub fn resolve_prior(
     }
     let weights = stats
         .iter()
-        .map(|s| fit_class_model(&[s], &fixed, em).map(|mut fit| fit.tasks.swap_remove(0).mean))
+        .map(|s| fit_class(&[s], &fixed, em).map(|mut fit| fit.tasks.swap_remove(0).mean))
         .collect::<Result<Vec<DVector<f64>>>>()?;
     let base = if model.empirical_mean {
         let mean = weights.iter().sum::<DVector<f64>>() / weights.len() as f64;
@@ -201,11 +201,7 @@ mod tests {
             let fixed = ModelPrior::new(&p, model).unwrap();
             let stl: Vec<DVector<f64>> = stats
                 .iter()
-                .map(|s| {
-                    fit_class_model(&[s], &fixed, &em).unwrap().tasks[0]
-                        .mean
-                        .clone()
-                })
+                .map(|s| fit_class(&[s], &fixed, &em).unwrap().tasks[0].mean.clone())
                 .collect();
             let mean = stl.iter().sum::<DVector<f64>>() / 5.0;
             let r = resolve_prior(&stats, &p, &model, &em).unwrap();

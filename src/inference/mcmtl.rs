@@ -12,7 +12,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
 use crate::inference::averaging::{AveragingSettings, KeptDraws};
-use crate::inference::em::{ClassFit, EmSettings, fit_class_model, fit_tied_model};
+use crate::inference::em::{ClassFit, EmSettings, fit_class, fit_classes};
 use crate::inference::empirical::{ResolvedPrior, resolve_prior};
 use crate::inference::family_gibbs::FamilyGibbs;
 use crate::inference::gibbs::{GibbsState, canonical_labels};
@@ -601,7 +601,7 @@ impl PartitionFits {
             self.classes.clone()
         } else if resolved.prior.settings().tied {
             let refs: Vec<&TaskStats> = stats.iter().collect();
-            fit_tied_model(&refs, &labels, &resolved.prior, em)?
+            fit_classes(&refs, &labels, &resolved.prior, em)?
                 .into_iter()
                 .enumerate()
                 .map(|(c, mut fit)| {
@@ -620,7 +620,7 @@ impl PartitionFits {
                         return Ok(old.clone());
                     }
                     let refs: Vec<&TaskStats> = members.iter().map(|&t| &stats[t]).collect();
-                    fit_class_model(&refs, &resolved.prior, em).map(|mut fit| {
+                    fit_class(&refs, &resolved.prior, em).map(|mut fit| {
                         fit.prior_scale = resolved.scale;
                         McmtlClass { members, fit }
                     })

@@ -42,13 +42,6 @@ impl fmt::Display for Method {
     }
 }
 
-impl ClassFit {
-    /// The posterior means `μ_wm` of the class's tasks, in task order.
-    pub fn means(self) -> Vec<DVector<f64>> {
-        self.tasks.into_iter().map(|t| t.mean).collect()
-    }
-}
-
 /// STL's posterior means `μ_wm` under `model`, each task fitted alone.
 pub fn stl_means(
     stats: &[TaskStats],

@@ -17,9 +17,8 @@ mod transfer;
 
 pub use averaging::{AveragingSettings, KeptDraws, PointPartition};
 pub use em::{
-    ClassFit, EmReport, EmSettings, e_step, e_step_model, e_step_tied, fit_class, fit_class_model,
-    fit_tied_model, m_step, m_step_model, m_step_tied, objective, objective_model, objective_tied,
-    scmtl, scmtl_resolved, scmtl_with, stl, stl_resolved, stl_with,
+    ClassFit, EmReport, EmSettings, e_step, fit_class, fit_classes, m_step, objective, scmtl,
+    scmtl_resolved, scmtl_with, stl, stl_resolved, stl_with,
 };
 pub use empirical::{
     LN_SCALE_RANGE, LN_SCALE_TOLERANCE, ResolvedPrior, empirical_scale, resolve_prior,

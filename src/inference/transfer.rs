@@ -9,12 +9,12 @@ use rand::Rng;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
-use crate::inference::em::{EmSettings, fit_class};
+use crate::inference::em::{ClassFit, EmSettings, fit_class};
 use crate::inference::mcmtl::{McmtlFit, McmtlSettings};
 use crate::math::{SpdFactor, ln_sum_exp, sample_ln_weights, symmetrize};
 use crate::model::{
-    ClassCov, ClassParams, ClassSums, Hyperprior, HyperpriorScale, NoiseScope, PreparedClass,
-    TaskPosterior, TaskStats,
+    ClassCov, ClassParams, ClassSums, Hyperprior, HyperpriorScale, ModelPrior, ModelSettings,
+    NoiseScope, PreparedClass, TaskPosterior, TaskStats,
 };
 
 /// How MCMTL transfers to a new task.
@@ -78,6 +78,11 @@ fn check_paper_model(settings: &McmtlSettings) -> Result<()> {
     Ok(())
 }
 
+/// EM under the paper's model with hyper-prior `prior`: transfer is derived for that model.
+fn paper_em(stats: &[&TaskStats], prior: &Hyperprior, em: &EmSettings) -> Result<ClassFit> {
+    fit_class(stats, &ModelPrior::new(prior, ModelSettings::paper())?, em)
+}
+
 /// MCMTL transfer (docs/model.md §6): the training tasks' classes and ŵ stay fixed; alternate,
 /// `settings.n_outer` times, (a) a Gibbs draw of the new task's class given its current ŵ,
 /// and (b) its weights — EM for the new task alone under ψ_c, the posterior of ψ0 given
@@ -113,7 +118,7 @@ pub fn transfer_mcmtl(
     let tau = fit.tau.unwrap_or(settings.tau);
     let n = stats.n as f64;
     let mut class = None;
-    let mut posterior = fit_class(&[stats], prior, &settings.em)?.tasks.remove(0);
+    let mut posterior = paper_em(&[stats], prior, &settings.em)?.tasks.remove(0);
     for _ in 0..settings.n_outer {
         let q = stats.residual(&posterior.mean);
         let mut ln_weights: Vec<f64> = class_priors
@@ -124,7 +129,7 @@ pub fn transfer_mcmtl(
         let choice = sample_ln_weights(&ln_weights, rng);
         class = (choice < class_priors.len()).then_some(choice);
         let hyper = class.map_or(prior, |c| &class_priors[c].1);
-        posterior = fit_class(&[stats], hyper, &settings.em)?.tasks.remove(0);
+        posterior = paper_em(&[stats], hyper, &settings.em)?.tasks.remove(0);
     }
     let members = class.map_or_else(Vec::new, |c| fit.classes[c].members.clone());
     Ok(TransferFit {
@@ -226,7 +231,7 @@ impl AveragedTransfer {
     /// Ṽ = Σ_l (1/L) [Σ_k ω_k (V_k + m_k m_kᵀ) + ω_new (V_new + m_new m_newᵀ)] − w̃ w̃ᵀ
     /// ```
     pub fn transfer(&self, stats: &TaskStats) -> Result<TransferFit> {
-        let stl = fit_class(&[stats], &self.prior, &self.em)?.tasks.remove(0);
+        let stl = paper_em(&[stats], &self.prior, &self.em)?.tasks.remove(0);
         let posts: Vec<TaskPosterior> = self
             .classes
             .iter()
@@ -306,7 +311,7 @@ fn draw_class(
     settings: &McmtlSettings,
 ) -> Result<DrawClass> {
     let refs: Vec<&TaskStats> = members.iter().map(|&t| &train[t]).collect();
-    let fit = fit_class(&refs, prior, &settings.em)?;
+    let fit = paper_em(&refs, prior, &settings.em)?;
     let mut sums = ClassSums::empty(prior.dim());
     for (s, post) in refs.iter().zip(&fit.tasks) {
         sums.add(&post.mean, s.n as f64, s.residual(&post.mean));
@@ -378,10 +383,7 @@ mod tests {
         let evidence = |psi: &Hyperprior, m: &DVector<f64>, v: &DMatrix<f64>| {
             psi.ln_predictive(m, n, new.residual(m)) + 0.5 * v.determinant().ln()
         };
-        let stl = fit_class(&[&new], &p, &settings.em)
-            .unwrap()
-            .tasks
-            .remove(0);
+        let stl = paper_em(&[&new], &p, &settings.em).unwrap().tasks.remove(0);
         let new_class = (
             2.0f64.ln() + evidence(&p, &stl.mean, &stl.cov),
             stl.mean.clone(),
@@ -389,7 +391,7 @@ mod tests {
         );
         let class_of = |members: &[usize]| {
             let refs: Vec<&TaskStats> = members.iter().map(|&t| &train[t]).collect();
-            let em = fit_class(&refs, &p, &settings.em).unwrap();
+            let em = paper_em(&refs, &p, &settings.em).unwrap();
             let mut sums = ClassSums::empty(3);
             for (s, post) in refs.iter().zip(&em.tasks) {
                 sums.add(&post.mean, s.n as f64, s.residual(&post.mean));
@@ -474,7 +476,7 @@ mod tests {
             }
             err_mc += (&t.mean - &w).norm_squared();
             err_stl +=
-                (&fit_class(&[&s], &p, &settings.em).unwrap().tasks[0].mean - &w).norm_squared();
+                (&paper_em(&[&s], &p, &settings.em).unwrap().tasks[0].mean - &w).norm_squared();
             err_sc += (&transfer_scmtl(&shared.params, &s).unwrap().mean - &w).norm_squared();
         }
         assert!(

@@ -6,6 +6,7 @@ use std::time::{Duration, Instant};
 
 use crate::experiment::dashboard::snapshot::Snapshot;
 use crate::experiment::dashboard::worker::WorkerHandle;
+use crate::model::TaskStats;
 
 /// A fresh, empty directory under the system's temporary directory, deleted when dropped
 /// (also when the test fails).
@@ -74,6 +75,26 @@ pub(crate) fn all_partitions(m: usize) -> Vec<Vec<usize>> {
 pub(crate) fn finished(snapshot: &Snapshot) -> bool {
     use crate::experiment::dashboard::snapshot::RunState;
     matches!(snapshot.state, RunState::Done | RunState::Error)
+}
+
+/// `m` regression tasks `y = Xw + noise` (`n` samples, dimension `d`), their `w` around the
+/// common centre `(−1, 0, 1, …)` with spread 0.5, noise 0.3 (the EM and learner tests).
+pub(crate) fn regression_tasks(m: usize, n: usize, d: usize, seed: u64) -> Vec<TaskStats> {
+    use nalgebra::{DMatrix, DVector};
+    use rand::{Rng, SeedableRng};
+    use rand_distr::StandardNormal;
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    let centre = DVector::from_fn(d, |i, _| i as f64 - 1.0);
+    (0..m)
+        .map(|_| {
+            let w =
+                &centre + DVector::from_fn(d, |_, _| 0.5 * rng.sample::<f64, _>(StandardNormal));
+            let x = DMatrix::from_fn(n, d, |_, _| rng.random_range(-1.0..1.0));
+            let y =
+                &x * &w + DVector::from_fn(n, |_, _| 0.3 * rng.sample::<f64, _>(StandardNormal));
+            TaskStats::from_regression(&x, &y).expect("finite regression data")
+        })
+        .collect()
 }
 
 #[cfg(test)]

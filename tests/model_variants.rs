@@ -9,7 +9,7 @@ use std::ops::ControlFlow;
 
 use bmtl::benchmark::adjusted_rand_index;
 use bmtl::env::default_classes;
-use bmtl::inference::{NoObserver, log_joint_given_weights, partition_log_joint, resolve_prior};
+use bmtl::inference::{NoObserver, ResolvedPrior, log_joint_given_weights, partition_log_joint};
 use bmtl::model::{ClassCov, HyperpriorScale, ModelSettings, NoiseScope, TaskStats};
 use bmtl::rl::{
     EvaluationSettings, GreedyPolicy, IterationObserver, IterationReport, Method, PendulumTask,
@@ -328,14 +328,14 @@ fn partition_joints(
     truth: &[usize],
     s: &PolicyIterationSettings,
 ) -> ([f64; 5], Option<f64>) {
-    let resolved = resolve_prior(stats, &s.prior, &s.mcmtl.model, &s.mcmtl.em).unwrap();
+    let resolved = ResolvedPrior::resolve(stats, &s.prior, &s.mcmtl.model, &s.mcmtl.em).unwrap();
     let at =
         |a: &[usize]| partition_log_joint(stats, &resolved, a, &s.mcmtl.em, s.mcmtl.tau).unwrap();
     let singletons: Vec<usize> = (0..stats.len()).collect();
-    let stl =
-        bmtl::inference::mcmtl_with_assignment_resolved(stats, &resolved, &singletons, &s.mcmtl.em)
-            .unwrap()
-            .weights();
+    let stl = resolved
+        .fit_partition(stats, &singletons, &s.mcmtl.em)
+        .unwrap()
+        .weights();
     let on_stl = |a: &[usize]| {
         log_joint_given_weights(stats, &resolved, stl.clone(), a, s.mcmtl.tau).unwrap()
     };
@@ -567,15 +567,12 @@ fn pendulum_oracle_classes() {
                         .map(|(m, (t, p))| task_stats(t, p, seed, m, s.gamma).unwrap())
                         .collect();
                     let resolved =
-                        resolve_prior(&stats, &s.prior, &s.mcmtl.model, &s.mcmtl.em).unwrap();
-                    let w = bmtl::inference::mcmtl_with_assignment_resolved(
-                        &stats,
-                        &resolved,
-                        &truth,
-                        &s.mcmtl.em,
-                    )
-                    .unwrap()
-                    .weights();
+                        ResolvedPrior::resolve(&stats, &s.prior, &s.mcmtl.model, &s.mcmtl.em)
+                            .unwrap();
+                    let w = resolved
+                        .fit_partition(&stats, &truth, &s.mcmtl.em)
+                        .unwrap()
+                        .weights();
                     greedy = w.iter().map(|w| GreedyPolicy::new(w).unwrap()).collect();
                     policies = greedy.iter().cloned().map(Policy::Greedy).collect();
                 }

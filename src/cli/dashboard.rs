@@ -11,7 +11,7 @@ use bmtl::experiment::dashboard::protocol::Pace;
 use bmtl::experiment::dashboard::snapshot::{self, RunState};
 use bmtl::experiment::dashboard::worker::WorkerHandle;
 use bmtl::experiment::files::{max_input_bytes, read_json_text};
-use clap::Args;
+use clap::{Args, ValueEnum};
 
 use crate::cli::Failure;
 use crate::cli::model::{self, ModelArgs};
@@ -33,7 +33,7 @@ pub struct DashboardArgs {
     seed: Option<u64>,
     /// Experiment: pendulum (docs/model.md §8) or regression (§7) [default: pendulum].
     #[arg(long, value_enum)]
-    scenario: Option<Scenario>,
+    scenario: Option<ScenarioArg>,
     /// JSON file with the same settings (tasks, samples_per_task, tau, seed, scenario,
     /// hyperprior); flags override it.
     #[arg(long, value_name = "FILE")]
@@ -51,6 +51,22 @@ pub struct DashboardArgs {
     pace: Option<Pace>,
     #[command(flatten)]
     model: ModelArgs,
+}
+
+/// `--scenario`: the command-line names of [`Scenario`].
+#[derive(Debug, Clone, Copy, ValueEnum)]
+enum ScenarioArg {
+    Pendulum,
+    Regression,
+}
+
+impl ScenarioArg {
+    fn scenario(self) -> Scenario {
+        match self {
+            ScenarioArg::Pendulum => Scenario::Pendulum,
+            ScenarioArg::Regression => Scenario::Regression,
+        }
+    }
 }
 
 /// The flag that sets a field of [`RunConfig`] (the config file's key in parentheses).
@@ -109,7 +125,7 @@ pub fn run(args: &DashboardArgs) -> Result<String, Failure> {
         None => RunConfig::default(),
     };
     let flags = RunConfig {
-        scenario: args.scenario,
+        scenario: args.scenario.map(ScenarioArg::scenario),
         tasks: args.tasks,
         samples_per_task: args.samples,
         tau: args.tau,

@@ -12,8 +12,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
 use crate::inference::{
-    ClassFit, GibbsTraceEntry, McmtlFit, McmtlSettings, Method, NoObserver, PointPartition, mcmtl,
-    scmtl_with, stl_with,
+    ClassFit, GibbsTraceEntry, Learner, McmtlFit, McmtlSettings, Method, NoObserver, PointPartition,
 };
 use crate::model::{
     Hyperprior, HyperpriorConfig, ModelSettings, NoiseModel, TaskStats, Transitions,
@@ -300,51 +299,21 @@ pub fn run_fit(
     seed: u64,
 ) -> Result<FitOutput> {
     settings.validate()?;
-    let model = &settings.model;
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let fit =
+        Learner::new(&data.prior, settings).fit(method, &data.stats, &mut rng, &mut NoObserver)?;
     let (mut co_clustering, mut partition) = (None, None);
-    let (fits, tau, trace): (Vec<(Vec<usize>, ClassFit)>, _, _) = match method {
-        Method::Stl => {
-            let fits = stl_with(&data.stats, &data.prior, model, &settings.em)?;
-            (
-                fits.into_iter()
-                    .enumerate()
-                    .map(|(m, f)| (vec![m], f))
-                    .collect(),
-                None,
-                Vec::new(),
-            )
-        }
-        Method::Scmtl => {
-            let all = (0..data.stats.len()).collect();
-            (
-                vec![(
-                    all,
-                    scmtl_with(&data.stats, &data.prior, model, &settings.em)?,
-                )],
-                None,
-                Vec::new(),
-            )
-        }
-        Method::Mcmtl => {
-            let mut rng = ChaCha8Rng::seed_from_u64(seed);
-            let fit = mcmtl(
-                &data.stats,
-                &data.prior,
-                settings,
-                &mut rng,
-                &mut NoObserver,
-            )?;
-            partition = PartitionOutput::of(&fit, settings.averaging.point);
-            co_clustering = (partition.is_some() && data.stats.len() <= CO_CLUSTERING_MAX_TASKS)
-                .then(|| rows(&fit.kept.co_clustering()));
-            let classes = fit
-                .classes
-                .into_iter()
-                .map(|c| (c.members, c.fit))
-                .collect();
-            (classes, fit.tau, fit.trace)
-        }
-    };
+    if method == Method::Mcmtl {
+        partition = PartitionOutput::of(&fit, settings.averaging.point);
+        co_clustering = (partition.is_some() && data.stats.len() <= CO_CLUSTERING_MAX_TASKS)
+            .then(|| rows(&fit.kept.co_clustering()));
+    }
+    let (tau, trace) = (fit.tau, fit.trace);
+    let fits: Vec<(Vec<usize>, ClassFit)> = fit
+        .classes
+        .into_iter()
+        .map(|c| (c.members, c.fit))
+        .collect();
     let prior_scale = fits.first().and_then(|(_, fit)| fit.prior_scale);
     let mut tasks: Vec<Option<TaskOutput>> = vec![None; data.stats.len()];
     let mut classes = Vec::new();
@@ -372,7 +341,7 @@ pub fn run_fit(
         method,
         seed,
         tau,
-        model: *model,
+        model: settings.model,
         prior_scale,
         tasks: tasks.into_iter().flatten().collect(),
         objective: classes.iter().map(|c| c.objective).sum(),

@@ -11,11 +11,9 @@
 use nalgebra::DMatrix;
 
 use crate::error::{Error, Result};
-use crate::inference::empirical::{ResolvedPrior, resolve_prior};
 use crate::math::symmetrize;
 use crate::model::{
-    ClassCov, ClassParams, Hyperprior, ModelPrior, ModelSettings, NoiseScope, PreparedClass,
-    TaskPosterior, TaskStats,
+    ClassCov, ClassParams, ModelPrior, NoiseScope, PreparedClass, TaskPosterior, TaskStats,
 };
 
 /// Settings of the EM of docs/model.md §4.
@@ -382,91 +380,14 @@ pub fn objective(
     tasks.iter().map(|t| t.ln_marginal).sum::<f64>() + ln_prior
 }
 
-/// SCMTL under `model` (docs/model.md §10): the hyper-prior is resolved first (an empirical
-/// scale is chosen from these tasks' STL estimates and recorded in `prior_scale`).
-pub fn scmtl_with(
-    stats: &[TaskStats],
-    prior: &Hyperprior,
-    model: &ModelSettings,
-    em: &EmSettings,
-) -> Result<ClassFit> {
-    let resolved = resolve_prior(stats, prior, &model.estimation(), em)?;
-    scmtl_resolved(stats, &resolved, em)
-}
-
-/// SCMTL under an already resolved prior.
-pub fn scmtl_resolved(
-    stats: &[TaskStats],
-    resolved: &ResolvedPrior,
-    em: &EmSettings,
-) -> Result<ClassFit> {
-    let refs: Vec<&TaskStats> = stats.iter().collect();
-    let mut fit = fit_class(&refs, &resolved.prior, em)?;
-    fit.prior_scale = resolved.scale;
-    Ok(fit)
-}
-
-/// STL under `model`: the hyper-prior is resolved once over all tasks (as for SCMTL and
-/// MCMTL, so the three methods share one prior), then EM runs on each task alone.
-pub fn stl_with(
-    stats: &[TaskStats],
-    prior: &Hyperprior,
-    model: &ModelSettings,
-    em: &EmSettings,
-) -> Result<Vec<ClassFit>> {
-    let resolved = resolve_prior(stats, prior, &model.estimation(), em)?;
-    stl_resolved(stats, &resolved, em)
-}
-
-/// STL under an already resolved prior.
-pub fn stl_resolved(
-    stats: &[TaskStats],
-    resolved: &ResolvedPrior,
-    em: &EmSettings,
-) -> Result<Vec<ClassFit>> {
-    stats
-        .iter()
-        .map(|s| {
-            let mut fit = fit_class(&[s], &resolved.prior, em)?;
-            fit.prior_scale = resolved.scale;
-            Ok(fit)
-        })
-        .collect()
-}
-
-/// SCMTL: all tasks in one class (docs/model.md §4).
-pub fn scmtl(stats: &[TaskStats], prior: &Hyperprior, em: &EmSettings) -> Result<ClassFit> {
-    scmtl_with(stats, prior, &ModelSettings::paper(), em)
-}
-
-/// STL: the EM of docs/model.md §4 on one task at a time; one [`ClassFit`] per task.
-pub fn stl(stats: &[TaskStats], prior: &Hyperprior, em: &EmSettings) -> Result<Vec<ClassFit>> {
-    stl_with(stats, prior, &ModelSettings::paper(), em)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::model::{Hyperprior, ModelSettings};
+    use crate::testing::regression_tasks as tasks;
     use nalgebra::{DMatrix, DVector};
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
-    use rand_distr::StandardNormal;
-
-    /// Regression tasks `y = Xw + noise` with `w` around a common mean.
-    fn tasks(m: usize, n: usize, d: usize, seed: u64) -> Vec<TaskStats> {
-        let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        let centre = DVector::from_fn(d, |i, _| i as f64 - 1.0);
-        (0..m)
-            .map(|_| {
-                let w = &centre
-                    + DVector::from_fn(d, |_, _| 0.5 * rng.sample::<f64, _>(StandardNormal));
-                let x = DMatrix::from_fn(n, d, |_, _| rng.random_range(-1.0..1.0));
-                let y = &x * &w
-                    + DVector::from_fn(n, |_, _| 0.3 * rng.sample::<f64, _>(StandardNormal));
-                TaskStats::from_regression(&x, &y).unwrap()
-            })
-            .collect()
-    }
 
     fn prior(d: usize) -> Hyperprior {
         Hyperprior::isotropic(d, 1.0, d as f64 + 1.0, 2.0, 2.0, 1.0).unwrap()
@@ -909,74 +830,5 @@ mod tests {
 
     fn stats_of(seed: u64) -> TaskStats {
         tasks(1, 15, 3, seed).remove(0)
-    }
-
-    #[test]
-    fn empirical_scale_is_recorded_by_stl_and_scmtl() {
-        let stats = tasks(6, 9, 3, 37);
-        let model = ModelSettings {
-            hyperprior_scale: crate::model::HyperpriorScale::Empirical,
-            paper_weights: false,
-            ..ModelSettings::extended()
-        };
-        let em = EmSettings::default();
-        let sc = scmtl_with(&stats, &prior(3), &model, &em).unwrap();
-        let st = stl_with(&stats, &prior(3), &model, &em).unwrap();
-        let s = sc.prior_scale.unwrap();
-        assert!(s > 0.0 && st.iter().all(|f| f.prior_scale == Some(s)));
-    }
-
-    #[test]
-    fn stl_equals_scmtl_on_one_task() {
-        let stats = tasks(3, 9, 3, 50);
-        let p = prior(3);
-        let em = EmSettings::default();
-        let single = stl(&stats, &p, &em).unwrap();
-        for (m, fit) in single.iter().enumerate() {
-            assert_eq!(fit, &scmtl(&stats[m..=m], &p, &em).unwrap());
-        }
-    }
-
-    #[test]
-    fn iteration_cap_is_reported() {
-        let stats = tasks(4, 8, 3, 51);
-        let fit = scmtl(
-            &stats,
-            &prior(3),
-            &EmSettings {
-                tolerance: 1e-15,
-                max_iterations: 2,
-            },
-        )
-        .unwrap();
-        assert!(!fit.report.converged);
-        assert_eq!(fit.report.iterations, 2);
-    }
-
-    #[test]
-    fn pooling_pulls_weights_toward_the_shared_mean() {
-        // Few samples per task: SCMTL's weights lie closer to the true common centre than STL's.
-        let stats = tasks(20, 4, 3, 52);
-        let p = prior(3);
-        let em = EmSettings::default();
-        let centre = DVector::from_fn(3, |i, _| i as f64 - 1.0);
-        let spread =
-            |ws: Vec<DVector<f64>>| ws.iter().map(|w| (w - &centre).norm_squared()).sum::<f64>();
-        let joint = spread(
-            scmtl(&stats, &p, &em)
-                .unwrap()
-                .tasks
-                .into_iter()
-                .map(|t| t.mean)
-                .collect(),
-        );
-        let alone = spread(
-            stl(&stats, &p, &em)
-                .unwrap()
-                .into_iter()
-                .map(|f| f.tasks[0].mean.clone())
-                .collect(),
-        );
-        assert!(joint < alone, "{joint} ≥ {alone}");
     }
 }

@@ -3,9 +3,12 @@
 //! scale chosen by type-II maximum likelihood on the tasks' STL estimates
 //! (docs/model.md §10.3).
 //!
-//! The learners ([`crate::inference::stl_with`], [`crate::inference::scmtl_with`],
-//! [`crate::inference::mcmtl`]) call [`resolve_prior`] on every call, so a policy-iteration
-//! loop recomputes the scale at every step.
+//! Every learner ([`crate::inference::Learner`], [`crate::inference::mcmtl`]) resolves its
+//! prior ([`ResolvedPrior::resolve`]) on every call, so a policy-iteration loop recomputes the
+//! scale at every step.
+//!
+//! Imports [`crate::inference::em`] (STL estimates for the empirical scale); the fits of a
+//! resolved prior are in `learner.rs` and `mcmtl.rs`.
 
 use nalgebra::DVector;
 
@@ -29,64 +32,74 @@ pub struct ResolvedPrior {
     pub scale: Option<f64>,
 }
 
-/// Resolves `model` over the tasks `stats` (docs/model.md §10.3, §10.7).
-///
-/// # Formula
-///
-/// Fixed: `ModelPrior::new(ψ0, model)`. Empirical: `ŵ_m` = STL estimates (EM on each task
-/// alone under the fixed prior of the same family and noise scope), then
-/// (with `empirical_mean`, μ0 = mean of the ŵ_m first),
-/// `s* = argmax_s ln p({ŵ_m} | one class, Σ0 = s·I or b_v = s)` (the weights' evidence
-/// only; the noise factor does not depend on s) by golden-section search on `ln s` over
-/// [`LN_SCALE_RANGE`] to [`LN_SCALE_TOLERANCE`]. The evidence is unimodal in `ln s`: its
-/// derivative, `Σ_j (a_v − a' s/(s + c_j))` (diag) or `ν0 d/2 − (ν'/2) Σ_i s/(s + λ_i)` (full,
-/// `λ_i` the eigenvalues of the scatter), decreases in s.
-pub fn resolve_prior(
-    stats: &[TaskStats],
-    prior: &Hyperprior,
-    model: &ModelSettings,
-    em: &EmSettings,
-) -> Result<ResolvedPrior> {
-    let fixed = ModelPrior::new(prior, *model)?;
-    if model.prior_is_fixed() {
-        return Ok(ResolvedPrior {
-            prior: fixed,
+impl ResolvedPrior {
+    /// The paper's model under the given ψ0 (docs/model.md §1–§6): nothing is estimated.
+    pub fn paper(prior: &Hyperprior) -> Result<Self> {
+        Ok(ResolvedPrior {
+            prior: ModelPrior::new(prior, ModelSettings::paper())?,
             scale: None,
-        });
+        })
     }
-    if stats.is_empty() {
-        return Err(Error::invalid("tasks", "need at least one task"));
+
+    /// Resolves `model` over the tasks `stats` (docs/model.md §10.3, §10.7).
+    ///
+    /// # Formula
+    ///
+    /// Fixed: `ModelPrior::new(ψ0, model)`. Empirical: `ŵ_m` = STL estimates (EM on each task
+    /// alone under the fixed prior of the same family and noise scope), then
+    /// (with `empirical_mean`, μ0 = mean of the ŵ_m first),
+    /// `s* = argmax_s ln p({ŵ_m} | one class, Σ0 = s·I or b_v = s)` (the weights' evidence
+    /// only; the noise factor does not depend on s) by golden-section search on `ln s` over
+    /// [`LN_SCALE_RANGE`] to [`LN_SCALE_TOLERANCE`]. The evidence is unimodal in `ln s`: its
+    /// derivative, `Σ_j (a_v − a' s/(s + c_j))` (diag) or `ν0 d/2 − (ν'/2) Σ_i s/(s + λ_i)` (full,
+    /// `λ_i` the eigenvalues of the scatter), decreases in s.
+    pub fn resolve(
+        stats: &[TaskStats],
+        prior: &Hyperprior,
+        model: &ModelSettings,
+        em: &EmSettings,
+    ) -> Result<ResolvedPrior> {
+        let fixed = ModelPrior::new(prior, *model)?;
+        if model.prior_is_fixed() {
+            return Ok(ResolvedPrior {
+                prior: fixed,
+                scale: None,
+            });
+        }
+        if stats.is_empty() {
+            return Err(Error::invalid("tasks", "need at least one task"));
+        }
+        let weights = stats
+            .iter()
+            .map(|s| fit_class(&[s], &fixed, em).map(|mut fit| fit.tasks.swap_remove(0).mean))
+            .collect::<Result<Vec<DVector<f64>>>>()?;
+        let base = if model.empirical_mean {
+            let mean = weights.iter().sum::<DVector<f64>>() / weights.len() as f64;
+            let h = fixed.niw();
+            let shifted = Hyperprior::new(
+                mean,
+                h.strength(),
+                h.dof(),
+                prior.scale().clone(),
+                h.shape(),
+                h.rate(),
+            )?;
+            ModelPrior::new(&shifted, *model)?
+        } else {
+            fixed
+        };
+        if model.hyperprior_scale == HyperpriorScale::Fixed {
+            return Ok(ResolvedPrior {
+                prior: base,
+                scale: None,
+            });
+        }
+        let scale = empirical_scale(&base, &weights)?;
+        Ok(ResolvedPrior {
+            prior: base.with_scale(scale)?,
+            scale: Some(scale),
+        })
     }
-    let weights = stats
-        .iter()
-        .map(|s| fit_class(&[s], &fixed, em).map(|mut fit| fit.tasks.swap_remove(0).mean))
-        .collect::<Result<Vec<DVector<f64>>>>()?;
-    let base = if model.empirical_mean {
-        let mean = weights.iter().sum::<DVector<f64>>() / weights.len() as f64;
-        let h = fixed.niw();
-        let shifted = Hyperprior::new(
-            mean,
-            h.strength(),
-            h.dof(),
-            prior.scale().clone(),
-            h.shape(),
-            h.rate(),
-        )?;
-        ModelPrior::new(&shifted, *model)?
-    } else {
-        fixed
-    };
-    if model.hyperprior_scale == HyperpriorScale::Fixed {
-        return Ok(ResolvedPrior {
-            prior: base,
-            scale: None,
-        });
-    }
-    let scale = empirical_scale(&base, &weights)?;
-    Ok(ResolvedPrior {
-        prior: base.with_scale(scale)?,
-        scale: Some(scale),
-    })
 }
 
 /// The scale s maximising `ln p(weights | one class)` under `prior.with_scale(s)`.
@@ -204,7 +217,7 @@ mod tests {
                 .map(|s| fit_class(&[s], &fixed, &em).unwrap().tasks[0].mean.clone())
                 .collect();
             let mean = stl.iter().sum::<DVector<f64>>() / 5.0;
-            let r = resolve_prior(&stats, &p, &model, &em).unwrap();
+            let r = ResolvedPrior::resolve(&stats, &p, &model, &em).unwrap();
             assert!((r.prior.niw().mean() - &mean).amax() < 1e-12, "{scale:?}");
             assert!(mean.amin() > 1.0); // far from the given μ0 = 0
             assert_eq!(r.scale.is_some(), scale == HyperpriorScale::Empirical);
@@ -213,7 +226,7 @@ mod tests {
             }
         }
         // Off: the given μ0 is kept.
-        let off = resolve_prior(&stats, &p, &settings(ClassCov::Diag), &em).unwrap();
+        let off = ResolvedPrior::resolve(&stats, &p, &settings(ClassCov::Diag), &em).unwrap();
         assert_eq!(off.prior.niw().mean(), p.mean());
     }
 

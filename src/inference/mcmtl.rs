@@ -13,12 +13,12 @@ use serde::{Deserialize, Serialize};
 use crate::error::{Error, Result};
 use crate::inference::averaging::{AveragingSettings, KeptDraws};
 use crate::inference::em::{ClassFit, EmSettings, fit_class, fit_classes};
-use crate::inference::empirical::{ResolvedPrior, resolve_prior};
+use crate::inference::empirical::ResolvedPrior;
 use crate::inference::family_gibbs::FamilyGibbs;
 use crate::inference::gibbs::{GibbsState, canonical_labels};
 use crate::model::{
     ClassCov, FullFamily, Hyperprior, KnownCovFamily, ModelPrior, ModelSettings, TaskPosterior,
-    TaskStats, VarianceFamily,
+    TaskStats, Tau, VarianceFamily,
 };
 
 /// Where the first EM step starts (docs/model.md §5 step 1).
@@ -35,7 +35,7 @@ pub enum InitialAssignment {
 /// Settings of MCMTL.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct McmtlSettings {
-    /// τ > 0, the DP concentration.
+    /// τ, the DP concentration, in [`Tau::RANGE`].
     pub tau: f64,
     /// n_outer ≥ 1, EM/Gibbs alternations.
     pub n_outer: usize,
@@ -77,12 +77,7 @@ impl McmtlSettings {
 
     /// Checks every field; errors name it and the allowed range.
     pub fn validate(&self) -> Result<()> {
-        if !(self.tau.is_finite() && self.tau > 0.0) {
-            return Err(Error::invalid(
-                "tau",
-                format!("{} must be > 0 and finite", self.tau),
-            ));
-        }
+        Tau::new(self.tau)?;
         if self.n_outer == 0 {
             return Err(Error::invalid("n_outer", "must be ≥ 1"));
         }
@@ -161,7 +156,7 @@ pub enum Directive {
     /// Go on.
     Continue,
     /// Use this τ from the next sweep on.
-    SetTau(f64),
+    SetTau(Tau),
     /// Stop: [`mcmtl`] returns [`Error::Cancelled`].
     Cancel,
 }
@@ -244,7 +239,7 @@ pub fn mcmtl(
     if m == 0 {
         return Err(Error::invalid("tasks", "need at least one task"));
     }
-    let resolved = resolve_prior(stats, prior, &settings.model, &settings.em)?;
+    let resolved = ResolvedPrior::resolve(stats, prior, &settings.model, &settings.em)?;
     let families = Families::new(&resolved.prior);
     let mut assignment: Vec<usize> = match settings.init {
         InitialAssignment::Singletons => (0..m).collect(),
@@ -300,15 +295,7 @@ pub fn mcmtl(
             };
             match observer.on_sweep(&info) {
                 Directive::Continue => {}
-                Directive::SetTau(new_tau) => {
-                    if !(new_tau.is_finite() && new_tau > 0.0) {
-                        return Err(Error::invalid(
-                            "tau",
-                            format!("{new_tau} must be > 0 and finite"),
-                        ));
-                    }
-                    tau = new_tau;
-                }
+                Directive::SetTau(new_tau) => tau = new_tau.get(),
                 Directive::Cancel => return Err(Error::Cancelled),
             }
         }
@@ -335,7 +322,8 @@ fn final_fit(
     fits: &mut PartitionFits,
 ) -> Result<McmtlFit> {
     if settings.model.paper_weights {
-        let mut fit = mcmtl_with_assignment(stats, prior, assignment, &settings.em)?;
+        let mut fit =
+            ResolvedPrior::paper(prior)?.fit_partition(stats, assignment, &settings.em)?;
         fit.prior_scale = resolved.scale;
         Ok(fit)
     } else {
@@ -352,7 +340,7 @@ pub fn refit_partition(
     fit: &McmtlFit,
     assignment: &[usize],
 ) -> Result<McmtlFit> {
-    let resolved = resolve_prior(stats, prior, &settings.model, &settings.em)?;
+    let resolved = ResolvedPrior::resolve(stats, prior, &settings.model, &settings.em)?;
     let mut refit = final_fit(
         stats,
         prior,
@@ -501,7 +489,7 @@ pub fn partition_log_joint(
     em: &EmSettings,
     tau: f64,
 ) -> Result<f64> {
-    let fit = mcmtl_with_assignment_resolved(stats, resolved, assignment, em)?;
+    let fit = resolved.fit_partition(stats, assignment, em)?;
     log_joint_given_weights(stats, resolved, fit.weights(), &fit.assignment, tau)
 }
 
@@ -525,8 +513,7 @@ pub fn log_joint_given_weights(
     let noise_factor = task_noise_factor(&resolved.prior, &samples, &residuals);
     let families = Families::new(&resolved.prior);
     let known = if resolved.prior.settings().tied {
-        let fit =
-            mcmtl_with_assignment_resolved(stats, resolved, assignment, &EmSettings::default())?;
+        let fit = resolved.fit_partition(stats, assignment, &EmSettings::default())?;
         shared_family(&resolved.prior, &fit)?
     } else {
         None
@@ -535,30 +522,19 @@ pub fn log_joint_given_weights(
     Ok(sampler.log_joint(tau) + noise_factor)
 }
 
-/// EM per class for a fixed assignment (docs/model.md §5 step 2) under the paper's model; also the
-/// "oracle" MCMTL given the true classes. Labels are compacted by first appearance.
-pub fn mcmtl_with_assignment(
-    stats: &[TaskStats],
-    prior: &Hyperprior,
-    assignment: &[usize],
-    em: &EmSettings,
-) -> Result<McmtlFit> {
-    let resolved = ResolvedPrior {
-        prior: ModelPrior::new(prior, ModelSettings::paper())?,
-        scale: None,
-    };
-    mcmtl_with_assignment_resolved(stats, &resolved, assignment, em)
-}
-
-/// [`mcmtl_with_assignment`] under a resolved model prior (docs/model.md §10); records its
-/// scale in `prior_scale`.
-pub fn mcmtl_with_assignment_resolved(
-    stats: &[TaskStats],
-    resolved: &ResolvedPrior,
-    assignment: &[usize],
-    em: &EmSettings,
-) -> Result<McmtlFit> {
-    PartitionFits::default().fit(stats, resolved, assignment, em)
+impl ResolvedPrior {
+    /// EM per class for a fixed assignment (docs/model.md §5 step 2) under this prior, e.g.
+    /// the "oracle" MCMTL given the true classes ([`ResolvedPrior::paper`] for the paper's
+    /// model). Labels are compacted by first appearance; the scale is recorded in
+    /// `prior_scale`.
+    pub fn fit_partition(
+        &self,
+        stats: &[TaskStats],
+        assignment: &[usize],
+        em: &EmSettings,
+    ) -> Result<McmtlFit> {
+        PartitionFits::default().fit(stats, self, assignment, em)
+    }
 }
 
 /// The EM fits of the classes of the last partition fitted, so that [`mcmtl`]'s next EM
@@ -578,7 +554,7 @@ struct PartitionFits {
 }
 
 impl PartitionFits {
-    /// [`mcmtl_with_assignment_resolved`], reusing the classes of the previous call whose
+    /// [`ResolvedPrior::fit_partition`], reusing the classes of the previous call whose
     /// members are unchanged; `resolved` and `em` must be those of every earlier call.
     fn fit(
         &mut self,
@@ -643,7 +619,7 @@ impl PartitionFits {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::inference::PointPartition;
+    use crate::inference::{Learner, PointPartition};
     use nalgebra::DMatrix;
     use rand::SeedableRng;
     use rand_chacha::ChaCha8Rng;
@@ -680,7 +656,7 @@ mod tests {
         let stats = two_class_tasks(6, 12, 31);
         let (first, second) = ([0, 0, 1, 1, 2, 2], [0, 0, 1, 1, 1, 3]);
         for model in [ModelSettings::paper(), ModelSettings::extended()] {
-            let resolved = resolve_prior(&stats, &prior(), &model, &EmSettings::default())
+            let resolved = ResolvedPrior::resolve(&stats, &prior(), &model, &EmSettings::default())
                 .expect("resolved prior");
             let em = EmSettings::default();
             let mut fits = PartitionFits::default();
@@ -688,7 +664,8 @@ mod tests {
                 let cached = fits
                     .fit(&stats, &resolved, assignment, &em)
                     .expect("cached");
-                let fresh = mcmtl_with_assignment_resolved(&stats, &resolved, assignment, &em)
+                let fresh = resolved
+                    .fit_partition(&stats, assignment, &em)
                     .expect("fresh");
                 assert_eq!(cached, fresh, "{} on {assignment:?}", model.label());
             }
@@ -755,8 +732,10 @@ mod tests {
         };
         let fit = mcmtl(&stats, &p, &s, &mut rng, &mut NoObserver).unwrap();
         assert_eq!(fit.kept.len(), 19_000);
-        let resolved = resolve_prior(&stats, &p, &s.model, &s.em).unwrap();
-        let stl = mcmtl_with_assignment(&stats, &p, &[0, 1, 2, 3, 4], &s.em)
+        let resolved = ResolvedPrior::resolve(&stats, &p, &s.model, &s.em).unwrap();
+        let stl = ResolvedPrior::paper(&p)
+            .unwrap()
+            .fit_partition(&stats, &[0, 1, 2, 3, 4], &s.em)
             .unwrap()
             .weights();
         let partitions = crate::testing::all_partitions(5);
@@ -884,21 +863,21 @@ mod tests {
         // Same chain (the sampler never sees the returned weights), paper EM at the end.
         assert_eq!(own.assignment, paper.assignment);
         assert_eq!(own.trace, paper.trace);
-        let refit =
-            mcmtl_with_assignment(&stats, &p, &paper.assignment, &EmSettings::default()).unwrap();
+        let refit = ResolvedPrior::paper(&p)
+            .unwrap()
+            .fit_partition(&stats, &paper.assignment, &EmSettings::default())
+            .unwrap();
         assert_eq!(paper.classes, refit.classes);
         assert_eq!(paper.prior_scale, own.prior_scale);
         // STL and SCMTL under `paper_weights` are the paper's.
-        let em = EmSettings::default();
-        let ext = ModelSettings::extended();
-        assert_eq!(
-            crate::inference::scmtl_with(&stats, &p, &ext, &em).unwrap(),
-            crate::inference::scmtl(&stats, &p, &em).unwrap()
-        );
-        assert_eq!(
-            crate::inference::stl_with(&stats, &p, &ext, &em).unwrap(),
-            crate::inference::stl_with(&stats, &p, &ModelSettings::paper(), &em).unwrap()
-        );
+        let ext = McmtlSettings {
+            model: ModelSettings::extended(),
+            ..settings()
+        };
+        let paper = settings();
+        let (ext, paper) = (Learner::new(&p, &ext), Learner::new(&p, &paper));
+        assert_eq!(ext.scmtl(&stats).unwrap(), paper.scmtl(&stats).unwrap());
+        assert_eq!(ext.stl(&stats).unwrap(), paper.stl(&stats).unwrap());
     }
 
     #[test]
@@ -931,7 +910,7 @@ mod tests {
         fn on_sweep(&mut self, info: &SweepInfo<'_>) -> Directive {
             self.seen.push((info.sweep, info.tau));
             match info.sweep {
-                3 => Directive::SetTau(0.25),
+                3 => Directive::SetTau(Tau::new(0.25).unwrap()),
                 7 => Directive::Cancel,
                 _ => Directive::Continue,
             }
@@ -988,15 +967,18 @@ mod tests {
     fn oracle_assignment_fits_each_class_separately() {
         let stats = two_class_tasks(6, 10, 75);
         let p = prior();
-        let fit =
-            mcmtl_with_assignment(&stats, &p, &[4, 9, 4, 9, 4, 9], &EmSettings::default()).unwrap();
+        let paper = ResolvedPrior::paper(&p).unwrap();
+        let em = EmSettings::default();
+        let fit = paper
+            .fit_partition(&stats, &[4, 9, 4, 9, 4, 9], &em)
+            .unwrap();
         assert_eq!(fit.assignment, vec![0, 1, 0, 1, 0, 1]);
-        let alone = crate::inference::scmtl(
-            &[stats[1].clone(), stats[3].clone(), stats[5].clone()],
-            &p,
-            &EmSettings::default(),
-        )
-        .unwrap();
+        let alone = paper
+            .scmtl(&[stats[1].clone(), stats[3].clone(), stats[5].clone()], &em)
+            .unwrap()
+            .classes
+            .remove(0)
+            .fit;
         assert_eq!(fit.classes[1].fit, alone);
         assert_eq!(fit.task_posterior(3), &alone.tasks[1]);
     }

@@ -10,27 +10,22 @@ mod em;
 mod empirical;
 mod family_gibbs;
 mod gibbs;
+mod learner;
 mod mcmtl;
-mod method;
 mod split_merge;
 mod transfer;
 
 pub use averaging::{AveragingSettings, KeptDraws, PointPartition};
-pub use em::{
-    ClassFit, EmReport, EmSettings, e_step, fit_class, fit_classes, m_step, objective, scmtl,
-    scmtl_resolved, scmtl_with, stl, stl_resolved, stl_with,
-};
-pub use empirical::{
-    LN_SCALE_RANGE, LN_SCALE_TOLERANCE, ResolvedPrior, empirical_scale, resolve_prior,
-};
+pub use em::{ClassFit, EmReport, EmSettings, e_step, fit_class, fit_classes, m_step, objective};
+pub use empirical::{LN_SCALE_RANGE, LN_SCALE_TOLERANCE, ResolvedPrior, empirical_scale};
 pub use family_gibbs::FamilyGibbs;
 pub use gibbs::GibbsState;
+pub use learner::{Learner, Method};
 pub use mcmtl::{
     Directive, EmSummary, GibbsTraceEntry, InitialAssignment, McmtlClass, McmtlFit, McmtlObserver,
-    McmtlSettings, NoObserver, SweepInfo, log_joint_given_weights, mcmtl, mcmtl_with_assignment,
-    mcmtl_with_assignment_resolved, partition_log_joint, refit_partition,
+    McmtlSettings, NoObserver, SweepInfo, log_joint_given_weights, mcmtl, partition_log_joint,
+    refit_partition,
 };
-pub use method::{Method, scmtl_means, stl_means};
 pub use split_merge::LAUNCH_SCANS;
 pub use transfer::{
     AveragedTransfer, TransferClass, TransferFit, TransferMode, transfer_mcmtl, transfer_scmtl,

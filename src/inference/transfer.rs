@@ -326,7 +326,7 @@ fn draw_class(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::inference::{EmSettings, InitialAssignment, NoObserver, mcmtl, scmtl};
+    use crate::inference::{EmSettings, InitialAssignment, NoObserver, mcmtl};
     use nalgebra::{DMatrix, DVector};
     use rand::SeedableRng;
     use rand_chacha::ChaCha8Rng;
@@ -367,8 +367,10 @@ mod tests {
         let p = Hyperprior::isotropic(3, 0.1, 4.0, 0.5, 2.0, 1.0).unwrap();
         let settings = McmtlSettings::regression();
         let truth = [0, 1, 0, 1, 0, 1];
-        let mut fit =
-            crate::inference::mcmtl_with_assignment(&train, &p, &truth, &settings.em).unwrap();
+        let mut fit = crate::inference::ResolvedPrior::paper(&p)
+            .unwrap()
+            .fit_partition(&train, &truth, &settings.em)
+            .unwrap();
         fit.tau = Some(2.0);
         for draw in [&truth[..], &truth, &[0; 6], &truth] {
             fit.kept.push(draw);
@@ -467,7 +469,7 @@ mod tests {
         };
         let fit = mcmtl(&train, &p, &settings, &mut rng, &mut NoObserver).unwrap();
         let (mut err_mc, mut err_stl, mut err_sc) = (0.0, 0.0, 0.0);
-        let shared = scmtl(&train, &p, &settings.em).unwrap();
+        let shared = paper_em(&train.iter().collect::<Vec<_>>(), &p, &settings.em).unwrap();
         for i in 0..10 {
             let (w, s) = task(&centres[1], 6, 0.3, &mut rng);
             let t = transfer_mcmtl(&fit, &train, &p, &s, &settings, &mut rng).unwrap();

@@ -9,6 +9,7 @@ mod hyperprior;
 mod params;
 mod settings;
 mod stats;
+mod units;
 
 pub use family::{
     ComponentFamily, FullComponent, FullFamily, KnownCovFamily, KnownCovSums, ModelPrior, TaskObs,
@@ -18,3 +19,4 @@ pub use hyperprior::{ClassSums, Hyperprior, HyperpriorConfig, PredictiveTerms};
 pub use params::{ClassParams, PreparedClass, TaskPosterior};
 pub use settings::{ClassCov, HyperpriorScale, MAX_SPLIT_MERGE, ModelSettings, NoiseScope};
 pub use stats::{LstdMoments, NoiseModel, TaskStats, Transitions};
+pub use units::{Samples, Tau};

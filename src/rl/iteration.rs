@@ -12,10 +12,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::env::{PendulumClasses, PendulumParams};
 use crate::error::{Error, Result};
-use crate::inference::{
-    ClassFit, EmSettings, McmtlFit, McmtlObserver, McmtlSettings, Method, mcmtl, scmtl_with,
-    stl_with,
-};
+use crate::inference::{EmSettings, Learner, McmtlFit, McmtlObserver, McmtlSettings, Method};
 use crate::model::{Hyperprior, TaskStats};
 use crate::rl::evaluate::{EvaluationJob, EvaluationSettings, balanced_steps_batch};
 use crate::rl::features::FEATURE_DIM;
@@ -95,6 +92,18 @@ impl PolicyIterationSettings {
         }
         self.em.validate()?;
         self.mcmtl.validate()
+    }
+
+    /// The settings of `method`'s learner: `mcmtl` for MCMTL; for STL and SCMTL the same with
+    /// their own EM settings `em`.
+    fn learner_settings(&self, method: Method) -> McmtlSettings {
+        match method {
+            Method::Mcmtl => self.mcmtl,
+            Method::Stl | Method::Scmtl => McmtlSettings {
+                em: self.em,
+                ..self.mcmtl
+            },
+        }
     }
 }
 
@@ -244,31 +253,16 @@ impl<'t> PolicyIteration<'t> {
             .enumerate()
             .map(|(m, (task, policy))| task_stats(task, policy, self.seed, m, settings.gamma))
             .collect::<Result<Vec<TaskStats>>>()?;
-        let model = &settings.mcmtl.model;
-        let (weights, classes, prior_scale, fit) = match self.method {
-            Method::Stl => {
-                let fits = stl_with(&stats, &settings.prior, model, &settings.em)?;
-                let scale = fits.first().and_then(|f| f.prior_scale);
-                let means = fits.into_iter().flat_map(ClassFit::means).collect();
-                (means, self.tasks.len(), scale, None)
-            }
-            Method::Scmtl => {
-                let fit = scmtl_with(&stats, &settings.prior, model, &settings.em)?;
-                let scale = fit.prior_scale;
-                (fit.means(), 1, scale, None)
-            }
-            Method::Mcmtl => {
-                let mut rng = stream_rng(self.seed, iteration as u64, Purpose::Mcmtl);
-                let fit = mcmtl(
-                    &stats,
-                    &settings.prior,
-                    &settings.mcmtl,
-                    &mut rng,
-                    mcmtl_observer,
-                )?;
-                (fit.weights(), fit.classes.len(), fit.prior_scale, Some(fit))
-            }
-        };
+        let learner_settings = settings.learner_settings(self.method);
+        let mut rng = stream_rng(self.seed, iteration as u64, Purpose::Mcmtl);
+        let fit = Learner::new(&settings.prior, &learner_settings).fit(
+            self.method,
+            &stats,
+            &mut rng,
+            mcmtl_observer,
+        )?;
+        let (weights, classes, prior_scale) = (fit.weights(), fit.classes.len(), fit.prior_scale);
+        let fit = (self.method == Method::Mcmtl).then_some(fit);
         let greedy = weights
             .iter()
             .map(|w| GreedyPolicy::new(w).map(Policy::Greedy))
@@ -381,17 +375,11 @@ impl Step {
         }
         let stl = match self.method {
             Method::Stl => None,
-            _ => Some(
-                stl_with(
-                    &self.stats,
-                    &settings.prior,
-                    &settings.mcmtl.model,
-                    &settings.em,
-                )?
-                .into_iter()
-                .flat_map(ClassFit::means)
-                .collect(),
-            ),
+            _ => {
+                let learner_settings = settings.learner_settings(Method::Stl);
+                let learner = Learner::new(&settings.prior, &learner_settings);
+                Some(learner.stl(&self.stats)?.weights())
+            }
         };
         let stl = stl.as_ref().unwrap_or(&self.weights);
         let (mut method_mse, mut stl_mse) = (0.0, 0.0);

@@ -5,10 +5,10 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
 use crate::experiment::paper;
-use crate::model::{HyperpriorConfig, ModelSettings};
+use crate::model::{HyperpriorConfig, ModelSettings, Samples, Tau};
 
 /// Which experiment the worker runs.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Scenario {
     /// Inverted-pendulum policy iteration with STL, SCMTL and MCMTL (docs/model.md §8).
@@ -30,9 +30,9 @@ impl Scenario {
 /// Allowed number of tasks M.
 pub const TASKS_RANGE: std::ops::RangeInclusive<usize> = 2..=100;
 /// Allowed number of samples per task N.
-pub const SAMPLES_RANGE: std::ops::RangeInclusive<usize> = 10..=100_000;
+pub const SAMPLES_RANGE: std::ops::RangeInclusive<usize> = Samples::RANGE;
 /// Allowed Dirichlet-process concentration τ.
-pub const TAU_RANGE: std::ops::RangeInclusive<f64> = 1e-6..=1e6;
+pub const TAU_RANGE: std::ops::RangeInclusive<f64> = Tau::RANGE;
 
 /// The raw settings of a run, every field optional (JSON of `--config FILE`, then flags).
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
@@ -190,24 +190,7 @@ pub fn check_samples(samples: usize) -> Result<()> {
 
 /// Checks a concentration τ against [`TAU_RANGE`] (finite, positive).
 pub fn check_tau(tau: f64) -> Result<()> {
-    if tau.is_finite() && TAU_RANGE.contains(&tau) {
-        Ok(())
-    } else {
-        // In exponent form far from 1: `{}` writes 1e-320 with 320 zeros.
-        let value = if tau.is_finite() && tau != 0.0 && !(1e-3..1e7).contains(&tau.abs()) {
-            format!("{tau:e}")
-        } else {
-            format!("{tau}")
-        };
-        Err(Error::invalid(
-            "tau",
-            format!(
-                "{value} is outside the allowed range {:e}..={:e}",
-                TAU_RANGE.start(),
-                TAU_RANGE.end()
-            ),
-        ))
-    }
+    Tau::new(tau).map(|_| ())
 }
 
 #[cfg(test)]

@@ -18,13 +18,13 @@ use std::time::{Duration, Instant};
 use crossbeam_channel::{Receiver, RecvTimeoutError, Sender, TryRecvError, TrySendError};
 
 use crate::benchmark::{contingency, max_weight_assignment};
-use crate::experiment::dashboard::config::{JobConfig, check_samples, check_tau};
+use crate::experiment::dashboard::config::{JobConfig, check_samples};
 use crate::experiment::dashboard::protocol::{Command, Pace};
 use crate::experiment::dashboard::snapshot::{
     self, Event, HistoryEntry, LogKind, RunState, Snapshot, TraceEntry,
 };
 use crate::inference::{Directive, McmtlObserver, SweepInfo};
-use crate::model::ModelSettings;
+use crate::model::{ModelSettings, Tau};
 
 /// Why a job stopped before finishing.
 #[derive(Debug, Clone, PartialEq)]
@@ -53,7 +53,7 @@ pub enum Control {
     /// Nothing changed.
     Continue,
     /// Use this τ from now on.
-    SetTau(f64),
+    SetTau(Tau),
 }
 
 /// One experiment the worker can run: a pure function of `session.config()` and
@@ -257,17 +257,20 @@ impl Session {
     }
 
     /// Applies a command other than pause/resume; returns a new τ if it set one.
-    fn apply(&mut self, command: Command) -> Result<Option<f64>, Stop> {
+    fn apply(&mut self, command: Command) -> Result<Option<Tau>, Stop> {
         match command {
             Command::SetTau(tau) => {
-                if let Err(e) = check_tau(tau) {
-                    self.log(Command::SetTau(tau), format!("rejected: {e}"));
-                    return Ok(None);
-                }
+                let valid = match Tau::new(tau) {
+                    Ok(valid) => valid,
+                    Err(e) => {
+                        self.log(Command::SetTau(tau), format!("rejected: {e}"));
+                        return Ok(None);
+                    }
+                };
                 let old = self.snapshot.config.tau;
                 self.snapshot.config.tau = tau;
                 self.log(Command::SetTau(tau), format!("τ {old} → {tau}"));
-                Ok(Some(tau))
+                Ok(Some(valid))
             }
             Command::SetSamples(n) => match check_samples(n) {
                 Ok(()) => {

@@ -5,7 +5,7 @@ use crate::benchmark::{self, ClassChoice, MseMetric, TaskGenerator, relative_imp
 use crate::experiment::dashboard::jobs::class_records;
 use crate::experiment::dashboard::snapshot::{ClassMse, Improvement, TaskRecord};
 use crate::experiment::dashboard::worker::{Job, Session, SessionObserver, Stop};
-use crate::inference::{EmSettings, McmtlSettings, mcmtl, scmtl_means, stl_means};
+use crate::inference::{Learner, McmtlSettings, mcmtl};
 
 /// One fit of the regression benchmark (docs/model.md §7) by STL, SCMTL and MCMTL.
 #[derive(Debug, Clone)]
@@ -34,9 +34,13 @@ impl Job for RegressionJob {
             .collect();
         session.snapshot_mut().progress.policy_iteration = 1;
         session.sweep_boundary()?;
-        let em = EmSettings::default();
-        let stl_weights = stl_means(&stats, &prior, &config.model, &em)?;
-        let scmtl_weights = scmtl_means(&stats, &prior, &config.model, &em)?;
+        let em_settings = McmtlSettings {
+            model: config.model,
+            ..McmtlSettings::regression()
+        };
+        let learner = Learner::new(&prior, &em_settings);
+        let stl_weights = learner.stl(&stats)?.weights();
+        let scmtl_weights = learner.scmtl(&stats)?.weights();
         session.sweep_boundary()?;
         let settings = McmtlSettings {
             tau: session.config().tau,

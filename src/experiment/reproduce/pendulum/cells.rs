@@ -12,9 +12,7 @@ use crate::benchmark::adjusted_rand_index;
 use crate::error::{Error, Result};
 use crate::experiment::paper;
 use crate::experiment::reproduce::pendulum::PendulumSettings;
-use crate::inference::{
-    GibbsState, NoObserver, mcmtl_with_assignment, partition_log_joint, resolve_prior,
-};
+use crate::inference::{GibbsState, NoObserver, ResolvedPrior, partition_log_joint};
 use crate::model::TaskStats;
 use crate::rl::{
     EvaluationSettings, Method, PendulumTask, Policy, PolicyIteration, PolicyIterationSettings,
@@ -205,7 +203,11 @@ fn partition_log_joints(
         return model_partition_log_joints(&stats, &rank_stats, settings, truth);
     }
     let of = |stats: &[TaskStats], assignment: &[usize]| -> Result<(f64, f64)> {
-        let fit = mcmtl_with_assignment(stats, &settings.prior, assignment, &settings.mcmtl.em)?;
+        let fit = ResolvedPrior::paper(&settings.prior)?.fit_partition(
+            stats,
+            assignment,
+            &settings.mcmtl.em,
+        )?;
         let weights = fit.weights();
         let residuals = TaskStats::residuals(stats, &weights);
         let total_q = residuals.iter().sum();
@@ -241,11 +243,11 @@ fn model_partition_log_joints(
         &settings.mcmtl.em,
         settings.mcmtl.tau,
     );
-    let resolved = resolve_prior(stats, &settings.prior, model, em)?;
-    let rank_resolved = resolve_prior(rank_stats, &settings.prior, model, em)?;
+    let resolved = ResolvedPrior::resolve(stats, &settings.prior, model, em)?;
+    let rank_resolved = ResolvedPrior::resolve(rank_stats, &settings.prior, model, em)?;
     let one = vec![0; stats.len()];
     let singletons: Vec<usize> = (0..stats.len()).collect();
-    let one_fit = crate::inference::mcmtl_with_assignment_resolved(stats, &resolved, &one, em)?;
+    let one_fit = resolved.fit_partition(stats, &one, em)?;
     let residual_one_class = TaskStats::residuals(stats, &one_fit.weights()).iter().sum();
     Ok(PartitionLogJoint {
         one_class: partition_log_joint(stats, &resolved, &one, em, tau)?,

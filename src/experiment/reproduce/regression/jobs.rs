@@ -11,9 +11,9 @@ use crate::benchmark::{
 };
 use crate::error::Result;
 use crate::inference::{
-    AveragedTransfer, EmSettings, McmtlFit, McmtlSettings, NoObserver, PointPartition,
-    TransferClass, TransferMode, mcmtl, mcmtl_with_assignment, refit_partition, scmtl, scmtl_means,
-    stl_means, transfer_mcmtl, transfer_scmtl,
+    AveragedTransfer, EmSettings, Learner, McmtlFit, McmtlSettings, NoObserver, PointPartition,
+    ResolvedPrior, TransferClass, TransferMode, mcmtl, refit_partition, transfer_mcmtl,
+    transfer_scmtl,
 };
 use crate::model::{Hyperprior, TaskStats};
 
@@ -171,12 +171,22 @@ fn truths(tasks: &[RegressionTask]) -> Vec<&DVector<f64>> {
     tasks.iter().map(|t| &t.weights).collect()
 }
 
+/// The settings of STL and SCMTL: MCMTL's, with their own EM settings.
+fn em_settings(ctx: &JobContext<'_>) -> McmtlSettings {
+    McmtlSettings {
+        em: ctx.em,
+        ..ctx.mcmtl
+    }
+}
+
 fn stl_weights(ctx: &JobContext<'_>, stats: &[TaskStats]) -> Result<Vec<DVector<f64>>> {
-    stl_means(stats, ctx.prior, &ctx.mcmtl.model, &ctx.em)
+    let settings = em_settings(ctx);
+    Ok(Learner::new(ctx.prior, &settings).stl(stats)?.weights())
 }
 
 fn scmtl_weights(ctx: &JobContext<'_>, stats: &[TaskStats]) -> Result<Vec<DVector<f64>>> {
-    scmtl_means(stats, ctx.prior, &ctx.mcmtl.model, &ctx.em)
+    let settings = em_settings(ctx);
+    Ok(Learner::new(ctx.prior, &settings).scmtl(stats)?.weights())
 }
 
 fn max_m(grid: &[usize]) -> usize {
@@ -246,7 +256,7 @@ fn four_classes(ctx: &JobContext<'_>, run: usize, n: usize) -> Result<JobOutput>
             let fit = mcmtl(stats, ctx.prior, &ctx.mcmtl, &mut rng, &mut NoObserver)?;
             let last = last_draw_fit(ctx, stats, &fit)?;
             let last = last.as_ref().unwrap_or(&fit);
-            let oracle = mcmtl_with_assignment(stats, ctx.prior, labels, &ctx.em)?;
+            let oracle = ResolvedPrior::paper(ctx.prior)?.fit_partition(stats, labels, &ctx.em)?;
             Ok(FourClassCell {
                 scmtl: relative_improvement(base, metric.mean_mse(truth, &scmtl_w)),
                 mcmtl: relative_improvement(base, metric.mean_mse(truth, &fit.weights())),
@@ -328,7 +338,11 @@ fn transfer(ctx: &JobContext<'_>, run: usize) -> Result<JobOutput> {
         .iter()
         .map(|&m| {
             let train_stats = &train_stats[..m];
-            let single = scmtl(train_stats, ctx.prior, &ctx.em)?;
+            let single = ResolvedPrior::paper(ctx.prior)?
+                .scmtl(train_stats, &ctx.em)?
+                .classes
+                .remove(0)
+                .fit;
             // The symmetric MCMTL fit uses E2's stream for (N, M): it is the E2 fit whenever
             // (N, M) is also an E2 cell.
             let mut rng = gibbs_stream(ctx, run, n, m).rng();

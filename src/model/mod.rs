@@ -10,6 +10,7 @@ mod params;
 mod prior;
 mod settings;
 mod stats;
+mod units;
 
 pub use family::{
     ComponentFamily, FullComponent, FullFamily, KnownCovFamily, KnownCovSums, TaskObs,
@@ -20,3 +21,4 @@ pub use params::{ClassParams, PreparedClass, TaskPosterior};
 pub use prior::{ModelPrior, VariancePrior};
 pub use settings::{ClassCov, HyperpriorScale, MAX_SPLIT_MERGE, ModelSettings, NoiseScope};
 pub use stats::{LstdMoments, NoiseModel, TaskStats, Transitions};
+pub use units::{Samples, Tau};

@@ -220,3 +220,90 @@ fn bad_kept_draw_flags_are_rejected_naming_the_flag() {
         "--thin: must be ≥ 1",
     );
 }
+
+/// `tasks` tasks of `d` features and one sample each.
+fn wide_tasks(tasks: usize, d: usize) -> String {
+    let task = |m: usize| {
+        let row: Vec<String> = (0..d)
+            .map(|j| format!("{}", ((j + m) % 7) as f64 / 7.0))
+            .collect();
+        format!(r#"{{"features": [[{}]], "targets": [{m}]}}"#, row.join(","))
+    };
+    let tasks: Vec<String> = (0..tasks).map(task).collect();
+    format!(r#"{{"noise": "white", "tasks": [{}]}}"#, tasks.join(","))
+}
+
+#[test]
+fn covariances_beyond_the_output_limit_are_refused_before_fitting() {
+    // 8 tasks of d = 1000 under STL: up to 16 000 000 covariance entries.
+    let started = std::time::Instant::now();
+    let out = run(
+        &["fit", "--data", "-", "--method", "stl"],
+        &wide_tasks(8, 1000),
+    );
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    assert!(out.stdout.is_empty());
+    assert_eq!(stderr.lines().count(), 1, "{stderr}");
+    assert!(
+        stderr.starts_with("error: --data -:")
+            && stderr.contains("16000000")
+            && stderr.contains("--no-covariances"),
+        "{stderr}"
+    );
+    assert!(started.elapsed() < std::time::Duration::from_secs(10));
+}
+
+#[test]
+fn no_covariances_writes_the_means_only() {
+    let args = ["fit", "--data", "-", "--method", "scmtl"];
+    let full = run(&args, TASKS);
+    let means = run(&[&args[..], &["--no-covariances"]].concat(), TASKS);
+    assert!(full.status.success() && means.status.success());
+    let full: serde_json::Value = serde_json::from_slice(&full.stdout).unwrap();
+    let mut means: serde_json::Value = serde_json::from_slice(&means.stdout).unwrap();
+    assert!(means["tasks"][0].get("cov").is_none() && means["classes"][0].get("sigma").is_none());
+    // Apart from the omitted keys, the output is the full one.
+    for (m, task) in means["tasks"]
+        .as_array_mut()
+        .unwrap()
+        .iter_mut()
+        .enumerate()
+    {
+        task["cov"] = full["tasks"][m]["cov"].clone();
+    }
+    means["classes"][0]["sigma"] = full["classes"][0]["sigma"].clone();
+    assert_eq!(means, full);
+}
+
+#[test]
+fn huge_features_and_targets_get_a_warning() {
+    // Exits 0 with an objective of −2.4e285 (the weight, 1, is right).
+    let tasks = r#"{"noise": "white", "tasks": [
+      {"features": [[1e150], [2e150]], "targets": [1e150, 2e150]}]}"#;
+    let out = run(&["fit", "--data", "-", "--method", "stl"], tasks);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(0), "{stderr}");
+    assert!(
+        stderr.starts_with("warning: --data -: features or targets reach 2e150")
+            && stderr.contains("rescale"),
+        "{stderr}"
+    );
+    let normal = run(&["fit", "--data", "-", "--method", "stl"], TASKS);
+    assert!(normal.stderr.is_empty());
+}
+
+#[test]
+fn a_tiny_prior_is_named_as_the_cause_of_a_failed_factorisation() {
+    let tasks = r#"{"noise": "white", "hyperprior": {"mu0": [0, 0], "k0": 1e-300, "nu0": 2,
+      "sigma0": [[1e-300, 0], [0, 1e-300]], "alpha0": 1e-300, "beta0": 1e-300},
+      "tasks": [{"features": [[1, 0], [1, 1]], "targets": [0.5, 1.0]},
+                {"features": [[1, 2], [1, 3]], "targets": [2.0, 3.5]}]}"#;
+    let out = run(&["fit", "--data", "-", "--method", "scmtl"], tasks);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{stderr}");
+    assert!(
+        stderr.contains("hyperprior.k0 = 1e-300") && !stderr.contains("targets"),
+        "{stderr}"
+    );
+}

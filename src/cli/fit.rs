@@ -3,7 +3,9 @@
 
 use bmtl::error::{Error, NumericalError};
 use bmtl::experiment::files::{max_input_bytes, read_json_text};
-use bmtl::experiment::fit::{FitInput, run_fit};
+use std::io::Write;
+
+use bmtl::experiment::fit::{COVARIANCE_MAX_ENTRIES, FitInput, ROUND_OFF_MAGNITUDE, run_fit};
 use bmtl::inference::{EmSettings, InitialAssignment, McmtlSettings, Method};
 use clap::{Args, ValueEnum};
 
@@ -41,6 +43,11 @@ pub struct FitArgs {
     /// EM iteration cap, ≥ 1.
     #[arg(long, default_value_t = 500, value_parser = clap::value_parser!(u64).range(1..))]
     max_em_iterations: u64,
+    /// Write the means only: no `tasks[].cov` and `classes[].sigma` (d² numbers each).
+    /// Without it, a fit whose covariances would pass 4 000 000 numbers (≈ 100 MB of JSON)
+    /// is refused before it starts.
+    #[arg(long)]
+    no_covariances: bool,
     #[command(flatten)]
     averaging: AveragingArgs,
     #[command(flatten)]
@@ -115,13 +122,37 @@ pub fn run(args: &FitArgs) -> Result<String, Failure> {
         model: args.model.settings(),
         averaging: args.averaging.settings(),
     };
-    let output = run_fit(&data, method, &settings, args.seed).map_err(|e| match e {
-        Error::Numerical(NumericalError::NotPositiveDefinite { .. }) => Failure::runtime(format!(
-            "{e}; with targets or weights of order 1e8 and beyond this is round-off: \
-             rescaling the targets (and the prior with them) helps"
-        )),
-        other => Failure::from_error(other, flag_of),
-    })?;
+    let covariances = !args.no_covariances;
+    let entries = data.covariance_entries(method);
+    if covariances && entries > COVARIANCE_MAX_ENTRIES {
+        return Err(Failure::bad_input(format!(
+            "{origin}: the covariances of {} tasks of d = {} would be up to {entries} numbers, \
+             above the limit of {COVARIANCE_MAX_ENTRIES} (≈ 100 MB of JSON); pass \
+             --no-covariances to write the means only",
+            data.stats.len(),
+            data.prior.dim()
+        )));
+    }
+    let output =
+        run_fit(&data, method, &settings, args.seed, covariances).map_err(|e| match e {
+            Error::Numerical(NumericalError::NotPositiveDefinite { .. }) => {
+                match input.numerical_hint() {
+                    Some(hint) => Failure::runtime(format!("{e}; {hint}")),
+                    None => Failure::runtime(e.to_string()),
+                }
+            }
+            other => Failure::from_error(other, flag_of),
+        })?;
+    let largest = input.largest_magnitude();
+    if largest >= ROUND_OFF_MAGNITUDE {
+        // A warning only: the weights can still be right; the objective and σ² lose meaning.
+        let _ = writeln!(
+            std::io::stderr(),
+            "warning: {origin}: features or targets reach {largest:e}; from about \
+             {ROUND_OFF_MAGNITUDE:e} on the factorisations lose precision and the objective \
+             and σ² their meaning: rescale the targets (and the prior with them)"
+        );
+    }
     serde_json::to_string_pretty(&output)
         .map_err(|e| Failure::runtime(format!("serialising the result: {e}")))
 }

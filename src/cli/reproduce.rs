@@ -17,7 +17,7 @@ use bmtl::error::InvalidSetting;
 use bmtl::experiment::paper;
 use bmtl::experiment::reproduce::pendulum::{self, Figure, PendulumConfig};
 use bmtl::experiment::reproduce::regression::{self, Experiment, RegressionConfig};
-use bmtl::experiment::reproduce::{self, AnyReport, ProgressBar, Report, Shard};
+use bmtl::experiment::reproduce::{self, AnyReport, ProgressBar, Report, Shard, output};
 use bmtl::inference::TransferMode;
 use clap::{Args, Subcommand, ValueEnum};
 
@@ -71,7 +71,7 @@ pub struct RegressionArgs {
     /// Which experiment(s) to run.
     #[arg(long, value_enum, default_value_t = ExperimentArg::All)]
     pub experiment: ExperimentArg,
-    /// Independent runs per cell [default: 100, or 10 with --quick].
+    /// Independent runs per cell, 1..=1000000 [default: 100, or 10 with --quick].
     #[arg(long)]
     pub runs: Option<usize>,
     /// Samples per task N, comma-separated [default: 20,30,40,60,100, or 20,100 with --quick].
@@ -86,7 +86,7 @@ pub struct RegressionArgs {
     /// The seed of every random stream.
     #[arg(long, default_value_t = paper::SEED)]
     pub seed: u64,
-    /// Worker threads [default: all cores]; results do not depend on it.
+    /// Worker threads, 1..=256 [default: all cores]; results do not depend on it.
     #[arg(long)]
     pub threads: Option<usize>,
     /// Directory for results.json, results.csv and results.md (created if missing).
@@ -145,14 +145,14 @@ pub struct PendulumArgs {
     /// Figure to reproduce.
     #[arg(long, value_enum, default_value = "all")]
     pub figure: FigureArg,
-    /// Independent runs [default: 100, or 4 with --quick].
+    /// Independent runs, 1..=1000000 [default: 100, or 4 with --quick].
     #[arg(long)]
     pub runs: Option<usize>,
     /// Tasks M of Fig. 5b [default: 10].
     #[arg(long)]
     pub tasks: Option<usize>,
-    /// Samples per task N, comma-separated [default: 100,200,300,400,500, or 100,300,500
-    /// with --quick].
+    /// Samples per task N, comma-separated; Fig. 5c needs two or more [default:
+    /// 100,200,300,400,500, or 100,300,500 with --quick].
     #[arg(long, value_delimiter = ',')]
     pub samples: Option<Vec<usize>>,
     /// Task counts M of Fig. 5c, comma-separated [default: 2,4,…,20, or 2,6,10 with --quick].
@@ -164,7 +164,7 @@ pub struct PendulumArgs {
     /// Policy-iteration steps [default: 10, as in the paper].
     #[arg(long)]
     pub iterations: Option<usize>,
-    /// Worker threads [default: all cores]; results do not depend on it.
+    /// Worker threads, 1..=256 [default: all cores]; results do not depend on it.
     #[arg(long)]
     pub threads: Option<usize>,
     /// Directory for results.json, fig5b.csv, fig5c.csv, cells.csv and results.md.
@@ -185,6 +185,9 @@ pub struct PendulumArgs {
     #[command(flatten)]
     pub model: ModelArgs,
 }
+
+/// The field of the output directory and its flag, shared by the runners and merge.
+const OUT_FLAG: &[(&str, &str)] = &[("out", "--out")];
 
 /// Config fields of `reproduce regression` and their flags.
 const REGRESSION_FLAGS: &[(&str, &str)] = &[
@@ -285,6 +288,7 @@ pub fn run(command: &Reproduce) -> Result<String, Failure> {
                 .config()
                 .validate()
                 .map_err(|e| flag_names(e, REGRESSION_FLAGS))?;
+            prepare_out(args.out.as_deref())?;
             let bar = ProgressBar::stderr("regression", "jobs");
             let report = regression::run(&settings, |done, total| bar.update(done, total))?;
             publish(&report, args.out.as_deref())
@@ -294,11 +298,17 @@ pub fn run(command: &Reproduce) -> Result<String, Failure> {
                 .config()
                 .validate()
                 .map_err(|e| flag_names(e, PENDULUM_FLAGS))?;
+            prepare_out(args.out.as_deref())?;
             let bar = ProgressBar::stderr("pendulum", "runs");
             let report = pendulum::run(&settings, |done, total| bar.update(done, total))?;
             publish(&report, args.out.as_deref())
         }
         Reproduce::Merge(args) => {
+            if let Some(out) = &args.out {
+                output::check_out_is_not_an_input(out, &args.dirs)
+                    .map_err(|e| flag_names(e, OUT_FLAG))?;
+            }
+            prepare_out(args.out.as_deref())?;
             let parts = args
                 .dirs
                 .iter()
@@ -306,6 +316,14 @@ pub fn run(command: &Reproduce) -> Result<String, Failure> {
                 .collect::<Result<Vec<_>, Error>>()?;
             publish(&reproduce::merge(parts)?, args.out.as_deref())
         }
+    }
+}
+
+/// Checks (and creates) `--out` before any work, so that a run never ends unable to write.
+fn prepare_out(out: Option<&Path>) -> Result<(), Failure> {
+    match out {
+        Some(dir) => output::prepare_out_dir(dir).map_err(|e| flag_names(e, OUT_FLAG).into()),
+        None => Ok(()),
     }
 }
 
@@ -380,6 +398,14 @@ mod tests {
             ("regression --runs 2 --shard 3/3", "--shard:"),
             ("pendulum --runs 0", "--runs:"),
             ("pendulum --samples 100", "--samples:"),
+            ("pendulum --figure 5c --samples 100", "--samples:"),
+            ("pendulum --runs 1000001", "--runs:"),
+            (
+                "regression --runs 18446744073709551615 --shard 2/2",
+                "--runs:",
+            ),
+            ("regression --threads 100000", "--threads:"),
+            ("pendulum --threads 257", "--threads:"),
             ("pendulum --task-counts 0", "--task-counts:"),
             ("pendulum --iterations 0", "--iterations:"),
             ("pendulum --runs 2 --shard 3/3", "--shard:"),

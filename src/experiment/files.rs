@@ -1,7 +1,7 @@
 //! Atomic file writes, shared by the dashboard's snapshot and figure exports and the
 //! `reproduce` reports: a reader sees the old file or the new one, never a partial file; and
 //! bounded reads of the JSON documents bmtl takes in (`fit` data, `--config`, `replay`
-//! snapshots).
+//! snapshots, class files, `results.json` of `reproduce merge`).
 
 use std::io::{Read, Write};
 use std::path::{Path, PathBuf};
@@ -100,6 +100,18 @@ pub fn read_json_text(mut reader: impl Read, origin: &str, limit: u64) -> Result
             "not UTF-8 (the input ends inside a character)",
         )
     })
+}
+
+/// Reads the JSON file `path` with [`read_json_text`] up to [`max_input_bytes`]; errors name
+/// `field` (a file that cannot be opened) or `<field> <path>` (its contents).
+pub fn read_json_file(path: &Path, field: &str) -> Result<String> {
+    let file = std::fs::File::open(path)
+        .map_err(|e| Error::invalid(field, format!("cannot read {}: {e}", path.display())))?;
+    read_json_text(
+        file,
+        &format!("{field} {}", path.display()),
+        max_input_bytes()?,
+    )
 }
 
 /// The error for byte `b` at offset `at`.

@@ -239,9 +239,93 @@ pub struct PartitionOutput {
     pub thin_used: usize,
 }
 
+/// The most covariance entries `fit` writes (`tasks[].cov` and `classes[].sigma`, d² each):
+/// about 100 MB of JSON. Above, `fit` refuses before fitting unless told to write the means
+/// only.
+pub const COVARIANCE_MAX_ENTRIES: u128 = 4_000_000;
+
+/// Features or targets of this magnitude and beyond lose precision in the factorisations
+/// (their squares enter the Gram matrices): `fit` warns, and names them in the hint of a
+/// failed factorisation.
+pub const ROUND_OFF_MAGNITUDE: f64 = 1e8;
+
+/// Hyper-prior values `k0`, `alpha0`, `beta0` and the diagonal of `Σ0` below this are near
+/// the smallest normal f64 (≈ 2.2e-308): the prior's matrices and ratios lose precision.
+pub const TINY_PRIOR_VALUE: f64 = 1e-100;
+
 /// The most tasks for which `fit` writes the M×M `co_clustering` matrix (10⁶ entries, about
 /// 20 MB of JSON); above, it is omitted.
 pub const CO_CLUSTERING_MAX_TASKS: usize = 1000;
+
+impl FitData {
+    /// The number of covariance entries a fit by `method` writes at most: d² for each task
+    /// and each class (one class for SCMTL, at most one per task otherwise).
+    pub fn covariance_entries(&self, method: Method) -> u128 {
+        let d = self.prior.dim() as u128;
+        let tasks = self.stats.len() as u128;
+        let classes = if method == Method::Scmtl { 1 } else { tasks };
+        d * d * (tasks + classes)
+    }
+}
+
+impl FitInput {
+    /// The largest |value| among the features, next features and targets.
+    pub fn largest_magnitude(&self) -> f64 {
+        let rows = |rows: &[Vec<f64>]| rows.iter().flatten().fold(0.0, |a: f64, v| a.max(v.abs()));
+        self.tasks
+            .iter()
+            .map(|t| {
+                let next = t.next_features.as_deref().map_or(0.0, rows);
+                let targets = t.targets.iter().fold(0.0, |a: f64, v| a.max(v.abs()));
+                rows(&t.features).max(next).max(targets)
+            })
+            .fold(0.0, f64::max)
+    }
+
+    /// The hyper-prior's fields with a value below [`TINY_PRIOR_VALUE`] (`k0`, `alpha0`,
+    /// `beta0`, `sigma0[i][i]`), each with its value.
+    pub fn tiny_prior_values(&self) -> Vec<(String, f64)> {
+        let Some(p) = &self.hyperprior else {
+            return Vec::new();
+        };
+        let diagonal = p
+            .sigma0
+            .iter()
+            .enumerate()
+            .filter_map(|(i, row)| row.get(i).map(|&v| (format!("sigma0[{i}][{i}]"), v)));
+        [("k0", p.k0), ("alpha0", p.alpha0), ("beta0", p.beta0)]
+            .into_iter()
+            .map(|(name, v)| (name.to_string(), v))
+            .chain(diagonal)
+            .filter(|(_, v)| v.abs() < TINY_PRIOR_VALUE)
+            .collect()
+    }
+
+    /// What a failed factorisation most likely comes from, for the error message: a tiny
+    /// hyper-prior, or features and targets of [`ROUND_OFF_MAGNITUDE`] and beyond.
+    pub fn numerical_hint(&self) -> Option<String> {
+        let tiny = self.tiny_prior_values();
+        if !tiny.is_empty() {
+            let named: Vec<String> = tiny
+                .iter()
+                .map(|(name, v)| format!("hyperprior.{name} = {v:e}"))
+                .collect();
+            return Some(format!(
+                "{} {} below {TINY_PRIOR_VALUE:e}, near the smallest f64: the prior's \
+                 matrices lose their precision; larger values avoid this",
+                named.join(", "),
+                if tiny.len() == 1 { "is" } else { "are" }
+            ));
+        }
+        let largest = self.largest_magnitude();
+        (largest >= ROUND_OFF_MAGNITUDE).then(|| {
+            format!(
+                "features or targets reach {largest:e}; from about {ROUND_OFF_MAGNITUDE:e} on \
+                 this is round-off: rescaling the targets (and the prior with them) helps"
+            )
+        })
+    }
+}
 
 impl PartitionOutput {
     /// The partition of an MCMTL fit, `None` if it kept no draws.
@@ -264,8 +348,9 @@ pub struct TaskOutput {
     pub name: String,
     /// μ_w.
     pub mean: Vec<f64>,
-    /// Σ_w, row by row.
-    pub cov: Vec<Vec<f64>>,
+    /// Σ_w, row by row; omitted when the covariances are not written.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cov: Option<Vec<Vec<f64>>>,
     /// Index into `classes`.
     pub class: usize,
     /// The task's own σ²_m under noise scope `task` (docs/model.md §10.1).
@@ -280,8 +365,9 @@ pub struct ClassOutput {
     pub members: Vec<usize>,
     /// μ.
     pub mu: Vec<f64>,
-    /// Σ, row by row.
-    pub sigma: Vec<Vec<f64>>,
+    /// Σ, row by row; omitted when the covariances are not written.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sigma: Option<Vec<Vec<f64>>>,
     /// σ².
     pub sigma2: f64,
     /// This class's final EM objective.
@@ -292,12 +378,14 @@ pub struct ClassOutput {
     pub converged: bool,
 }
 
-/// Runs `method` on validated data. `settings` is used by MCMTL (and its `em` by all).
+/// Runs `method` on validated data. `settings` is used by MCMTL (and its `em` by all); the
+/// tasks' and classes' d × d covariances are written when `covariances` holds.
 pub fn run_fit(
     data: &FitData,
     method: Method,
     settings: &McmtlSettings,
     seed: u64,
+    covariances: bool,
 ) -> Result<FitOutput> {
     settings.validate()?;
     let model = &settings.model;
@@ -354,14 +442,14 @@ pub fn run_fit(
                 sigma2: fit.task_noise.as_ref().map(|noise| noise[i]),
                 name: data.names[m].clone(),
                 mean: post.mean.iter().copied().collect(),
-                cov: rows(&post.cov),
+                cov: covariances.then(|| rows(&post.cov)),
                 class: c,
             });
         }
         classes.push(ClassOutput {
             members: members.clone(),
             mu: fit.params.mean.iter().copied().collect(),
-            sigma: rows(&fit.params.cov),
+            sigma: covariances.then(|| rows(&fit.params.cov)),
             sigma2: fit.params.noise_var,
             objective: fit.report.objective(),
             em_iterations: fit.report.iterations,
@@ -416,6 +504,7 @@ mod tests {
                     ..McmtlSettings::regression()
                 },
                 3,
+                true,
             )
             .unwrap();
             assert_eq!(out.tasks.len(), 2);
@@ -492,7 +581,7 @@ mod tests {
         let json = r#"{"noise": "lstd", "gamma": 0.9, "tasks": [{"features": [[1, 0], [0, 1], [1, 1]],
             "next_features": [[0, 1], [1, 1], [0, 0]], "absorbing": [false, false, true], "targets": [0, 0, -1]}]}"#;
         let data = input(json).unwrap();
-        let out = run_fit(&data, Method::Stl, &McmtlSettings::regression(), 0).unwrap();
+        let out = run_fit(&data, Method::Stl, &McmtlSettings::regression(), 0, true).unwrap();
         assert!(out.tasks[0].mean.iter().all(|v| v.is_finite()));
     }
 }

@@ -12,12 +12,22 @@ use std::sync::{Mutex, PoisonError, mpsc};
 
 use crate::error::{Error, Result};
 
-/// The number of worker threads: `requested`, or all cores when `None`; field `threads`.
-pub fn resolve_threads(requested: Option<usize>) -> Result<usize> {
+/// The most worker threads a run takes. Results do not depend on the thread count, and
+/// beyond the cores more threads only cost start-up time and memory, so the bound is the
+/// same on every machine (a command line works everywhere) and above any machine bmtl is
+/// run on.
+pub const MAX_THREADS: usize = 256;
+
+/// The number of worker threads: `requested` (in `1..=MAX_THREADS`), or all cores (at most
+/// [`MAX_THREADS`]) when `None`; errors name `field`.
+pub fn resolve_threads(requested: Option<usize>, field: &str) -> Result<usize> {
     match requested {
-        Some(0) => Err(Error::invalid("threads", "must be ≥ 1")),
-        Some(t) => Ok(t),
-        None => Ok(std::thread::available_parallelism().map_or(1, |n| n.get())),
+        Some(t) if (1..=MAX_THREADS).contains(&t) => Ok(t),
+        Some(t) => Err(Error::invalid(
+            field,
+            format!("{t} must be in 1..={MAX_THREADS}"),
+        )),
+        None => Ok(std::thread::available_parallelism().map_or(1, |n| n.get().min(MAX_THREADS))),
     }
 }
 
@@ -178,9 +188,16 @@ mod tests {
     }
 
     #[test]
-    fn zero_threads_is_rejected_naming_the_field() {
-        let err = resolve_threads(Some(0)).unwrap_err();
-        assert!(err.to_string().starts_with("threads:"), "{err}");
-        assert!(resolve_threads(None).unwrap() >= 1);
+    fn thread_counts_outside_the_range_are_rejected_naming_the_field() {
+        for bad in [0, MAX_THREADS + 1, 100_000] {
+            let err = resolve_threads(Some(bad), "threads").unwrap_err();
+            assert!(err.to_string().starts_with("threads:"), "{err}");
+            assert!(err.to_string().contains("1..=256"), "{err}");
+        }
+        assert_eq!(
+            resolve_threads(Some(MAX_THREADS), "threads"),
+            Ok(MAX_THREADS)
+        );
+        assert!((1..=MAX_THREADS).contains(&resolve_threads(None, "threads").unwrap()));
     }
 }

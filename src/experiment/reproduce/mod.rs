@@ -6,7 +6,7 @@
 //!
 //! Both reports print the same way (Markdown) and write the same files: `results.json`
 //! (configuration, seed and every run), CSV tables, `results.md` and the paper's figures
-//! as SVG and PNG, each atomically.
+//! as SVG and PNG, as one set ([`output`]).
 //! The progress bar of both runners is [`ProgressBar`].
 //!
 //! Runs are independent and seeded by their index, so a [`Shard`] (`--shard I/N`) computes
@@ -14,6 +14,7 @@
 //! reassembles the blocks, read back from their `results.json` as [`AnyReport`]s, into the
 //! report of a single run (docs/model.md §9.5).
 
+pub mod output;
 pub mod pendulum;
 pub mod regression;
 
@@ -26,7 +27,7 @@ use serde::{Deserialize, Serialize};
 use crate::benchmark::MeanSe;
 use crate::error::{Error, Result};
 use crate::experiment::files;
-use crate::figures::Figure;
+use crate::figures::{self, Figure};
 use pendulum::PendulumReport;
 use regression::RegressionReport;
 
@@ -43,20 +44,21 @@ pub trait Report: Serialize {
     fn figures(&self) -> Vec<(&'static str, Figure)>;
 
     /// Writes `results.json`, the CSV tables, `results.md` and the figures into `dir`
-    /// (created if missing), each through [`write_atomic`].
+    /// (created if missing) as one set ([`output`]: the previous set, the new set or a
+    /// directory marked incomplete, whenever the writer stops).
     fn write(&self, dir: &Path) -> Result<()> {
-        std::fs::create_dir_all(dir).map_err(|e| Error::io(dir.display(), &e))?;
         let json = serde_json::to_string_pretty(self)
             .map_err(|e| Error::Internal(format!("cannot serialise the report: {e}")))?;
-        write_atomic(&dir.join("results.json"), &json)?;
+        let mut set = vec![("results.json".to_string(), json.into_bytes())];
         for (name, text) in self.csv_files() {
-            write_atomic(&dir.join(name), &text)?;
+            set.push((name.to_string(), text.into_bytes()));
         }
-        write_atomic(&dir.join("results.md"), &self.markdown())?;
+        set.push(("results.md".to_string(), self.markdown().into_bytes()));
         for (stem, figure) in self.figures() {
-            files::write_figure(dir, stem, &figure)?;
+            set.push((format!("{stem}.svg"), figures::svg(&figure)?.into_bytes()));
+            set.push((format!("{stem}.png"), figures::png(&figure)?));
         }
-        Ok(())
+        output::write_set(dir, &set)
     }
 }
 
@@ -99,9 +101,15 @@ impl Shard {
         Ok(self)
     }
 
-    /// The runs of this shard out of `total`.
+    /// The runs of this shard out of `total`, computed in `u128` so that no product
+    /// overflows.
     pub fn runs(self, total: usize) -> Range<usize> {
-        (self.index - 1) * total / self.count..self.index * total / self.count
+        let bound = |i: usize| {
+            let at = i as u128 * total as u128 / self.count.max(1) as u128;
+            // at ≤ total, since i ≤ count.
+            usize::try_from(at).unwrap_or(total)
+        };
+        bound(self.index - 1)..bound(self.index)
     }
 }
 
@@ -176,34 +184,49 @@ pub enum AnyReport {
 }
 
 impl AnyReport {
-    /// Parses the text of a `results.json`: a regression report holds `rows`, a pendulum
-    /// report `runs`. Errors name `origin` (the file) and the line and column.
+    /// Parses the text of a `results.json` (a regression report holds `rows`, a pendulum
+    /// report `runs`; no other top-level field) and checks it against its own configuration
+    /// ([`PendulumReport::check`], [`RegressionReport::check`]). Errors name `origin` (the
+    /// file) and the field, or the line and column.
     pub fn from_json(text: &str, origin: &str) -> Result<AnyReport> {
         let value: serde_json::Value = serde_json::from_str(text)
             .map_err(|e| Error::invalid(origin, format!("not valid JSON: {e}")))?;
         let bad = |kind: &str, e: serde_json::Error| {
             Error::invalid(origin, format!("not the results.json of a {kind} run: {e}"))
         };
-        if value.get("rows").is_some() {
+        let report = if value.get("rows").is_some() {
             serde_json::from_str(text)
                 .map(|r| AnyReport::Regression(Box::new(r)))
-                .map_err(|e| bad("regression", e))
+                .map_err(|e| bad("regression", e))?
         } else if value.get("runs").is_some() {
             serde_json::from_str(text)
                 .map(|r| AnyReport::Pendulum(Box::new(r)))
-                .map_err(|e| bad("pendulum", e))
+                .map_err(|e| bad("pendulum", e))?
         } else {
-            Err(Error::invalid(
+            return Err(Error::invalid(
                 origin,
                 "not the results.json of a reproduce run: it has neither \"rows\" (regression) nor \"runs\" (pendulum)",
-            ))
-        }
+            ));
+        };
+        let checked = match &report {
+            AnyReport::Pendulum(r) => r.check(),
+            AnyReport::Regression(r) => r.check(),
+        };
+        checked.map_err(|e| match e {
+            Error::Invalid(s) => Error::invalid(origin, format!("{}: {}", s.field, s.problem)),
+            other => other,
+        })?;
+        Ok(report)
     }
 
-    /// Reads `path` (at most [`files::max_input_bytes`]) with [`AnyReport::from_json`];
-    /// errors name the path.
+    /// Reads `path` (at most [`files::max_input_bytes`]) with [`AnyReport::from_json`],
+    /// refusing a directory whose set is incomplete ([`output::check_complete`]); errors name
+    /// the path.
     pub fn read(path: &Path) -> Result<AnyReport> {
         let origin = path.display().to_string();
+        if let Some(dir) = path.parent() {
+            output::check_complete(dir)?;
+        }
         let file = std::fs::File::open(path)
             .map_err(|e| Error::invalid(origin.clone(), format!("cannot read: {e}")))?;
         let text = files::read_json_text(file, &origin, files::max_input_bytes()?)?;
@@ -330,6 +353,56 @@ pub(crate) fn grid(values: Option<&[usize]>, default: &[usize], field: &str) -> 
         return Err(Error::invalid(field, "values must be ≥ 1"));
     }
     Ok(grid)
+}
+
+/// The most runs a reproduction takes (`--runs`): far beyond the paper's 100, and small
+/// enough that what is allocated before the first run (a few words per job) stays below
+/// what the finished runs' results take, and within memory.
+pub const MAX_RUNS: usize = 1_000_000;
+
+/// The most wall time a report may record, in seconds (about 32 years): beyond it a
+/// `results.json` was edited, and sums of such times would overflow.
+pub const MAX_WALL_SECONDS: f64 = 1e9;
+
+/// `value` runs, which field `field` requires to be in `1..=MAX_RUNS`.
+pub(crate) fn runs_in_range(value: usize, field: &str) -> Result<usize> {
+    if (1..=MAX_RUNS).contains(&value) {
+        Ok(value)
+    } else {
+        Err(Error::invalid(
+            field,
+            format!("{value} must be in 1..={MAX_RUNS}"),
+        ))
+    }
+}
+
+/// Checks that `values` are a validated grid ([`grid`]: ascending, no repeats, each ≥ 1,
+/// at least one), as a `results.json` records it; errors name `field`.
+pub(crate) fn check_grid(values: &[usize], field: &str) -> Result<()> {
+    if grid(Some(values), &[], field)? != values {
+        return Err(Error::invalid(field, "must be ascending without repeats"));
+    }
+    Ok(())
+}
+
+/// Checks a recorded wall time: finite, in `0..=MAX_WALL_SECONDS`; errors name `field`.
+pub(crate) fn check_wall_seconds(seconds: f64, field: &str) -> Result<()> {
+    if (0.0..=MAX_WALL_SECONDS).contains(&seconds) {
+        Ok(())
+    } else {
+        Err(Error::invalid(
+            field,
+            format!("{seconds} must be in [0, {MAX_WALL_SECONDS:e}] seconds"),
+        ))
+    }
+}
+
+/// `error` with its field prefixed by `prefix.` (a check of a nested record).
+pub(crate) fn prefixed(error: Error, prefix: &str) -> Error {
+    match error {
+        Error::Invalid(s) => Error::invalid(format!("{prefix}.{}", s.field), s.problem),
+        other => other,
+    }
 }
 
 /// `value`, which field `field` requires to be ≥ 1.
@@ -494,6 +567,20 @@ mod tests {
             missing.to_string().contains("none.json: cannot read"),
             "{missing}"
         );
+    }
+
+    #[test]
+    fn shard_bounds_do_not_overflow_at_the_largest_run_count() {
+        let half = usize::MAX / 2;
+        assert_eq!(
+            Shard { index: 2, count: 2 }.runs(usize::MAX),
+            half..usize::MAX
+        );
+        assert_eq!(Shard { index: 1, count: 2 }.runs(usize::MAX), 0..half);
+        assert_eq!(Shard { index: 3, count: 3 }.runs(10), 6..10);
+        assert!(runs_in_range(MAX_RUNS, "runs").is_ok());
+        let err = runs_in_range(MAX_RUNS + 1, "runs").unwrap_err().to_string();
+        assert_eq!(err, "runs: 1000001 must be in 1..=1000000");
     }
 
     #[test]

@@ -51,9 +51,12 @@ impl PendulumReport {
     fn fig5c_figure(&self) -> Figure {
         let rows = self.fig5c();
         let ns = &self.config.samples;
+        let note = self
+            .fig5c_excluded(&rows)
+            .map_or(String::new(), |n| format!(" · {n}"));
         let mut chart = LineChart::new(
             format!(
-                "area under balanced steps vs N over N ∈ [{}, {}]",
+                "area under balanced steps vs N over N ∈ [{}, {}]{note}",
                 ns[0],
                 ns[ns.len() - 1]
             ),

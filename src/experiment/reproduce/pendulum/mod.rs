@@ -10,6 +10,7 @@
 //! of the runs, merged with the other shards by [`merge`], gives the single run's report.
 
 mod cells;
+mod check;
 mod figures;
 mod report;
 
@@ -20,9 +21,12 @@ use serde::{Deserialize, Serialize};
 
 use crate::env::{PendulumClasses, default_classes};
 use crate::error::{Error, Result};
+use crate::experiment::files::read_json_file;
 use crate::experiment::paper;
 use crate::experiment::parallel::{ordered_map, resolve_threads};
-use crate::experiment::reproduce::{Shard, ShardedSettings, at_least_one, grid, sort_shards};
+use crate::experiment::reproduce::{
+    Shard, ShardedSettings, at_least_one, grid, runs_in_range, sort_shards,
+};
 use crate::inference::AveragingSettings;
 use crate::model::ModelSettings;
 use crate::rl::EvaluationSettings;
@@ -67,7 +71,7 @@ pub struct PendulumConfig {
     pub runs: Option<usize>,
     /// Tasks M of Fig. 5b.
     pub tasks: Option<usize>,
-    /// Samples per task N (at least two values: the area of Fig. 5c spans them).
+    /// Samples per task N (at least two values for Fig. 5c: its area spans them).
     pub samples: Option<Vec<usize>>,
     /// Task counts M of Fig. 5c.
     pub task_counts: Option<Vec<usize>>,
@@ -112,6 +116,7 @@ impl Default for PendulumConfig {
 
 /// The validated configuration of a reproduction, recorded in every output.
 #[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct PendulumSettings {
     /// Figure(s).
     pub figure: Figure,
@@ -170,35 +175,25 @@ impl PendulumConfig {
         } else {
             paper::PENDULUM_FULL
         };
-        let runs = at_least_one(self.runs.unwrap_or(scale.runs), "runs")?;
+        let runs = runs_in_range(self.runs.unwrap_or(scale.runs), "runs")?;
         let iterations = at_least_one(
             self.iterations.unwrap_or(paper::POLICY_ITERATIONS),
             "iterations",
         )?;
         let tasks = at_least_one(self.tasks.unwrap_or(paper::PENDULUM_TASKS), "tasks")?;
         let samples = grid(self.samples.as_deref(), scale.samples, "samples")?;
-        if samples.len() < 2 {
-            return Err(Error::invalid(
-                "samples",
-                "needs at least two values (the area spans the N range)",
-            ));
-        }
+        check_samples_span(self.figure, &samples, "samples")?;
         let task_counts = grid(
             self.task_counts.as_deref(),
             scale.task_counts,
             "task_counts",
         )?;
-        let threads = resolve_threads(self.threads)?;
+        let threads = resolve_threads(self.threads, "threads")?;
         let classes = match &self.task_classes {
-            Some(path) => {
-                let text = std::fs::read_to_string(path).map_err(|e| {
-                    Error::invalid(
-                        "task_classes",
-                        format!("cannot read {}: {e}", path.display()),
-                    )
-                })?;
-                PendulumClasses::from_json(&text, &path.display().to_string())?
-            }
+            Some(path) => PendulumClasses::from_json(
+                &read_json_file(path, "task_classes")?,
+                &path.display().to_string(),
+            )?,
             None => default_classes(),
         };
         Ok(PendulumSettings {
@@ -223,6 +218,18 @@ impl PendulumConfig {
             },
         })
     }
+}
+
+/// Checks that `samples` has the two values Fig. 5c's area spans when `figure` includes
+/// it (Fig. 5b alone takes a single N); errors name `field`.
+pub(crate) fn check_samples_span(figure: Figure, samples: &[usize], field: &str) -> Result<()> {
+    if figure.has_5c() && samples.len() < 2 {
+        return Err(Error::invalid(
+            field,
+            "needs at least two values for Fig. 5c (its area spans the N range)",
+        ));
+    }
+    Ok(())
 }
 
 impl PendulumSettings {

@@ -15,6 +15,7 @@ use crate::rl::Method;
 
 /// Everything a reproduction produced.
 #[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct PendulumReport {
     /// The configuration, seed included.
     pub config: PendulumSettings,
@@ -62,7 +63,8 @@ impl PendulumReport {
             .collect()
     }
 
-    /// Fig. 5c rows: (M, area ratio `(A_X − A_STL)/A_STL` of SCMTL and MCMTL).
+    /// Fig. 5c rows: (M, area ratio `(A_X − A_STL)/A_STL` of SCMTL and MCMTL) over the runs
+    /// where STL's area is positive (the `n` of each summary).
     pub fn fig5c(&self) -> Vec<(usize, [MeanSe; 2])> {
         let ns = &self.config.samples;
         self.config
@@ -77,19 +79,37 @@ impl PendulumReport {
                     area(ns, &curve)
                 };
                 let row = MULTI_TASK.map(|method| {
+                    // Undefined where STL never balances (A_STL = 0): those runs are left
+                    // out, and `n` of the row tells how many remain.
                     let per_run: Vec<f64> = self
                         .runs
                         .iter()
-                        .map(|r| {
-                            let stl = area_of(r, Method::Stl);
-                            (area_of(r, method) - stl) / stl
-                        })
+                        .map(|r| (area_of(r, Method::Stl), area_of(r, method)))
+                        .filter(|&(stl, _)| stl > 0.0)
+                        .map(|(stl, x)| (x - stl) / stl)
                         .collect();
                     MeanSe::of(&per_run)
                 });
                 (m, row)
             })
             .collect()
+    }
+
+    /// The note on runs left out of Fig. 5c's `rows` because STL's area is 0 there, `None`
+    /// when every run counts.
+    pub(super) fn fig5c_excluded(&self, rows: &[(usize, [MeanSe; 2])]) -> Option<String> {
+        let runs = self.runs.len();
+        let left_out: Vec<String> = rows
+            .iter()
+            .filter(|(_, row)| row[0].n < runs)
+            .map(|(m, row)| format!("M = {m}: {} of {runs}", runs - row[0].n))
+            .collect();
+        (!left_out.is_empty()).then(|| {
+            format!(
+                "Area ratio undefined where STL never balances (A_STL = 0); runs left out: {}.",
+                left_out.join(", ")
+            )
+        })
     }
 
     /// `cells.csv`: every cell of every run.
@@ -154,9 +174,16 @@ impl Report for PendulumReport {
                 c.samples[0],
                 c.samples[c.samples.len() - 1]
             );
-            for (m, row) in self.fig5c() {
-                let [scmtl, mcmtl] = row.map(|x| format_mean_se(&x, 3, 1.0));
+            let rows = self.fig5c();
+            for (m, row) in &rows {
+                let [scmtl, mcmtl] = row.map(|x| match x.n {
+                    0 => "—".to_string(),
+                    _ => format_mean_se(&x, 3, 1.0),
+                });
                 let _ = writeln!(s, "| {m} | {scmtl} | {mcmtl} |");
+            }
+            if let Some(note) = self.fig5c_excluded(&rows) {
+                let _ = writeln!(s, "\n{note}");
             }
             s.push('\n');
         }
@@ -215,10 +242,15 @@ impl Report for PendulumReport {
             files.push(("fig5b.csv", b));
         }
         if self.config.figure.has_5c() {
-            let mut c = format!("{header}tasks,method,area_ratio_mean,area_ratio_se\n");
-            for (m, row) in self.fig5c() {
+            let rows = self.fig5c();
+            let note = self
+                .fig5c_excluded(&rows)
+                .map_or(String::new(), |n| format!("# {n}\n"));
+            let mut c = format!("{header}{note}tasks,method,area_ratio_mean,area_ratio_se\n");
+            for (m, row) in rows {
                 for (method, x) in MULTI_TASK.iter().zip(row) {
-                    let _ = writeln!(c, "{m},{method},{},{}", x.mean, csv_number(x.se));
+                    let (mean, se) = (csv_number(x.mean), csv_number(x.se));
+                    let _ = writeln!(c, "{m},{method},{mean},{se}");
                 }
             }
             files.push(("fig5c.csv", c));

@@ -16,6 +16,7 @@
 //! computes exactly the single run's values of its runs, and [`merge`] reassembles the
 //! shards' reports (read back from their `results.json`) into the single run's report.
 
+mod check;
 mod figures;
 mod jobs;
 mod report;
@@ -28,9 +29,12 @@ use serde::{Deserialize, Serialize};
 use crate::benchmark::MeanSe;
 use crate::benchmark::RegressionClasses;
 use crate::error::{Error, Result};
+use crate::experiment::files::read_json_file;
 use crate::experiment::paper;
 use crate::experiment::parallel::{ordered_map, resolve_threads};
-use crate::experiment::reproduce::{Shard, ShardedSettings, at_least_one, grid, sort_shards};
+use crate::experiment::reproduce::{
+    Shard, ShardedSettings, at_least_one, grid, runs_in_range, sort_shards,
+};
 use crate::inference::{
     AveragingSettings, EmSettings, InitialAssignment, McmtlSettings, PointPartition, TransferMode,
 };
@@ -128,6 +132,7 @@ impl Default for RegressionConfig {
 
 /// MCMTL settings as recorded in outputs.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct McmtlConfig {
     /// τ.
     pub tau: f64,
@@ -152,6 +157,7 @@ pub struct McmtlConfig {
 
 /// EM settings as recorded in outputs.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct EmConfig {
     /// ε_EM.
     pub tolerance: f64,
@@ -163,6 +169,7 @@ pub struct EmConfig {
 /// what `results.json` records and reads back ([`RegressionSettings::mcmtl_settings`] and
 /// [`RegressionSettings::prior`] rebuild the learners' settings from it).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct RegressionSettings {
     /// E1, E2, E3 in order, each at most once.
     pub experiments: Vec<Experiment>,
@@ -227,7 +234,7 @@ impl RegressionConfig {
         } else {
             paper::REGRESSION_FULL
         };
-        let runs = at_least_one(self.runs.unwrap_or(scale.runs), "runs")?;
+        let runs = runs_in_range(self.runs.unwrap_or(scale.runs), "runs")?;
         let grid_n = grid(self.grid_n.as_deref(), scale.grid_n, "grid_n")?;
         let grid_m = grid(self.grid_m.as_deref(), scale.grid_m, "grid_m")?;
         let grid_m_transfer = grid(
@@ -239,7 +246,7 @@ impl RegressionConfig {
             self.transfer_tasks.unwrap_or(paper::TRANSFER_TASKS),
             "transfer_tasks",
         )?;
-        let threads = resolve_threads(self.threads)?;
+        let threads = resolve_threads(self.threads, "threads")?;
         let mut experiments = self.experiments.clone();
         experiments.sort_unstable();
         experiments.dedup();
@@ -252,9 +259,7 @@ impl RegressionConfig {
         let (classes, classes_source) = match &self.classes {
             None => (RegressionClasses::spec_default()?, "built-in".to_string()),
             Some(path) => {
-                let text = std::fs::read_to_string(path).map_err(|e| {
-                    Error::invalid("classes", format!("cannot read {}: {e}", path.display()))
-                })?;
+                let text = read_json_file(path, "classes")?;
                 let classes = RegressionClasses::from_json(&text).map_err(|e| {
                     Error::invalid(format!("classes {}", path.display()), e.to_string())
                 })?;

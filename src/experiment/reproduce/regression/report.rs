@@ -184,6 +184,7 @@ impl ResultRow {
 
 /// The results of `reproduce regression`, as written to and read from `results.json`.
 #[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct RegressionReport {
     /// The configuration, including the seed.
     pub config: RegressionSettings,

@@ -268,7 +268,10 @@ fn run_and_thread_counts_beyond_any_machine_are_refused_naming_the_flag() {
         assert_bad_input(&out, "--runs:", &["1..=1000000"]);
         let out = run(base, &["--runs", "18446744073709551615", "--shard", "2/2"]);
         assert_bad_input(&out, "--runs:", &["1..=1000000"]);
-        let out = run(base, &["--runs", "1", "--threads", "100000"]);
+        let mut unthreaded = base.to_vec();
+        let at = unthreaded.iter().position(|a| *a == "--threads").unwrap();
+        unthreaded.drain(at..at + 2);
+        let out = run(&unthreaded, &["--runs", "1", "--threads", "100000"]);
         assert_bad_input(&out, "--threads:", &["1..=256"]);
     }
 }
@@ -397,7 +400,7 @@ fn fig_5c_leaves_out_the_runs_where_stl_never_balances_and_says_how_many() {
         assert!(markdown.contains("| 4 | 0.500 ± 0.000 |"), "{markdown}");
         if never == 2 {
             assert!(markdown.contains("| 2 | — | — |"), "{markdown}");
-            assert!(csv.contains("\n2,scmtl,,\n"), "{csv}");
+            assert!(csv.contains("\n2,SCMTL,,\n"), "{csv}");
         } else {
             assert!(markdown.contains("| 2 | 0.500 |"), "{markdown}");
         }

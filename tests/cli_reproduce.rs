@@ -409,8 +409,19 @@ fn fig_5c_leaves_out_the_runs_where_stl_never_balances_and_says_how_many() {
     assert!(!all_defined.contains("left out"), "{all_defined}");
 }
 
-/// The files of the set in `dir` (hidden temporary files aside), with `wall_seconds` set to
-/// 0 in `results.json`: the only field that differs between two runs of one configuration.
+/// `markdown` with the number of its `wall time = … s` left out.
+fn without_wall_time(markdown: &str) -> Vec<u8> {
+    let Some(at) = markdown.find("wall time = ") else {
+        return markdown.as_bytes().to_vec();
+    };
+    let rest = &markdown[at..];
+    let end = rest.find(" s").map_or(rest.len(), |e| e + 2);
+    format!("{}wall time{}", &markdown[..at], &rest[end..]).into_bytes()
+}
+
+/// The files of the set in `dir` (hidden temporary files aside), with the wall time left
+/// out of `results.json` and `results.md`: all that differs between two runs of one
+/// configuration.
 fn set_contents(dir: &Path) -> Vec<(String, Vec<u8>)> {
     let mut files: Vec<(String, Vec<u8>)> = std::fs::read_dir(dir)
         .unwrap()
@@ -419,12 +430,14 @@ fn set_contents(dir: &Path) -> Vec<(String, Vec<u8>)> {
         .filter(|name| !name.starts_with('.'))
         .map(|name| {
             let bytes = std::fs::read(dir.join(&name)).unwrap();
-            let bytes = if name == "results.json" {
-                let mut json: Value = serde_json::from_slice(&bytes).unwrap();
-                json["wall_seconds"] = 0.into();
-                json.to_string().into_bytes()
-            } else {
-                bytes
+            let bytes = match name.as_str() {
+                "results.json" => {
+                    let mut json: Value = serde_json::from_slice(&bytes).unwrap();
+                    json["wall_seconds"] = 0.into();
+                    json.to_string().into_bytes()
+                }
+                "results.md" => without_wall_time(&String::from_utf8(bytes).unwrap()),
+                _ => bytes,
             };
             (name, bytes)
         })

@@ -10,7 +10,8 @@
 //! - [`inference::transfer`] — transfer of what was learned to a new task (docs/model.md §6).
 //!
 //! Layers point downward: `experiment → inference → model → math`; [`figures`] (pictures
-//! of results, below `experiment`) knows nothing of the maths. The seam between data and inference
+//! of results, below `experiment`) knows nothing of the maths; [`palette`], a leaf, holds
+//! the colours of pictures and terminal alike. The seam between data and inference
 //! is [`model::TaskStats`]: the regression benchmark and the pendulum learner both produce
 //! it, and inference consumes nothing else.
 
@@ -22,6 +23,7 @@ pub mod figures;
 pub mod inference;
 pub mod math;
 pub mod model;
+pub mod palette;
 pub mod rl;
 #[cfg(test)]
 pub(crate) mod testing;

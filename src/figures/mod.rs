@@ -1,6 +1,8 @@
-//! Figures as pictures: a small description of a figure ([`Figure`]: panels of line charts
-//! with ± 1 s.e. error bars, reference markers, or a task × class strip) and its rendering
-//! to SVG and PNG with plotters ([`render`]).
+//! Figures as pictures: a small description of a figure ([`Figure`]: panels of line or bar
+//! charts with ± 1 s.e. error bars, reference markers, or a task × class strip) and its
+//! rendering to SVG and PNG with plotters ([`render`]). Colours come from
+//! [`crate::palette`], axis ticks from [`ticks`]; every line is clipped to its plot area
+//! ([`geometry`]).
 //!
 //! This layer knows nothing of experiments: `experiment::reproduce` builds the paper's
 //! figures from its reports and `experiment::dashboard::figures` the dashboard's charts from a
@@ -8,9 +10,19 @@
 //! `assets/fonts/` (embedded in the binary), so a machine without system fonts renders the
 //! same PNG; the SVG names the generic `sans-serif` family.
 
+mod geometry;
+mod markers;
 mod render;
+pub mod ticks;
 
 pub use render::{png, svg};
+
+/// The layout of `figure`'s line charts (plot areas in pixels, ticks), for tests of the
+/// pictures.
+#[cfg(test)]
+pub(crate) fn render_layout(figure: &Figure) -> Vec<render::ChartLayout> {
+    render::layout(figure).expect("the figure renders")
+}
 
 /// One point of a series: `y` at `x`, with its standard error `se` (drawn as a ± 1 s.e.
 /// bar; NaN or 0 draws no bar).
@@ -45,9 +57,21 @@ pub enum Mark {
     Markers,
     /// A line only (long traces).
     Line,
+    /// A bar from 0 to each point (categories); the series of a chart stand side by side.
+    Bars,
 }
 
-/// A named series; its colour, marker and dash come from its style index, so the methods
+/// Where a series takes its colour, marker and dash from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Style {
+    /// The method of this index (STL, SCMTL, MCMTL, LSPI): [`crate::palette::method`].
+    Method(usize),
+    /// The `i`-th of ordered series that are not methods (a line per M):
+    /// [`crate::palette::ordered`].
+    Ordered(usize),
+}
+
+/// A named series; its colour, marker and dash come from its [`Style`], so the methods
 /// stay apart in grey-scale too.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Series {
@@ -57,9 +81,9 @@ pub struct Series {
     pub points: Vec<Point>,
     /// How it is drawn.
     pub mark: Mark,
-    /// The style index (colour, marker, dash); `None` takes the series' position in its
+    /// Its colour, marker and dash; `None` is the method of the series' position in its
     /// chart. A method keeps one style across panels this way.
-    pub style: Option<usize>,
+    pub style: Option<Style>,
 }
 
 impl Series {
@@ -78,10 +102,18 @@ impl Series {
         Series { mark, ..self }
     }
 
-    /// The same series with style index `style`.
-    pub fn styled(self, style: usize) -> Self {
+    /// The same series in the style of method `index` ([`Style::Method`]).
+    pub fn styled(self, index: usize) -> Self {
         Series {
-            style: Some(style),
+            style: Some(Style::Method(index)),
+            ..self
+        }
+    }
+
+    /// The same series as the `index`-th ordered series ([`Style::Ordered`]).
+    pub fn ordered(self, index: usize) -> Self {
+        Series {
+            style: Some(Style::Ordered(index)),
             ..self
         }
     }
@@ -119,6 +151,15 @@ impl Reference {
 /// A line chart: series against a numeric (or categorical) x axis.
 #[derive(Debug, Clone, PartialEq)]
 pub struct LineChart {
+    /// Whether x counts something (N, M, a sweep): ticks at whole numbers only.
+    pub x_integer: bool,
+    /// Whether y counts something (classes K): ticks at whole numbers only.
+    pub y_integer: bool,
+    /// The range the quantity cannot leave (an improvement ≤ 100 %, at most 3000
+    /// balanced steps): the axis stops there unless the data goes beyond.
+    pub y_limits: (Option<f64>, Option<f64>),
+    /// What an empty chart says: "no data", or "waiting for data" while a run goes on.
+    pub empty_note: String,
     /// The panel's caption.
     pub caption: String,
     /// The x axis label.
@@ -143,6 +184,27 @@ impl LineChart {
             categories: Vec::new(),
             series: Vec::new(),
             references: Vec::new(),
+            x_integer: false,
+            y_integer: false,
+            y_limits: (None, None),
+            empty_note: "no data".into(),
+        }
+    }
+
+    /// The same chart with integer ticks on x (`x`) and on y (`y`).
+    pub fn counting(self, x: bool, y: bool) -> Self {
+        LineChart {
+            x_integer: x,
+            y_integer: y,
+            ..self
+        }
+    }
+
+    /// The same chart with the quantity bounded to `lower..=upper`.
+    pub fn limited(self, lower: Option<f64>, upper: Option<f64>) -> Self {
+        LineChart {
+            y_limits: (lower, upper),
+            ..self
         }
     }
 
@@ -161,7 +223,9 @@ impl LineChart {
 }
 
 /// A task × class strip: one row of coloured cells per labelling (e.g. the class found and
-/// the true class), one column per task.
+/// the true class), one column per task. A cell's colour and text come from its label
+/// ([`crate::palette::class`], "c1" for 0): rows meant to be compared must use matched
+/// labels, so that a perfect recovery shows the same cells in both rows.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Strip {
     /// The panel's caption.
@@ -219,7 +283,7 @@ impl Figure {
     }
 
     /// Every legend entry of every panel (series and references), in drawing order; a
-    /// chart without data shows "no data yet" and no legend.
+    /// chart without data shows its [`LineChart::empty_note`] and no legend.
     pub fn legend_entries(&self) -> Vec<&str> {
         self.panels
             .iter()
@@ -247,9 +311,67 @@ pub const TITLE_HEIGHT: u32 = 70;
 pub(crate) mod tests {
     use super::*;
 
+    /// Pixels a marker (radius 5, outline 2, diamond 8) or a cap may reach beyond the
+    /// point it marks; a line clipped to its plot area stays within its half width.
+    const INK_REACH: i32 = 10;
+
+    /// The colours of series (methods and ordered series), as the SVG writes them.
+    fn series_colours() -> Vec<String> {
+        let hex = |c: &crate::palette::Rgb| format!("#{:02X}{:02X}{:02X}", c.red, c.green, c.blue);
+        crate::palette::METHODS
+            .iter()
+            .chain(&crate::palette::ORDERED)
+            .map(hex)
+            .collect()
+    }
+
+    /// Whether `(x, y)` lies within one of the plot areas, give or take [`INK_REACH`].
+    fn in_some_area(areas: &[render::ChartLayout], (x, y): (f64, f64)) -> bool {
+        let reach = f64::from(INK_REACH);
+        areas.iter().any(|l| {
+            let (xs, ys) = &l.area;
+            x >= f64::from(xs.start) - reach
+                && x <= f64::from(xs.end) + reach
+                && y >= f64::from(ys.start) - reach
+                && y <= f64::from(ys.end) + reach
+        })
+    }
+
+    /// The points of an SVG shape: a polyline's or polygon's points, a line's ends, a
+    /// rectangle's corners, a circle's centre.
+    fn shape_points(node: &roxmltree::Node) -> Vec<(f64, f64)> {
+        let number = |name: &str| node.attribute(name).and_then(|v| v.parse::<f64>().ok());
+        match node.tag_name().name() {
+            "polyline" | "polygon" => node
+                .attribute("points")
+                .unwrap_or("")
+                .split_whitespace()
+                .filter_map(|pair| {
+                    let (x, y) = pair.split_once(',')?;
+                    Some((x.parse().ok()?, y.parse().ok()?))
+                })
+                .collect(),
+            "line" => [("x1", "y1"), ("x2", "y2")]
+                .iter()
+                .filter_map(|(x, y)| Some((number(x)?, number(y)?)))
+                .collect(),
+            "rect" => match (number("x"), number("y"), number("width"), number("height")) {
+                (Some(x), Some(y), Some(w), Some(h)) => vec![(x, y), (x + w, y + h)],
+                _ => Vec::new(),
+            },
+            "circle" => match (number("cx"), number("cy")) {
+                (Some(x), Some(y)) => vec![(x, y)],
+                _ => Vec::new(),
+            },
+            _ => Vec::new(),
+        }
+    }
+
     /// Renders `figure` both ways and checks the pictures: the SVG parses as XML, shows each
     /// legend entry as often as the figure has it (one per series and reference) and has
-    /// no NaN or infinite coordinate; the PNG decodes to [`Figure::size`].
+    /// no NaN or infinite coordinate; every shape in a series colour lies inside a plot
+    /// area, in the SVG and in the PNG's pixels alike; every axis has distinct tick labels,
+    /// none "-0", each shown in the SVG; the PNG decodes to [`Figure::size`].
     pub fn assert_renders(figure: &Figure) {
         let svg = svg(figure).unwrap();
         let doc = roxmltree::Document::parse(&svg).expect("the SVG is valid XML");
@@ -275,12 +397,63 @@ pub(crate) mod tests {
                 );
             }
         }
+        let layout = render::layout(figure).unwrap();
+        let colours = series_colours();
+        for node in doc.descendants() {
+            let coloured = ["stroke", "fill"].iter().any(|a| {
+                node.attribute(*a)
+                    .is_some_and(|c| colours.iter().any(|s| s == c))
+            });
+            if coloured {
+                for p in shape_points(&node) {
+                    assert!(
+                        in_some_area(&layout, p),
+                        "{:?} at {p:?} outside every plot area",
+                        node.tag_name()
+                    );
+                }
+            }
+        }
+        for chart in &layout {
+            for ticks in [&chart.x, &chart.y] {
+                let mut labels = ticks.labels.clone();
+                labels.sort();
+                labels.dedup();
+                assert_eq!(labels.len(), ticks.labels.len(), "{:?}", ticks.labels);
+                for label in &ticks.labels {
+                    let negative_zero =
+                        label.starts_with('-') && label[1..].chars().all(|c| c == '0' || c == '.');
+                    assert!(!negative_zero, "{label}");
+                    assert!(
+                        texts.contains(&label.as_str()),
+                        "tick {label:?} in {texts:?}"
+                    );
+                }
+            }
+        }
         let png = png(figure).unwrap();
-        let reader = ::png::Decoder::new(std::io::Cursor::new(png))
+        let mut reader = ::png::Decoder::new(std::io::Cursor::new(png))
             .read_info()
             .expect("the PNG decodes");
         let info = reader.info();
-        assert_eq!((info.width, info.height), figure.size());
+        let (width, height) = (info.width, info.height);
+        assert_eq!((width, height), figure.size());
+        let mut pixels = vec![0; reader.output_buffer_size().unwrap()];
+        reader.next_frame(&mut pixels).unwrap();
+        let series: Vec<[u8; 3]> = crate::palette::METHODS
+            .iter()
+            .chain(&crate::palette::ORDERED)
+            .map(|c| [c.red, c.green, c.blue])
+            .collect();
+        for (k, rgb) in pixels.chunks_exact(3).enumerate() {
+            if series.iter().any(|c| c == rgb) {
+                let at = ((k as u32 % width) as f64, (k as u32 / width) as f64);
+                assert!(
+                    in_some_area(&layout, at),
+                    "series ink {rgb:?} at pixel {at:?}, outside every plot area"
+                );
+            }
+        }
     }
 
     /// A figure of every kind of element: two series (one with a NaN point and one single

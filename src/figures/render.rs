@@ -1,24 +1,33 @@
 //! Rendering a [`Figure`] with plotters, to an SVG document ([`svg`]) or PNG bytes ([`png`]).
 //!
-//! Both backends draw the same elements. Series `i` gets colour `i` of the Okabe–Ito
-//! palette (readable by colour-blind readers), marker `i` and dash pattern `i`, so methods
-//! stay apart printed in grey-scale. Points that are not finite are left out (a line breaks
-//! there), so a figure never holds a NaN coordinate. The legend goes into the corner of the
-//! plot with the fewest points.
+//! Both backends draw the same elements. A series takes its colour from
+//! [`crate::palette`] by its [`Style`] (a method keeps its colour in every figure), and the
+//! marker and dash pattern of the same index, so methods stay apart printed in grey-scale.
+//! Ticks follow [`nice_ticks`] (integers for counts), as many as fit without touching.
+//! Points that are not finite are left out (a line breaks there), so a figure never holds
+//! a NaN coordinate; every line is clipped to its plot area and cut at sharp turns
+//! ([`geometry`](super::geometry)). The legend goes into the corner of the plot with the
+//! fewest points.
 
+use std::ops::Range;
 use std::sync::OnceLock;
 
 use plotters::coord::Shift;
+use plotters::coord::ranged1d::{DefaultFormatting, KeyPointHint, Ranged};
 use plotters::coord::types::RangedCoordf64;
-use plotters::element::{ComposedElement, DashedPathElement};
+use plotters::element::DashedPathElement;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 
 use crate::error::{Error, Result};
+use crate::figures::geometry::{Bounds, XY, clip, dodge_offsets, segments, split_sharp_turns};
+use crate::figures::markers::{MARKER, diamond, diamond_at, marker, marker_parts};
+use crate::figures::ticks::{Ticks, nice_ticks};
 use crate::figures::{
-    Figure, LineChart, Mark, PANEL_HEIGHT, PANEL_WIDTH, Panel, Point, Reference, Strip,
-    TITLE_HEIGHT,
+    Figure, LineChart, Mark, PANEL_HEIGHT, PANEL_WIDTH, Panel, Point, Reference, Series, Strip,
+    Style, TITLE_HEIGHT,
 };
+use crate::palette;
 
 /// DejaVu Sans (Bitstream Vera licence, `assets/fonts/LICENSE_DEJAVU`), the bitmap
 /// backend's only font: plotters' `ab_glyph` text needs a registered face.
@@ -27,33 +36,76 @@ static FONT: &[u8] = include_bytes!("../../assets/fonts/DejaVuSans.ttf");
 /// The one font family every text names.
 const FAMILY: &str = "sans-serif";
 
-/// Okabe & Ito (2008), "Color Universal Design": blue, vermillion, bluish green, reddish
-/// purple, orange, sky blue.
-const PALETTE: [RGBColor; 6] = [
-    RGBColor(0, 114, 178),
-    RGBColor(213, 94, 0),
-    RGBColor(0, 158, 115),
-    RGBColor(204, 121, 167),
-    RGBColor(230, 159, 0),
-    RGBColor(86, 180, 233),
-];
-
 /// Dash and gap lengths in pixels of series `i % 3`; `None` is a solid line.
 const DASHES: [Option<(i32, i32)>; 3] = [None, Some((10, 6)), Some((3, 4))];
 
-/// Marker radius in pixels.
-const MARKER: i32 = 5;
+/// Size of the tick labels in pixels, and the width of one of their characters (DejaVu
+/// Sans digits advance 0.64 em).
+const TICK_FONT: u32 = 15;
+const TICK_CHAR: f64 = 9.6;
 
-/// A point in pixels, relative to an element's anchor.
-type BackendCoord = (i32, i32);
+/// The plot area of a panel in pixels, about: the panel less its margins, caption and
+/// axis label areas.
+const PLOT: (f64, f64) = (
+    PANEL_WIDTH as f64 - 2.0 * 14.0 - 78.0,
+    PANEL_HEIGHT as f64 - 2.0 * 14.0 - 52.0 - 34.0,
+);
 
-/// A marker: its fill and its outline, at a point of any coordinate system.
-type MarkerElement<C, DB> =
-    ComposedElement<C, DB, Polygon<BackendCoord>, PathElement<BackendCoord>>;
+/// A linear axis whose ticks (bold grid lines, labelled) and light grid lines are given,
+/// rather than chosen by plotters.
+struct Axis {
+    linear: RangedCoordf64,
+    ticks: Vec<f64>,
+    light: Vec<f64>,
+}
 
-type Chart<'a, DB> = ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
-type DrawResult<DB> =
-    std::result::Result<(), DrawingAreaErrorKind<<DB as DrawingBackend>::ErrorType>>;
+impl Axis {
+    fn new(range: (f64, f64), ticks: &Ticks) -> Self {
+        Axis {
+            linear: (range.0..range.1).into(),
+            ticks: ticks.values.clone(),
+            light: light_points(ticks, range),
+        }
+    }
+}
+
+impl Ranged for Axis {
+    type ValueType = f64;
+    type FormatOption = DefaultFormatting;
+
+    fn range(&self) -> Range<f64> {
+        self.linear.range()
+    }
+
+    fn map(&self, value: &f64, limit: (i32, i32)) -> i32 {
+        self.linear.map(value, limit)
+    }
+
+    fn key_points<Hint: KeyPointHint>(&self, hint: Hint) -> Vec<f64> {
+        if hint.weight().allow_light_points() {
+            self.light.clone()
+        } else {
+            self.ticks.clone()
+        }
+    }
+}
+
+type Chart<'a, DB> = ChartContext<'a, DB, Cartesian2d<Axis, Axis>>;
+type DrawResult<T, DB> =
+    std::result::Result<T, DrawingAreaErrorKind<<DB as DrawingBackend>::ErrorType>>;
+
+/// Where a line chart was drawn: its plot area in pixels (x and y ranges of the backend)
+/// and its ticks. The tests check the pictures against it.
+#[derive(Debug, Clone)]
+#[cfg_attr(not(test), allow(dead_code))]
+pub(crate) struct ChartLayout {
+    /// The plot area, `(x pixels, y pixels)`.
+    pub area: (Range<i32>, Range<i32>),
+    /// Ticks of the x axis.
+    pub x: Ticks,
+    /// Ticks of the y axis.
+    pub y: Ticks,
+}
 
 /// Registers [`FONT`] as [`FAMILY`] once per process.
 fn register_font() -> Result<()> {
@@ -75,14 +127,26 @@ fn drawing_failed(e: impl std::fmt::Display) -> Error {
 
 /// The figure as an SVG document of [`Figure::size`].
 pub fn svg(figure: &Figure) -> Result<String> {
+    Ok(render_svg(figure)?.0)
+}
+
+/// The SVG document and the layout of its line charts, in panel order.
+fn render_svg(figure: &Figure) -> Result<(String, Vec<ChartLayout>)> {
     register_font()?;
     let mut out = String::new();
+    let layout;
     {
         let root = SVGBackend::with_string(&mut out, figure.size()).into_drawing_area();
-        draw(&root, figure).map_err(drawing_failed)?;
+        layout = draw(&root, figure).map_err(drawing_failed)?;
         root.present().map_err(drawing_failed)?;
     }
-    Ok(out)
+    Ok((out, layout))
+}
+
+/// The layout of the figure's line charts, in panel order (the same in both backends).
+#[cfg(test)]
+pub(crate) fn layout(figure: &Figure) -> Result<Vec<ChartLayout>> {
+    Ok(render_svg(figure)?.1)
 }
 
 /// The figure as a PNG (8-bit RGB) of [`Figure::size`].
@@ -106,11 +170,34 @@ pub fn png(figure: &Figure) -> Result<Vec<u8>> {
     Ok(bytes)
 }
 
+/// A palette colour as plotters' colour.
+pub(crate) fn colour(c: palette::Rgb) -> RGBColor {
+    RGBColor(c.red, c.green, c.blue)
+}
+
+/// The colour of a series of `style`.
+pub(crate) fn series_colour(style: Style) -> RGBColor {
+    colour(match style {
+        Style::Method(i) => palette::method(i),
+        Style::Ordered(i) => palette::ordered(i),
+    })
+}
+
+/// The marker and dash index of `style`.
+fn style_index(style: Style) -> usize {
+    match style {
+        Style::Method(i) | Style::Ordered(i) => i,
+    }
+}
+
 fn text_style(size: u32, pos: Pos) -> TextStyle<'static> {
     (FAMILY, size).into_font().color(&BLACK).pos(pos)
 }
 
-fn draw<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, figure: &Figure) -> DrawResult<DB> {
+fn draw<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    figure: &Figure,
+) -> DrawResult<Vec<ChartLayout>, DB> {
     root.fill(&WHITE)?;
     let (width, _) = root.dim_in_pixel();
     let top = Pos::new(HPos::Center, VPos::Top);
@@ -127,13 +214,14 @@ fn draw<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, figure: &Figure) -> D
     ))?;
     let body = root.margin(TITLE_HEIGHT, 0, 0, 0);
     let cells = body.split_evenly((figure.rows(), figure.columns.max(1)));
+    let mut layout = Vec::new();
     for (area, panel) in cells.iter().zip(&figure.panels) {
         match panel {
-            Panel::Lines(chart) => draw_lines(area, chart)?,
+            Panel::Lines(chart) => layout.push(draw_lines(area, chart)?),
             Panel::Strip(strip) => draw_strip(area, strip)?,
         }
     }
-    Ok(())
+    Ok(layout)
 }
 
 /// `lo..hi` widened by `pad` of its length on both sides; a degenerate range becomes
@@ -171,13 +259,14 @@ fn drawn_points(chart: &LineChart) -> impl Iterator<Item = &Point> {
         .filter(|p| p.is_finite())
 }
 
-/// The x and y ranges: every point with its error bar and every level, padded.
-fn ranges(chart: &LineChart) -> ((f64, f64), (f64, f64)) {
+/// The x and y extents of the data: every point with its error bar, every level, and 0
+/// when there are bars.
+fn extents(chart: &LineChart) -> ((f64, f64), (f64, f64)) {
     let empty = (f64::INFINITY, f64::NEG_INFINITY);
     let (mut x, mut y) = (empty, empty);
     for p in drawn_points(chart) {
         x = extend(x, p.x);
-        y = extend(extend(y, p.y), p.y);
+        y = extend(y, p.y);
         if p.se.is_finite() {
             y = extend(extend(y, p.y - p.se), p.y + p.se);
         }
@@ -187,6 +276,15 @@ fn ranges(chart: &LineChart) -> ((f64, f64), (f64, f64)) {
             y = extend(y, *level);
         }
     }
+    if chart.series.iter().any(|s| s.mark == Mark::Bars) {
+        y = extend(y, 0.0);
+    }
+    (x, y)
+}
+
+/// The x and y ranges: the extents, padded.
+fn ranges(chart: &LineChart) -> ((f64, f64), (f64, f64)) {
+    let (x, y) = extents(chart);
     let x = if chart.categories.is_empty() {
         padded(x, 0.04)
     } else {
@@ -195,163 +293,78 @@ fn ranges(chart: &LineChart) -> ((f64, f64), (f64, f64)) {
     (x, padded(y, 0.08))
 }
 
-/// A tick label: integers as such, others with at most three significant decimals.
-fn tick(v: f64) -> String {
-    if v.abs() >= 1000.0 || v == v.round() {
-        return format!("{v:.0}");
+/// `y` kept within the chart's limits, but never cutting off its data.
+fn limit(chart: &LineChart, y: (f64, f64)) -> (f64, f64) {
+    let (_, data) = extents(chart);
+    let (lower, upper) = chart.y_limits;
+    let lo = lower.map_or(y.0, |l| y.0.max(l.min(data.0)));
+    let hi = upper.map_or(y.1, |u| y.1.min(u.max(data.1)));
+    (lo, hi)
+}
+
+/// The ticks of both axes: as many nice ticks as the plot holds without two labels
+/// touching (x: the widest label plus a gap; y: 45 pixels a tick); the categories on a
+/// categorical axis; none on an empty chart.
+fn axis_ticks(chart: &LineChart, x: (f64, f64), y: (f64, f64)) -> (Ticks, Ticks) {
+    if !chart.has_data() {
+        return (Ticks::none(), Ticks::none());
     }
-    let text = format!("{v:.3}");
-    text.trim_end_matches('0').trim_end_matches('.').to_string()
-}
-
-/// The outline of marker `kind` around `(dx, dy)` and whether it is filled: filled circle,
-/// triangle, square and plus, then hollow diamond and hollow inverted triangle.
-fn marker_shape(kind: usize, (dx, dy): (i32, i32)) -> (Vec<(i32, i32)>, bool) {
-    let r = MARKER;
-    let circle = || {
-        (0..16)
-            .map(|k| {
-                let a = f64::from(k) * std::f64::consts::PI / 8.0;
-                (
-                    (f64::from(r) * a.cos()).round() as i32,
-                    (f64::from(r) * a.sin()).round() as i32,
-                )
-            })
-            .collect()
-    };
-    let (points, filled): (Vec<(i32, i32)>, bool) = match kind % 6 {
-        0 => (circle(), true),
-        1 => (vec![(0, -r - 1), (r + 1, r), (-r - 1, r)], true),
-        2 => (vec![(-r, -r), (r, -r), (r, r), (-r, r)], true),
-        3 => {
-            let t = 2;
-            let plus = [
-                (-t, -r - 1),
-                (t, -r - 1),
-                (t, -t),
-                (r + 1, -t),
-                (r + 1, t),
-                (t, t),
-                (t, r + 1),
-                (-t, r + 1),
-                (-t, t),
-                (-r - 1, t),
-                (-r - 1, -t),
-                (-t, -t),
-            ];
-            (plus.to_vec(), true)
+    let y_ticks = nice_ticks(y.0, y.1, (PLOT.1 / 45.0) as usize, chart.y_integer);
+    let x_ticks = if chart.categories.is_empty() {
+        let mut budget = 10;
+        loop {
+            let t = nice_ticks(x.0, x.1, budget, chart.x_integer);
+            let needed = t.values.len() as f64 * (t.widest() as f64 * TICK_CHAR + 24.0);
+            if needed <= PLOT.0 || budget <= 2 {
+                break t;
+            }
+            budget -= 1;
         }
-        4 => (
-            vec![(0, -r - 2), (r + 2, 0), (0, r + 2), (-r - 2, 0)],
-            false,
-        ),
-        _ => (vec![(-r - 1, -r), (r + 1, -r), (0, r + 1)], false),
-    };
-    (
-        points.into_iter().map(|(x, y)| (x + dx, y + dy)).collect(),
-        filled,
-    )
-}
-
-/// The two parts of a marker: its fill (the colour, or white for a hollow one) and its
-/// outline.
-fn marker_parts(
-    kind: usize,
-    offset: (i32, i32),
-    colour: RGBColor,
-) -> (Polygon<BackendCoord>, PathElement<BackendCoord>) {
-    let (points, filled) = marker_shape(kind, offset);
-    let fill = if filled {
-        colour.filled()
     } else {
-        WHITE.filled()
-    };
-    let mut outline = points.clone();
-    outline.push(points[0]);
-    (
-        Polygon::new(points, fill),
-        PathElement::new(outline, colour.stroke_width(2)),
-    )
-}
-
-/// Marker `kind` at `at`, in `colour`.
-fn marker<C, DB: DrawingBackend>(kind: usize, at: C, colour: RGBColor) -> MarkerElement<C, DB> {
-    let (fill, outline) = marker_parts(kind, (0, 0), colour);
-    EmptyElement::at(at) + fill + outline
-}
-
-/// A diamond outline of half-diagonal `r` around the origin.
-fn diamond(r: i32, style: ShapeStyle) -> PathElement<(i32, i32)> {
-    diamond_at(r, (0, 0), style)
-}
-
-/// A diamond outline of half-diagonal `r` around `(dx, dy)`.
-fn diamond_at(r: i32, (dx, dy): (i32, i32), style: ShapeStyle) -> PathElement<(i32, i32)> {
-    let corners = [(0, -r), (r, 0), (0, r), (-r, 0), (0, -r)];
-    PathElement::new(
-        corners
-            .iter()
-            .map(|&(x, y)| (x + dx, y + dy))
-            .collect::<Vec<_>>(),
-        style,
-    )
-}
-
-/// The finite stretches of `points`, each as chart coordinates.
-fn segments(points: &[Point]) -> Vec<Vec<(f64, f64)>> {
-    let mut out = vec![Vec::new()];
-    for p in points {
-        match (p.is_finite(), out.last_mut()) {
-            (true, Some(last)) => last.push((p.x, p.y)),
-            (false, Some(last)) if !last.is_empty() => out.push(Vec::new()),
-            _ => {}
+        Ticks {
+            values: (1..=chart.categories.len()).map(|i| i as f64).collect(),
+            labels: chart.categories.clone(),
+            step: 1.0,
         }
-    }
-    out.retain(|s| !s.is_empty());
-    out
+    };
+    (x_ticks, y_ticks)
 }
 
-/// ± 1 s.e. bars with caps, in `style`, for the finite points that have one.
-fn error_bars<DB: DrawingBackend>(
-    chart: &mut Chart<'_, DB>,
-    points: &[Point],
-    style: ShapeStyle,
-) -> DrawResult<DB> {
-    let bars = points
-        .iter()
-        .filter(|p| p.is_finite() && p.se.is_finite() && p.se > 0.0);
-    for p in bars {
-        let (low, high) = ((p.x, p.y - p.se), (p.x, p.y + p.se));
-        chart.draw_series(std::iter::once(PathElement::new(vec![low, high], style)))?;
-        let cap = |at| EmptyElement::at(at) + PathElement::new(vec![(-4, 0), (4, 0)], style);
-        chart.draw_series([cap(low), cap(high)])?;
+/// Light grid lines: fifths of the tick step inside `range` (none without ticks).
+fn light_points(ticks: &Ticks, range: (f64, f64)) -> Vec<f64> {
+    if !ticks.step.is_finite() || ticks.values.len() < 2 {
+        return Vec::new();
     }
-    Ok(())
-}
-
-/// Horizontal offsets of `count` series with markers, 1.2 % of the x range apart and
-/// centred on 0, so that equal values (SCMTL = MCMTL when MCMTL finds one class) and their
-/// error bars stay visible side by side.
-fn dodge_offsets(count: usize, x: (f64, f64)) -> Vec<f64> {
-    let step = 0.012 * (x.1 - x.0);
-    let centre = (count as f64 - 1.0) / 2.0;
-    (0..count).map(|j| (j as f64 - centre) * step).collect()
+    let step = ticks.step / 5.0;
+    let first = (range.0 / step).ceil() as i64;
+    let last = (range.1 / step).floor() as i64;
+    (first..=last).map(|i| i as f64 * step).collect()
 }
 
 /// Everything drawn of a chart as points in its coordinates, for placing the legend: the
-/// points, ten steps along each line segment, and each level across the x range.
-fn ink(chart: &LineChart, x: (f64, f64)) -> Vec<(f64, f64)> {
-    let mut out: Vec<(f64, f64)> = drawn_points(chart).map(|p| (p.x, p.y)).collect();
-    for series in chart.series.iter().filter(|s| s.mark != Mark::Markers) {
-        for segment in segments(&series.points) {
-            for w in segment.windows(2) {
-                out.extend((1..10).map(|k| {
-                    let t = f64::from(k) / 10.0;
-                    (
-                        w[0].0 + t * (w[1].0 - w[0].0),
-                        w[0].1 + t * (w[1].1 - w[0].1),
-                    )
-                }));
+/// points, ten steps along each line segment and each bar, and each level across the x
+/// range.
+fn ink(chart: &LineChart, x: (f64, f64)) -> Vec<XY> {
+    let mut out: Vec<XY> = drawn_points(chart).map(|p| (p.x, p.y)).collect();
+    for series in &chart.series {
+        match series.mark {
+            Mark::Markers => {}
+            Mark::Bars => {
+                let tops = series.points.iter().filter(|p| p.is_finite());
+                out.extend(tops.flat_map(|p| (0..10).map(|k| (p.x, p.y * f64::from(k) / 10.0))));
+            }
+            Mark::Line | Mark::LineAndMarkers => {
+                for segment in segments(&series.points) {
+                    for w in segment.windows(2) {
+                        out.extend((1..10).map(|k| {
+                            let t = f64::from(k) / 10.0;
+                            (
+                                w[0].0 + t * (w[1].0 - w[0].0),
+                                w[0].1 + t * (w[1].1 - w[0].1),
+                            )
+                        }));
+                    }
+                }
             }
         }
     }
@@ -364,7 +377,7 @@ fn ink(chart: &LineChart, x: (f64, f64)) -> Vec<(f64, f64)> {
 }
 
 /// The legend box as fractions `(width, height)` of the plotting area: about 8.5 pixels a
-/// character, 22 a line, in a panel of [`PANEL_WIDTH`] × [`PANEL_HEIGHT`] less its axes.
+/// character, 22 a line.
 fn legend_box(chart: &LineChart) -> (f64, f64) {
     let entries = chart.series.len() + chart.references.len();
     let longest = chart
@@ -374,13 +387,9 @@ fn legend_box(chart: &LineChart) -> (f64, f64) {
         .chain(chart.references.iter().map(|r| r.name().chars().count()))
         .max()
         .unwrap_or(0);
-    let plot = (
-        f64::from(PANEL_WIDTH) - 120.0,
-        f64::from(PANEL_HEIGHT) - 140.0,
-    );
     (
-        (8.5 * longest as f64 + 70.0) / plot.0,
-        (22.0 * entries as f64 + 24.0) / plot.1,
+        (8.5 * longest as f64 + 70.0) / PLOT.0,
+        (22.0 * entries as f64 + 24.0) / PLOT.1,
     )
 }
 
@@ -393,7 +402,7 @@ fn legend_layout(
 ) -> (SeriesLabelPosition, (f64, f64)) {
     let (w, h) = legend_box(chart);
     let points = ink(chart, x);
-    let fraction = |(px, py): (f64, f64)| ((px - x.0) / (x.1 - x.0), (py - y.0) / (y.1 - y.0));
+    let fraction = |(px, py): XY| ((px - x.0) / (x.1 - x.0), (py - y.0) / (y.1 - y.0));
     let corners = [
         (SeriesLabelPosition::UpperRight, 1.0 - w, 1.0 - h),
         (SeriesLabelPosition::UpperLeft, 0.0, 1.0 - h),
@@ -423,124 +432,219 @@ fn legend_layout(
 fn draw_lines<DB: DrawingBackend>(
     area: &DrawingArea<DB, Shift>,
     chart: &LineChart,
-) -> DrawResult<DB> {
+) -> DrawResult<ChartLayout, DB> {
     let (x, y) = ranges(chart);
     let (corner, y) = legend_layout(chart, x, y);
+    let y = limit(chart, y);
+    let (x_ticks, y_ticks) = axis_ticks(chart, x, y);
+    let (x_axis, y_axis) = (Axis::new(x, &x_ticks), Axis::new(y, &y_ticks));
     let mut cc = ChartBuilder::on(area)
         .caption(&chart.caption, (FAMILY, 20))
         .margin(14)
         .x_label_area_size(52)
         .y_label_area_size(78)
-        .build_cartesian_2d(x.0..x.1, y.0..y.1)?;
-    let categories = &chart.categories;
-    let category = |v: &f64| {
-        let i = v.round();
-        if (v - i).abs() < 1e-6 && i >= 1.0 {
-            categories.get(i as usize - 1).cloned().unwrap_or_default()
-        } else {
-            String::new()
-        }
-    };
-    let number = |v: &f64| tick(*v);
-    let mut mesh = cc.configure_mesh();
-    mesh.x_desc(&chart.x_label)
+        .build_cartesian_2d(x_axis, y_axis)?;
+    let x_label = |v: &f64| x_ticks.label_at(*v).to_string();
+    let y_label = |v: &f64| y_ticks.label_at(*v).to_string();
+    cc.configure_mesh()
+        .x_desc(&chart.x_label)
         .y_desc(&chart.y_label)
-        .label_style((FAMILY, 15))
+        .label_style((FAMILY, TICK_FONT))
         .axis_desc_style((FAMILY, 16))
         .light_line_style(RGBColor(240, 240, 240))
         .bold_line_style(RGBColor(215, 215, 215))
-        .y_label_formatter(&number);
-    if categories.is_empty() {
-        mesh.x_label_formatter(&number);
-    } else {
-        mesh.x_labels(categories.len()).x_label_formatter(&category);
-    }
-    mesh.draw()?;
+        .x_label_formatter(&x_label)
+        .y_label_formatter(&y_label)
+        .draw()?;
+    let layout = ChartLayout {
+        area: cc.plotting_area().get_pixel_range(),
+        x: x_ticks.clone(),
+        y: y_ticks.clone(),
+    };
     if !chart.has_data() {
         let centre = Pos::new(HPos::Center, VPos::Center);
         let at = ((x.0 + x.1) / 2.0, (y.0 + y.1) / 2.0);
         cc.draw_series(std::iter::once(Text::new(
-            "no data yet",
+            chart.empty_note.clone(),
             at,
             text_style(18, centre),
         )))?;
-        return Ok(());
+        return Ok(layout);
     }
-    let dodged = chart.series.iter().filter(|s| s.mark != Mark::Line).count();
+    let bounds = Bounds { x, y };
+    let dodged = chart
+        .series
+        .iter()
+        .filter(|s| matches!(s.mark, Mark::Markers | Mark::LineAndMarkers))
+        .count();
     let mut dodge = dodge_offsets(dodged, x).into_iter();
+    let bars = chart.series.iter().filter(|s| s.mark == Mark::Bars).count();
+    let mut bar = 0;
     for (position, series) in chart.series.iter().enumerate() {
-        let i = series.style.unwrap_or(position);
-        let colour = PALETTE[i % PALETTE.len()];
-        let style = colour.stroke_width(2);
-        let shift = if series.mark == Mark::Line {
-            0.0
-        } else {
-            dodge.next().unwrap_or(0.0)
+        let style = series.style.unwrap_or(Style::Method(position));
+        let shift = match series.mark {
+            Mark::Line => 0.0,
+            Mark::Bars => {
+                bar += 1;
+                bar_offset(bar - 1, bars)
+            }
+            Mark::Markers | Mark::LineAndMarkers => dodge.next().unwrap_or(0.0),
         };
-        let points: Vec<Point> = series
-            .points
+        draw_series(&mut cc, series, style, shift, bars, &bounds)?;
+    }
+    draw_references(&mut cc, chart, &bounds)?;
+    cc.configure_series_labels()
+        .position(corner)
+        .margin(10)
+        .legend_area_size(34)
+        .label_font((FAMILY, 15))
+        .background_style(WHITE.mix(0.9))
+        .border_style(RGBColor(160, 160, 160))
+        .draw()?;
+    Ok(layout)
+}
+
+/// The centre of bar `j` of `count` side by side in a category, relative to it: the
+/// bars share 80 % of the category's width.
+fn bar_offset(j: usize, count: usize) -> f64 {
+    let width = 0.8 / count.max(1) as f64;
+    -0.4 + (j as f64 + 0.5) * width
+}
+
+/// ± 1 s.e. bars with caps, in `style`, for the finite points that have one, clipped to
+/// `bounds`.
+fn error_bars<'a, DB: DrawingBackend + 'a>(
+    cc: &mut Chart<'a, DB>,
+    points: &[Point],
+    style: ShapeStyle,
+    bounds: &Bounds,
+) -> DrawResult<(), DB> {
+    let bars = points
+        .iter()
+        .filter(|p| p.is_finite() && p.se.is_finite() && p.se > 0.0);
+    for p in bars {
+        let clamp = |v: f64| v.clamp(bounds.y.0, bounds.y.1);
+        let (low, high) = ((p.x, clamp(p.y - p.se)), (p.x, clamp(p.y + p.se)));
+        cc.draw_series(std::iter::once(PathElement::new(vec![low, high], style)))?;
+        let cap = |at| EmptyElement::at(at) + PathElement::new(vec![(-4, 0), (4, 0)], style);
+        cc.draw_series([cap(low), cap(high)])?;
+    }
+    Ok(())
+}
+
+/// One series: its error bars, its line (clipped, cut at sharp turns), its markers or
+/// bars, and its legend entry. `shift` moves it sideways (dodging, or its place among
+/// `bars` bar series).
+fn draw_series<'a, DB: DrawingBackend + 'a>(
+    cc: &mut Chart<'a, DB>,
+    series: &Series,
+    style: Style,
+    shift: f64,
+    bars: usize,
+    bounds: &Bounds,
+) -> DrawResult<(), DB> {
+    let i = style_index(style);
+    let colour = series_colour(style);
+    let stroke = colour.stroke_width(2);
+    let points: Vec<Point> = series
+        .points
+        .iter()
+        .map(|p| Point {
+            x: p.x + shift,
+            ..*p
+        })
+        .collect();
+    if series.mark == Mark::Bars {
+        let half = 0.4 * 0.9 / bars.max(1) as f64;
+        let rectangles: Vec<_> = points
             .iter()
-            .map(|p| Point {
-                x: p.x + shift,
-                ..*p
+            .filter(|p| p.is_finite())
+            .map(|p| {
+                let clamp = |v: f64| v.clamp(bounds.y.0, bounds.y.1);
+                Rectangle::new(
+                    [(p.x - half, clamp(0.0)), (p.x + half, clamp(p.y))],
+                    colour.filled(),
+                )
             })
             .collect();
-        error_bars(&mut cc, &points, colour.stroke_width(1))?;
-        // A long trace stays solid: dashes on thousands of short steps read as noise.
-        let dashes = match series.mark {
-            Mark::Line => None,
-            _ => DASHES[i % DASHES.len()],
-        };
-        if series.mark != Mark::Markers {
-            for segment in segments(&points) {
-                match dashes {
-                    None => cc.draw_series(LineSeries::new(segment, style))?,
-                    Some((dash, gap)) => {
-                        cc.draw_series(DashedLineSeries::new(segment, dash, gap, style))?
-                    }
-                };
+        cc.draw_series(rectangles)?
+            .label(series.name.clone())
+            .legend(move |(px, py)| {
+                Rectangle::new([(px, py - 6), (px + 20, py + 6)], colour.filled())
+            });
+        return error_bars(cc, &points, BLACK.stroke_width(1), bounds);
+    }
+    error_bars(cc, &points, colour.stroke_width(1), bounds)?;
+    // A long trace stays solid: dashes on thousands of short steps read as noise.
+    let dashes = match series.mark {
+        Mark::Line => None,
+        _ => DASHES[i % DASHES.len()],
+    };
+    if series.mark != Mark::Markers {
+        for segment in segments(&points) {
+            for piece in clip(&segment, bounds) {
+                let pixels: Vec<(i32, i32)> = piece.iter().map(|p| cc.backend_coord(p)).collect();
+                for part in split_sharp_turns(&piece, &pixels) {
+                    match dashes {
+                        None => cc.draw_series(LineSeries::new(part, stroke))?,
+                        Some((dash, gap)) => {
+                            cc.draw_series(DashedLineSeries::new(part, dash, gap, stroke))?
+                        }
+                    };
+                }
             }
         }
-        let markers: Vec<(f64, f64)> = match series.mark {
-            Mark::Line => Vec::new(),
-            _ => points
-                .iter()
-                .filter(|p| p.is_finite())
-                .map(|p| (p.x, p.y))
-                .collect(),
-        };
-        let anno = cc
-            .draw_series(markers.into_iter().map(|at| marker(i, at, colour)))?
-            .label(series.name.clone());
-        // The legend sample: a stretch of the line (if any) with the marker (if any).
-        let line = vec![(0, 0), (24, 0)];
-        match (series.mark, dashes) {
-            (Mark::Markers, _) => anno.legend(move |at| marker(i, at, colour)),
-            (Mark::Line, _) => {
-                anno.legend(move |at| EmptyElement::at(at) + PathElement::new(line.clone(), style))
-            }
-            (Mark::LineAndMarkers, None) => anno.legend(move |at| {
-                let (fill, outline) = marker_parts(i, (12, 0), colour);
-                EmptyElement::at(at) + PathElement::new(line.clone(), style) + fill + outline
-            }),
-            (Mark::LineAndMarkers, Some((dash, gap))) => anno.legend(move |at| {
-                let (fill, outline) = marker_parts(i, (12, 0), colour);
-                EmptyElement::at(at)
-                    + DashedPathElement::new(line.clone(), dash, gap, style)
-                    + fill
-                    + outline
-            }),
-        };
     }
+    let markers: Vec<XY> = match series.mark {
+        Mark::Line => Vec::new(),
+        _ => points
+            .iter()
+            .filter(|p| p.is_finite())
+            .map(|p| (p.x, p.y))
+            .filter(|&p| bounds.contains(p))
+            .collect(),
+    };
+    let anno = cc
+        .draw_series(markers.into_iter().map(|at| marker(i, at, colour)))?
+        .label(series.name.clone());
+    // The legend sample: a stretch of the line (if any) with the marker (if any).
+    let line = vec![(0, 0), (24, 0)];
+    match (series.mark, dashes) {
+        (Mark::Markers | Mark::Bars, _) => anno.legend(move |at| marker(i, at, colour)),
+        (Mark::Line, _) => {
+            anno.legend(move |at| EmptyElement::at(at) + PathElement::new(line.clone(), stroke))
+        }
+        (Mark::LineAndMarkers, None) => anno.legend(move |at| {
+            let (fill, outline) = marker_parts(i, (12, 0), colour);
+            EmptyElement::at(at) + PathElement::new(line.clone(), stroke) + fill + outline
+        }),
+        (Mark::LineAndMarkers, Some((dash, gap))) => anno.legend(move |at| {
+            let (fill, outline) = marker_parts(i, (12, 0), colour);
+            EmptyElement::at(at)
+                + DashedPathElement::new(line.clone(), dash, gap, stroke)
+                + fill
+                + outline
+        }),
+    };
+    Ok(())
+}
+
+/// The paper's values: black hollow diamonds with their error bars, dashed grey levels.
+fn draw_references<'a, DB: DrawingBackend + 'a>(
+    cc: &mut Chart<'a, DB>,
+    chart: &LineChart,
+    bounds: &Bounds,
+) -> DrawResult<(), DB> {
+    let ink = colour(palette::REFERENCE);
     for reference in &chart.references {
-        let ink = RGBColor(0, 0, 0);
         match reference {
             Reference::Points { name, points } => {
-                error_bars(&mut cc, points, ink.stroke_width(2))?;
-                let at: Vec<(f64, f64)> = points
+                error_bars(cc, points, ink.stroke_width(2), bounds)?;
+                let at: Vec<XY> = points
                     .iter()
                     .filter(|p| p.is_finite())
                     .map(|p| (p.x, p.y))
+                    .filter(|&p| bounds.contains(p))
                     .collect();
                 let style = ink.stroke_width(2);
                 cc.draw_series(
@@ -552,7 +656,11 @@ fn draw_lines<DB: DrawingBackend>(
             }
             Reference::Level { name, y: level } => {
                 let style = RGBColor(90, 90, 90).stroke_width(2);
-                let line = vec![(x.0, *level), (x.1, *level)];
+                let x = bounds.x;
+                let line: Vec<XY> = clip(&[(x.0, *level), (x.1, *level)], bounds)
+                    .into_iter()
+                    .flatten()
+                    .collect();
                 cc.draw_series(DashedLineSeries::new(line, 14, 5, style))?
                     .label(name.clone())
                     .legend(move |(px, py)| {
@@ -561,17 +669,13 @@ fn draw_lines<DB: DrawingBackend>(
             }
         }
     }
-    cc.configure_series_labels()
-        .position(corner)
-        .margin(10)
-        .legend_area_size(34)
-        .label_font((FAMILY, 15))
-        .background_style(WHITE.mix(0.9))
-        .border_style(RGBColor(160, 160, 160))
-        .draw()
+    Ok(())
 }
 
-fn draw_strip<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, strip: &Strip) -> DrawResult<DB> {
+fn draw_strip<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    strip: &Strip,
+) -> DrawResult<(), DB> {
     let tasks = strip
         .rows
         .iter()
@@ -609,7 +713,7 @@ fn draw_strip<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, strip: &Strip) 
         )))?;
         for (t, class) in classes.iter().enumerate() {
             let fill = match class {
-                Some(c) => PALETTE[c % PALETTE.len()].mix(0.6).filled(),
+                Some(c) => colour(palette::class(*c)).filled(),
                 None => RGBColor(220, 220, 220).filled(),
             };
             let (x0, y0) = (t as f64 + 0.04, y + 0.06);
@@ -633,17 +737,7 @@ fn draw_strip<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, strip: &Strip) 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::figures::Series;
     use crate::figures::tests::every_element;
-
-    #[test]
-    fn ticks_are_short() {
-        assert_eq!(tick(100.0), "100");
-        assert_eq!(tick(0.25), "0.25");
-        assert_eq!(tick(0.30000000000000004), "0.3");
-        assert_eq!(tick(12345.6), "12346");
-        assert_eq!(tick(-0.5), "-0.5");
-    }
 
     #[test]
     fn ranges_cover_error_bars_and_levels() {
@@ -662,19 +756,35 @@ mod tests {
     }
 
     #[test]
-    fn dodging_centres_the_series() {
-        assert_eq!(dodge_offsets(1, (0.0, 100.0)), [0.0]);
-        let three = dodge_offsets(3, (0.0, 100.0));
-        for (got, want) in three.iter().zip([-1.2, 0.0, 1.2]) {
-            assert!((got - want).abs() < 1e-12, "{three:?}");
-        }
+    fn limits_stop_the_axis_but_never_cut_data() {
+        let mut chart = LineChart::new("c", "x", "%").limited(None, Some(100.0));
+        chart.series.push(Series::line(
+            "a",
+            vec![Point::exact(1.0, 50.0), Point::exact(2.0, 99.0)],
+        ));
+        let (_, y) = ranges(&chart);
+        assert!(y.1 > 100.0);
+        assert_eq!(limit(&chart, y).1, 100.0);
+        chart.series[0].points.push(Point::exact(3.0, 120.0));
+        let (_, y) = ranges(&chart);
+        assert_eq!(limit(&chart, y).1, y.1.min(120.0));
     }
 
     #[test]
-    fn nan_points_break_a_line() {
-        let p = |y| Point::exact(1.0, y);
-        let parts = segments(&[p(1.0), p(f64::NAN), p(2.0), p(3.0), p(f64::NAN)]);
-        assert_eq!(parts, vec![vec![(1.0, 1.0)], vec![(1.0, 2.0), (1.0, 3.0)]]);
+    fn bars_stand_side_by_side_within_their_category() {
+        assert_eq!(bar_offset(0, 1), 0.0);
+        let three: Vec<f64> = (0..3).map(|j| bar_offset(j, 3)).collect();
+        assert!(
+            (three[0] + 0.8 / 3.0).abs() < 1e-12 && three[1].abs() < 1e-12,
+            "{three:?}"
+        );
+        // Bars reach down to 0: the y range holds it.
+        let mut chart = LineChart::new("c", "class", "%");
+        chart.categories = vec!["c1".into()];
+        chart
+            .series
+            .push(Series::line("a", vec![Point::exact(1.0, 40.0)]).marked(Mark::Bars));
+        assert!(ranges(&chart).1.0 < 0.0);
     }
 
     #[test]
@@ -714,8 +824,13 @@ mod tests {
     }
 
     #[test]
-    fn an_empty_chart_says_so() {
-        let figure = Figure::single("t", "s", LineChart::new("c", "x", "y"));
-        assert!(svg(&figure).unwrap().contains("no data yet"));
+    fn an_empty_chart_says_so_and_shows_no_ticks() {
+        let mut chart = LineChart::new("c", "x", "y");
+        chart.empty_note = "waiting for data".into();
+        chart.series.push(Series::line("STL", Vec::new()));
+        let figure = Figure::single("t", "s", chart);
+        assert!(svg(&figure).unwrap().contains("waiting for data"));
+        let layout = layout(&figure).unwrap();
+        assert!(layout[0].x.values.is_empty() && layout[0].y.values.is_empty());
     }
 }

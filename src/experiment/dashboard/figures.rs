@@ -1,7 +1,10 @@
 //! The dashboard's charts as one picture ([`dashboard_figure`]): the Gibbs trace (log joint
-//! and K), the MSE improvement over STL, balanced steps per policy iteration (regression:
-//! MSE per true class), the final balanced steps vs N of the finished runs, and the
-//! cluster assignments as a task × class strip. Written by the dashboard's `p` key and by
+//! and K), the cluster assignments as a task × class strip (found classes under their
+//! matched labels), and then for the pendulum the MSE improvement over STL and balanced
+//! steps per policy iteration and the final balanced steps vs N of the finished runs; for
+//! the regression scenario (one fit) the MSE improvement and the MSE per true class as
+//! bars. Improvements are in percent; the subtitle gives the run's computing time (pauses
+//! excluded, [`Snapshot::elapsed_seconds`]). Written by the dashboard's `p` key and by
 //! `replay FILE --figures DIR` through [`export_figures`].
 
 use std::collections::BTreeMap;
@@ -10,7 +13,9 @@ use std::path::{Path, PathBuf};
 use crate::benchmark::MeanSe;
 use crate::error::Result;
 use crate::experiment::dashboard::config::Scenario;
-use crate::experiment::dashboard::snapshot::{MethodScores, Snapshot, TraceEntry};
+use crate::experiment::dashboard::snapshot::{
+    ClassMse, MethodScores, RunState, Snapshot, TraceEntry,
+};
 use crate::experiment::files;
 use crate::figures::{Figure, LineChart, Mark, Panel, Point, Series, Strip};
 use crate::rl::Method;
@@ -35,7 +40,10 @@ fn trace_chart(
     value: fn(&TraceEntry) -> f64,
 ) -> LineChart {
     let trace = &snapshot.gibbs_trace;
-    let mut chart = LineChart::new(caption, "Gibbs sweep (whole run)", y_label);
+    let mut chart = waiting(
+        snapshot,
+        LineChart::new(caption, "Gibbs sweep (whole run)", y_label),
+    );
     let points = thinned(trace.len())
         .map(|i| Point::exact(trace[i].sweep as f64, value(&trace[i])))
         .collect();
@@ -48,29 +56,47 @@ fn trace_chart(
     chart
 }
 
+/// `chart` with integer ticks on x and the note of an empty chart while the run goes on.
+fn waiting(snapshot: &Snapshot, chart: LineChart) -> LineChart {
+    let mut chart = chart.counting(true, false);
+    if matches!(snapshot.state, RunState::Running | RunState::Paused) {
+        chart.empty_note = "waiting for data".into();
+    }
+    chart
+}
+
 fn balanced_steps_chart(snapshot: &Snapshot) -> LineChart {
-    let mut chart = LineChart::new(
-        "balanced steps per policy iteration",
-        "policy iteration k",
-        "balanced steps",
-    );
+    let mut chart = waiting(
+        snapshot,
+        LineChart::new(
+            "balanced steps per policy iteration",
+            "policy iteration k",
+            "balanced steps",
+        ),
+    )
+    .limited(Some(0.0), None);
     for method in Method::ALL {
         let points = snapshot
             .balanced_steps
             .iter()
             .map(|s| Point::exact(s.iteration as f64, method_score(s, method)))
             .collect();
-        chart.series.push(Series::line(method.to_string(), points));
+        chart
+            .series
+            .push(Series::line(method.to_string(), points).styled(method.index()));
     }
     chart
 }
 
+/// The y label of every MSE improvement: percent, at most 100.
+const IMPROVEMENT: &str = "MSE improvement over STL (%)";
+
 fn improvement_chart(snapshot: &Snapshot) -> LineChart {
-    let mut chart = LineChart::new(
-        "MSE improvement vs STL",
-        "policy iteration k",
-        "(MSE_STL − MSE) / MSE_STL",
-    );
+    let mut chart = waiting(
+        snapshot,
+        LineChart::new("MSE improvement vs STL", "policy iteration k", IMPROVEMENT),
+    )
+    .limited(None, Some(100.0));
     for method in [Method::Scmtl, Method::Mcmtl] {
         let points = snapshot
             .mse_improvement
@@ -81,7 +107,7 @@ fn improvement_chart(snapshot: &Snapshot) -> LineChart {
                 } else {
                     i.mcmtl
                 };
-                Point::exact(i.iteration as f64, y)
+                Point::exact(i.iteration as f64, 100.0 * y)
             })
             .collect();
         chart
@@ -101,11 +127,15 @@ fn method_score(s: &MethodScores, method: Method) -> f64 {
 
 /// Final balanced steps vs N over the finished runs: mean ± s.e. per N and method.
 fn history_chart(snapshot: &Snapshot) -> LineChart {
-    let mut chart = LineChart::new(
-        "final balanced steps vs N (finished runs)",
-        "samples per task N",
-        "balanced steps",
-    );
+    let mut chart = waiting(
+        snapshot,
+        LineChart::new(
+            "final balanced steps vs N (finished runs)",
+            "samples per task N",
+            "balanced steps",
+        ),
+    )
+    .limited(Some(0.0), None);
     let mut by_n: BTreeMap<usize, Vec<&MethodScores>> = BTreeMap::new();
     for entry in &snapshot.history {
         by_n.entry(entry.samples_per_task)
@@ -125,51 +155,95 @@ fn history_chart(snapshot: &Snapshot) -> LineChart {
                 }
             })
             .collect();
-        chart.series.push(Series::line(method.to_string(), points));
+        chart
+            .series
+            .push(Series::line(method.to_string(), points).styled(method.index()));
     }
     chart
 }
 
-/// MSE of each method per true class (regression scenario), classes as categories.
-fn class_mse_chart(snapshot: &Snapshot) -> LineChart {
-    let mut chart = LineChart::new(
-        "MSE vs the true weights, per true class",
-        "true class",
-        "MSE",
-    );
-    chart.categories = snapshot
-        .class_mse
+/// The true classes that have tasks (an empty class has nothing to show), as categories
+/// "c1 (n tasks)".
+fn class_categories(snapshot: &Snapshot) -> (Vec<&ClassMse>, Vec<String>) {
+    let classes: Vec<&ClassMse> = snapshot.class_mse.iter().filter(|c| c.tasks > 0).collect();
+    let names = classes
         .iter()
         .map(|c| format!("c{} ({} tasks)", c.class + 1, c.tasks))
         .collect();
+    (classes, names)
+}
+
+fn class_value(c: &ClassMse, method: Method) -> f64 {
+    match method {
+        Method::Stl => c.stl,
+        Method::Scmtl => c.scmtl,
+        Method::Mcmtl => c.mcmtl,
+    }
+}
+
+/// MSE of each method per true class (regression scenario), as bars.
+fn class_mse_chart(snapshot: &Snapshot) -> LineChart {
+    let mut chart = waiting(
+        snapshot,
+        LineChart::new(
+            "MSE vs the true weights, per true class",
+            "true class",
+            "MSE",
+        ),
+    );
+    let (classes, names) = class_categories(snapshot);
+    chart.categories = names;
     for method in Method::ALL {
-        let points = snapshot
-            .class_mse
+        let points = classes
             .iter()
             .enumerate()
-            .map(|(i, c)| {
-                let y = match method {
-                    Method::Stl => c.stl,
-                    Method::Scmtl => c.scmtl,
-                    Method::Mcmtl => c.mcmtl,
-                };
-                Point::exact((i + 1) as f64, y)
-            })
+            .map(|(i, c)| Point::exact((i + 1) as f64, class_value(c, method)))
             .collect();
-        chart
-            .series
-            .push(Series::line(method.to_string(), points).marked(Mark::Markers));
+        chart.series.push(
+            Series::line(method.to_string(), points)
+                .marked(Mark::Bars)
+                .styled(method.index()),
+        );
     }
     chart
 }
 
-/// The dashboard's charts of `snapshot` as one figure of six panels.
+/// MSE improvement of SCMTL and MCMTL over STL per true class (regression scenario: one
+/// fit), `(MSE_STL − MSE) / MSE_STL` of the class's mean MSEs, as bars.
+fn class_improvement_chart(snapshot: &Snapshot) -> LineChart {
+    let mut chart = waiting(
+        snapshot,
+        LineChart::new(
+            "MSE improvement vs STL, per true class",
+            "true class",
+            IMPROVEMENT,
+        ),
+    )
+    .limited(None, Some(100.0));
+    let (classes, names) = class_categories(snapshot);
+    chart.categories = names;
+    for method in [Method::Scmtl, Method::Mcmtl] {
+        let points = classes
+            .iter()
+            .enumerate()
+            .map(|(i, c)| {
+                let y = 100.0 * (c.stl - class_value(c, method)) / c.stl;
+                Point::exact((i + 1) as f64, y)
+            })
+            .collect();
+        chart.series.push(
+            Series::line(method.to_string(), points)
+                .marked(Mark::Bars)
+                .styled(method.index()),
+        );
+    }
+    chart
+}
+
+/// The dashboard's charts of `snapshot` as one figure: six panels for the pendulum, five
+/// for the regression scenario.
 pub fn dashboard_figure(snapshot: &Snapshot) -> Figure {
     let c = &snapshot.config;
-    let third = match c.scenario {
-        Scenario::Pendulum => balanced_steps_chart(snapshot),
-        Scenario::Regression => class_mse_chart(snapshot),
-    };
     let ari = snapshot.ari.map_or("–".to_string(), |a| format!("{a:.2}"));
     let strip = Strip {
         caption: format!(
@@ -179,7 +253,11 @@ pub fn dashboard_figure(snapshot: &Snapshot) -> Figure {
         rows: vec![
             (
                 "found".into(),
-                snapshot.tasks.iter().map(|t| t.class).collect(),
+                snapshot
+                    .tasks
+                    .iter()
+                    .map(|t| t.class.map(|c| snapshot.label_of(c)))
+                    .collect(),
             ),
             (
                 "true".into(),
@@ -194,19 +272,26 @@ pub fn dashboard_figure(snapshot: &Snapshot) -> Figure {
             "ln p(w, c | ψ, τ)",
             |e| e.log_joint,
         )),
-        Panel::Lines(trace_chart(
-            snapshot,
-            "Gibbs trace: classes",
-            "classes K",
-            |e| e.classes as f64,
-        )),
+        Panel::Lines(
+            trace_chart(snapshot, "Gibbs trace: classes", "classes K", |e| {
+                e.classes as f64
+            })
+            .counting(true, true),
+        ),
         Panel::Strip(strip),
-        Panel::Lines(improvement_chart(snapshot)),
-        Panel::Lines(third),
     ];
-    if c.scenario == Scenario::Pendulum {
-        panels.push(Panel::Lines(history_chart(snapshot)));
-    }
+    let charts = match c.scenario {
+        Scenario::Pendulum => [
+            improvement_chart(snapshot),
+            balanced_steps_chart(snapshot),
+            history_chart(snapshot),
+        ]
+        .to_vec(),
+        Scenario::Regression => {
+            [class_improvement_chart(snapshot), class_mse_chart(snapshot)].to_vec()
+        }
+    };
+    panels.extend(charts.into_iter().map(Panel::Lines));
     Figure {
         title: format!(
             "bmtl-tui · {} · seed {} · {}",
@@ -215,7 +300,7 @@ pub fn dashboard_figure(snapshot: &Snapshot) -> Figure {
             snapshot.state.label()
         ),
         subtitle: format!(
-            "model {} · τ {} · N {} · M {} · policy iteration {}/{} · sweep {} · {:.1} s",
+            "model {} · τ {} · N {} · M {} · policy iteration {}/{} · sweep {} · computing time {:.1} s",
             c.model.label(),
             c.tau,
             c.samples_per_task,
@@ -248,7 +333,7 @@ pub fn export_figures(snapshot: &Snapshot, dir: &Path) -> Result<[PathBuf; 2]> {
 mod tests {
     use super::*;
     use crate::experiment::dashboard::snapshot::tests::sample;
-    use crate::experiment::dashboard::snapshot::{HistoryEntry, Improvement};
+    use crate::experiment::dashboard::snapshot::{HistoryEntry, Improvement, TaskRecord};
     use crate::figures::tests::assert_renders;
     use crate::model::ModelSettings;
 
@@ -308,6 +393,123 @@ mod tests {
         };
         assert_eq!(strip.rows[0].1, [Some(0), Some(0)]);
         assert_eq!(strip.rows[1].1, [Some(0), Some(1)]);
+        let Panel::Lines(improvement) = &figure.panels[3] else {
+            panic!("the fourth panel is the MSE improvement")
+        };
+        // Fractions 0.4 and 0.5 drawn as percent.
+        assert_eq!(improvement.series[0].points[0].y, 40.0);
+        assert_eq!(improvement.series[1].points[0].y, 50.0);
+    }
+
+    /// The fill colours of the strip's cells (class colours), in drawing order: the found
+    /// row, then the true row.
+    fn strip_fills(svg: &str) -> Vec<String> {
+        let classes: Vec<String> = crate::palette::CLASSES
+            .iter()
+            .map(|c| format!("#{:02X}{:02X}{:02X}", c.red, c.green, c.blue))
+            .collect();
+        let doc = roxmltree::Document::parse(svg).unwrap();
+        doc.descendants()
+            .filter(|n| n.has_tag_name("rect"))
+            .filter_map(|n| n.attribute("fill"))
+            .filter(|f| classes.iter().any(|c| c == f))
+            .map(String::from)
+            .collect()
+    }
+
+    #[test]
+    fn a_perfect_recovery_draws_found_as_true() {
+        let mut snapshot = sample();
+        snapshot.tasks.truncate(1);
+        let task = snapshot.tasks[0].clone();
+        // True classes 1 1 0 0 1, found 0 0 1 1 0: the same partition under other names.
+        snapshot.tasks = [1, 1, 0, 0, 1]
+            .map(|true_class| TaskRecord {
+                true_class,
+                ..task.clone()
+            })
+            .to_vec();
+        snapshot.set_assignment(&[0, 0, 1, 1, 0]);
+        let figure = dashboard_figure(&snapshot);
+        let Panel::Strip(strip) = &figure.panels[2] else {
+            panic!("the third panel is the strip")
+        };
+        let truth: Vec<Option<usize>> = [1, 1, 0, 0, 1].map(Some).to_vec();
+        assert_eq!(strip.rows[0].1, truth);
+        assert_eq!(strip.rows[1].1, truth);
+        let fills = strip_fills(&crate::figures::svg(&figure).unwrap());
+        assert_eq!(fills.len(), 10);
+        assert_eq!(fills[..5], fills[5..]);
+        assert_renders(&figure);
+    }
+
+    #[test]
+    fn the_class_trace_stays_in_its_panel() {
+        // 20 000 sweeps at K = 2 with one-sweep jumps to 3 (the default run's trace):
+        // thinned, each jump is a needle of one point.
+        let mut snapshot = with_history();
+        snapshot.gibbs_trace = (1..=20_000)
+            .map(|sweep| TraceEntry {
+                sweep,
+                policy_iteration: 1 + sweep / 2000,
+                outer: 1,
+                classes: if sweep % 1770 == 0 { 3 } else { 2 },
+                log_joint: 6800.0 + if sweep % 1770 == 0 { 40.0 } else { 0.0 },
+            })
+            .collect();
+        let figure = dashboard_figure(&snapshot);
+        assert_renders(&figure);
+        let layout = crate::figures::render_layout(&figure);
+        // The K axis counts: ticks 2 and 3 only.
+        assert_eq!(layout[1].y.labels, ["2", "3"]);
+    }
+
+    #[test]
+    fn the_regression_figure_is_one_fit_in_bars_without_empty_classes() {
+        let mut snapshot = sample();
+        snapshot.config.scenario = Scenario::Regression;
+        snapshot.class_mse = [
+            (0, 6, 0.4, 0.2, 0.1),
+            (1, 0, 0.0, 0.0, 0.0),
+            (2, 4, 0.5, 0.25, 0.5),
+        ]
+        .map(|(class, tasks, stl, scmtl, mcmtl)| ClassMse {
+            class,
+            tasks,
+            stl,
+            scmtl,
+            mcmtl,
+        })
+        .to_vec();
+        let figure = dashboard_figure(&snapshot);
+        assert_eq!(figure.panels.len(), 5);
+        let Panel::Lines(improvement) = &figure.panels[3] else {
+            panic!("the fourth panel is the per-class improvement")
+        };
+        assert_eq!(improvement.categories, ["c1 (6 tasks)", "c3 (4 tasks)"]);
+        assert!(!improvement.x_label.contains("policy iteration"));
+        assert!(improvement.series.iter().all(|s| s.mark == Mark::Bars));
+        let percent: Vec<f64> = improvement
+            .series
+            .iter()
+            .flat_map(|s| &s.points)
+            .map(|p| p.y)
+            .collect();
+        // SCMTL: 50 % and 50 %; MCMTL: 75 % and 0 %.
+        assert_eq!(percent, [50.0, 50.0, 75.0, 0.0]);
+        assert_renders(&figure);
+    }
+
+    #[test]
+    fn the_subtitle_gives_the_computing_time() {
+        let mut snapshot = sample();
+        snapshot.elapsed_seconds = 0.654;
+        let figure = dashboard_figure(&snapshot);
+        assert!(
+            figure.subtitle.ends_with("computing time 0.7 s"),
+            "{}",
+            figure.subtitle
+        );
     }
 
     #[test]

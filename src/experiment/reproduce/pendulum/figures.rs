@@ -1,11 +1,27 @@
 //! The paper's pendulum figures from a [`PendulumReport`]: Fig. 5b (balanced steps vs N,
-//! every method) and Fig. 5c (area ratio vs M), with ± 1 s.e. bars. The paper reports no
-//! numbers for them (docs/model.md §8), so they carry no reference markers.
+//! every method, ± 1 s.e. bars) and Fig. 5c (area ratio vs M, the median over runs: at
+//! small M a few runs in which STL barely balances make the mean tens of times the typical
+//! ratio, so the mean, in `fig5c.csv` and the tables, would flatten every other M). The
+//! paper reports no numbers for them (docs/model.md §8), so they carry no reference
+//! markers.
 
 use crate::experiment::reproduce::pendulum::PendulumReport;
 use crate::experiment::reproduce::pendulum::report::MULTI_TASK;
 use crate::figures::{Figure, LineChart, Point, Series};
 use crate::rl::Method;
+
+/// The median of the finite `values` (the mean of the middle two for an even count); NaN
+/// when none is finite.
+fn median(values: &[f64]) -> f64 {
+    let mut finite: Vec<f64> = values.iter().copied().filter(|v| v.is_finite()).collect();
+    finite.sort_by(f64::total_cmp);
+    let n = finite.len();
+    match n {
+        0 => f64::NAN,
+        _ if n % 2 == 1 => finite[n / 2],
+        _ => (finite[n / 2 - 1] + finite[n / 2]) / 2.0,
+    }
+}
 
 impl PendulumReport {
     /// The subtitle of every figure: experiment, runs, seed and model.
@@ -49,32 +65,35 @@ impl PendulumReport {
     }
 
     fn fig5c_figure(&self) -> Figure {
-        let rows = self.fig5c();
         let ns = &self.config.samples;
+        let one_class = self
+            .runs
+            .iter()
+            .flat_map(|r| &r.cells)
+            .all(|c| c.mcmtl_classes == 1);
+        let note = if one_class {
+            " · MCMTL found one class in every run, so it equals SCMTL"
+        } else {
+            ""
+        };
         let mut chart = LineChart::new(
-            format!(
-                "area under balanced steps vs N over N ∈ [{}, {}]",
-                ns[0],
-                ns[ns.len() - 1]
-            ),
+            format!("N ∈ [{}, {}]{note}", ns[0], ns[ns.len() - 1]),
             "tasks M",
-            "area ratio (A − A_STL) / A_STL",
-        );
+            "area ratio (A − A_STL) / A_STL, median over runs",
+        )
+        .counting(true, false);
         for (k, method) in MULTI_TASK.iter().enumerate() {
-            let points = rows
+            let points = self
+                .fig5c_runs()
                 .iter()
-                .map(|(m, row)| Point {
-                    x: *m as f64,
-                    y: row[k].mean,
-                    se: row[k].se,
-                })
+                .map(|(m, row)| Point::exact(*m as f64, median(&row[k])))
                 .collect();
             chart
                 .series
                 .push(Series::line(method.to_string(), points).styled(method.index()));
         }
         Figure::single(
-            "Fig. 5c — area ratio over STL",
+            "Fig. 5c — area under balanced steps vs N, relative to STL",
             self.figure_subtitle(),
             chart,
         )
@@ -180,8 +199,26 @@ mod tests {
         let Panel::Lines(fig5c) = &figures[1].1.panels[0] else {
             panic!("one line chart")
         };
-        // SCMTL doubles STL everywhere, so its area ratio is exactly 1 in every run.
+        // SCMTL doubles STL everywhere, so its area ratio is exactly 1 in every run: the
+        // median is 1, drawn without a bar.
         let p = fig5c.series[0].points[0];
-        assert_eq!((p.x, p.y, p.se), (2.0, 1.0, 0.0));
+        assert_eq!((p.x, p.y), (2.0, 1.0));
+        assert!(p.se.is_nan());
+        // MCMTL found one class in every cell: the caption says why the curves coincide.
+        assert!(
+            fig5c.caption.contains("one class in every run"),
+            "{}",
+            fig5c.caption
+        );
+    }
+
+    #[test]
+    fn the_median_is_the_middle_value() {
+        assert_eq!(median(&[3.0, 1.0, 2.0]), 2.0);
+        assert_eq!(median(&[4.0, 1.0, 2.0, 3.0]), 2.5);
+        // One huge ratio (STL barely balancing) moves the mean, not the median.
+        assert_eq!(median(&[0.1, 0.2, 117.0]), 0.2);
+        assert_eq!(median(&[f64::NAN, 5.0]), 5.0);
+        assert!(median(&[]).is_nan());
     }
 }

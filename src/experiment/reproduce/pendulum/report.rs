@@ -64,6 +64,14 @@ impl PendulumReport {
 
     /// Fig. 5c rows: (M, area ratio `(A_X − A_STL)/A_STL` of SCMTL and MCMTL).
     pub fn fig5c(&self) -> Vec<(usize, [MeanSe; 2])> {
+        self.fig5c_runs()
+            .into_iter()
+            .map(|(m, row)| (m, row.map(|per_run| MeanSe::of(&per_run))))
+            .collect()
+    }
+
+    /// Fig. 5c per run: (M, each run's area ratio of SCMTL and MCMTL).
+    pub fn fig5c_runs(&self) -> Vec<(usize, [Vec<f64>; 2])> {
         let ns = &self.config.samples;
         self.config
             .task_counts
@@ -77,15 +85,13 @@ impl PendulumReport {
                     area(ns, &curve)
                 };
                 let row = MULTI_TASK.map(|method| {
-                    let per_run: Vec<f64> = self
-                        .runs
+                    self.runs
                         .iter()
                         .map(|r| {
                             let stl = area_of(r, Method::Stl);
                             (area_of(r, method) - stl) / stl
                         })
-                        .collect();
-                    MeanSe::of(&per_run)
+                        .collect()
                 });
                 (m, row)
             })

@@ -19,6 +19,14 @@ const PAPER_E2_MCMTL: [f64; 2] = [45.64, 77.65];
 
 const IMPROVEMENT: &str = "improvement over STL (%)";
 
+/// A chart of improvements in percent against a count (N or M, or categories): integer
+/// ticks on x, the axis no higher than 100 % unless the data goes there.
+fn improvement_chart(caption: impl Into<String>, x_label: &str) -> LineChart {
+    LineChart::new(caption, x_label, IMPROVEMENT)
+        .counting(true, false)
+        .limited(None, Some(100.0))
+}
+
 /// A summary as a point in percent.
 fn percent(x: f64, s: &MeanSe) -> Point {
     Point {
@@ -51,7 +59,8 @@ impl RegressionReport {
         let c = &self.config;
         c.grid_m
             .iter()
-            .map(|&m| {
+            .enumerate()
+            .map(|(i, &m)| {
                 let points = c
                     .grid_n
                     .iter()
@@ -60,7 +69,7 @@ impl RegressionReport {
                             .map(|s| percent(n as f64, s))
                     })
                     .collect();
-                Series::line(format!("M = {m}"), points)
+                Series::line(format!("M = {m}"), points).ordered(i)
             })
             .collect()
     }
@@ -68,11 +77,8 @@ impl RegressionReport {
     /// Fig. 3b: each class's lowest and highest E1 improvement over the grid.
     fn fig3b(&self) -> Figure {
         let classes = &self.config.classes.classes;
-        let mut chart = LineChart::new(
-            "SCMTL: lowest and highest cell of the N × M grid",
-            "class",
-            IMPROVEMENT,
-        );
+        let mut chart =
+            improvement_chart("SCMTL: lowest and highest cell of the N × M grid", "class");
         chart.categories = classes.iter().map(|c| c.name.clone()).collect();
         let mut lows = Vec::new();
         let mut highs = Vec::new();
@@ -84,10 +90,15 @@ impl RegressionReport {
                 highs.push(percent(x, &hi.summary));
             }
         }
-        for (name, points) in [("lowest cell", lows), ("highest cell", highs)] {
-            chart
-                .series
-                .push(Series::line(name, points).marked(Mark::Markers));
+        for (i, (name, points)) in [("lowest cell", lows), ("highest cell", highs)]
+            .into_iter()
+            .enumerate()
+        {
+            chart.series.push(
+                Series::line(name, points)
+                    .marked(Mark::Markers)
+                    .ordered(2 * i),
+            );
         }
         Figure::single(
             "Fig. 3b — E1: tasks of one class",
@@ -106,11 +117,8 @@ impl RegressionReport {
             .iter()
             .map(|class| {
                 let scope = ClassScope::One(class.name.clone());
-                let mut chart = LineChart::new(
-                    format!("class {}", class.name),
-                    "samples per task N",
-                    IMPROVEMENT,
-                );
+                let mut chart =
+                    improvement_chart(format!("class {}", class.name), "samples per task N");
                 chart.series = self.per_m_vs_n(Experiment::E1, &scope, Metric::Scmtl);
                 chart.references = vec![Reference::Points {
                     name: "paper, one class: (N, M) = (100, 20), (20, 100)".into(),
@@ -133,11 +141,7 @@ impl RegressionReport {
     /// Fig. 4a (SCMTL) or 4b (MCMTL): E2 improvement vs N per M, the paper's range as two
     /// levels.
     fn fig4(&self, metric: Metric, title: &str, paper: [f64; 2]) -> Figure {
-        let mut chart = LineChart::new(
-            "tasks from the four classes",
-            "samples per task N",
-            IMPROVEMENT,
-        );
+        let mut chart = improvement_chart("tasks from the four classes", "samples per task N");
         chart.series = self.per_m_vs_n(Experiment::E2, &ClassScope::All, metric);
         chart.references = [("lowest", paper[0]), ("highest", paper[1])]
             .into_iter()
@@ -152,13 +156,12 @@ impl RegressionReport {
     /// Fig. 4c: E3 transfer improvement of SCMTL and MCMTL vs the training tasks M.
     fn fig4c(&self) -> Figure {
         let c = &self.config;
-        let mut chart = LineChart::new(
+        let mut chart = improvement_chart(
             format!(
                 "transfer to {} new tasks, N = {}",
                 c.transfer_tasks, c.transfer_samples
             ),
             "training tasks M",
-            IMPROVEMENT,
         );
         for (method, metric) in [
             (Method::Scmtl, Metric::Scmtl),

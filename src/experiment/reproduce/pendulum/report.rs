@@ -66,6 +66,14 @@ impl PendulumReport {
     /// Fig. 5c rows: (M, area ratio `(A_X − A_STL)/A_STL` of SCMTL and MCMTL) over the runs
     /// where STL's area is positive (the `n` of each summary).
     pub fn fig5c(&self) -> Vec<(usize, [MeanSe; 2])> {
+        self.fig5c_runs()
+            .into_iter()
+            .map(|(m, row)| (m, row.map(|per_run| MeanSe::of(&per_run))))
+            .collect()
+    }
+
+    /// Fig. 5c per run: (M, each run's area ratio of SCMTL and MCMTL).
+    pub fn fig5c_runs(&self) -> Vec<(usize, [Vec<f64>; 2])> {
         let ns = &self.config.samples;
         self.config
             .task_counts
@@ -81,14 +89,12 @@ impl PendulumReport {
                 let row = MULTI_TASK.map(|method| {
                     // Undefined where STL never balances (A_STL = 0): those runs are left
                     // out, and `n` of the row tells how many remain.
-                    let per_run: Vec<f64> = self
-                        .runs
+                    self.runs
                         .iter()
                         .map(|r| (area_of(r, Method::Stl), area_of(r, method)))
                         .filter(|&(stl, _)| stl > 0.0)
                         .map(|(stl, x)| (x - stl) / stl)
-                        .collect();
-                    MeanSe::of(&per_run)
+                        .collect()
                 });
                 (m, row)
             })

@@ -1,4 +1,4 @@
-//! Criterion benchmarks of posterior averaging (docs/model.md §10.5, issue 10): the extra
+//! Criterion benchmarks of posterior averaging (docs/model.md §10.5): the extra
 //! cost of MCMTL's kept draws, and averaged vs last-draw transfer, on the regression
 //! benchmark at the paper's Table 1 settings (E2/E3 tasks, N = 20).
 //!

@@ -1,4 +1,4 @@
-//! Criterion benchmarks of the inference hot loops (issue 2): one Gibbs sweep at d = 30,
+//! Criterion benchmarks of the inference hot loops: one Gibbs sweep at d = 30,
 //! M = 100, K ≈ 4; one EM iteration at d = 30, M = 100; the sweep at d ∈ {10, 30, 60}.
 //!
 //! Two sweeps are measured: "cold", from a state whose weight caches are empty, so every

@@ -34,8 +34,8 @@ pub struct DashboardArgs {
     /// Experiment: pendulum (docs/model.md §8) or regression (§7) [default: pendulum].
     #[arg(long, value_enum)]
     scenario: Option<Scenario>,
-    /// JSON file with the same settings (tasks, samples_per_task, tau, seed, scenario,
-    /// hyperprior); flags override it.
+    /// JSON file with the same settings (scenario, tasks, samples_per_task, tau, seed,
+    /// hyperprior, model; docs/usage.md); flags override it.
     #[arg(long, value_name = "FILE")]
     config: Option<PathBuf>,
     /// Directory for exported snapshots.

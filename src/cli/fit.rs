@@ -14,7 +14,7 @@ use crate::cli::model::{self, ModelArgs};
 /// Flags of `bmtl-tui fit`.
 #[derive(Debug, Args)]
 pub struct FitArgs {
-    /// Tasks as JSON (format in README, "fit"); `-` reads standard input.
+    /// Tasks as JSON (format: docs/formats.md); `-` reads standard input.
     #[arg(long, value_name = "FILE")]
     data: String,
     /// stl: each task alone; scmtl: one shared class (EM); mcmtl: Dirichlet-process classes.

@@ -10,7 +10,8 @@ use clap::{Args, ValueEnum};
 pub struct ModelArgs {
     /// The model preset: paper (docs/model.md §1–§6 exactly) or extended (§10: per-task
     /// noise, an isotropic covariance tied across classes, empirical μ0 and scale,
-    /// split–merge 1, the paper's model for the returned weights) [default: paper].
+    /// split–merge 1, the paper's model for the returned weights) [default: paper; the
+    /// dashboard's pendulum scenario: extended].
     #[arg(long, value_enum)]
     model: Option<Preset>,
     /// Who owns the noise variance σ²: one per class (paper) or one per task (§10.1).

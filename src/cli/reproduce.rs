@@ -89,7 +89,7 @@ pub struct RegressionArgs {
     /// Worker threads [default: all cores]; results do not depend on it.
     #[arg(long)]
     pub threads: Option<usize>,
-    /// Directory for results.json, results.csv and results.md (created if missing).
+    /// Directory for results.json, results.csv, results.md and the figures (created if missing).
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
     /// A reduced grid and run count that still shows every claim of the paper.
@@ -167,10 +167,11 @@ pub struct PendulumArgs {
     /// Worker threads [default: all cores]; results do not depend on it.
     #[arg(long)]
     pub threads: Option<usize>,
-    /// Directory for results.json, fig5b.csv, fig5c.csv, cells.csv and results.md.
+    /// Directory for results.json, fig5b.csv, fig5c.csv, cells.csv, results.md and the figures
+    /// (created if missing).
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
-    /// A small configuration that finishes in a few minutes on 2 cores.
+    /// A small configuration (4 runs, N 100,300,500, M 2,6,10) that finishes in seconds.
     #[arg(long)]
     pub quick: bool,
     /// Task classes JSON [default: the paper's two classes, assets/pendulum-classes.json].

@@ -293,8 +293,8 @@ mod tests {
         s + (k1 + (k2 + k3) * 2.0 + k4) * (h / 6.0)
     }
 
-    /// Hoisting α, α m l and 4l/3 and the staged RK4 change no bit (the README's balanced-steps
-    /// tables depend on it).
+    /// Hoisting α, α m l and 4l/3 and the staged RK4 change no bit (the balanced-steps
+    /// tables of docs/results.md depend on it).
     #[test]
     fn hoisted_constants_change_no_bit() {
         let classes = crate::env::default_classes();

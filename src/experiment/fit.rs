@@ -1,6 +1,6 @@
 //! `bmtl-tui fit`: tasks read from JSON, fitted by STL, SCMTL or MCMTL, written as JSON.
 //!
-//! The input format (see README, "fit"):
+//! The input format (docs/formats.md):
 //! `{"noise": "white"|"lstd", "gamma": 0.0, "hyperprior": {...}, "tasks": [{"name", "features",
 //! "targets", "next_features", "absorbing"}]}`; `hyperprior`, `gamma`, `name`,
 //! `next_features` and `absorbing` are optional.

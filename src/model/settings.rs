@@ -102,23 +102,8 @@ impl ModelSettings {
     /// split–merge attempt per sweep; the returned weights (STL, SCMTL, MCMTL's final EM per
     /// class) come from the paper's model (`paper_weights`).
     ///
-    /// Why (pendulum, M = 10, the ignored tests of `tests/model_variants.rs`): under every
-    /// untied model a second class pays for its own covariance (d = 30 variances or a 30×30
-    /// matrix) and the true partition loses to one class at step 1 (by 44–52 nats with task
-    /// noise and a full covariance, by ~90–117 with diag). Tied, a new class costs only its
-    /// mean, but with the given μ0 = 0 that mean pays `k0 K/(k0+K)·‖x̄_c − μ0‖²_Σ⁻¹`, the
-    /// distance of the Q-weights from 0, not from each other (true − one: −11…−17 nats iso,
-    /// −7…−15 diag-empirical). With μ0 the mean of the STL estimates the true partition wins at
-    /// step 1 in 5/5 seeds (N = 300): by +138…+152 nats (iso, empirical scale), +15…+26 (diag).
-    ///
-    /// The empirical scale that makes the classes visible shrinks each task's weights hard:
-    /// with the tied model's own weights (diag), N = 300, 20 runs: ARI = 1 in 20/20 but
-    /// balanced steps MCMTL 1483 vs SCMTL 1192, far below the paper's 2204; iso: 283 vs 369.
-    /// Hence `paper_weights`. Measured with it (iso): N = 300, 20 runs: K = 2, ARI = 1 at the
-    /// last step in 20/20; balanced steps MCMTL 2157 vs paper SCMTL 2204 (MCMTL better in
-    /// 10/20), exactly the oracle with the true classes given (2157: at N = 300 the classes
-    /// themselves do not help the paper's EM). N = 500, 20 runs: ARI 1.00 in 20/20, 2650 vs
-    /// 2379 (better in 16/20; 10 runs: 2610 vs 2418, oracle 2611). N = 100, 20 runs: K = 1 in every run, = SCMTL (435).
+    /// Why these options, and what they give on the pendulum and the regression benchmark:
+    /// docs/model.md §10.9 and docs/results.md ("Beyond the paper").
     pub const fn extended() -> Self {
         ModelSettings {
             noise_scope: NoiseScope::Task,

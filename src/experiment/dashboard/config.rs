@@ -50,7 +50,8 @@ pub struct RunConfig {
     pub seed: Option<u64>,
     /// Hyper-prior ψ; default: the paper's Table 2 for the pendulum.
     pub hyperprior: Option<HyperpriorConfig>,
-    /// The model (`--model` and its option flags); default: the paper's.
+    /// The model (`--model` and its option flags); default: `extended` for the pendulum, the
+    /// paper's for the regression scenario.
     pub model: Option<ModelSettings>,
 }
 

@@ -33,7 +33,7 @@ pub fn run_seed(seed: u64, run: usize) -> u64 {
 /// The `*_rank_n` fields are a diagnostic only, not what MCMTL uses: the same log joints with
 /// each task's `n` replaced by `rank(C)` (≤ d = 30), the number of directions the `lstd`
 /// projector `P⁻¹` keeps. With `n = N` the σ² part of the evidence sees N observations whose
-/// residual `q` lives in at most d dimensions (see README, "Why MCMTL does not separate the classes").
+/// residual `q` lives in at most d dimensions (docs/results.md, "Why MCMTL does not separate the classes").
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct PartitionLogJoint {
     /// All tasks in one class.

@@ -1,7 +1,7 @@
 //! The paper's regression figures from a [`RegressionReport`]: Fig. 3b (E1, min and max
 //! per class), Fig. 3c (E1, improvement vs N per M, one panel per class), Fig. 4a/4b (E2,
 //! SCMTL and MCMTL vs N per M) and Fig. 4c (E3 vs M), each with ± 1 s.e. bars and the
-//! paper's values README quotes (docs/model.md §7.4) as reference markers.
+//! paper's values quoted in docs/results.md (docs/model.md §7.4) as reference markers.
 
 use crate::benchmark::MeanSe;
 use crate::experiment::reproduce::regression::Experiment;

@@ -142,17 +142,19 @@ fn commands() -> BTreeMap<Vec<String>, BTreeSet<String>> {
     let mut queue = vec![Vec::<String>::new()];
     while let Some(path) = queue.pop() {
         let text = help(&path);
-        for sub in help_subcommands(&text) {
-            let mut child = path.clone();
-            child.push(sub);
-            queue.push(child);
-        }
+        let subcommands = help_subcommands(&text);
         let flags: BTreeSet<String> = help_flags(&text)
             .into_iter()
             .filter(|f| f != "--help" && f != "--version")
             .collect();
-        if !(flags.is_empty() && !help_subcommands(&text).is_empty()) {
-            found.insert(path, flags);
+        // A command that only groups subcommands (`reproduce`) needs no section of its own.
+        if !flags.is_empty() || subcommands.is_empty() {
+            found.insert(path.clone(), flags);
+        }
+        for sub in subcommands {
+            let mut child = path.clone();
+            child.push(sub);
+            queue.push(child);
         }
     }
     found

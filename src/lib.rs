@@ -15,6 +15,7 @@
 //! it, and inference consumes nothing else.
 
 pub mod benchmark;
+pub mod dashboard;
 pub mod env;
 pub mod error;
 pub mod experiment;

@@ -4,8 +4,8 @@
 
 use std::time::{Duration, Instant};
 
-use crate::experiment::dashboard::snapshot::Snapshot;
-use crate::experiment::dashboard::worker::WorkerHandle;
+use crate::dashboard::snapshot::Snapshot;
+use crate::dashboard::worker::WorkerHandle;
 
 /// A fresh, empty directory under the system's temporary directory, deleted when dropped
 /// (also when the test fails).
@@ -72,7 +72,7 @@ pub(crate) fn all_partitions(m: usize) -> Vec<Vec<usize>> {
 
 /// Whether a worker's run has ended (done or failed).
 pub(crate) fn finished(snapshot: &Snapshot) -> bool {
-    use crate::experiment::dashboard::snapshot::RunState;
+    use crate::dashboard::snapshot::RunState;
     matches!(snapshot.state, RunState::Done | RunState::Error)
 }
 

@@ -12,10 +12,10 @@ use std::sync::mpsc;
 use std::time::Duration;
 
 use bmtl::Error;
-use bmtl::experiment::dashboard::config::RunConfig;
-use bmtl::experiment::dashboard::headless::run_headless;
-use bmtl::experiment::dashboard::jobs::job_for;
-use bmtl::experiment::dashboard::snapshot::{self, SnapshotError};
+use bmtl::dashboard::config::RunConfig;
+use bmtl::dashboard::headless::run_headless;
+use bmtl::dashboard::jobs::job_for;
+use bmtl::dashboard::snapshot::{self, SnapshotError};
 use bmtl::experiment::files::read_json_text;
 use bmtl::experiment::fit::FitInput;
 use bmtl::ui::app::{App, Message, Mode};

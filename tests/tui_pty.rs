@@ -9,8 +9,8 @@ use std::path::PathBuf;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-use bmtl::experiment::dashboard::protocol::{Command as WorkerCommand, Pace};
-use bmtl::experiment::dashboard::snapshot::{self, RunState};
+use bmtl::dashboard::protocol::{Command as WorkerCommand, Pace};
+use bmtl::dashboard::snapshot::{self, RunState};
 
 mod common;
 
@@ -130,7 +130,10 @@ fn dashboard_under_a_pty_pauses_sets_tau_exports_and_quits() {
     assert_eq!(snapshot.seed, 3);
     assert_eq!(snapshot.state, RunState::Paused);
     assert_eq!(snapshot.config.tau, 3.0);
-    let commands: Vec<_> = snapshot.events.iter().map(|e| e.command.clone()).collect();
+    let commands: Vec<_> = snapshot
+        .commands()
+        .filter_map(|(c, _)| c.cloned())
+        .collect();
     assert_eq!(commands, [WorkerCommand::Pause, WorkerCommand::SetTau(3.0)]);
     assert!(!name.starts_with('.'), "no temporary file left: {name}");
     let left = std::fs::read_dir(&dir).unwrap().count();
@@ -161,7 +164,7 @@ fn pace_step_and_scrolling_under_a_pty_at_80_by_24() {
     let path = exported(&dir).unwrap();
     let paused = snapshot::load(&path).unwrap();
     assert_eq!(paused.state, RunState::Paused);
-    let commands: Vec<_> = paused.events.iter().map(|e| e.command.clone()).collect();
+    let commands: Vec<_> = paused.commands().filter_map(|(c, _)| c.cloned()).collect();
     assert_eq!(
         commands,
         [

@@ -3,13 +3,13 @@
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 
-use bmtl::experiment::dashboard::config::{RunConfig, Scenario};
-use bmtl::experiment::dashboard::figures::export_figures;
-use bmtl::experiment::dashboard::headless::{run_headless, summary};
-use bmtl::experiment::dashboard::jobs::job_for;
-use bmtl::experiment::dashboard::protocol::Pace;
-use bmtl::experiment::dashboard::snapshot::{self, RunState};
-use bmtl::experiment::dashboard::worker::WorkerHandle;
+use bmtl::dashboard::config::{RunConfig, Scenario};
+use bmtl::dashboard::figures::export_figures;
+use bmtl::dashboard::headless::{run_headless, summary};
+use bmtl::dashboard::jobs::job_for;
+use bmtl::dashboard::protocol::Pace;
+use bmtl::dashboard::snapshot::{self, RunState};
+use bmtl::dashboard::worker::WorkerHandle;
 use bmtl::experiment::files::{max_input_bytes, read_json_text};
 use clap::Args;
 
@@ -149,7 +149,7 @@ pub fn run(args: &DashboardArgs) -> Result<String, Failure> {
     let pace = args.pace.unwrap_or(Pace::DEFAULT);
     let worker = WorkerHandle::spawn(job, config, seed, pace, args.out_dir.clone())
         .map_err(|e| Failure::runtime(format!("starting the worker thread: {e}")))?;
-    bmtl::ui::run_live(&worker, pace, &args.out_dir)
+    bmtl::ui::run_live(worker, pace, &args.out_dir)
         .map_err(|e| Failure::runtime(format!("terminal: {e}")))?;
     Ok(String::new())
 }

@@ -6,12 +6,10 @@
 //! - [`reproduce`] — the paper's experiments: the regression benchmark of §6.1 and
 //!   multi-task policy iteration on pendulum tasks, §6.2; [`paper`] holds their settings
 //!   (Tables 1 and 2, grids) and [`parallel`] the parallel map both run on.
-//! - [`dashboard`] — the dashboard's settings, UI ↔ worker protocol, cumulative snapshot
-//!   (serde), worker thread with its channels, jobs, and the `--headless` runner.
 //!
-//! Only this layer knows threads and channels; it knows nothing about ratatui.
+//! Batch runners only: the dashboard's live back end is [`crate::dashboard`]. This layer
+//! knows nothing about ratatui.
 
-pub mod dashboard;
 pub mod files;
 pub mod fit;
 pub mod paper;

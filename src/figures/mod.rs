@@ -3,7 +3,7 @@
 //! to SVG and PNG with plotters ([`render`]).
 //!
 //! This layer knows nothing of experiments: `experiment::reproduce` builds the paper's
-//! figures from its reports and `experiment::dashboard::figures` the dashboard's charts from a
+//! figures from its reports and `dashboard::figures` the dashboard's charts from a
 //! snapshot. The bitmap backend draws text with the DejaVu Sans font shipped in
 //! `assets/fonts/` (embedded in the binary), so a machine without system fonts renders the
 //! same PNG; the SVG names the generic `sans-serif` family.

@@ -5,11 +5,11 @@ use std::path::PathBuf;
 
 use crossterm::event::KeyEvent;
 
-use crate::experiment::dashboard::config::{SAMPLES_RANGE, TAU_RANGE};
-use crate::experiment::dashboard::protocol::{Command, Pace};
-use crate::experiment::dashboard::snapshot::{RunState, Snapshot};
+use crate::dashboard::config::{SAMPLES_RANGE, TAU_RANGE, check_tau};
+use crate::dashboard::protocol::{Command, Pace};
+use crate::dashboard::snapshot::{LogKind, RunState, Snapshot};
 use crate::ui::keys::{self, Action, MIN_SAMPLES, SAMPLES_STEP, TAU_FACTOR};
-use crate::ui::panels;
+use crate::ui::layout::{self, Content, Viewport};
 
 /// Where the dashboard's data comes from.
 #[derive(Debug, Clone, PartialEq)]
@@ -52,6 +52,8 @@ pub enum Message {
     WorkerStopped,
     /// The terminal has this size (columns, rows): at start and after every resize.
     Resize(u16, u16),
+    /// The screen must be drawn afresh (back from a suspension).
+    Redraw,
 }
 
 /// What the event loop must do after an update.
@@ -63,6 +65,8 @@ pub enum Effect {
     Send(Command),
     /// Write the charts of the current snapshot as pictures into [`App::figures_dir`].
     WriteFigures,
+    /// Give the terminal back to the shell and stop until continued.
+    Suspend,
 }
 
 /// The dashboard's state.
@@ -82,9 +86,9 @@ pub struct App {
     pub quit: bool,
     /// Whether a pause was asked for (toggled by space, cleared when a run ends).
     pub pause_requested: bool,
-    /// τ last asked for, until the worker confirms it.
+    /// τ last asked for, until the worker has handled every command sent.
     pub tau_requested: Option<f64>,
-    /// N last asked for, until the worker confirms it.
+    /// N last asked for, until the worker has handled every command sent.
     pub samples_requested: Option<usize>,
     /// The worker's pace (the UI sets it: `--pace`, `<`, `>`).
     pub pace: Pace,
@@ -98,7 +102,13 @@ pub struct App {
     pub size: (u16, u16),
     /// Where `p` writes the pictures (the snapshot exports' directory).
     pub figures_dir: PathBuf,
-    events_seen: usize,
+    /// The τ of `+` / `-` as (base, k): τ = base × [`TAU_FACTOR`]^k, so that k back at 0
+    /// gives the base exactly however many presses went by.
+    tau_ladder: Option<(f64, i32)>,
+    /// Commands sent to the worker (compared with [`Snapshot::commands_received`]).
+    commands_sent: u64,
+    /// [`Snapshot::logged`] of the last snapshot received.
+    logged_seen: u64,
 }
 
 impl App {
@@ -122,19 +132,27 @@ impl App {
             focus: Focus::Tasks,
             task_scroll: 0,
             log_scroll: 0,
-            size: (panels::MIN_WIDTH, panels::MIN_HEIGHT),
+            size: (layout::MIN_WIDTH, layout::MIN_HEIGHT),
             figures_dir: PathBuf::from("."),
-            events_seen: 0,
+            tau_ladder: None,
+            commands_sent: 0,
+            logged_seen: 0,
         }
     }
 
     /// Applies one message; the only place the dashboard's state changes.
     pub fn update(&mut self, message: Message) -> Effect {
         match message {
-            Message::Key(key) => match keys::action_for(&key) {
-                Some(action) => self.act(action),
-                None => Effect::None,
-            },
+            Message::Key(key) => {
+                let effect = match keys::action_for(&key) {
+                    Some(action) => self.act(action),
+                    None => Effect::None,
+                };
+                if matches!(effect, Effect::Send(_)) {
+                    self.commands_sent += 1;
+                }
+                effect
+            }
             Message::Snapshot(snapshot) => {
                 self.receive(*snapshot);
                 Effect::None
@@ -150,12 +168,28 @@ impl App {
                 self.clamp_scroll();
                 Effect::None
             }
+            Message::Redraw => Effect::None,
         }
+    }
+
+    /// What of the current snapshot shapes the screen's layout.
+    pub fn content(&self) -> Content {
+        self.snapshot
+            .as_ref()
+            .map_or(Content::default(), |s| Content {
+                true_classes: s.tasks.iter().map(|t| t.true_class + 1).max().unwrap_or(0),
+                heat_map_tasks: s.co_clustering.len(),
+            })
+    }
+
+    /// The page sizes of the scrollable panels at the terminal's size.
+    pub fn viewport(&self) -> Viewport {
+        layout::viewport(self.size, self.content())
     }
 
     /// Rows of the focused panel, rows it shows at a time, and its scroll offset.
     fn focused(&mut self) -> (usize, usize, &mut usize) {
-        let view = panels::viewport(self);
+        let view = self.viewport();
         let (tasks, log) = self
             .snapshot
             .as_ref()
@@ -168,7 +202,7 @@ impl App {
 
     /// Keeps both offsets within their panels (after a resize or new data).
     fn clamp_scroll(&mut self) {
-        let view = panels::viewport(self);
+        let view = self.viewport();
         let (tasks, log) = self
             .snapshot
             .as_ref()
@@ -195,13 +229,20 @@ impl App {
         if self.snapshot.is_none() && self.mode == Mode::Live {
             self.message = "running: ? shows every key".into();
         }
-        // Counted, not compared: a second export of a stopped run logs an equal event.
-        if snapshot.events.len() != self.events_seen
-            && let Some(event) = snapshot.events.last()
-        {
-            self.message = event.outcome.clone();
+        // Counted, not compared: a second export of a stopped run logs an equal line.
+        let new_lines = snapshot.logged.saturating_sub(self.logged_seen);
+        let newest_command = snapshot
+            .log
+            .iter()
+            .rev()
+            .take(usize::try_from(new_lines).unwrap_or(usize::MAX))
+            .find_map(|e| match &e.kind {
+                LogKind::Command { outcome, .. } => Some(outcome.clone()),
+                _ => None,
+            });
+        if let Some(outcome) = newest_command {
+            self.message = outcome;
         }
-        self.events_seen = snapshot.events.len();
         if snapshot.state == RunState::Error
             && let Some(error) = &snapshot.error
         {
@@ -214,20 +255,23 @@ impl App {
         if matches!(snapshot.state, RunState::Done | RunState::Error) {
             self.pause_requested = false;
         }
-        if self.tau_requested == Some(snapshot.config.tau) {
+        // Until the worker has handled every command sent, its τ and N are older than the
+        // requests: the next `+` or `]` goes on from the request, never from a stale value.
+        if snapshot.commands_received >= self.commands_sent {
             self.tau_requested = None;
-        }
-        if self.samples_requested == Some(snapshot.config.samples_per_task) {
             self.samples_requested = None;
+            if self
+                .tau_ladder
+                .is_some_and(|l| ladder_value(l) != snapshot.config.tau)
+            {
+                self.tau_ladder = None;
+            }
         }
-        let new_lines = match &self.snapshot {
-            Some(old) => snapshot.log.len().saturating_sub(old.log.len()),
-            None => 0,
-        };
-        if self.log_scroll > 0 {
+        if self.log_scroll > 0 && self.snapshot.is_some() {
             // Keep the lines being read in place while newer ones arrive on top.
-            self.log_scroll += new_lines;
+            self.log_scroll += usize::try_from(new_lines).unwrap_or(usize::MAX);
         }
+        self.logged_seen = snapshot.logged;
         self.snapshot = Some(snapshot);
         self.clamp_scroll();
     }
@@ -242,10 +286,14 @@ impl App {
         if paused { ", the pause ends" } else { "" }
     }
 
-    /// τ as the next command will see it: the last request, else the snapshot's.
-    fn tau(&self) -> Option<f64> {
-        self.tau_requested
-            .or_else(|| self.snapshot.as_ref().map(|s| s.config.tau))
+    /// τ one press of `+` (`up`) or `-` away, on the ladder of the last request (or of
+    /// the snapshot's τ when nothing is pending): `(τ now, new ladder)`.
+    fn tau_step(&self, up: bool) -> Option<(f64, (f64, i32))> {
+        let (base, k) = self
+            .tau_ladder
+            .or_else(|| self.snapshot.as_ref().map(|s| (s.config.tau, 0)))?;
+        let now = ladder_value((base, k));
+        Some((now, (base, if up { k + 1 } else { k - 1 })))
     }
 
     fn samples(&self) -> Option<usize> {
@@ -266,6 +314,7 @@ impl App {
                 self.show_help = !self.show_help;
                 return Effect::None;
             }
+            Action::Suspend => return Effect::Suspend,
             Action::ToggleTrace => {
                 self.trace_view = match self.trace_view {
                     TraceView::Full => TraceView::Recent,
@@ -303,12 +352,17 @@ impl App {
             self.message = "replay is read-only: only t, p, ?, q, Tab and scrolling work".into();
             return Effect::None;
         }
+        self.command_for(action).map_or(Effect::None, Effect::Send)
+    }
+
+    /// The worker command of a key in a live dashboard (`None`: the footer says why not).
+    fn command_for(&mut self, action: Action) -> Option<Command> {
         let command = match action {
             Action::TogglePause => {
                 let state = self.snapshot.as_ref().map(|s| s.state);
                 if matches!(state, Some(RunState::Done | RunState::Error)) {
                     self.message = "the run is over: r restarts, ] / [ change N".into();
-                    return Effect::None;
+                    return None;
                 }
                 self.pause_requested = !self.pause_requested;
                 if self.pause_requested {
@@ -327,7 +381,7 @@ impl App {
                 };
                 if new == self.pace {
                     self.message = format!("the pace stays at {new}");
-                    return Effect::None;
+                    return None;
                 }
                 self.pace = new;
                 self.message = format!("pace → {new}");
@@ -337,45 +391,14 @@ impl App {
                 let state = self.snapshot.as_ref().map(|s| s.state);
                 if state != Some(RunState::Paused) {
                     self.message = ". steps while paused: space pauses first".into();
-                    return Effect::None;
+                    return None;
                 }
                 self.message = "one step…".into();
                 Command::Step
             }
-            Action::TauUp | Action::TauDown => {
-                let Some(tau) = self.tau() else {
-                    return Effect::None;
-                };
-                let new = if action == Action::TauUp {
-                    tau * TAU_FACTOR
-                } else {
-                    tau / TAU_FACTOR
-                };
-                if !TAU_RANGE.contains(&new) {
-                    self.message = format!("τ must stay in 1e-6..=1e6 (now {})", tau_text(tau));
-                    return Effect::None;
-                }
-                self.tau_requested = Some(new);
-                self.message = format!("τ → {} at the next sweep", tau_text(new));
-                Command::SetTau(new)
-            }
+            Action::TauUp | Action::TauDown => return self.tau_command(action == Action::TauUp),
             Action::SamplesUp | Action::SamplesDown => {
-                let Some(n) = self.samples() else {
-                    return Effect::None;
-                };
-                let new = if action == Action::SamplesUp {
-                    (n + SAMPLES_STEP).min(*SAMPLES_RANGE.end())
-                } else {
-                    n.saturating_sub(SAMPLES_STEP).max(MIN_SAMPLES)
-                };
-                if new == n {
-                    self.message = format!("N stays in {MIN_SAMPLES}..=100000 (now {n})");
-                    return Effect::None;
-                }
-                self.samples_requested = Some(new);
-                let note = self.end_pause();
-                self.message = format!("N → {new}: restarting policy iteration{note}");
-                Command::SetSamples(new)
+                return self.samples_command(action == Action::SamplesUp);
             }
             Action::Export => {
                 self.message = "exporting at the next sweep…".into();
@@ -393,6 +416,7 @@ impl App {
             }
             Action::Quit
             | Action::Help
+            | Action::Suspend
             | Action::ToggleTrace
             | Action::ScrollUp
             | Action::ScrollDown
@@ -401,9 +425,46 @@ impl App {
             | Action::ScrollHome
             | Action::ScrollEnd
             | Action::SwitchFocus
-            | Action::Figures => return Effect::None,
+            | Action::Figures => return None,
         };
-        Effect::Send(command)
+        Some(command)
+    }
+
+    /// `+` (`up`) or `-`: τ one rung up or down the ladder, if it stays in range.
+    fn tau_command(&mut self, up: bool) -> Option<Command> {
+        let (tau, ladder) = self.tau_step(up)?;
+        let new = ladder_value(ladder);
+        if check_tau(new).is_err() {
+            self.message = format!(
+                "τ must stay in {:e}..={:e} (now {})",
+                TAU_RANGE.start(),
+                TAU_RANGE.end(),
+                tau_text(tau)
+            );
+            return None;
+        }
+        self.tau_ladder = Some(ladder);
+        self.tau_requested = Some(new);
+        self.message = format!("τ → {} at the next sweep", tau_text(new));
+        Some(Command::SetTau(new))
+    }
+
+    /// `]` (`up`) or `[`: N one step up or down, within range; restarts the run.
+    fn samples_command(&mut self, up: bool) -> Option<Command> {
+        let n = self.samples()?;
+        let new = if up {
+            (n + SAMPLES_STEP).min(*SAMPLES_RANGE.end())
+        } else {
+            n.saturating_sub(SAMPLES_STEP).max(MIN_SAMPLES)
+        };
+        if new == n {
+            self.message = format!("N stays in {MIN_SAMPLES}..=100000 (now {n})");
+            return None;
+        }
+        self.samples_requested = Some(new);
+        let note = self.end_pause();
+        self.message = format!("N → {new}: restarting policy iteration{note}");
+        Some(Command::SetSamples(new))
     }
 }
 
@@ -418,11 +479,81 @@ pub fn tau_text(v: f64) -> String {
     text.trim_end_matches('0').trim_end_matches('.').to_string()
 }
 
+/// τ at rung k of a ladder: base × [`TAU_FACTOR`]^k, a division for k < 0 (so one `-`
+/// from the base is exactly base / factor).
+fn ladder_value((base, k): (f64, i32)) -> f64 {
+    if k >= 0 {
+        base * TAU_FACTOR.powi(k)
+    } else {
+        base / TAU_FACTOR.powi(-k)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::experiment::dashboard::snapshot::tests::sample;
+    use crate::dashboard::snapshot::Update;
+    use crate::dashboard::snapshot::tests::sample;
     use crossterm::event::{KeyCode, KeyModifiers};
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+    use std::collections::VecDeque;
+
+    /// 500 `+-` pairs while paused, against a worker that lags behind the keys by a random
+    /// number of commands and whose snapshots reach the UI later still (fixed seed): every
+    /// request is one factor from the one before it, and the run ends at the start τ
+    /// exactly.
+    #[test]
+    fn fast_tau_keys_apply_to_the_current_value_exactly_once() {
+        let mut worker = sample();
+        worker.state = RunState::Paused;
+        let start = worker.config.tau;
+        let mut app = App::new(Mode::Live);
+        app.update(Message::Snapshot(Box::new(worker.clone())));
+        let mut queued: VecDeque<Command> = VecDeque::new();
+        let mut published: VecDeque<Snapshot> = VecDeque::new();
+        let mut requests = Vec::new();
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        let handle = |worker: &mut Snapshot, command: Command| {
+            let Command::SetTau(tau) = command else {
+                panic!("only τ was asked for: {command:?}");
+            };
+            worker.apply(Update::Received);
+            worker.apply(Update::Tau(tau));
+        };
+        for _ in 0..500 {
+            for c in ['+', '-'] {
+                if let Effect::Send(command) = app.update(key(c)) {
+                    requests.push(command.clone());
+                    queued.push_back(command);
+                }
+                for _ in 0..rng.random_range(0..3) {
+                    if let Some(command) = queued.pop_front() {
+                        handle(&mut worker, command);
+                        published.push_back(worker.clone());
+                    }
+                }
+                for _ in 0..rng.random_range(0..3) {
+                    if let Some(s) = published.pop_front() {
+                        app.update(Message::Snapshot(Box::new(s)));
+                    }
+                }
+            }
+        }
+        while let Some(command) = queued.pop_front() {
+            handle(&mut worker, command);
+        }
+        app.update(Message::Snapshot(Box::new(worker.clone())));
+        assert_eq!(requests.len(), 1000);
+        let up = start * TAU_FACTOR;
+        for (i, r) in requests.iter().enumerate() {
+            let expected = if i % 2 == 0 { up } else { start };
+            assert_eq!(r, &Command::SetTau(expected), "request {i}");
+        }
+        assert_eq!(worker.config.tau, start);
+        assert_eq!(app.tau_requested, None, "caught up");
+        assert_eq!(app.update(key('+')), Effect::Send(Command::SetTau(up)));
+    }
 
     fn key(c: char) -> Message {
         Message::Key(KeyEvent::new(KeyCode::Char(c), KeyModifiers::NONE))
@@ -433,17 +564,16 @@ mod tests {
         let mut app = live();
         let mut snapshot = sample();
         snapshot.state = RunState::Done;
-        let export = crate::experiment::dashboard::snapshot::Event {
-            sweep: 9,
+        let export = || Update::Command {
             command: Command::Export,
             outcome: "exported to x.json".into(),
         };
-        snapshot.events.push(export.clone());
+        snapshot.apply(export());
         app.update(Message::Snapshot(Box::new(snapshot.clone())));
         assert_eq!(app.message, "exported to x.json");
         app.update(key('e'));
         assert!(app.message.starts_with("exporting"), "{}", app.message);
-        snapshot.events.push(export);
+        snapshot.apply(export());
         app.update(Message::Snapshot(Box::new(snapshot)));
         assert_eq!(app.message, "exported to x.json");
     }
@@ -632,7 +762,7 @@ mod tests {
         let mut app = live();
         app.update(Message::Resize(80, 24));
         app.update(Message::Snapshot(Box::new(snapshot)));
-        let page = panels::viewport(&app).task_rows;
+        let page = app.viewport().task_rows;
         assert!(page >= 5, "{page}");
         app.update(press(KeyCode::Down));
         assert_eq!(app.task_scroll, 1);
@@ -659,7 +789,7 @@ mod tests {
         // A bigger terminal shows more rows: the offset shrinks to fit.
         app.task_scroll = 100 - page;
         app.update(Message::Resize(160, 48));
-        let bigger = panels::viewport(&app).task_rows;
+        let bigger = app.viewport().task_rows;
         assert!(bigger > page);
         assert_eq!(app.task_scroll, 100 - bigger);
     }

@@ -1,5 +1,6 @@
-//! The UI thread's loop: blocks in one `select!` over input events, worker snapshots and,
-//! only while a redraw is pending, a frame timer; redraws only on change, at most 20 fps.
+//! The UI thread's loop: blocks in one `select!` over input events, worker snapshots, the
+//! terminal's return from a suspension and, only while a redraw is pending, a frame timer;
+//! redraws only on change, at most 20 fps.
 
 use std::io;
 use std::time::{Duration, Instant};
@@ -9,11 +10,12 @@ use crossterm::event::{Event, KeyEventKind};
 use ratatui::Terminal;
 use ratatui::backend::Backend;
 
-use crate::experiment::dashboard::figures;
-use crate::experiment::dashboard::snapshot::Snapshot;
-use crate::experiment::dashboard::worker::WorkerHandle;
+use crate::dashboard::figures;
+use crate::dashboard::snapshot::Snapshot;
+use crate::dashboard::worker::WorkerHandle;
 use crate::ui::app::{App, Effect, Message};
 use crate::ui::panels;
+use crate::ui::terminal::{screen_lock, suspend};
 
 /// Shortest time between two frames (20 fps).
 const FRAME: Duration = Duration::from_millis(50);
@@ -34,11 +36,13 @@ pub fn spawn_input_reader() -> io::Result<Receiver<Event>> {
     Ok(rx)
 }
 
-/// Runs the dashboard until the user quits or `input` closes. `worker` is `None` in replay.
+/// Runs the dashboard until the user quits or `input` closes. `worker` is `None` in replay;
+/// each message on `resumed` (back from a suspension) redraws the whole screen.
 pub fn run<B: Backend>(
     terminal: &mut Terminal<B>,
     app: &mut App,
     input: &Receiver<Event>,
+    resumed: &Receiver<()>,
     worker: Option<&WorkerHandle>,
 ) -> io::Result<()> {
     let mut snapshots: Receiver<Box<Snapshot>> =
@@ -53,6 +57,7 @@ pub fn run<B: Backend>(
         let wait = if dirty {
             let since = last_frame.map_or(FRAME, |t| t.elapsed());
             if since >= FRAME {
+                let _screen = screen_lock();
                 terminal
                     .draw(|frame| panels::draw(frame, app))
                     .map_err(|e| io::Error::other(e.to_string()))?;
@@ -80,6 +85,13 @@ pub fn run<B: Backend>(
                     Some(Message::WorkerStopped)
                 }
             },
+            recv(resumed) -> _ => {
+                // The screen was the shell's meanwhile: forget what ratatui thinks is on it.
+                let _screen = screen_lock();
+                terminal.clear().map_err(|e| io::Error::other(e.to_string()))?;
+                last_frame = None;
+                Some(Message::Redraw)
+            },
             recv(timer) -> _ => None,
         };
         if let Some(message) = message {
@@ -93,6 +105,7 @@ pub fn run<B: Backend>(
                     }
                 }
                 Effect::WriteFigures => write_figures(app),
+                Effect::Suspend => suspend(),
                 Effect::None => {}
             }
         }
@@ -119,7 +132,7 @@ fn write_figures(app: &mut App) {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::experiment::dashboard::snapshot::tests::sample;
+    use crate::dashboard::snapshot::tests::sample;
     use crate::ui::app::Mode;
     use crate::ui::panels::tests::text;
     use crossterm::event::{KeyCode, KeyEvent, KeyModifiers};
@@ -140,7 +153,7 @@ mod tests {
             tx.send(press('q')).unwrap();
         });
         let started = Instant::now();
-        run(&mut terminal, &mut app, &rx, None).unwrap();
+        run(&mut terminal, &mut app, &rx, &never(), None).unwrap();
         quitter.join().unwrap();
         assert!(app.quit);
         assert!(started.elapsed() < Duration::from_millis(500));
@@ -155,7 +168,7 @@ mod tests {
         let mut app = App::new(Mode::Live);
         let (tx, rx) = crossbeam_channel::unbounded::<Event>();
         drop(tx);
-        run(&mut terminal, &mut app, &rx, None).unwrap();
+        run(&mut terminal, &mut app, &rx, &never(), None).unwrap();
         assert!(!app.quit);
     }
 }

@@ -48,6 +48,8 @@ pub enum Action {
     ToggleTrace,
     /// Show or hide the help overlay.
     Help,
+    /// Suspend the dashboard (Ctrl-Z): back to the shell until `fg`.
+    Suspend,
     /// Leave the dashboard.
     Quit,
 }
@@ -246,6 +248,13 @@ pub const BINDINGS: &[Binding] = &[
         help: "quit",
         action: Action::Quit,
     },
+    Binding {
+        keys: &[Key::Ctrl('z')],
+        label: "^Z",
+        hint: "",
+        help: "suspend to the shell (fg comes back); the worker stops too",
+        action: Action::Suspend,
+    },
 ];
 
 /// The action of a key press, if any.
@@ -296,6 +305,8 @@ mod tests {
         assert_eq!(action_for(&press(KeyCode::Char('x'))), None);
         let ctrl_c = KeyEvent::new(KeyCode::Char('c'), KeyModifiers::CONTROL);
         assert_eq!(action_for(&ctrl_c), Some(Action::Quit));
+        let ctrl_z = KeyEvent::new(KeyCode::Char('z'), KeyModifiers::CONTROL);
+        assert_eq!(action_for(&ctrl_z), Some(Action::Suspend));
         assert_eq!(
             action_for(&press(KeyCode::PageDown)),
             Some(Action::PageDown)

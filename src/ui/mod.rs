@@ -7,6 +7,7 @@
 pub mod app;
 pub mod event_loop;
 pub mod keys;
+pub mod layout;
 pub mod panels;
 pub mod terminal;
 pub mod theme;
@@ -14,20 +15,26 @@ pub mod theme;
 use std::io;
 use std::path::Path;
 
-use crate::experiment::dashboard::protocol::Pace;
-use crate::experiment::dashboard::snapshot::Snapshot;
-use crate::experiment::dashboard::worker::WorkerHandle;
+use crate::dashboard::protocol::Pace;
+use crate::dashboard::snapshot::Snapshot;
+use crate::dashboard::worker::WorkerHandle;
 use app::{App, Message, Mode};
 
 /// Opens the dashboard on a running worker (started at `pace`) until the user quits; `p`
-/// writes its pictures into `out_dir`, beside the snapshot exports.
-pub fn run_live(worker: &WorkerHandle, pace: Pace, out_dir: &Path) -> io::Result<()> {
+/// writes its pictures into `out_dir`, beside the snapshot exports. The terminal is given
+/// back first; the worker is then told to quit and not waited for (it may be inside a long
+/// step), so leaving is immediate.
+pub fn run_live(worker: WorkerHandle, pace: Pace, out_dir: &Path) -> io::Result<()> {
     let mut guard = terminal::TerminalGuard::enter()?;
     let input = event_loop::spawn_input_reader()?;
     let mut app = App::new(Mode::Live);
     app.pace = pace;
     app.figures_dir = out_dir.to_path_buf();
-    event_loop::run(guard.terminal(), &mut app, &input, Some(worker))
+    let resumed = guard.resumed().clone();
+    let outcome = event_loop::run(guard.terminal(), &mut app, &input, &resumed, Some(&worker));
+    drop(guard);
+    worker.detach();
+    outcome
 }
 
 /// Opens an exported snapshot read-only; `file` is shown in the header; `p` writes its
@@ -37,5 +44,6 @@ pub fn run_replay(snapshot: Snapshot, file: &str) -> io::Result<()> {
     let input = event_loop::spawn_input_reader()?;
     let mut app = App::new(Mode::Replay(file.to_string()));
     app.update(Message::Snapshot(Box::new(snapshot)));
-    event_loop::run(guard.terminal(), &mut app, &input, None)
+    let resumed = guard.resumed().clone();
+    event_loop::run(guard.terminal(), &mut app, &input, &resumed, None)
 }

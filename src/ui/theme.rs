@@ -2,7 +2,7 @@
 
 use ratatui::style::Color;
 
-use crate::experiment::dashboard::snapshot::RunState;
+use crate::dashboard::snapshot::RunState;
 
 /// Class colours, cycled when there are more classes.
 const CLASS_COLOURS: [Color; 6] = [

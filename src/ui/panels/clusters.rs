@@ -8,7 +8,7 @@ use ratatui::style::{Modifier, Style};
 use ratatui::text::{Line, Span};
 use ratatui::widgets::{Block, Cell, Paragraph, Row, Table};
 
-use crate::experiment::dashboard::config::Scenario;
+use crate::dashboard::config::Scenario;
 use crate::ui::app::{App, Focus};
 use crate::ui::panels::{block, has_focus, position};
 use crate::ui::theme::class_colour;

@@ -9,20 +9,8 @@ use ratatui::style::{Color, Style};
 use ratatui::text::{Line, Span};
 use ratatui::widgets::{Block, Paragraph};
 
-use crate::experiment::dashboard::snapshot::Snapshot;
+use crate::dashboard::snapshot::Snapshot;
 use crate::ui::theme::class_colour;
-
-/// Lines the panel takes at the foot of `area` (borders included): 0 when the snapshot has
-/// no matrix, or when the map would need more than half of the height or the whole width.
-pub fn height(snapshot: &Snapshot, area: Rect) -> u16 {
-    let m = snapshot.co_clustering.len();
-    let (lines, columns) = (m.div_ceil(2) + 2, 2 * m + 3);
-    if m == 0 || lines > usize::from(area.height / 2) || columns > usize::from(area.width) {
-        0
-    } else {
-        lines as u16
-    }
-}
 
 /// Task indices sorted by their class in the point partition, then by index.
 pub fn order(partition: &[usize]) -> Vec<usize> {
@@ -73,7 +61,7 @@ pub fn render(frame: &mut Frame, area: Rect, snapshot: &Snapshot) {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::experiment::dashboard::config::RunConfig;
+    use crate::dashboard::config::RunConfig;
     use ratatui::Terminal;
     use ratatui::backend::TestBackend;
 
@@ -99,11 +87,13 @@ mod tests {
         assert_eq!(shade(0.0), Color::Indexed(232));
         assert_eq!(shade(1.0), Color::Indexed(255));
         assert_eq!(shade(0.5), Color::Indexed(244));
+        use crate::ui::layout::heat_map_height;
         let area = Rect::new(0, 0, 48, 20);
-        assert_eq!(height(&snapshot(), area), 4);
-        assert_eq!(height(&snapshot(), Rect::new(0, 0, 8, 20)), 0);
-        assert_eq!(height(&snapshot(), Rect::new(0, 0, 48, 7)), 0);
-        assert_eq!(height(&empty(), area), 0);
+        let m = snapshot().co_clustering.len();
+        assert_eq!(heat_map_height(m, area), 4);
+        assert_eq!(heat_map_height(m, Rect::new(0, 0, 8, 20)), 0);
+        assert_eq!(heat_map_height(m, Rect::new(0, 0, 48, 7)), 0);
+        assert_eq!(heat_map_height(empty().co_clustering.len(), area), 0);
     }
 
     #[test]

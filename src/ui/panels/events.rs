@@ -8,7 +8,7 @@ use ratatui::style::{Color, Style};
 use ratatui::text::{Line, Span};
 use ratatui::widgets::Paragraph;
 
-use crate::experiment::dashboard::snapshot::LogKind;
+use crate::dashboard::snapshot::LogKind;
 use crate::ui::app::{App, Focus};
 use crate::ui::panels::{block, has_focus, position};
 

@@ -7,7 +7,7 @@ use ratatui::style::{Modifier, Style};
 use ratatui::text::{Line, Span};
 use ratatui::widgets::{Block, Paragraph};
 
-use crate::experiment::dashboard::config::Scenario;
+use crate::dashboard::config::Scenario;
 use crate::ui::app::{App, Mode, tau_text};
 use crate::ui::theme::state_colour;
 
@@ -26,7 +26,7 @@ pub fn render(frame: &mut Frame, area: Rect, app: &App) {
         return;
     };
     let mut state = s.state.label().to_string();
-    if app.pause_requested && s.state == crate::experiment::dashboard::snapshot::RunState::Running {
+    if app.pause_requested && s.state == crate::dashboard::snapshot::RunState::Running {
         state.push_str(" (pausing)");
     }
     let elapsed = s.elapsed_seconds as u64;
@@ -62,7 +62,7 @@ pub fn render(frame: &mut Frame, area: Rect, app: &App) {
         s.progress.gibbs_sweep,
         tau_text(s.config.tau),
         s.config.samples_per_task,
-        s.tasks.len(),
+        s.config.tasks,
     );
     if let Some(tau) = app.tau_requested {
         second.push_str(&format!(" · τ → {} pending", tau_text(tau)));

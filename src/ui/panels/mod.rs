@@ -19,95 +19,10 @@ use ratatui::style::{Color, Modifier, Style};
 use ratatui::text::{Line, Span};
 use ratatui::widgets::{Block, Clear, Paragraph, Wrap};
 
-use crate::experiment::dashboard::snapshot::{DRAWABLE_MAX, RunState, Snapshot};
+use crate::dashboard::snapshot::{DRAWABLE_MAX, RunState};
 use crate::ui::app::{App, Focus, Mode};
 use crate::ui::keys;
-
-/// Where each panel goes.
-struct Areas {
-    header: Rect,
-    footer: Rect,
-    contingency: Rect,
-    tasks: Rect,
-    coclustering: Rect,
-    trace: Rect,
-    mse: Rect,
-    steps: Rect,
-    log: Rect,
-}
-
-/// Width of the left column (contingency and task tables).
-const LEFT_WIDTH: u16 = 48;
-
-/// The layout of a screen of size `area` (at least 80×24).
-fn areas(area: Rect, snapshot: Option<&Snapshot>) -> Areas {
-    let [header, body, footer] = Layout::vertical([
-        Constraint::Length(4),
-        Constraint::Min(10),
-        Constraint::Length(2),
-    ])
-    .areas(area);
-    let [left, right] =
-        Layout::horizontal([Constraint::Length(LEFT_WIDTH), Constraint::Min(30)]).areas(body);
-    let true_classes = snapshot.map_or(0, |s| {
-        s.tasks.iter().map(|t| t.true_class + 1).max().unwrap_or(0)
-    }) as u16;
-    // Borders, a header row and one row per true class.
-    let contingency_height = if true_classes > 0 {
-        true_classes + 3
-    } else {
-        0
-    };
-    let heat_map_height = snapshot.map_or(0, |s| coclustering::height(s, left));
-    let [contingency, tasks, coclustering] = Layout::vertical([
-        Constraint::Length(contingency_height),
-        Constraint::Min(5),
-        Constraint::Length(heat_map_height),
-    ])
-    .areas(left);
-    // About 3/11 of the column for the log (at least 5 rows), the rest shared.
-    let log_height = (right.height * 3 / 11).max(5);
-    let trace_height = right.height.saturating_sub(log_height) / 2;
-    let [trace, charts, log] = Layout::vertical([
-        Constraint::Length(trace_height),
-        Constraint::Min(5),
-        Constraint::Length(log_height),
-    ])
-    .areas(right);
-    let [mse, steps] =
-        Layout::horizontal([Constraint::Percentage(50), Constraint::Percentage(50)]).areas(charts);
-    Areas {
-        header,
-        footer,
-        contingency,
-        tasks,
-        coclustering,
-        trace,
-        mse,
-        steps,
-        log,
-    }
-}
-
-/// How many rows the scrollable panels show at the app's terminal size.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct Viewport {
-    /// Task rows of the task table.
-    pub task_rows: usize,
-    /// Lines of the event log.
-    pub log_rows: usize,
-}
-
-/// The page sizes of the scrollable panels, from the same layout [`draw`] uses.
-pub fn viewport(app: &App) -> Viewport {
-    let (width, height) = app.size;
-    let a = areas(Rect::new(0, 0, width, height), app.snapshot.as_ref());
-    Viewport {
-        // Borders and the header row.
-        task_rows: a.tasks.height.saturating_sub(3) as usize,
-        log_rows: a.log.height.saturating_sub(2) as usize,
-    }
-}
+use crate::ui::layout::{MIN_HEIGHT, MIN_WIDTH, areas};
 
 /// A panel's frame; the one the scroll keys move has a highlighted border.
 fn block<'a>(title: impl Into<Line<'a>>, focused: bool) -> Block<'a> {
@@ -179,11 +94,6 @@ fn with_legend(frame: &mut Frame, area: Rect, block: Block, entries: &[(&str, Co
     chart
 }
 
-/// Smallest usable terminal width.
-pub const MIN_WIDTH: u16 = 80;
-/// Smallest usable terminal height.
-pub const MIN_HEIGHT: u16 = 24;
-
 /// Draws the whole screen from the app state.
 pub fn draw(frame: &mut Frame, app: &App) {
     let area = frame.area();
@@ -195,7 +105,7 @@ pub fn draw(frame: &mut Frame, app: &App) {
         frame.render_widget(Paragraph::new(text).wrap(Wrap { trim: true }), area);
         return;
     }
-    let a = areas(area, app.snapshot.as_ref());
+    let a = areas(area, app.content());
     header::render(frame, a.header, app);
     footer::render(frame, a.footer, app);
     clusters::render_contingency(frame, a.contingency, app);
@@ -320,10 +230,11 @@ fn compact(v: f64) -> String {
 #[cfg(test)]
 pub(crate) mod tests {
     use super::*;
-    use crate::experiment::dashboard::config::Scenario;
-    use crate::experiment::dashboard::snapshot::tests::sample;
-    use crate::experiment::dashboard::snapshot::{
-        ClassMse, HistoryEntry, Improvement, LogKind, MethodScores, TaskRecord, TraceEntry,
+    use crate::dashboard::config::Scenario;
+    use crate::dashboard::snapshot::tests::sample;
+    use crate::dashboard::snapshot::{
+        self, ClassMse, HistoryEntry, Improvement, LogKind, MethodScores, Snapshot, TaskRecord,
+        TraceEntry,
     };
     use crate::ui::app::{Message, Mode};
     use ratatui::Terminal;
@@ -394,14 +305,30 @@ pub(crate) mod tests {
             });
         }
         let assignment: Vec<usize> = (0..tasks).map(|m| 1 - m % 2).collect();
-        snapshot.set_assignment(&assignment);
+        snapshot::tests::assign(&mut snapshot, &assignment);
         snapshot.progress.gibbs_sweep = 40;
         snapshot.progress.mcmtl_iteration = 2;
-        snapshot.push_log(LogKind::ClassBorn { class: 0, size: 1 });
-        snapshot.push_log(LogKind::Command {
-            outcome: "τ 2 → 3".into(),
-        });
+        snapshot::tests::log(&mut snapshot, LogKind::ClassBorn { class: 0, size: 1 });
+        snapshot::tests::log(
+            &mut snapshot,
+            LogKind::Command {
+                command: Some(crate::dashboard::protocol::Command::SetTau(3.0)),
+                outcome: "τ 2 → 3".into(),
+            },
+        );
         snapshot
+    }
+
+    #[test]
+    fn the_header_shows_m_before_the_tasks_are_drawn() {
+        // A restart's first snapshot has no tasks yet; M is the run's setting.
+        let mut app = App::new(Mode::Live);
+        let mut s = sample();
+        s.tasks.clear();
+        s.config.tasks = 40;
+        app.update(Message::Snapshot(Box::new(s)));
+        let screen = text(&render(&app, 120, 36)).join("\n");
+        assert!(screen.contains("· M 40"), "{screen}");
     }
 
     /// A live app on [`busy_snapshot`] of two pendulum tasks, at 100×30.
@@ -486,7 +413,7 @@ pub(crate) mod tests {
             Scenario::Pendulum,
             100,
         ))));
-        let page = viewport(&app).task_rows;
+        let page = app.viewport().task_rows;
         let screen = text(&render(&app, 80, 24)).join("\n");
         assert!(screen.contains(&format!("Tasks 1–{page}/100")), "{screen}");
         app.update(Message::Key(crossterm::event::KeyEvent::new(
@@ -563,7 +490,7 @@ pub(crate) mod tests {
             "{screen}"
         );
         let mut failed = sample();
-        failed.state = crate::experiment::dashboard::snapshot::RunState::Error;
+        failed.state = crate::dashboard::snapshot::RunState::Error;
         failed.error = Some("numerical error: Λ is not SPD".into());
         let mut app = App::new(Mode::Live);
         app.update(Message::Snapshot(Box::new(failed)));

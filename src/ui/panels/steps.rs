@@ -8,8 +8,8 @@ use ratatui::style::{Color, Modifier, Style};
 use ratatui::symbols::Marker;
 use ratatui::widgets::{Axis, Block, Cell, Chart, Dataset, GraphType, Row, Table};
 
-use crate::experiment::dashboard::config::Scenario;
-use crate::experiment::dashboard::snapshot::{MethodScores, Snapshot};
+use crate::dashboard::config::Scenario;
+use crate::dashboard::snapshot::{MethodScores, Snapshot};
 use crate::ui::app::App;
 use crate::ui::panels::{drawable, end_labels, fit_title, labels, with_legend, x_range};
 use crate::ui::theme::METHOD_COLOURS;

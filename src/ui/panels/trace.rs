@@ -9,8 +9,8 @@ use ratatui::style::{Color, Style};
 use ratatui::symbols::Marker;
 use ratatui::widgets::{Axis, Block, Chart, Dataset, GraphType};
 
-use crate::experiment::dashboard::config::Scenario;
-use crate::experiment::dashboard::snapshot::TraceEntry;
+use crate::dashboard::config::Scenario;
+use crate::dashboard::snapshot::TraceEntry;
 use crate::ui::app::{App, RECENT_SWEEPS, TraceView};
 use crate::ui::panels::{bounds, drawable, end_labels, labels, with_legend, x_range};
 

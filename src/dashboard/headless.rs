@@ -4,10 +4,10 @@
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
-use crate::experiment::dashboard::config::JobConfig;
-use crate::experiment::dashboard::protocol::Pace;
-use crate::experiment::dashboard::snapshot::{self, RunState, Snapshot};
-use crate::experiment::dashboard::worker::{Job, WorkerHandle};
+use crate::dashboard::config::JobConfig;
+use crate::dashboard::protocol::Pace;
+use crate::dashboard::snapshot::{self, RunState, Snapshot};
+use crate::dashboard::worker::{Job, WorkerHandle};
 
 /// The end of a headless run.
 #[derive(Debug)]
@@ -109,8 +109,8 @@ pub fn summary(s: &Snapshot) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::experiment::dashboard::config::RunConfig;
-    use crate::experiment::dashboard::worker::fake::fast;
+    use crate::dashboard::config::RunConfig;
+    use crate::dashboard::jobs::fake::fast;
 
     #[test]
     fn headless_run_reports_progress_and_exports_the_final_snapshot() {

@@ -5,18 +5,21 @@
 //! No sleeps and no timing: the commands go in random sequences of one to six, each followed
 //! by a probe (a τ no other command sets); the test waits for the snapshot that logs the
 //! probe, so the worker has applied the whole sequence. Runs are told apart by
-//! [`Snapshot::run`], so the run count and the log are checked exactly against the sequence.
+//! [`Snapshot::run`]; restarts queued back to back may start one run, so the run count is
+//! bounded, while the log (every command once) and the next run's seed, N and model are
+//! checked exactly against the sequence.
 
 use std::time::{Duration, Instant};
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use crate::experiment::dashboard::config::{RunConfig, check_samples};
-use crate::experiment::dashboard::protocol::{Command, Pace};
-use crate::experiment::dashboard::snapshot::{Event, RunState, Snapshot};
-use crate::experiment::dashboard::worker::WorkerHandle;
-use crate::experiment::dashboard::worker::fake::fast;
+use crate::dashboard::config::{RunConfig, check_samples};
+use crate::dashboard::jobs::fake::fast;
+use crate::dashboard::protocol::{Command, Pace};
+use crate::dashboard::snapshot::{LogKind, RunState, Snapshot};
+use crate::dashboard::worker::WorkerHandle;
+use crate::model::ModelSettings;
 
 /// How long the test waits for one snapshot: generous, the fake job needs microseconds.
 const PATIENCE: Duration = Duration::from_secs(10);
@@ -27,7 +30,7 @@ fn probe_tau(i: usize) -> f64 {
 }
 
 /// Checks what holds for every snapshot: no error, a trace of one entry per sweep, and a
-/// log in sweep order after the event that started the run.
+/// log within its capacity.
 fn check(s: &Snapshot) {
     assert_ne!(s.state, RunState::Error, "{:?}", s.error);
     assert_eq!(s.progress.gibbs_sweep, s.gibbs_trace.len());
@@ -37,13 +40,7 @@ fn check(s: &Snapshot) {
             .enumerate()
             .all(|(i, e)| e.sweep == i + 1)
     );
-    // The first event started the run, at the previous run's sweep; the rest are this run's.
-    let own = s.events.get(1..).unwrap_or_default();
-    assert!(
-        own.windows(2).all(|w| w[0].sweep <= w[1].sweep),
-        "{:?}",
-        s.events
-    );
+    assert!(s.log.len() <= crate::dashboard::snapshot::LOG_CAPACITY);
 }
 
 /// Checks that `s` follows `previous`: a later snapshot of the same run only grows (sweeps
@@ -58,11 +55,11 @@ fn check_follows(s: &Snapshot, previous: &Snapshot) {
             previous.progress.gibbs_sweep
         );
         assert!(
-            s.events.starts_with(&previous.events),
-            "the log of run {} changed: {:?}, then {:?}",
+            s.logged >= previous.logged,
+            "the log of run {} shrank: {} entries, then {}",
             s.run,
-            previous.events,
-            s.events
+            previous.logged,
+            s.logged
         );
     } else {
         // Runs between two snapshots may go unseen; the count is checked at each probe.
@@ -84,17 +81,56 @@ fn restarts(command: &Command) -> bool {
     }
 }
 
+/// The commands logged since `before` (which must still be in the log): (command, outcome).
+fn logged_since(s: &Snapshot, before: &Snapshot) -> Vec<(Command, String)> {
+    let new = usize::try_from(s.logged - before.logged).expect("a small count");
+    assert!(
+        new <= s.log.len(),
+        "{new} new entries, the log keeps {}",
+        s.log.len()
+    );
+    s.log
+        .iter()
+        .skip(s.log.len() - new)
+        .filter_map(|e| match &e.kind {
+            LogKind::Command {
+                command: Some(c),
+                outcome,
+            } => Some((c.clone(), outcome.clone())),
+            _ => None,
+        })
+        .collect()
+}
+
 /// Matches `commands`, in order, against the head of `events`: each command is logged once,
 /// pause and resume only when they change the state. Returns the events left over.
-fn logged<'e>(commands: &[Command], mut events: &'e [Event]) -> &'e [Event] {
+fn logged<'e>(
+    commands: &[Command],
+    mut events: &'e [(Command, String)],
+) -> &'e [(Command, String)] {
     for command in commands {
         match events.split_first() {
-            Some((e, rest)) if e.command == *command => events = rest,
+            Some((e, rest)) if e.0 == *command => events = rest,
             _ if matches!(command, Command::Pause | Command::Resume) => {}
             next => panic!("{command:?} is not logged next: {next:?}"),
         }
     }
     events
+}
+
+/// The seed, N and model of the run after `batch`, applied one by one to `s`'s.
+fn expected_run(s: &Snapshot, batch: &[Command]) -> (u64, usize, ModelSettings) {
+    let (mut seed, mut n, mut model) = (s.seed, s.config.samples_per_task, s.config.model);
+    for command in batch {
+        match command {
+            Command::Restart => seed += 1,
+            Command::SetSamples(new) if check_samples(*new).is_ok() => n = *new,
+            Command::ToggleModel if model.is_paper() => model = ModelSettings::extended(),
+            Command::ToggleModel => model = ModelSettings::paper(),
+            _ => {}
+        }
+    }
+    (seed, n, model)
 }
 
 /// A random command: pause, resume, τ, N (now and then outside the allowed range: rejected,
@@ -122,7 +158,7 @@ fn wait_for_probe(worker: &WorkerHandle, i: usize, last: &mut Snapshot) -> Snaps
         check(&s);
         check_follows(&s, last);
         *last = (*s).clone();
-        if s.events.last().is_some_and(|e| e.command == probe) {
+        if s.commands().last().is_some_and(|(c, _)| c == Some(&probe)) {
             return *s;
         }
     }
@@ -164,21 +200,28 @@ fn thousands_of_random_commands_keep_the_worker_consistent() {
         assert!(worker.send(Command::SetTau(probe_tau(round))));
         let s = wait_for_probe(&worker, round, &mut last);
         let restarted = batch.iter().filter(|c| restarts(c)).count() as u64;
-        assert_eq!(s.run, acknowledged.run + restarted, "{batch:?}");
-        runs += restarted;
-        // The log the snapshot shows: from the last restart on (its command first), or the
-        // acknowledged log and all of the sequence.
-        let (shown, new_events) = match batch.iter().rposition(restarts) {
-            Some(j) => (&batch[j..], &s.events[..]),
-            None => (&batch[..], &s.events[acknowledged.events.len()..]),
-        };
-        let left = logged(shown, new_events);
+        let first = acknowledged.run + u64::from(restarted > 0);
         assert!(
-            matches!(left, [probe] if probe.command == Command::SetTau(probe_tau(round))),
+            (first..=acknowledged.run + restarted).contains(&s.run),
+            "run {} after run {} and {batch:?}",
+            s.run,
+            acknowledged.run
+        );
+        runs = s.run;
+        let (seed, n, model) = expected_run(&acknowledged, &batch);
+        assert_eq!(
+            (s.seed, s.config.samples_per_task, s.config.model),
+            (seed, n, model),
+            "{batch:?}"
+        );
+        let new_events = logged_since(&s, &acknowledged);
+        let left = logged(&batch, &new_events);
+        assert!(
+            matches!(left, [probe] if probe.0 == Command::SetTau(probe_tau(round))),
             "after {batch:?}: {left:?} is not the probe alone"
         );
-        for e in new_events.iter().filter(|e| e.command == Command::Export) {
-            assert!(e.outcome.starts_with("export failed"), "{}", e.outcome);
+        for (_, outcome) in new_events.iter().filter(|e| e.0 == Command::Export) {
+            assert!(outcome.starts_with("export failed"), "{outcome}");
             failed_exports += 1;
         }
         acknowledged = s;
@@ -186,7 +229,7 @@ fn thousands_of_random_commands_keep_the_worker_consistent() {
         round += 1;
     }
     assert_eq!(acknowledged.run, runs);
-    assert!(runs > 100, "only {runs} runs");
+    assert!(runs > 50, "only {runs} runs");
     assert!(
         failed_exports > 100,
         "only {failed_exports} exports seen failing"

@@ -1,5 +1,5 @@
 //! The messages from the UI to the worker: a leaf module that both sides import (snapshots,
-//! the other direction, live in [`crate::experiment::dashboard::snapshot`]).
+//! the other direction, live in [`crate::dashboard::snapshot`]).
 
 use std::fmt;
 use std::time::Duration;

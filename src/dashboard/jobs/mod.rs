@@ -1,17 +1,23 @@
 //! The dashboard's jobs: [`PendulumJob`] (policy iteration with the three learners side by
 //! side, docs/model.md §8) and [`RegressionJob`] (the benchmark of docs/model.md §7 fitted
-//! once), and what they share.
+//! once), the [`SessionObserver`] their MCMTL runs report through, and what they share.
+//! Jobs compute and emit [`crate::dashboard::snapshot::Update`]s; they never write a
+//! snapshot.
 
+#[cfg(test)]
+pub(crate) mod fake;
+mod observer;
 mod pendulum;
 mod regression;
 
+pub use observer::SessionObserver;
 pub use pendulum::PendulumJob;
 pub use regression::RegressionJob;
 
+use crate::dashboard::config::Scenario;
+use crate::dashboard::snapshot::{ClassRecord, FitRecord};
+use crate::dashboard::worker::Job;
 use crate::error::Result;
-use crate::experiment::dashboard::config::Scenario;
-use crate::experiment::dashboard::snapshot::ClassRecord;
-use crate::experiment::dashboard::worker::Job;
 use crate::experiment::paper;
 
 /// The job of a scenario; errors name `--scenario` and what is available.
@@ -24,25 +30,39 @@ pub fn job_for(scenario: Scenario) -> Result<Box<dyn Job>> {
     }
 }
 
-/// The snapshot records of MCMTL's classes.
-pub(super) fn class_records(fit: &crate::inference::McmtlFit) -> Vec<ClassRecord> {
-    fit.classes
-        .iter()
-        .map(|c| ClassRecord {
-            members: c.members.clone(),
-            mu: c.fit.params.mean.iter().copied().collect(),
-            sigma2: c.fit.params.noise_var,
-        })
-        .collect()
+/// What the snapshot records of an MCMTL fit: its partition, co-clustering matrix and
+/// classes, with the tasks' posterior mean weights.
+pub(super) fn fit_record(
+    fit: &crate::inference::McmtlFit,
+    weights: &[nalgebra::DVector<f64>],
+) -> FitRecord {
+    let p = fit.kept.co_clustering();
+    FitRecord {
+        assignment: fit.assignment.clone(),
+        co_clustering: p.row_iter().map(|r| r.iter().copied().collect()).collect(),
+        weights: weights
+            .iter()
+            .map(|w| w.iter().copied().collect())
+            .collect(),
+        classes: fit
+            .classes
+            .iter()
+            .map(|c| ClassRecord {
+                members: c.members.clone(),
+                mu: c.fit.params.mean.iter().copied().collect(),
+                sigma2: c.fit.params.noise_var,
+            })
+            .collect(),
+    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::experiment::dashboard::config::{JobConfig, RunConfig};
-    use crate::experiment::dashboard::protocol::{Command, Pace};
-    use crate::experiment::dashboard::snapshot::{LogKind, RunState, Snapshot};
-    use crate::experiment::dashboard::worker::WorkerHandle;
+    use crate::dashboard::config::{JobConfig, RunConfig};
+    use crate::dashboard::protocol::{Command, Pace};
+    use crate::dashboard::snapshot::{LogKind, RunState, Snapshot};
+    use crate::dashboard::worker::WorkerHandle;
     use crate::rl::{EvaluationSettings, MseSettings};
     use crate::testing::{finished, wait_for_snapshot};
     use std::time::Duration;
@@ -132,8 +152,14 @@ mod tests {
     fn tau_set_before_the_first_sweep_is_used_and_logged() {
         let a = run(4, Pace::Full, &[Command::SetTau(7.0)]);
         assert_eq!(a.config.tau, 7.0);
-        assert_eq!(a.events[0].command, Command::SetTau(7.0));
-        assert_eq!(a.events[0].sweep, 0);
+        let log: Vec<_> = a
+            .log
+            .iter()
+            .filter(|e| matches!(e.kind, LogKind::Command { .. }))
+            .collect();
+        assert_eq!(log.len(), 1);
+        assert_eq!(log[0].sweep, 0);
+        assert_eq!(a.commands().next().unwrap().0, Some(&Command::SetTau(7.0)));
     }
 
     #[test]
@@ -158,7 +184,10 @@ mod tests {
         assert_eq!(params(&first), params(&second), "same tasks for every N");
         let ns: Vec<usize> = second.history.iter().map(|h| h.samples_per_task).collect();
         assert_eq!(ns, [60, 110]);
-        assert_eq!(second.events[0].command, Command::SetSamples(110));
+        assert_eq!(
+            second.commands().last().unwrap().0,
+            Some(&Command::SetSamples(110))
+        );
     }
 
     #[test]

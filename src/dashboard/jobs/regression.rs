@@ -2,9 +2,9 @@
 //! and MCMTL, with the MSE against the true weights per true class.
 
 use crate::benchmark::{self, ClassChoice, MseMetric, TaskGenerator, relative_improvement};
-use crate::experiment::dashboard::jobs::class_records;
-use crate::experiment::dashboard::snapshot::{ClassMse, Improvement, TaskRecord};
-use crate::experiment::dashboard::worker::{Job, Session, SessionObserver, Stop};
+use crate::dashboard::jobs::{SessionObserver, fit_record};
+use crate::dashboard::snapshot::{ClassMse, Improvement, TaskRecord, Update};
+use crate::dashboard::worker::{Job, Session, Stop};
 use crate::inference::{EmSettings, McmtlSettings, mcmtl, scmtl_means, stl_means};
 
 /// One fit of the regression benchmark (docs/model.md §7) by STL, SCMTL and MCMTL.
@@ -23,7 +23,7 @@ impl Job for RegressionJob {
         let generator = TaskGenerator::new(&classes, seed, 0, 0, ClassChoice::Uniform)?;
         let tasks = generator.tasks(config.tasks, config.samples_per_task);
         let stats = benchmark::regression_stats(&tasks)?;
-        session.snapshot_mut().tasks = tasks
+        let records = tasks
             .iter()
             .map(|t| TaskRecord {
                 true_class: t.class,
@@ -32,12 +32,13 @@ impl Job for RegressionJob {
                 weights: Vec::new(),
             })
             .collect();
-        session.snapshot_mut().progress.policy_iteration = 1;
-        session.sweep_boundary()?;
+        session.emit(Update::Tasks(records));
+        session.emit(Update::PolicyIteration(1));
+        session.boundary()?;
         let em = EmSettings::default();
         let stl_weights = stl_means(&stats, &prior, &config.model, &em)?;
         let scmtl_weights = scmtl_means(&stats, &prior, &config.model, &em)?;
-        session.sweep_boundary()?;
+        session.boundary()?;
         let settings = McmtlSettings {
             tau: session.config().tau,
             n_outer: config.n_outer,
@@ -68,14 +69,8 @@ impl Job for RegressionJob {
                 total / members.len().max(1) as f64
             })
         };
-        let snapshot = session.snapshot_mut();
-        snapshot.set_assignment(&fit.assignment);
-        snapshot.set_posterior(&fit);
-        for (record, w) in snapshot.tasks.iter_mut().zip(&mcmtl_weights) {
-            record.weights = w.iter().copied().collect();
-        }
-        snapshot.classes = class_records(&fit);
-        snapshot.class_mse = (0..classes.len())
+        session.emit(Update::Fit(fit_record(&fit, &mcmtl_weights)));
+        let class_mse = (0..classes.len())
             .map(|c| {
                 let members: Vec<usize> =
                     (0..tasks.len()).filter(|&m| tasks[m].class == c).collect();
@@ -91,12 +86,14 @@ impl Job for RegressionJob {
             .collect();
         let all: Vec<usize> = (0..tasks.len()).collect();
         let [stl, scmtl, mcmtl] = mean_mse(&all);
-        snapshot.mse_improvement.push(Improvement {
-            iteration: 1,
-            scmtl: relative_improvement(stl, scmtl),
-            mcmtl: relative_improvement(stl, mcmtl),
+        session.emit(Update::ClassMse {
+            class_mse,
+            improvement: Improvement {
+                iteration: 1,
+                scmtl: relative_improvement(stl, scmtl),
+                mcmtl: relative_improvement(stl, mcmtl),
+            },
         });
-        session.publish_now();
         Ok(())
     }
 }

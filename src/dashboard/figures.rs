@@ -8,9 +8,9 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use crate::benchmark::MeanSe;
+use crate::dashboard::config::Scenario;
+use crate::dashboard::snapshot::{MethodScores, Snapshot, TraceEntry};
 use crate::error::Result;
-use crate::experiment::dashboard::config::Scenario;
-use crate::experiment::dashboard::snapshot::{MethodScores, Snapshot, TraceEntry};
 use crate::experiment::files;
 use crate::figures::{Figure, LineChart, Mark, Panel, Point, Series, Strip};
 use crate::rl::Method;
@@ -247,8 +247,8 @@ pub fn export_figures(snapshot: &Snapshot, dir: &Path) -> Result<[PathBuf; 2]> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::experiment::dashboard::snapshot::tests::sample;
-    use crate::experiment::dashboard::snapshot::{HistoryEntry, Improvement};
+    use crate::dashboard::snapshot::tests::sample;
+    use crate::dashboard::snapshot::{HistoryEntry, Improvement};
     use crate::figures::tests::assert_renders;
     use crate::model::ModelSettings;
 
@@ -312,7 +312,7 @@ mod tests {
 
     #[test]
     fn a_snapshot_before_the_first_sweep_renders() {
-        let (config, seed) = crate::experiment::dashboard::config::RunConfig::default()
+        let (config, seed) = crate::dashboard::config::RunConfig::default()
             .validate()
             .unwrap();
         assert_renders(&dashboard_figure(&Snapshot::new(seed, config, Vec::new())));

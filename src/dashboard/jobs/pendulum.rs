@@ -2,13 +2,11 @@
 //! in which every step evaluates STL, SCMTL and MCMTL side by side on the same samples, with
 //! balanced steps and the MSE improvement over STL after every step.
 
+use crate::dashboard::jobs::{SessionObserver, fit_record};
+use crate::dashboard::snapshot::{Improvement, MethodScores, TaskParams, TaskRecord, Update};
+use crate::dashboard::worker::{Job, Session, Stop};
 use crate::env::default_classes;
 use crate::error::Error;
-use crate::experiment::dashboard::jobs::class_records;
-use crate::experiment::dashboard::snapshot::{
-    Improvement, LogKind, MethodScores, TaskParams, TaskRecord,
-};
-use crate::experiment::dashboard::worker::{Job, Session, SessionObserver, Stop};
 use crate::experiment::paper;
 use crate::inference::{EmSettings, McmtlSettings, Method, NoObserver};
 use crate::rl::{
@@ -46,7 +44,7 @@ impl Job for PendulumJob {
         let tasks: Vec<PendulumTask> = (0..config.tasks)
             .map(|m| PendulumTask::draw(&classes, seed, m as u64, config.samples_per_task))
             .collect();
-        session.snapshot_mut().tasks = tasks
+        let records = tasks
             .iter()
             .map(|t| TaskRecord {
                 true_class: t.class,
@@ -60,7 +58,7 @@ impl Job for PendulumJob {
                 weights: Vec::new(),
             })
             .collect();
-        session.publish_now();
+        session.emit(Update::Tasks(records));
         let references: Vec<MseReference> = tasks
             .iter()
             .enumerate()
@@ -83,17 +81,15 @@ impl Job for PendulumJob {
             Method::ALL.map(|method| PolicyIteration::new(&tasks, method, seed));
         let mut runs = [stl?, scmtl?, mcmtl?];
         for k in 1..=config.policy_iterations {
-            let progress = &mut session.snapshot_mut().progress;
-            progress.policy_iteration = k;
-            progress.mcmtl_iteration = 0;
-            session.sweep_boundary()?;
+            session.emit(Update::PolicyIteration(k));
+            session.boundary()?;
             let mut settings = base.clone();
             settings.mcmtl.tau = session.config().tau;
             let [stl, scmtl, mcmtl] = &mut runs;
             stl.step(&settings, &mut NoObserver)?;
-            session.sweep_boundary()?;
+            session.boundary()?;
             let scmtl_step = scmtl.step(&settings, &mut NoObserver)?;
-            session.sweep_boundary()?;
+            session.boundary()?;
             settings.mcmtl.tau = session.config().tau;
             let mut observer = SessionObserver::new(session, k);
             let result = mcmtl.step(&settings, &mut observer);
@@ -102,14 +98,8 @@ impl Job for PendulumJob {
                 .mcmtl
                 .as_ref()
                 .ok_or_else(|| Error::Internal("an MCMTL step returned no fit".into()))?;
-            let snapshot = session.snapshot_mut();
-            snapshot.set_assignment(&fit.assignment);
-            snapshot.set_posterior(fit);
-            for (record, w) in snapshot.tasks.iter_mut().zip(&mcmtl_step.weights) {
-                record.weights = w.iter().copied().collect();
-            }
-            snapshot.classes = class_records(fit);
-            session.sweep_boundary()?;
+            session.emit(Update::Fit(fit_record(fit, &mcmtl_step.weights)));
+            session.boundary()?;
             let improvement = Improvement {
                 iteration: k,
                 scmtl: scmtl_step.mse(&references, &settings)?.improvement,
@@ -118,7 +108,7 @@ impl Job for PendulumJob {
             let mut scores = [0.0; 3];
             for (score, run) in scores.iter_mut().zip(&runs) {
                 *score = run.mean_balanced_steps(&self.evaluation);
-                session.sweep_boundary()?;
+                session.boundary()?;
             }
             let scores = MethodScores {
                 iteration: k,
@@ -126,11 +116,10 @@ impl Job for PendulumJob {
                 scmtl: scores[Method::Scmtl.index()],
                 mcmtl: scores[Method::Mcmtl.index()],
             };
-            session.note(LogKind::BalancedSteps(scores.clone()));
-            let snapshot = session.snapshot_mut();
-            snapshot.balanced_steps.push(scores);
-            snapshot.mse_improvement.push(improvement);
-            session.publish_now();
+            session.emit(Update::Scores {
+                scores,
+                improvement,
+            });
         }
         Ok(())
     }

@@ -1,0 +1,479 @@
+//! The self-contained, cumulative [`Snapshot`] of a run: what the worker sends to the
+//! dashboard, what `e` and `--headless` export as `bmtl-snapshot-<seed>-<k>.json`, and what
+//! `replay FILE` loads. Every snapshot carries its seed and configuration (docs/model.md §9).
+//!
+//! Jobs and the worker describe what happened as [`Update`]s; [`Snapshot::apply`] is the
+//! only place a snapshot changes. The records are in [`schema`], the files in [`file`] and
+//! the class births, deaths and merges between two sweeps in [`changes`].
+
+pub mod changes;
+pub mod file;
+pub mod schema;
+
+pub use file::{DRAWABLE_MAX, SnapshotError, export, load, load_bounded};
+pub use schema::*;
+
+use crate::benchmark::{adjusted_rand_index, contingency, matched_labels};
+use crate::dashboard::config::JobConfig;
+use crate::dashboard::protocol::Command;
+
+/// The EM step that opened an outer MCMTL iteration, summed up over its classes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct EmRecord {
+    /// Classes EM was run on.
+    pub classes: usize,
+    /// The most EM iterations a class took.
+    pub iterations: usize,
+    /// Whether every class met the stop rule.
+    pub converged: bool,
+}
+
+/// One Gibbs sweep as a job reports it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SweepRecord {
+    /// Policy iteration of the sweep (1-based).
+    pub policy_iteration: usize,
+    /// Outer MCMTL iteration (1-based).
+    pub outer: usize,
+    /// Number of classes K after the sweep.
+    pub classes: usize,
+    /// Log joint after the sweep.
+    pub log_joint: f64,
+    /// Each task's class after the sweep (canonical labels).
+    pub assignment: Vec<usize>,
+    /// The EM step that ran before this sweep, when the sweep opens an outer iteration.
+    pub em: Option<EmRecord>,
+}
+
+/// The result of one MCMTL fit.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FitRecord {
+    /// Each task's class (the point partition).
+    pub assignment: Vec<usize>,
+    /// The co-clustering matrix of the kept draws, row by row (M × M).
+    pub co_clustering: Vec<Vec<f64>>,
+    /// Posterior mean of each task's weights.
+    pub weights: Vec<Vec<f64>>,
+    /// The classes after the last EM step.
+    pub classes: Vec<ClassRecord>,
+}
+
+/// What happened in a run: a job's progress, or the worker's handling of a command.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Update {
+    /// The run's tasks (before the first sweep).
+    Tasks(Vec<TaskRecord>),
+    /// Policy iteration k (1-based) begins.
+    PolicyIteration(usize),
+    /// A Gibbs sweep ended.
+    Sweep(SweepRecord),
+    /// An MCMTL fit ended.
+    Fit(FitRecord),
+    /// A policy-iteration step's balanced steps and MSE improvement.
+    Scores {
+        /// Balanced steps of each method.
+        scores: MethodScores,
+        /// MSE improvement over STL.
+        improvement: Improvement,
+    },
+    /// The regression benchmark's MSE per true class and its improvement over STL.
+    ClassMse {
+        /// One row per true class.
+        class_mse: Vec<ClassMse>,
+        /// Improvement over all tasks.
+        improvement: Improvement,
+    },
+    /// The worker took a command from its channel.
+    Received,
+    /// A command was handled, with this outcome.
+    Command {
+        /// The command.
+        command: Command,
+        /// What happened, e.g. `τ 2 → 3`.
+        outcome: String,
+    },
+    /// τ is this from the next sweep on.
+    Tau(f64),
+    /// Paused or running again.
+    State(RunState),
+    /// The run finished: it goes into the history.
+    Finished,
+    /// The run failed with this message.
+    Failed(String),
+    /// The computing time so far (pauses excluded), in seconds.
+    Elapsed(f64),
+    /// A new run of the same session begins (history, log and counters carry over).
+    NewRun {
+        /// Its seed.
+        seed: u64,
+        /// Its settings.
+        config: JobConfig,
+    },
+}
+
+impl Update {
+    /// Whether the UI should see this update at once rather than with the next throttled
+    /// snapshot: the end of a phase, not one sweep among thousands.
+    pub fn is_milestone(&self) -> bool {
+        !matches!(
+            self,
+            Update::Sweep(_) | Update::Fit(_) | Update::PolicyIteration(_) | Update::Received
+        )
+    }
+}
+
+impl Snapshot {
+    /// The empty snapshot of a session's first run (see [`Snapshot::run`]).
+    pub fn new(seed: u64, config: JobConfig, history: Vec<HistoryEntry>) -> Self {
+        Snapshot {
+            schema_version: SCHEMA_VERSION,
+            seed,
+            run: schema::first_run(),
+            config,
+            progress: Progress::default(),
+            state: RunState::Running,
+            error: None,
+            tasks: Vec::new(),
+            classes: Vec::new(),
+            ari: None,
+            matched_labels: Vec::new(),
+            co_clustering: Vec::new(),
+            partition: Vec::new(),
+            gibbs_trace: Vec::new(),
+            balanced_steps: Vec::new(),
+            mse_improvement: Vec::new(),
+            class_mse: Vec::new(),
+            log: Default::default(),
+            logged: 0,
+            commands_received: 0,
+            history,
+            elapsed_seconds: 0.0,
+        }
+    }
+
+    /// Applies one update; the only place a snapshot changes during a run.
+    pub fn apply(&mut self, update: Update) {
+        match update {
+            Update::Tasks(tasks) => self.tasks = tasks,
+            Update::PolicyIteration(k) => {
+                self.progress.policy_iteration = k;
+                self.progress.mcmtl_iteration = 0;
+            }
+            Update::Sweep(record) => self.apply_sweep(record),
+            Update::Fit(fit) => {
+                self.set_assignment(&fit.assignment);
+                self.co_clustering = fit.co_clustering;
+                self.partition = fit.assignment;
+                for (task, w) in self.tasks.iter_mut().zip(fit.weights) {
+                    task.weights = w;
+                }
+                self.classes = fit.classes;
+            }
+            Update::Scores {
+                scores,
+                improvement,
+            } => {
+                self.push_log(LogKind::BalancedSteps(scores.clone()));
+                self.balanced_steps.push(scores);
+                self.mse_improvement.push(improvement);
+            }
+            Update::ClassMse {
+                class_mse,
+                improvement,
+            } => {
+                self.class_mse = class_mse;
+                self.mse_improvement.push(improvement);
+            }
+            Update::Received => self.commands_received += 1,
+            Update::Command { command, outcome } => self.push_log(LogKind::Command {
+                command: Some(command),
+                outcome,
+            }),
+            Update::Tau(tau) => self.config.tau = tau,
+            Update::State(state) => self.state = state,
+            Update::Finished => self.finish(),
+            Update::Failed(message) => {
+                self.state = RunState::Error;
+                self.error = Some(message);
+            }
+            Update::Elapsed(seconds) => self.elapsed_seconds = seconds,
+            Update::NewRun { seed, config } => {
+                let mut next = Snapshot::new(seed, config, std::mem::take(&mut self.history));
+                next.run = self.run + 1;
+                next.log = std::mem::take(&mut self.log);
+                next.logged = self.logged;
+                next.commands_received = self.commands_received;
+                *self = next;
+            }
+        }
+    }
+
+    fn apply_sweep(&mut self, record: SweepRecord) {
+        if let Some(em) = record.em {
+            // The EM step ran before this outer iteration's first sweep.
+            self.push_log(LogKind::Em {
+                policy_iteration: record.policy_iteration,
+                outer: record.outer,
+                classes: em.classes,
+                iterations: em.iterations,
+                converged: em.converged,
+            });
+        }
+        self.progress.mcmtl_iteration = record.outer;
+        self.progress.gibbs_sweep += 1;
+        self.gibbs_trace.push(TraceEntry {
+            sweep: self.progress.gibbs_sweep,
+            policy_iteration: record.policy_iteration,
+            outer: record.outer,
+            classes: record.classes,
+            log_joint: record.log_joint,
+        });
+        let before: Vec<usize> = self
+            .tasks
+            .iter()
+            .map(|t| t.class)
+            .collect::<Option<Vec<usize>>>()
+            .unwrap_or_default();
+        let before_labels = std::mem::take(&mut self.matched_labels);
+        self.set_assignment(&record.assignment);
+        for change in changes::class_changes(
+            &before,
+            &before_labels,
+            &record.assignment,
+            &self.matched_labels,
+        ) {
+            self.push_log(change);
+        }
+    }
+
+    /// Marks the run done, logs it and adds it to the history (when it scored a step).
+    fn finish(&mut self) {
+        self.state = RunState::Done;
+        self.push_log(LogKind::Finished {
+            classes: self.class_count(),
+            ari: self.ari,
+        });
+        if let Some(last) = self.balanced_steps.last() {
+            self.history.push(HistoryEntry {
+                seed: self.seed,
+                samples_per_task: self.config.samples_per_task,
+                tau: self.config.tau,
+                model: self.config.model,
+                balanced_steps: last.clone(),
+                ari: self.ari,
+            });
+        }
+    }
+
+    /// Sets every task's class from an assignment and recomputes [`Snapshot::ari`] and
+    /// [`Snapshot::matched_labels`].
+    fn set_assignment(&mut self, assignment: &[usize]) {
+        for (task, &class) in self.tasks.iter_mut().zip(assignment) {
+            task.class = Some(class);
+        }
+        let truth: Vec<usize> = self.tasks.iter().map(|t| t.true_class).collect();
+        self.ari = adjusted_rand_index(&truth, assignment).ok();
+        self.matched_labels = matched_labels(assignment, &truth);
+    }
+
+    /// Appends to the event log, dropping the oldest entry beyond [`LOG_CAPACITY`].
+    fn push_log(&mut self, kind: LogKind) {
+        if self.log.len() == LOG_CAPACITY {
+            self.log.pop_front();
+        }
+        self.log.push_back(LogEntry {
+            sweep: self.progress.gibbs_sweep,
+            kind,
+        });
+        self.logged += 1;
+    }
+
+    /// The label shown for raw class `class`: its matched label, or the raw one when the
+    /// snapshot has no matching (an older export).
+    pub fn label_of(&self, class: usize) -> usize {
+        self.matched_labels.get(class).copied().unwrap_or(class)
+    }
+
+    /// The found × true contingency table in shown labels: one `(label, counts per true
+    /// class)` row per found class, by label.
+    pub fn matched_contingency(&self) -> Vec<(usize, Vec<usize>)> {
+        let found: Vec<usize> = self.tasks.iter().filter_map(|t| t.class).collect();
+        if found.len() < self.tasks.len() {
+            return Vec::new();
+        }
+        let truth: Vec<usize> = self.tasks.iter().map(|t| t.true_class).collect();
+        let mut rows: Vec<(usize, Vec<usize>)> = contingency(&found, &truth)
+            .into_iter()
+            .enumerate()
+            .filter(|(_, counts)| counts.iter().any(|&n| n > 0))
+            .map(|(c, counts)| (self.label_of(c), counts))
+            .collect();
+        rows.sort_by_key(|r| r.0);
+        rows
+    }
+
+    /// Number of classes K found (distinct current classes).
+    pub fn class_count(&self) -> usize {
+        let mut seen: Vec<usize> = self.tasks.iter().filter_map(|t| t.class).collect();
+        seen.sort_unstable();
+        seen.dedup();
+        seen.len()
+    }
+
+    /// The commands of the event log with their outcomes, oldest first (those of files of
+    /// schema 1 have no command).
+    pub fn commands(&self) -> impl Iterator<Item = (Option<&Command>, &str)> {
+        self.log.iter().filter_map(|e| match &e.kind {
+            LogKind::Command { command, outcome } => Some((command.as_ref(), outcome.as_str())),
+            _ => None,
+        })
+    }
+
+    /// The file name `bmtl-snapshot-<seed>-<k>.json`, k the current policy iteration.
+    pub fn file_name(&self) -> String {
+        format!(
+            "bmtl-snapshot-{}-{}.json",
+            self.seed, self.progress.policy_iteration
+        )
+    }
+}
+
+#[cfg(test)]
+pub(crate) mod tests {
+    use super::*;
+    use crate::dashboard::config::RunConfig;
+    use crate::dashboard::protocol::Command;
+
+    /// Sets the tasks' classes as a sweep would (for tests that build a snapshot by hand).
+    pub(crate) fn assign(snapshot: &mut Snapshot, assignment: &[usize]) {
+        snapshot.set_assignment(assignment);
+    }
+
+    /// Appends a log entry at the current sweep (for tests that build a snapshot by hand).
+    pub(crate) fn log(snapshot: &mut Snapshot, kind: LogKind) {
+        snapshot.push_log(kind);
+    }
+
+    /// A small snapshot with two tasks, one class, one of everything.
+    pub(crate) fn sample() -> Snapshot {
+        let (config, seed) = RunConfig::default().validate().unwrap();
+        let mut snapshot = Snapshot::new(seed, config, Vec::new());
+        let params = TaskParams {
+            pole_mass: 1.0,
+            pole_length: 0.5,
+            cart_mass: 6.0,
+            noise: 12.0,
+        };
+        for true_class in [0, 1] {
+            snapshot.tasks.push(TaskRecord {
+                true_class,
+                class: None,
+                params: Some(params),
+                weights: vec![0.5; 30],
+            });
+        }
+        snapshot.set_assignment(&[0, 0]);
+        snapshot.classes.push(ClassRecord {
+            members: vec![0, 1],
+            mu: vec![0.1; 30],
+            sigma2: 0.3,
+        });
+        snapshot.gibbs_trace.push(TraceEntry {
+            sweep: 1,
+            policy_iteration: 1,
+            outer: 1,
+            classes: 1,
+            log_joint: -12.5,
+        });
+        snapshot.progress.policy_iteration = 1;
+        snapshot.progress.gibbs_sweep = 1;
+        snapshot.apply(Update::Command {
+            command: Command::SetTau(3.0),
+            outcome: "τ 2 → 3".into(),
+        });
+        snapshot
+    }
+
+    #[test]
+    fn export_round_trips() {
+        let dir = crate::testing::temp_dir();
+        let snapshot = sample();
+        use std::fs;
+        let path = export(&snapshot, dir.path()).unwrap();
+        assert_eq!(path.file_name().unwrap(), "bmtl-snapshot-0-1.json");
+        assert_eq!(load(&path).unwrap(), snapshot);
+        let json: serde_json::Value = serde_json::from_slice(&fs::read(&path).unwrap()).unwrap();
+        for key in [
+            "schema_version",
+            "seed",
+            "config",
+            "progress",
+            "tasks",
+            "classes",
+        ] {
+            assert!(json.get(key).is_some(), "{key}");
+        }
+        assert_eq!(json["state"], "RUNNING");
+        assert_eq!(json["schema_version"], SCHEMA_VERSION);
+        let logged = &json["log"][0];
+        assert_eq!(logged["sweep"], 1);
+        assert_eq!(logged["kind"]["command"]["command"]["set_tau"], 3.0);
+        assert_eq!(logged["kind"]["command"]["outcome"], "τ 2 → 3");
+        assert_eq!(json["tasks"][0]["params"]["pole_mass"], 1.0);
+    }
+
+    #[test]
+    fn found_classes_are_shown_under_their_matched_labels() {
+        let mut snapshot = sample();
+        snapshot.tasks[0].true_class = 1;
+        snapshot.tasks[1].true_class = 0;
+        snapshot.set_assignment(&[0, 1]);
+        assert_eq!(snapshot.matched_labels, [1, 0]);
+        assert_eq!(snapshot.tasks[0].class, Some(0), "the raw label is kept");
+        assert_eq!(snapshot.label_of(0), 1);
+        assert_eq!(
+            snapshot.matched_contingency(),
+            [(0, vec![1, 0]), (1, vec![0, 1])]
+        );
+        snapshot.matched_labels.clear();
+        assert_eq!(snapshot.label_of(0), 0, "without a matching the raw label");
+    }
+
+    #[test]
+    fn the_log_keeps_the_newest_entries() {
+        let mut snapshot = sample();
+        for sweep in 0..LOG_CAPACITY + 5 {
+            snapshot.progress.gibbs_sweep = sweep;
+            snapshot.apply(Update::Command {
+                command: Command::Export,
+                outcome: "x".into(),
+            });
+        }
+        assert_eq!(snapshot.log.len(), LOG_CAPACITY);
+        // sample() logged one command at sweep 1 before these.
+        assert_eq!(snapshot.log[0].sweep, 4);
+        assert_eq!(snapshot.logged, LOG_CAPACITY as u64 + 6);
+        let merged = LogKind::Merged {
+            from: 2,
+            size: 1,
+            into: 0,
+            total: 5,
+        };
+        assert_eq!(merged.describe(), "c3 (1 task) merged into c1 (now 5)");
+        let em = LogKind::Em {
+            policy_iteration: 2,
+            outer: 4,
+            classes: 2,
+            iterations: 8,
+            converged: true,
+        };
+        assert_eq!(em.describe(), "k 2 outer 4: EM ≤ 8 it. on 2 classes ✓");
+        let steps = LogKind::BalancedSteps(MethodScores {
+            iteration: 10,
+            stl: 1176.0,
+            scmtl: 2559.4,
+            mcmtl: 2400.6,
+        });
+        assert_eq!(steps.describe(), "k 10: STL 1176 · SC 2559 · MC 2401 steps");
+    }
+}

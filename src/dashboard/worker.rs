@@ -1,0 +1,830 @@
+//! The worker thread of the dashboard: runs a [`Job`], publishes cumulative [`Snapshot`]s
+//! on a one-slot "latest" channel, and applies the UI's [`Command`]s at the next step
+//! boundary, logging each in the snapshot. Threads, channels, pace and the run's life cycle
+//! only: what a job computes reaches the snapshot as [`Update`]s.
+//!
+//! The worker never blocks on the UI: when the slot is full it takes the stale snapshot back
+//! out and puts the new one in. While paused it blocks on the command channel (no CPU); a
+//! [`Pace`] below full speed waits on the same channel between sweeps, so pacing changes
+//! when sweeps happen, never what they compute. A `Quit` anywhere in the queue pre-empts
+//! the commands before it, and restarts queued back to back start one run, the last.
+
+use std::collections::VecDeque;
+use std::panic::{AssertUnwindSafe, catch_unwind};
+use std::path::PathBuf;
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
+use crossbeam_channel::{Receiver, RecvTimeoutError, Sender, TryRecvError, TrySendError};
+
+use crate::dashboard::config::{JobConfig, check_samples, check_tau};
+use crate::dashboard::protocol::{Command, Pace};
+use crate::dashboard::snapshot::{self, RunState, Snapshot, Update};
+use crate::model::ModelSettings;
+
+/// The run a restart starts: its seed and settings.
+#[derive(Debug, Clone, PartialEq)]
+pub struct NextRun {
+    /// Seed of the run.
+    pub seed: u64,
+    /// Settings of the run.
+    pub config: JobConfig,
+}
+
+/// Why a job stopped before finishing.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Stop {
+    /// The UI asked to quit (or went away).
+    Quit,
+    /// Start this run instead (a restart, a new N or the other model).
+    Restart(NextRun),
+    /// The computation failed; the message is shown in the error panel.
+    Failed(String),
+}
+
+impl From<crate::Error> for Stop {
+    fn from(error: crate::Error) -> Self {
+        Stop::Failed(error.to_string())
+    }
+}
+
+/// One experiment the worker can run: a pure function of `session.config()` and
+/// `session.seed()` that reports through [`Session::emit`] and calls [`Session::boundary`]
+/// (or [`Session::gibbs_boundary`] after a Gibbs sweep) where the UI's commands may apply.
+pub trait Job: Send {
+    /// Runs one complete run; returns `Err` when stopped by a command or a failure.
+    fn run(&mut self, session: &mut Session) -> Result<(), Stop>;
+}
+
+/// How far a paced worker may fall behind its schedule and still catch up.
+const CATCH_UP: Duration = Duration::from_millis(50);
+
+/// Minimum time between two throttled publications (20 per second).
+const PUBLISH_INTERVAL: Duration = Duration::from_millis(50);
+
+/// The worker's side of one session: the snapshot being built and the two channels.
+pub struct Session {
+    commands: Receiver<Command>,
+    snapshots: Sender<Box<Snapshot>>,
+    stale: Receiver<Box<Snapshot>>,
+    out_dir: PathBuf,
+    snapshot: Snapshot,
+    run_started: Instant,
+    paused_total: Duration,
+    last_publish: Option<Instant>,
+    /// Whether the run is paused (also between the boundaries of a single step).
+    paused: bool,
+    /// When the current blocking pause began.
+    paused_since: Option<Instant>,
+    pace: Pace,
+    /// The earliest time of the next paced sweep.
+    next_sweep_at: Option<Instant>,
+    /// Commands taken from the channel and not yet handled.
+    pending: VecDeque<Command>,
+}
+
+impl Session {
+    fn new(
+        commands: Receiver<Command>,
+        snapshots: Sender<Box<Snapshot>>,
+        stale: Receiver<Box<Snapshot>>,
+        out_dir: PathBuf,
+        pace: Pace,
+        snapshot: Snapshot,
+    ) -> Self {
+        Session {
+            commands,
+            snapshots,
+            stale,
+            out_dir,
+            snapshot,
+            run_started: Instant::now(),
+            paused_total: Duration::ZERO,
+            last_publish: None,
+            paused: false,
+            paused_since: None,
+            pace,
+            next_sweep_at: None,
+            pending: VecDeque::new(),
+        }
+    }
+
+    /// The current settings (τ and N as currently applied).
+    pub fn config(&self) -> &JobConfig {
+        &self.snapshot.config
+    }
+
+    /// The seed of this run.
+    pub fn seed(&self) -> u64 {
+        self.snapshot.seed
+    }
+
+    /// The snapshot so far (read-only: it changes through [`Session::emit`]).
+    pub fn snapshot(&self) -> &Snapshot {
+        &self.snapshot
+    }
+
+    /// Applies `update` to the snapshot and publishes it: at once for a milestone
+    /// ([`Update::is_milestone`]), else unless one went out less than 50 ms ago.
+    pub fn emit(&mut self, update: Update) {
+        let now = update.is_milestone();
+        self.snapshot.apply(update);
+        if now {
+            self.publish_now();
+        } else {
+            self.publish();
+        }
+    }
+
+    fn publish(&mut self) {
+        if self
+            .last_publish
+            .is_none_or(|t| t.elapsed() >= PUBLISH_INTERVAL)
+        {
+            self.publish_now();
+        }
+    }
+
+    /// Publishes the snapshot, replacing a stale one the UI has not taken yet.
+    fn publish_now(&mut self) {
+        let computing = self.run_started.elapsed().saturating_sub(self.paused_total);
+        self.snapshot
+            .apply(Update::Elapsed(computing.as_secs_f64()));
+        let mut message = Box::new(self.snapshot.clone());
+        loop {
+            match self.snapshots.try_send(message) {
+                Ok(()) | Err(TrySendError::Disconnected(_)) => break,
+                Err(TrySendError::Full(back)) => {
+                    message = back;
+                    // Drop the stale snapshot; the new one is cumulative.
+                    let _ = self.stale.try_recv();
+                }
+            }
+        }
+        self.last_publish = Some(Instant::now());
+    }
+
+    /// The boundary after a Gibbs sweep: waits for the [`Pace`], then
+    /// [`Session::boundary`].
+    pub fn gibbs_boundary(&mut self) -> Result<Option<f64>, Stop> {
+        if let Some(interval) = self.pace.interval().filter(|_| !self.paused) {
+            let now = Instant::now();
+            // On schedule, so the mean rate is the pace; after a pause or a long step of
+            // policy iteration, start afresh instead of rushing to catch up.
+            let due = self
+                .next_sweep_at
+                .filter(|&due| due + CATCH_UP > now)
+                .unwrap_or(now);
+            if due > now {
+                // Wait on the command channel: a key press cuts the wait short.
+                match self.commands.recv_timeout(due - now) {
+                    Ok(command) => self.pending.push_back(command),
+                    Err(RecvTimeoutError::Timeout) => {}
+                    Err(RecvTimeoutError::Disconnected) => return Err(Stop::Quit),
+                }
+            }
+            self.next_sweep_at = Some(due + interval);
+        }
+        self.boundary()
+    }
+
+    /// Moves every command waiting in the channel to `pending`; a `Quit` among them (or a
+    /// closed channel) pre-empts everything queued before it.
+    fn drain(&mut self) -> Result<(), Stop> {
+        loop {
+            match self.commands.try_recv() {
+                Ok(command) => self.pending.push_back(command),
+                Err(TryRecvError::Empty) => break,
+                Err(TryRecvError::Disconnected) => return Err(Stop::Quit),
+            }
+        }
+        if self.pending.contains(&Command::Quit) {
+            return Err(Stop::Quit);
+        }
+        Ok(())
+    }
+
+    /// The next command to handle, blocking for one when `wait`; `Ok(None)` when none is
+    /// there. Counted in [`Snapshot::commands_received`].
+    fn next_command(&mut self, wait: bool) -> Result<Option<Command>, Stop> {
+        if wait && self.pending.is_empty() {
+            let command = self.commands.recv().map_err(|_| Stop::Quit)?;
+            self.pending.push_back(command);
+        }
+        self.drain()?;
+        let command = self.pending.pop_front();
+        if command.is_some() {
+            self.snapshot.apply(Update::Received);
+        }
+        Ok(command)
+    }
+
+    /// Ends a blocking pause: its time does not count as computing time.
+    fn stop_waiting(&mut self) {
+        if let Some(t) = self.paused_since.take() {
+            self.paused_total += t.elapsed();
+        }
+    }
+
+    /// Applies the pending commands at a step boundary (after a Gibbs sweep or a step of
+    /// policy iteration): blocks while paused, logs every command at the current sweep,
+    /// publishes. Returns the new τ when one was set.
+    pub fn boundary(&mut self) -> Result<Option<f64>, Stop> {
+        let mut tau = None;
+        if self.paused {
+            // Back from a single step: show where it got to and wait again.
+            self.paused_since = Some(Instant::now());
+            self.publish_now();
+        }
+        while let Some(command) = self.next_command(self.paused)? {
+            match command {
+                Command::Pause if !self.paused => {
+                    self.paused = true;
+                    self.paused_since = Some(Instant::now());
+                    self.snapshot.apply(Update::State(RunState::Paused));
+                    self.log(Command::Pause, "paused".into());
+                    self.publish_now();
+                }
+                Command::Resume if self.paused => {
+                    self.paused = false;
+                    self.stop_waiting();
+                    self.snapshot.apply(Update::State(RunState::Running));
+                    self.log(Command::Resume, "resumed".into());
+                }
+                Command::Step if self.paused => {
+                    self.stop_waiting();
+                    break;
+                }
+                Command::Pause | Command::Resume | Command::Step => {}
+                other => {
+                    tau = self.apply(other)?.or(tau);
+                    if self.paused {
+                        self.publish_now();
+                    }
+                }
+            }
+        }
+        self.publish();
+        Ok(tau)
+    }
+
+    /// Applies a command other than pause/resume/step; returns a new τ if it set one.
+    fn apply(&mut self, command: Command) -> Result<Option<f64>, Stop> {
+        match command {
+            Command::SetTau(tau) => {
+                if let Err(e) = check_tau(tau) {
+                    self.log(Command::SetTau(tau), format!("rejected: {e}"));
+                    return Ok(None);
+                }
+                let old = self.snapshot.config.tau;
+                self.snapshot.apply(Update::Tau(tau));
+                self.log(Command::SetTau(tau), format!("τ {old} → {tau}"));
+                Ok(Some(tau))
+            }
+            Command::Export => {
+                let outcome = match snapshot::export(&self.snapshot, &self.out_dir) {
+                    Ok(path) => format!("exported to {}", path.display()),
+                    Err(e) => format!("export failed: {e}"),
+                };
+                self.log(Command::Export, outcome);
+                Ok(None)
+            }
+            Command::SetPace(pace) => {
+                let old = self.pace;
+                self.pace = pace;
+                self.next_sweep_at = None;
+                self.log(Command::SetPace(pace), format!("pace {old} → {pace}"));
+                Ok(None)
+            }
+            Command::Quit => Err(Stop::Quit),
+            Command::Pause | Command::Resume | Command::Step => Ok(None),
+            restart @ (Command::SetSamples(_) | Command::Restart | Command::ToggleModel) => {
+                let mut next = NextRun {
+                    seed: self.snapshot.seed,
+                    config: self.snapshot.config.clone(),
+                };
+                if self.plan(restart, &mut next) {
+                    Err(self.coalesce(next))
+                } else {
+                    Ok(None)
+                }
+            }
+        }
+    }
+
+    /// Changes `next` as a restart-kind command asks and logs it; false when the command
+    /// was rejected (an N out of range), so nothing restarts.
+    fn plan(&mut self, command: Command, next: &mut NextRun) -> bool {
+        let outcome = match command.clone() {
+            Command::SetSamples(n) => {
+                if let Err(e) = check_samples(n) {
+                    self.log(command, format!("rejected: {e}"));
+                    return false;
+                }
+                let old = std::mem::replace(&mut next.config.samples_per_task, n);
+                format!("N {old} → {n}, restarting")
+            }
+            Command::ToggleModel => {
+                let old = next.config.model;
+                next.config.model = if old.is_paper() {
+                    ModelSettings::extended()
+                } else {
+                    ModelSettings::paper()
+                };
+                format!(
+                    "model {} → {}, restarting",
+                    old.label(),
+                    next.config.model.label()
+                )
+            }
+            _ => {
+                next.seed = next.seed.wrapping_add(1);
+                format!("restarting with seed {}", next.seed)
+            }
+        };
+        self.log(command, outcome);
+        true
+    }
+
+    /// Folds the restarts queued right behind one into `next`: a burst of them starts one
+    /// run, the one the last asks for; a `Quit` in the queue wins over all of them.
+    fn coalesce(&mut self, mut next: NextRun) -> Stop {
+        loop {
+            if let Err(stop) = self.drain() {
+                return stop;
+            }
+            let restarts = matches!(
+                self.pending.front(),
+                Some(Command::SetSamples(_) | Command::Restart | Command::ToggleModel)
+            );
+            if !restarts {
+                return Stop::Restart(next);
+            }
+            if let Ok(Some(command)) = self.next_command(false) {
+                self.plan(command, &mut next);
+            }
+        }
+    }
+
+    fn log(&mut self, command: Command, outcome: String) {
+        self.snapshot.apply(Update::Command { command, outcome });
+    }
+
+    /// Waits after a finished or failed run for a command that starts a new one.
+    fn idle(&mut self) -> Stop {
+        loop {
+            let command = match self.next_command(true) {
+                Ok(Some(command)) => command,
+                Ok(None) => continue,
+                Err(stop) => return stop,
+            };
+            match command {
+                Command::Pause | Command::Resume | Command::Step => {}
+                other => match self.apply(other) {
+                    Ok(_) => self.publish_now(),
+                    Err(stop) => return stop,
+                },
+            }
+        }
+    }
+}
+
+/// The UI's side of the worker: send commands, receive snapshots.
+pub struct WorkerHandle {
+    commands: Sender<Command>,
+    snapshots: Receiver<Box<Snapshot>>,
+    thread: Option<JoinHandle<()>>,
+}
+
+impl WorkerHandle {
+    /// Starts the worker thread on `job`, with the first run's settings, seed and pace;
+    /// exports go to `out_dir`.
+    pub fn spawn(
+        mut job: Box<dyn Job>,
+        config: JobConfig,
+        seed: u64,
+        pace: Pace,
+        out_dir: PathBuf,
+    ) -> std::io::Result<Self> {
+        let (command_tx, command_rx) = crossbeam_channel::unbounded();
+        let (snapshot_tx, snapshot_rx) = crossbeam_channel::bounded(1);
+        let stale = snapshot_rx.clone();
+        let thread = std::thread::Builder::new()
+            .name("bmtl-worker".into())
+            .spawn(move || {
+                let snapshot = Snapshot::new(seed, config, Vec::new());
+                let mut session =
+                    Session::new(command_rx, snapshot_tx, stale, out_dir, pace, snapshot);
+                run_worker(job.as_mut(), &mut session);
+            })?;
+        Ok(WorkerHandle {
+            commands: command_tx,
+            snapshots: snapshot_rx,
+            thread: Some(thread),
+        })
+    }
+
+    /// Sends a command; false if the worker has stopped.
+    pub fn send(&self, command: Command) -> bool {
+        self.commands.send(command).is_ok()
+    }
+
+    /// The snapshot channel (one slot, always the latest).
+    pub fn snapshots(&self) -> &Receiver<Box<Snapshot>> {
+        &self.snapshots
+    }
+
+    /// Tells the worker to quit and lets it go without waiting: for a process about to
+    /// exit, whose worker may be inside a long step with no boundary to see the `Quit` at.
+    pub fn detach(mut self) {
+        let _ = self.commands.send(Command::Quit);
+        self.thread = None;
+    }
+}
+
+impl Drop for WorkerHandle {
+    fn drop(&mut self) {
+        let _ = self.commands.send(Command::Quit);
+        if let Some(thread) = self.thread.take() {
+            // A panic was already turned into an ERROR snapshot inside the thread.
+            let _ = thread.join();
+        }
+    }
+}
+
+/// The worker loop: run, then on a stop or the end of a run decide what comes next.
+fn run_worker(job: &mut dyn Job, session: &mut Session) {
+    loop {
+        session.run_started = Instant::now();
+        session.paused_total = Duration::ZERO;
+        session.paused = false;
+        session.paused_since = None;
+        session.publish_now();
+        let outcome = catch_unwind(AssertUnwindSafe(|| job.run(session)));
+        let stop = match outcome {
+            Ok(Ok(())) => {
+                session.emit(Update::Finished);
+                session.idle()
+            }
+            Ok(Err(Stop::Failed(message))) => fail(session, message),
+            Ok(Err(stop)) => stop,
+            Err(panic) => {
+                let message = panic
+                    .downcast_ref::<&str>()
+                    .map(|s| s.to_string())
+                    .or_else(|| panic.downcast_ref::<String>().cloned())
+                    .unwrap_or_else(|| "unknown panic".into());
+                fail(session, format!("worker panicked: {message}"))
+            }
+        };
+        let next = match stop {
+            Stop::Quit => return,
+            Stop::Restart(next) => next,
+            Stop::Failed(_) => NextRun {
+                seed: session.snapshot.seed,
+                config: session.snapshot.config.clone(),
+            },
+        };
+        session.snapshot.apply(Update::NewRun {
+            seed: next.seed,
+            config: next.config,
+        });
+    }
+}
+
+/// Marks the run as failed, publishes it and waits for what comes next.
+fn fail(session: &mut Session, message: String) -> Stop {
+    session.emit(Update::Failed(message));
+    session.idle()
+}
+
+/// A session wired to channels the test holds: (session, commands in, snapshots out).
+#[cfg(test)]
+pub(crate) fn bare_session() -> (Session, Sender<Command>, Receiver<Box<Snapshot>>) {
+    let (command_tx, commands) = crossbeam_channel::unbounded();
+    let (snapshots, snapshot_rx) = crossbeam_channel::bounded(1);
+    let (config, _) = crate::dashboard::config::RunConfig::default()
+        .validate()
+        .expect("the default settings are valid");
+    let session = Session::new(
+        commands,
+        snapshots,
+        snapshot_rx.clone(),
+        std::env::temp_dir(),
+        Pace::Full,
+        Snapshot::new(0, config, Vec::new()),
+    );
+    (session, command_tx, snapshot_rx)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::dashboard::config::RunConfig;
+    use crate::dashboard::jobs::fake::{FakeJob, fast};
+    use crate::dashboard::snapshot::LogKind;
+    use std::sync::Arc;
+    use std::sync::atomic::{AtomicUsize, Ordering};
+
+    fn assert_send<T: Send>() {}
+
+    /// The commands of a snapshot's log: (sweep, command, outcome), oldest first.
+    fn commands(s: &Snapshot) -> Vec<(usize, Command, String)> {
+        s.log
+            .iter()
+            .filter_map(|e| match &e.kind {
+                LogKind::Command {
+                    command: Some(command),
+                    outcome,
+                } => Some((e.sweep, command.clone(), outcome.clone())),
+                _ => None,
+            })
+            .collect()
+    }
+
+    /// A worker on a fast fake job held after its 5th sweep while `commands` are sent, so
+    /// that its next boundary finds them all queued: (worker, runs the job started).
+    fn queued(commands: &[Command]) -> (WorkerHandle, Arc<AtomicUsize>) {
+        let (job, reached, release) = fast(1, 20).held_at(5);
+        let runs = Arc::clone(&job.runs);
+        let worker = spawn(job, 0);
+        reached.recv().unwrap();
+        for command in commands {
+            assert!(worker.send(command.clone()));
+        }
+        release.send(()).unwrap();
+        (worker, runs)
+    }
+
+    /// 40 × `]`: N from 310 to 700.
+    fn forty_new_sample_counts() -> Vec<Command> {
+        (1..=40)
+            .map(|i| Command::SetSamples(300 + 10 * i))
+            .collect()
+    }
+
+    #[test]
+    fn quit_pre_empts_a_queue_of_restarts() {
+        let mut queue = forty_new_sample_counts();
+        queue.push(Command::Quit);
+        let (worker, runs) = queued(&queue);
+        drop(worker);
+        assert_eq!(runs.load(Ordering::SeqCst), 1, "no queued restart ran");
+    }
+
+    #[test]
+    fn a_burst_of_restarts_starts_one_run_the_last() {
+        let mut queue = forty_new_sample_counts();
+        queue.push(Command::Restart);
+        let (worker, runs) = queued(&queue);
+        let last = wait_for(&worker, |s| s.state == RunState::Done);
+        assert_eq!(runs.load(Ordering::SeqCst), 2, "one new run");
+        assert_eq!(last.run, 2);
+        assert_eq!((last.seed, last.config.samples_per_task), (1, 700));
+        let outcomes: Vec<String> = commands(&last).into_iter().map(|c| c.2).collect();
+        assert_eq!(outcomes.len(), 41, "every command logged once");
+        for (i, outcome) in outcomes[..40].iter().enumerate() {
+            let (old, new) = (300 + 10 * i, 310 + 10 * i);
+            assert_eq!(outcome, &format!("N {old} → {new}, restarting"));
+        }
+        assert_eq!(outcomes[40], "restarting with seed 1");
+        assert_eq!(last.commands_received, 41);
+    }
+
+    #[test]
+    fn what_crosses_channels_is_send() {
+        assert_send::<Command>();
+        assert_send::<Box<Snapshot>>();
+        assert_send::<Box<dyn Job>>();
+    }
+
+    fn spawn(job: FakeJob, seed: u64) -> WorkerHandle {
+        spawn_paced(job, seed, Pace::Full)
+    }
+
+    fn spawn_paced(job: FakeJob, seed: u64, pace: Pace) -> WorkerHandle {
+        let (config, _) = RunConfig {
+            tasks: Some(4),
+            ..RunConfig::default()
+        }
+        .validate()
+        .unwrap();
+        WorkerHandle::spawn(Box::new(job), config, seed, pace, std::env::temp_dir()).unwrap()
+    }
+
+    #[test]
+    fn pace_slows_the_sweeps_but_not_the_numbers() {
+        let run = |pace| {
+            let started = Instant::now();
+            let worker = spawn_paced(fast(2, 20), 7, pace);
+            let mut last = wait_for(&worker, |s| s.state == RunState::Done);
+            last.elapsed_seconds = 0.0;
+            (last, started.elapsed())
+        };
+        let (full, _) = run(Pace::Full);
+        let (paced, took) = run(Pace::PerSecond(500));
+        assert_eq!(full, paced, "same seed, same snapshot at any pace");
+        // 40 sweeps at most 500 per second: at least 39 intervals of 2 ms.
+        assert!(took >= Duration::from_millis(78), "{took:?}");
+    }
+
+    #[test]
+    fn a_step_while_paused_runs_one_sweep() {
+        let worker = spawn_paced(fast(1, 1000), 0, Pace::PerSecond(200));
+        worker.send(Command::Pause);
+        let paused = wait_for(&worker, |s| s.state == RunState::Paused);
+        for expected in 1..=3 {
+            worker.send(Command::Step);
+            let stepped = wait_for(&worker, |s| {
+                s.progress.gibbs_sweep == paused.progress.gibbs_sweep + expected
+            });
+            assert_eq!(stepped.state, RunState::Paused);
+        }
+        std::thread::sleep(Duration::from_millis(30));
+        assert!(
+            worker.snapshots().try_recv().is_err(),
+            "nothing runs between steps"
+        );
+        worker.send(Command::SetPace(Pace::Full));
+        worker.send(Command::Resume);
+        let done = wait_for(&worker, |s| s.state == RunState::Done);
+        let outcomes: Vec<String> = commands(&done).into_iter().map(|c| c.2).collect();
+        assert_eq!(
+            outcomes,
+            ["paused", "pace 200 sweeps/s → full speed", "resumed"]
+        );
+        assert!(matches!(
+            done.log.back().map(|e| &e.kind),
+            Some(LogKind::Finished { .. })
+        ));
+    }
+
+    /// Receives snapshots until one satisfies `done` (2 s timeout).
+    fn wait_for(worker: &WorkerHandle, done: impl Fn(&Snapshot) -> bool) -> Snapshot {
+        crate::testing::wait_for_snapshot(worker, Duration::from_secs(2), done)
+    }
+
+    #[test]
+    fn same_seed_gives_same_snapshots() {
+        let run = |seed| {
+            let worker = spawn(fast(3, 5), seed);
+            let mut last = wait_for(&worker, |s| s.state == RunState::Done);
+            last.elapsed_seconds = 0.0;
+            last
+        };
+        let (a, b) = (run(7), run(7));
+        assert_eq!(a, b);
+        assert_eq!(a.gibbs_trace.len(), 15);
+        assert_eq!(a.history.len(), 1);
+        assert_ne!(a.gibbs_trace, run(8).gibbs_trace);
+    }
+
+    #[test]
+    fn pause_stops_progress_until_resume() {
+        let worker = spawn(
+            FakeJob {
+                sweep_delay: Duration::from_millis(2),
+                ..fast(1, 10_000)
+            },
+            0,
+        );
+        worker.send(Command::Pause);
+        let paused = wait_for(&worker, |s| s.state == RunState::Paused);
+        std::thread::sleep(Duration::from_millis(60));
+        assert!(
+            worker.snapshots().try_recv().is_err(),
+            "no snapshot while paused"
+        );
+        worker.send(Command::Resume);
+        let resumed = wait_for(&worker, |s| {
+            s.progress.gibbs_sweep > paused.progress.gibbs_sweep + 2
+        });
+        assert_eq!(resumed.state, RunState::Running);
+        let log = commands(&resumed);
+        let log: Vec<_> = log.iter().map(|c| &c.1).collect();
+        assert_eq!(log, [&Command::Pause, &Command::Resume]);
+        assert_eq!(commands(&resumed)[0].0, paused.progress.gibbs_sweep);
+    }
+
+    #[test]
+    fn tau_and_samples_apply_at_the_next_boundary_and_are_logged() {
+        let worker = spawn(
+            FakeJob {
+                sweep_delay: Duration::from_millis(1),
+                ..fast(1, 100_000)
+            },
+            0,
+        );
+        worker.send(Command::Pause);
+        let paused = wait_for(&worker, |s| s.state == RunState::Paused);
+        worker.send(Command::SetTau(3.0));
+        worker.send(Command::Resume);
+        let after = wait_for(&worker, |s| {
+            s.config.tau == 3.0 && s.progress.gibbs_sweep > paused.progress.gibbs_sweep
+        });
+        let (sweep, command, outcome) = commands(&after)[1].clone();
+        assert_eq!(command, Command::SetTau(3.0));
+        assert_eq!(sweep, paused.progress.gibbs_sweep);
+        assert_eq!(outcome, "τ 2 → 3");
+        // The fake job's log joint is −N·τ − u, u ∈ [0, 1): the sweep at the pause used
+        // τ = 2, the next one the new τ = 3.
+        let log_joint_at = |sweep: usize| {
+            after
+                .gibbs_trace
+                .iter()
+                .find(|e| e.sweep == sweep)
+                .map(|e| e.log_joint)
+                .expect("the sweep is in the trace")
+        };
+        let before = log_joint_at(paused.progress.gibbs_sweep);
+        assert!((-601.0..=-600.0).contains(&before), "{before}");
+        let next = log_joint_at(paused.progress.gibbs_sweep + 1);
+        assert!((-901.0..=-900.0).contains(&next), "{next}");
+        worker.send(Command::SetSamples(350));
+        let restarted = wait_for(&worker, |s| s.config.samples_per_task == 350);
+        assert_eq!(restarted.seed, 0, "same tasks");
+        assert_eq!(restarted.config.tau, 3.0);
+        assert_eq!(
+            commands(&restarted).last().unwrap().1,
+            Command::SetSamples(350)
+        );
+    }
+
+    #[test]
+    fn toggling_the_model_reruns_the_same_tasks_and_keeps_both_in_history() {
+        // The pendulum's default model is `extended`; `m` switches to the paper's and back.
+        let worker = spawn(fast(2, 3), 4);
+        wait_for(&worker, |s| s.state == RunState::Done);
+        worker.send(Command::ToggleModel);
+        let paper = wait_for(&worker, |s| {
+            s.state == RunState::Done && s.config.model.is_paper()
+        });
+        assert_eq!(paper.seed, 4, "same tasks and samples");
+        let (_, command, outcome) = commands(&paper).last().unwrap().clone();
+        assert_eq!(command, Command::ToggleModel);
+        assert_eq!(outcome, "model extended → paper, restarting");
+        let models: Vec<ModelSettings> = paper.history.iter().map(|h| h.model).collect();
+        assert_eq!(models, [ModelSettings::extended(), ModelSettings::paper()]);
+        worker.send(Command::ToggleModel);
+        let back = wait_for(&worker, |s| {
+            s.state == RunState::Done && s.history.len() == 3
+        });
+        assert_eq!(back.config.model, ModelSettings::extended());
+    }
+
+    #[test]
+    fn done_run_keeps_history_over_new_sample_counts_and_restarts() {
+        let worker = spawn(fast(2, 3), 0);
+        wait_for(&worker, |s| s.state == RunState::Done);
+        worker.send(Command::SetSamples(100));
+        let second = wait_for(&worker, |s| {
+            s.state == RunState::Done && s.config.samples_per_task == 100
+        });
+        let ns: Vec<usize> = second.history.iter().map(|h| h.samples_per_task).collect();
+        assert_eq!(ns, [300, 100]);
+        assert_eq!(second.history[1].balanced_steps.mcmtl, 102.0);
+        worker.send(Command::Restart);
+        let third = wait_for(&worker, |s| s.seed == 1 && s.state == RunState::Done);
+        assert_eq!(third.history.len(), 3);
+    }
+
+    #[test]
+    fn a_panic_becomes_an_error_snapshot() {
+        let worker = spawn(
+            FakeJob {
+                panic_at: Some(4),
+                ..fast(1, 10)
+            },
+            0,
+        );
+        let failed = wait_for(&worker, |s| s.state == RunState::Error);
+        assert_eq!(
+            failed.error.as_deref(),
+            Some("worker panicked: fake failure")
+        );
+        worker.send(Command::Restart);
+        let again = wait_for(&worker, |s| s.seed == 1);
+        assert_eq!(commands(&again).last().unwrap().1, Command::Restart);
+    }
+
+    #[test]
+    fn export_is_logged_and_a_failure_does_not_stop_the_run() {
+        let temp = crate::testing::temp_dir();
+        let dir = temp.path().to_path_buf();
+        let (config, _) = RunConfig::default().validate().unwrap();
+        let job = Box::new(fast(1, 2));
+        let worker = WorkerHandle::spawn(job, config.clone(), 5, Pace::Full, dir.clone()).unwrap();
+        wait_for(&worker, |s| s.state == RunState::Done);
+        worker.send(Command::Export);
+        let exported = wait_for(&worker, |s| !commands(s).is_empty());
+        assert!(commands(&exported)[0].2.starts_with("exported to "));
+        assert!(dir.join("bmtl-snapshot-5-1.json").is_file());
+        let blocked = dir.join("bmtl-snapshot-5-1.json");
+        let worker =
+            WorkerHandle::spawn(Box::new(fast(1, 2)), config, 5, Pace::Full, blocked).unwrap();
+        wait_for(&worker, |s| s.state == RunState::Done);
+        worker.send(Command::Export);
+        let failed = wait_for(&worker, |s| !commands(s).is_empty());
+        assert!(commands(&failed)[0].2.starts_with("export failed: "));
+    }
+}

@@ -637,6 +637,8 @@ mod tests {
         assert!(app.message.contains("τ → 3 at"), "{}", app.message);
         let mut confirmed = sample();
         confirmed.config.tau = 3.0;
+        // The worker has handled all three commands.
+        confirmed.commands_received = 3;
         app.update(Message::Snapshot(Box::new(confirmed)));
         assert_eq!(app.tau_requested, None);
     }

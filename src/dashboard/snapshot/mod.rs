@@ -450,8 +450,8 @@ pub(crate) mod tests {
             });
         }
         assert_eq!(snapshot.log.len(), LOG_CAPACITY);
-        // sample() logged one command at sweep 1 before these.
-        assert_eq!(snapshot.log[0].sweep, 4);
+        // sample()'s one entry and the first five of these went first.
+        assert_eq!(snapshot.log[0].sweep, 5);
         assert_eq!(snapshot.logged, LOG_CAPACITY as u64 + 6);
         let merged = LogKind::Merged {
             from: 2,

@@ -23,8 +23,8 @@ use std::process::Command;
 
 use bmtl::benchmark::RegressionClasses;
 use bmtl::env::PendulumClasses;
-use bmtl::experiment::dashboard::config::{RunConfig, Scenario};
-use bmtl::experiment::dashboard::snapshot;
+use bmtl::dashboard::config::{RunConfig, Scenario};
+use bmtl::dashboard::snapshot;
 use bmtl::experiment::fit::{FitInput, FitOutput};
 use bmtl::experiment::paper;
 use bmtl::experiment::reproduce::AnyReport;

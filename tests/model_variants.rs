@@ -425,6 +425,13 @@ impl IterationObserver for Steps {
     }
 }
 
+fn greedy_policies(weights: &[nalgebra::DVector<f64>]) -> Vec<GreedyPolicy> {
+    weights
+        .iter()
+        .map(|w| GreedyPolicy::new(w).unwrap())
+        .collect()
+}
+
 fn mean_balanced_steps(tasks: &[PendulumTask], policies: &[GreedyPolicy], seed: u64) -> f64 {
     let eval = EvaluationSettings::default();
     tasks
@@ -505,14 +512,11 @@ fn pendulum_model_variants() {
                     gaps.push(lj[1] - lj[0]);
                     gaps_s.push(lj[1] - lj[2]);
                     scales.push(scale);
-                    policies = w
-                        .iter()
-                        .map(|w| Policy::Greedy(GreedyPolicy::new(w).unwrap()))
-                        .collect();
+                    policies = w.iter().cloned().map(Policy::Greedy).collect();
                 }
                 let last = aris.len() - 1;
-                let bm = mean_balanced_steps(&tasks, &mc.policies, seed);
-                let bs = mean_balanced_steps(&tasks, &sc.policies, seed);
+                let bm = mean_balanced_steps(&tasks, &greedy_policies(&mc.weights), seed);
+                let bs = mean_balanced_steps(&tasks, &greedy_policies(&sc.weights), seed);
                 ari_sum += aris[last];
                 k2 += usize::from(mc.summaries[last].classes == 2);
                 bal_mc += bm;
@@ -576,8 +580,8 @@ fn pendulum_oracle_classes() {
                     )
                     .unwrap()
                     .weights();
-                    greedy = w.iter().map(|w| GreedyPolicy::new(w).unwrap()).collect();
-                    policies = greedy.iter().cloned().map(Policy::Greedy).collect();
+                    greedy = greedy_policies(&w);
+                    policies = w.into_iter().map(Policy::Greedy).collect();
                 }
                 let b = mean_balanced_steps(&tasks, &greedy, seed);
                 per_seed.push(format!("{b:.0}"));

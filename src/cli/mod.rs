@@ -9,6 +9,7 @@
 mod averaging;
 mod dashboard;
 mod fit;
+mod learn;
 mod model;
 mod reproduce;
 
@@ -47,6 +48,11 @@ enum Command {
     /// Reproduce an experiment of the paper.
     #[command(subcommand)]
     Reproduce(reproduce::Reproduce),
+    /// Multi-task policy iteration (STL, SCMTL, MCMTL) on tasks from a transitions CSV.
+    Learn(learn::LearnArgs),
+    /// Write a built-in source's transitions as a CSV for `learn`.
+    #[command(subcommand)]
+    Transitions(learn::Transitions),
 }
 
 /// A failure of the command, with its message and exit code, and what stdout still gets.
@@ -122,6 +128,8 @@ pub fn run() -> ExitCode {
     let result = match &cli.command {
         Some(Command::Fit(args)) => fit::run(args),
         Some(Command::Reproduce(command)) => reproduce::run(command),
+        Some(Command::Learn(args)) => learn::run(args),
+        Some(Command::Transitions(command)) => learn::transitions(command),
         Some(Command::Replay { file, figures }) => dashboard::replay(file, figures.as_deref()),
         None => dashboard::run(&cli.dashboard),
     };

@@ -3,6 +3,8 @@
 //! reports of the command line.
 //!
 //! - [`fit`] — `bmtl-tui fit`: STL, SCMTL or MCMTL on tasks read from JSON.
+//! - [`learn`] — `bmtl-tui learn`: multi-task policy iteration on tasks read from a CSV of
+//!   transitions.
 //! - [`reproduce`] — the paper's experiments: the regression benchmark of §6.1 and
 //!   multi-task policy iteration on pendulum tasks, §6.2; [`paper`] holds their settings
 //!   (Tables 1 and 2, grids) and [`parallel`] the parallel map both run on.
@@ -14,6 +16,7 @@
 pub mod dashboard;
 pub mod files;
 pub mod fit;
+pub mod learn;
 pub mod paper;
 pub mod parallel;
 pub mod reproduce;

@@ -2,62 +2,27 @@
 //! on the same fixed samples, building the `lstd` statistics and running STL, SCMTL or
 //! MCMTL over all tasks; the next policies are greedy on the resulting Q-functions.
 //!
-//! Synchronous: a caller observes each step through an [`IterationObserver`] and MCMTL's
-//! sweeps through a [`McmtlObserver`]; either may cancel.
+//! The one loop for every source of transitions: the built-in pendulum
+//! ([`crate::rl::PendulumTask`]) and tasks read from files ([`FeaturedSamples`]) are both
+//! [`LearningTask`]s. Synchronous: a caller observes each step through an
+//! [`IterationObserver`] and MCMTL's sweeps through a [`McmtlObserver`]; either may cancel.
 
 use std::ops::ControlFlow;
 
 use nalgebra::DVector;
 use serde::{Deserialize, Serialize};
 
-use crate::env::{PendulumClasses, PendulumParams};
 use crate::error::{Error, Result};
 use crate::inference::{
-    ClassFit, EmSettings, McmtlFit, McmtlObserver, McmtlSettings, Method, mcmtl, scmtl_with,
-    stl_with,
+    ClassFit, EmSettings, McmtlFit, McmtlObserver, McmtlSettings, Method, NoObserver, mcmtl,
+    scmtl_with, stl_with,
 };
-use crate::model::{Hyperprior, TaskStats};
-use crate::rl::evaluate::{EvaluationJob, EvaluationSettings, balanced_steps_batch};
-use crate::rl::features::FEATURE_DIM;
+use crate::model::{Hyperprior, LstdMoments, TaskStats};
 use crate::rl::lstd::{lstd_moments, next_actions};
 use crate::rl::mse::{MseReference, MseReport};
-use crate::rl::policy::{GreedyPolicy, Policy};
-use crate::rl::samples::{Transition, collect_samples};
+use crate::rl::policy::Policy;
 use crate::rl::streams::{Purpose, stream_rng};
-
-/// One pendulum task: its parameters, true class and fixed training samples.
-#[derive(Debug, Clone)]
-pub struct PendulumTask {
-    /// Physical parameters.
-    pub params: PendulumParams,
-    /// Index of the class it was drawn from.
-    pub class: usize,
-    /// The `(s, a, r, s')` samples used in every policy-iteration step.
-    pub samples: Vec<Transition>,
-}
-
-impl PendulumTask {
-    /// Task `index` of a run: class and parameters from its [`Purpose::TaskDraw`] stream,
-    /// `n` samples from its [`Purpose::Samples`] stream (so tasks and their sample prefixes
-    /// do not depend on M or N).
-    pub fn draw(classes: &PendulumClasses, seed: u64, index: u64, n: usize) -> Self {
-        let (class, params) = classes.draw(&mut stream_rng(seed, index, Purpose::TaskDraw));
-        let samples = collect_samples(&params, n, &mut stream_rng(seed, index, Purpose::Samples));
-        PendulumTask {
-            params,
-            class,
-            samples,
-        }
-    }
-
-    /// The same task with only its first `n` samples (identical to drawing it with `n`).
-    pub fn truncated(&self, n: usize) -> Self {
-        PendulumTask {
-            samples: self.samples[..n.min(self.samples.len())].to_vec(),
-            ..self.clone()
-        }
-    }
-}
+use crate::rl::transitions::{FeaturedSamples, LearningTask};
 
 /// Settings of policy iteration.
 #[derive(Debug, Clone)]
@@ -76,7 +41,8 @@ pub struct PolicyIterationSettings {
 }
 
 impl PolicyIterationSettings {
-    /// Checks every field; errors name it and the allowed range.
+    /// Checks every field; errors name it and the allowed range. The prior's dimension is
+    /// checked against the tasks' d by [`PolicyIteration::step`].
     pub fn validate(&self) -> Result<()> {
         if self.iterations == 0 {
             return Err(Error::invalid("iterations", "must be ≥ 1"));
@@ -85,12 +51,6 @@ impl PolicyIterationSettings {
             return Err(Error::invalid(
                 "gamma",
                 format!("{} must be in [0, 1)", self.gamma),
-            ));
-        }
-        if self.prior.dim() != FEATURE_DIM {
-            return Err(Error::invalid(
-                "prior",
-                format!("dimension {} must be {FEATURE_DIM}", self.prior.dim()),
             ));
         }
         self.em.validate()?;
@@ -149,10 +109,8 @@ pub struct IterationSummary {
 /// The outcome of policy iteration.
 #[derive(Debug, Clone)]
 pub struct PolicyIterationResult {
-    /// Final ŵ_m of every task.
+    /// Final ŵ_m of every task; the final policies are greedy on them.
     pub weights: Vec<DVector<f64>>,
-    /// The final greedy policies, one per task.
-    pub policies: Vec<GreedyPolicy>,
     /// One summary per step.
     pub summaries: Vec<IterationSummary>,
     /// MCMTL's fit of the last step (`None` for STL/SCMTL).
@@ -167,8 +125,8 @@ pub struct PolicyIterationResult {
 /// stream `(seed, k, Purpose::Mcmtl)`, so a run is a pure function of tasks, settings and
 /// seed, whoever drives it.
 #[derive(Debug, Clone)]
-pub struct PolicyIteration<'t> {
-    tasks: &'t [PendulumTask],
+pub struct PolicyIteration<'t, T> {
+    tasks: &'t [T],
     method: Method,
     seed: u64,
     policies: Vec<Policy>,
@@ -197,11 +155,23 @@ pub struct Step {
     pub mcmtl: Option<McmtlFit>,
 }
 
-impl<'t> PolicyIteration<'t> {
-    /// Starts policy iteration of `method` on `tasks` (at least one) from the random policy.
-    pub fn new(tasks: &'t [PendulumTask], method: Method, seed: u64) -> Result<Self> {
-        if tasks.is_empty() {
+impl<'t, T: LearningTask> PolicyIteration<'t, T> {
+    /// Starts policy iteration of `method` on `tasks` (at least one, all with the same
+    /// feature map's A and d) from the random policy.
+    pub fn new(tasks: &'t [T], method: Method, seed: u64) -> Result<Self> {
+        let Some(first) = tasks.first() else {
             return Err(Error::invalid("tasks", "need at least one task"));
+        };
+        let shape = |t: &T| (t.featured().actions(), t.featured().dim());
+        if let Some(m) = tasks.iter().position(|t| shape(t) != shape(first)) {
+            return Err(Error::invalid(
+                format!("tasks[{m}]"),
+                format!(
+                    "(A, d) = {:?} differs from task 0's {:?}",
+                    shape(&tasks[m]),
+                    shape(first)
+                ),
+            ));
         }
         Ok(PolicyIteration {
             tasks,
@@ -215,6 +185,16 @@ impl<'t> PolicyIteration<'t> {
     /// The method.
     pub fn method(&self) -> Method {
         self.method
+    }
+
+    /// The tasks.
+    pub fn tasks(&self) -> &'t [T] {
+        self.tasks
+    }
+
+    /// The seed of the run's streams.
+    pub fn seed(&self) -> u64 {
+        self.seed
     }
 
     /// Steps completed so far.
@@ -236,6 +216,16 @@ impl<'t> PolicyIteration<'t> {
         mcmtl_observer: &mut impl McmtlObserver,
     ) -> Result<Step> {
         settings.validate()?;
+        let d = self.tasks[0].featured().dim();
+        if settings.prior.dim() != d {
+            return Err(Error::invalid(
+                "prior",
+                format!(
+                    "dimension {} must be the feature dimension d = {d}",
+                    settings.prior.dim()
+                ),
+            ));
+        }
         let iteration = self.completed + 1;
         let stats = self
             .tasks
@@ -244,35 +234,17 @@ impl<'t> PolicyIteration<'t> {
             .enumerate()
             .map(|(m, (task, policy))| task_stats(task, policy, self.seed, m, settings.gamma))
             .collect::<Result<Vec<TaskStats>>>()?;
-        let model = &settings.mcmtl.model;
-        let (weights, classes, prior_scale, fit) = match self.method {
-            Method::Stl => {
-                let fits = stl_with(&stats, &settings.prior, model, &settings.em)?;
-                let scale = fits.first().and_then(|f| f.prior_scale);
-                let means = fits.into_iter().flat_map(ClassFit::means).collect();
-                (means, self.tasks.len(), scale, None)
-            }
-            Method::Scmtl => {
-                let fit = scmtl_with(&stats, &settings.prior, model, &settings.em)?;
-                let scale = fit.prior_scale;
-                (fit.means(), 1, scale, None)
-            }
-            Method::Mcmtl => {
-                let mut rng = stream_rng(self.seed, iteration as u64, Purpose::Mcmtl);
-                let fit = mcmtl(
-                    &stats,
-                    &settings.prior,
-                    &settings.mcmtl,
-                    &mut rng,
-                    mcmtl_observer,
-                )?;
-                (fit.weights(), fit.classes.len(), fit.prior_scale, Some(fit))
-            }
-        };
-        let greedy = weights
-            .iter()
-            .map(|w| GreedyPolicy::new(w).map(Policy::Greedy))
-            .collect::<Result<Vec<_>>>()?;
+        let mut rng = stream_rng(self.seed, iteration as u64, Purpose::Mcmtl);
+        let Evaluation {
+            weights,
+            classes,
+            prior_scale,
+            mcmtl: fit,
+        } = evaluate(self.method, &stats, settings, &mut rng, mcmtl_observer)?;
+        if weights.iter().flatten().any(|w| !w.is_finite()) {
+            return Err(Error::non_finite("Q-function weights"));
+        }
+        let greedy = weights.iter().cloned().map(Policy::Greedy).collect();
         let evaluated = std::mem::replace(&mut self.policies, greedy);
         self.completed = iteration;
         Ok(Step {
@@ -286,74 +258,6 @@ impl<'t> PolicyIteration<'t> {
             mcmtl: fit,
         })
     }
-
-    /// Balanced steps of each task's current policy, averaged over tasks (docs/model.md
-    /// §8); task m's episodes use its [`Purpose::Evaluation`] stream, so every method
-    /// meets the same start states. The random policy before the first step scores 0.
-    ///
-    /// The greedy tasks run in lockstep ([`balanced_steps_batch`]); each task's score is the
-    /// one [`crate::rl::balanced_steps`] gives it alone, and the scores are summed in task order.
-    pub fn mean_balanced_steps(&self, evaluation: &EvaluationSettings) -> f64 {
-        mean_over_tasks(&self.balanced_steps_per_task(evaluation))
-    }
-
-    /// The balanced steps of each task's current policy, in task order; their mean is
-    /// [`PolicyIteration::mean_balanced_steps`].
-    pub fn balanced_steps_per_task(&self, evaluation: &EvaluationSettings) -> Vec<f64> {
-        self.balanced_steps_reusing(evaluation, &[])
-    }
-
-    /// [`PolicyIteration::balanced_steps_per_task`], taking task m's value from `known[m]`
-    /// (a policy and its balanced steps on the same tasks and seed, e.g. another method's)
-    /// when task m's policy is that policy bit for bit: the evaluation is a function of the
-    /// task, its stream and the policy, so the value is the one evaluating would give. The
-    /// other greedy tasks run in lockstep ([`balanced_steps_batch`]).
-    pub fn balanced_steps_reusing(
-        &self,
-        evaluation: &EvaluationSettings,
-        known: &[(Policy, f64)],
-    ) -> Vec<f64> {
-        // Per task: its known score, or the job that computes it (`None` for a random policy).
-        let known_score = |m: usize, greedy: &GreedyPolicy| match known.get(m) {
-            Some((Policy::Greedy(seen), value)) if seen.bits_eq(greedy) => Some(*value),
-            _ => None,
-        };
-        let scores: Vec<Option<f64>> = self
-            .policies
-            .iter()
-            .enumerate()
-            .map(|(m, policy)| match policy {
-                Policy::Greedy(greedy) => known_score(m, greedy),
-                Policy::Random => Some(0.0),
-            })
-            .collect();
-        let jobs = self
-            .tasks
-            .iter()
-            .zip(&self.policies)
-            .zip(&scores)
-            .enumerate()
-            .filter_map(|(m, ((task, policy), score))| match (policy, score) {
-                (Policy::Greedy(greedy), None) => Some(EvaluationJob {
-                    params: &task.params,
-                    policy: greedy,
-                    rng: stream_rng(self.seed, m as u64, Purpose::Evaluation),
-                }),
-                _ => None,
-            });
-        let mut evaluated = balanced_steps_batch(jobs, evaluation).into_iter();
-        scores
-            .into_iter()
-            .map(|score| score.or_else(|| evaluated.next()).unwrap_or(0.0))
-            .collect()
-    }
-}
-
-/// The mean of per-task values, summed in task order (the order
-/// [`PolicyIteration::mean_balanced_steps`] sums in, so a mean of a cached prefix is bit for
-/// bit the mean policy iteration on that prefix would report).
-pub fn mean_over_tasks(values: &[f64]) -> f64 {
-    values.iter().sum::<f64>() / values.len() as f64
 }
 
 impl Step {
@@ -381,16 +285,16 @@ impl Step {
         }
         let stl = match self.method {
             Method::Stl => None,
+            // STL draws nothing from the stream.
             _ => Some(
-                stl_with(
+                evaluate(
+                    Method::Stl,
                     &self.stats,
-                    &settings.prior,
-                    &settings.mcmtl.model,
-                    &settings.em,
+                    settings,
+                    &mut stream_rng(0, 0, Purpose::Mcmtl),
+                    &mut NoObserver,
                 )?
-                .into_iter()
-                .flat_map(ClassFit::means)
-                .collect(),
+                .weights,
             ),
         };
         let stl = stl.as_ref().unwrap_or(&self.weights);
@@ -413,8 +317,8 @@ impl Step {
 ///
 /// With `references` (one per task), each step also reports the MSE against reference LSTD
 /// weights under the same policy, for the method and for STL on the same statistics.
-pub fn policy_iteration(
-    tasks: &[PendulumTask],
+pub fn policy_iteration<T: LearningTask>(
+    tasks: &[T],
     method: Method,
     settings: &PolicyIterationSettings,
     seed: u64,
@@ -448,46 +352,104 @@ pub fn policy_iteration(
         last = Some(step);
     }
     let last = last.ok_or_else(|| Error::invalid("iterations", "must be ≥ 1"))?;
-    let policies = run
-        .policies()
-        .iter()
-        .filter_map(|p| match p {
-            Policy::Greedy(g) => Some(*g),
-            Policy::Random => None,
-        })
-        .collect();
     Ok(PolicyIterationResult {
         weights: last.weights,
-        policies,
         summaries,
         last_mcmtl: last.mcmtl,
     })
 }
 
-/// The `lstd` statistics of task `m`'s samples under `policy`; a random policy draws its
-/// next actions from the task's [`Purpose::RandomNextActions`] stream, so step 1 sees the
-/// same statistics for every method.
+/// What one evaluation step found.
+#[derive(Debug, Clone)]
+pub struct Evaluation {
+    /// ŵ_m of every task.
+    pub weights: Vec<DVector<f64>>,
+    /// Number of classes: M for STL, 1 for SCMTL, K found by MCMTL.
+    pub classes: usize,
+    /// The empirical-Bayes hyper-prior scale, `None` under a fixed hyper-prior.
+    pub prior_scale: Option<f64>,
+    /// MCMTL's fit (`None` for STL/SCMTL).
+    pub mcmtl: Option<McmtlFit>,
+}
+
+/// The weights of every task from one step's statistics under `method`: the one place
+/// policy iteration calls inference. Only MCMTL draws from `rng`.
+pub fn evaluate(
+    method: Method,
+    stats: &[TaskStats],
+    settings: &PolicyIterationSettings,
+    rng: &mut impl rand::Rng,
+    mcmtl_observer: &mut impl McmtlObserver,
+) -> Result<Evaluation> {
+    let model = &settings.mcmtl.model;
+    Ok(match method {
+        Method::Stl => {
+            let fits = stl_with(stats, &settings.prior, model, &settings.em)?;
+            let prior_scale = fits.first().and_then(|f| f.prior_scale);
+            let weights = fits.into_iter().flat_map(ClassFit::means).collect();
+            Evaluation {
+                weights,
+                classes: stats.len(),
+                prior_scale,
+                mcmtl: None,
+            }
+        }
+        Method::Scmtl => {
+            let fit = scmtl_with(stats, &settings.prior, model, &settings.em)?;
+            Evaluation {
+                prior_scale: fit.prior_scale,
+                weights: fit.means(),
+                classes: 1,
+                mcmtl: None,
+            }
+        }
+        Method::Mcmtl => {
+            let fit = mcmtl(stats, &settings.prior, &settings.mcmtl, rng, mcmtl_observer)?;
+            Evaluation {
+                weights: fit.weights(),
+                classes: fit.classes.len(),
+                prior_scale: fit.prior_scale,
+                mcmtl: Some(fit),
+            }
+        }
+    })
+}
+
+/// The LSTD moments of task `m`'s samples under `policy`; a random policy draws its next
+/// actions from the task's [`Purpose::RandomNextActions`] stream, so step 1 sees the same
+/// moments for every method.
+pub fn task_moments(
+    task: &FeaturedSamples,
+    policy: &Policy,
+    seed: u64,
+    m: usize,
+    gamma: f64,
+) -> Result<LstdMoments> {
+    let mut rng = stream_rng(seed, m as u64, Purpose::RandomNextActions);
+    let next = next_actions(task, policy, &mut rng);
+    lstd_moments(task, &next, gamma)
+}
+
+/// The `lstd` statistics of [`task_moments`].
 pub fn task_stats(
-    task: &PendulumTask,
+    task: &impl LearningTask,
     policy: &Policy,
     seed: u64,
     m: usize,
     gamma: f64,
 ) -> Result<TaskStats> {
-    let mut rng = stream_rng(seed, m as u64, Purpose::RandomNextActions);
-    let next = next_actions(&task.samples, policy, &mut rng);
-    lstd_moments(&task.samples, &next, gamma)?.stats()
+    task_moments(task.featured(), policy, seed, m, gamma)?.stats()
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
-    use crate::inference::NoObserver;
-    use crate::rl::{EvaluationSettings, MseSettings, balanced_steps};
+    use crate::rl::features::FEATURE_DIM;
+    use crate::rl::{MseSettings, PendulumTask};
 
     /// The paper's Table 2 settings, written out here because rl sits below the
     /// experiment layer that owns the presets (`experiment::paper` pins the same numbers).
-    fn table_2() -> PolicyIterationSettings {
+    pub(crate) fn table_2() -> PolicyIterationSettings {
         PolicyIterationSettings {
             iterations: 10,
             gamma: crate::rl::DISCOUNT,
@@ -497,63 +459,7 @@ mod tests {
         }
     }
 
-    fn nominal_task(n: usize, seed: u64) -> PendulumTask {
-        let params = PendulumParams::NOMINAL;
-        PendulumTask {
-            params,
-            class: 0,
-            samples: collect_samples(&params, n, &mut stream_rng(seed, 0, Purpose::Samples)),
-        }
-    }
-
-    /// docs/model.md §8 / LSPI: on the nominal task, policy iteration from 2000 random-episode
-    /// samples finds a policy that balances for (close to) the full 3000 steps.
-    #[test]
-    fn stl_policy_iteration_balances_the_nominal_task() {
-        let settings = table_2();
-        let tasks = [nominal_task(2000, 11)];
-        let result = policy_iteration(
-            &tasks,
-            Method::Stl,
-            &settings,
-            11,
-            None,
-            &mut NoIterationObserver,
-            &mut NoObserver,
-        )
-        .unwrap();
-        let steps = balanced_steps(
-            &tasks[0].params,
-            &result.policies[0],
-            &EvaluationSettings::default(),
-            &mut stream_rng(11, 0, Purpose::Evaluation),
-        );
-        assert!(steps > 2500.0, "balanced steps {steps}");
-    }
-
-    #[test]
-    fn balanced_steps_are_reused_only_for_the_same_policy_bit_for_bit() {
-        let tasks = [nominal_task(100, 5), nominal_task(100, 6)];
-        let evaluation = EvaluationSettings {
-            episodes: 2,
-            max_steps: 50,
-        };
-        let mut run = PolicyIteration::new(&tasks, Method::Stl, 5).unwrap();
-        let step = run.step(&small_settings(), &mut NoObserver).unwrap();
-        let fresh = run.balanced_steps_per_task(&evaluation);
-        let policies = run.policies().to_vec();
-        // A marker value is taken for task 0, whose policy matches; task 1's known policy
-        // differs in one weight's sign bit (−0.0 for 0.0 would do too), so it is evaluated.
-        let mut weights = step.weights[1].clone();
-        weights[0] = -weights[0];
-        let changed = Policy::Greedy(GreedyPolicy::new(&weights).unwrap());
-        let known = [(policies[0], -7.0), (changed, -7.0)];
-        let reused = run.balanced_steps_reusing(&evaluation, &known);
-        assert_eq!(reused, [-7.0, fresh[1]]);
-        assert_eq!(run.balanced_steps_reusing(&evaluation, &[]), fresh);
-    }
-
-    fn small_settings() -> PolicyIterationSettings {
+    pub(crate) fn small_settings() -> PolicyIterationSettings {
         let mut settings = table_2();
         settings.iterations = 3;
         settings.mcmtl.n_outer = 2;

@@ -1,16 +1,17 @@
-//! LSTD statistics of a task's samples under the policy being evaluated (docs/model.md §1, §8).
+//! LSTD statistics of a task's samples under the policy being evaluated (docs/model.md §1, §8),
+//! for any block feature map.
 //!
-//! φ(s, a) has only one active block of 10, so each sample touches a 10×10 block of `C`
-//! and at most two 10×10 blocks of `A`; the moments are accumulated in fixed-size arrays.
+//! φ(s, a) has only one active block of B entries, so each sample touches a B×B block of `C`
+//! and at most two B×B blocks of `A`; the feature blocks come precomputed
+//! ([`FeaturedSamples`]).
 
 use nalgebra::{DMatrix, DVector};
 use rand::Rng;
 
 use crate::error::{Error, Result};
 use crate::model::LstdMoments;
-use crate::rl::features::{BLOCK_LEN, FEATURE_DIM, state_block};
 use crate::rl::policy::Policy;
-use crate::rl::samples::Transition;
+use crate::rl::transitions::FeaturedSamples;
 
 /// The discount γ = 0.9 of the pendulum experiment (docs/model.md §8).
 pub const DISCOUNT: f64 = 0.9;
@@ -20,10 +21,9 @@ const LSTD_RCOND: f64 = 1e-10;
 
 /// `a'_n = π(s'_n)` for every sample. A random policy draws one action per sample,
 /// absorbing or not, so the draws stay aligned with the samples (prefix-stable).
-pub fn next_actions(samples: &[Transition], policy: &Policy, rng: &mut impl Rng) -> Vec<usize> {
-    samples
-        .iter()
-        .map(|t| policy.action(&state_block(t.next_state), rng))
+pub fn next_actions(samples: &FeaturedSamples, policy: &Policy, rng: &mut impl Rng) -> Vec<usize> {
+    (0..samples.len())
+        .map(|i| policy.action(samples.next_block(i), samples.actions(), rng))
         .collect()
 }
 
@@ -33,40 +33,46 @@ pub fn next_actions(samples: &[Transition], policy: &Policy, rng: &mut impl Rng)
 ///
 /// `ψ_n = φ(s_n, a_n) − γ φ(s'_n, a'_n)`, or `φ(s_n, a_n)` when `s'_n` is absorbing
 /// (docs/model.md §1); `C = Σ φ_n φ_nᵀ`, `A = Σ φ_n ψ_nᵀ`, `b = Σ φ_n r_n`.
-pub fn lstd_moments(samples: &[Transition], next: &[usize], gamma: f64) -> Result<LstdMoments> {
+pub fn lstd_moments(samples: &FeaturedSamples, next: &[usize], gamma: f64) -> Result<LstdMoments> {
     if next.len() != samples.len() {
         return Err(Error::invalid(
             "next_actions",
             format!("{} actions for {} samples", next.len(), samples.len()),
         ));
     }
-    let mut c = [[0.0; FEATURE_DIM]; FEATURE_DIM];
-    let mut a = [[0.0; FEATURE_DIM]; FEATURE_DIM];
-    let mut b = [0.0; FEATURE_DIM];
-    for (t, &next_action) in samples.iter().zip(next) {
-        let phi = state_block(t.state);
-        let row0 = BLOCK_LEN * t.action;
-        for i in 0..BLOCK_LEN {
-            b[row0 + i] += phi[i] * t.reward;
-            for j in 0..BLOCK_LEN {
-                c[row0 + i][row0 + j] += phi[i] * phi[j];
-                a[row0 + i][row0 + j] += phi[i] * phi[j];
+    let (d, block_len) = (samples.dim(), samples.block_len());
+    // Row-major d×d accumulators: entry (i, j) at i·d + j.
+    let mut c = vec![0.0; d * d];
+    let mut a = vec![0.0; d * d];
+    let mut b = vec![0.0; d];
+    for (n, &next_action) in next.iter().enumerate() {
+        let phi = samples.block(n);
+        let row0 = block_len * samples.action(n);
+        let reward = samples.reward(n);
+        for (i, &p) in phi.iter().enumerate() {
+            b[row0 + i] += p * reward;
+            let at = (row0 + i) * d + row0;
+            let (c_row, a_row) = (&mut c[at..at + block_len], &mut a[at..at + block_len]);
+            for ((c, a), &q) in c_row.iter_mut().zip(a_row.iter_mut()).zip(phi) {
+                *c += p * q;
+                *a += p * q;
             }
         }
-        if !t.absorbing {
-            let next_phi = state_block(t.next_state);
-            let col0 = BLOCK_LEN * next_action;
-            for i in 0..BLOCK_LEN {
-                for j in 0..BLOCK_LEN {
-                    a[row0 + i][col0 + j] -= gamma * phi[i] * next_phi[j];
+        if !samples.is_absorbing(n) {
+            let next_phi = samples.next_block(n);
+            let col0 = block_len * next_action;
+            for (i, &p) in phi.iter().enumerate() {
+                let at = (row0 + i) * d + col0;
+                for (entry, &f) in a[at..at + block_len].iter_mut().zip(next_phi) {
+                    *entry -= gamma * p * f;
                 }
             }
         }
     }
     Ok(LstdMoments {
-        c: DMatrix::from_fn(FEATURE_DIM, FEATURE_DIM, |i, j| c[i][j]),
-        a: DMatrix::from_fn(FEATURE_DIM, FEATURE_DIM, |i, j| a[i][j]),
-        b: DVector::from_column_slice(&b),
+        c: DMatrix::from_row_slice(d, d, &c),
+        a: DMatrix::from_row_slice(d, d, &a),
+        b: DVector::from_vec(b),
         n: samples.len(),
     })
 }
@@ -90,11 +96,13 @@ mod tests {
     use super::*;
     use crate::env::PendulumParams;
     use crate::model::{NoiseModel, TaskStats, Transitions};
-    use crate::rl::features::feature_vector;
-    use crate::rl::samples::collect_samples;
+    use crate::rl::features::{FEATURE_DIM, feature_vector};
+    use crate::rl::rbf::RbfFeatures;
+    use crate::rl::samples::{Transition, collect_samples};
+    use crate::rl::transitions::TaskTransitions;
     use crate::rl::{Purpose, stream_rng};
 
-    fn samples(n: usize) -> Vec<Transition> {
+    fn pendulum(n: usize) -> Vec<Transition> {
         collect_samples(
             &PendulumParams::NOMINAL,
             n,
@@ -102,16 +110,27 @@ mod tests {
         )
     }
 
+    fn featured(s: &[Transition]) -> FeaturedSamples {
+        FeaturedSamples::new(
+            &TaskTransitions::from_pendulum(s),
+            &RbfFeatures::lagoudakis_parr(),
+        )
+        .unwrap()
+    }
+
     /// The sparse accumulation equals the dense statistics of the model layer.
     #[test]
     fn sparse_moments_equal_dense_transitions() {
-        let s = samples(60);
+        let s = pendulum(60);
         let next = next_actions(
-            &s,
+            &featured(&s),
             &Policy::Random,
             &mut stream_rng(3, 0, Purpose::RandomNextActions),
         );
-        let sparse = lstd_moments(&s, &next, DISCOUNT).unwrap().stats().unwrap();
+        let sparse = lstd_moments(&featured(&s), &next, DISCOUNT)
+            .unwrap()
+            .stats()
+            .unwrap();
         let rows = |f: &dyn Fn(usize) -> DVector<f64>| {
             DMatrix::from_fn(s.len(), FEATURE_DIM, |r, c| f(r)[c])
         };
@@ -129,7 +148,11 @@ mod tests {
 
     #[test]
     fn stats_stay_finite_with_an_action_never_sampled() {
-        let s: Vec<Transition> = samples(200).into_iter().filter(|t| t.action != 2).collect();
+        let s: Vec<Transition> = pendulum(200)
+            .into_iter()
+            .filter(|t| t.action != 2)
+            .collect();
+        let s = featured(&s);
         let next = vec![0; s.len()];
         let m = lstd_moments(&s, &next, DISCOUNT).unwrap();
         assert!(m.c.rows(20, 10).iter().all(|&v| v == 0.0));

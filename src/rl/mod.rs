@@ -1,6 +1,7 @@
-//! Reinforcement learning on pendulum tasks (docs/model.md §8, §9): features, transitions and their
-//! prefix-stable collection, policies, LSTD statistics, balanced-steps evaluation and
-//! multi-task policy iteration whose evaluation step is STL, SCMTL or MCMTL.
+//! Reinforcement learning (docs/model.md §8, §9; docs/learn.md): feature maps, transitions from
+//! any source and their prefix-stable collection on the pendulum, policies, LSTD statistics,
+//! multi-task policy iteration whose evaluation step is STL, SCMTL or MCMTL, and the
+//! pendulum's balanced-steps evaluation.
 //!
 //! Synchronous; progress is reported through observers. Used by [`crate::experiment`].
 
@@ -9,9 +10,12 @@ mod features;
 mod iteration;
 mod lstd;
 mod mse;
+mod pendulum;
 mod policy;
+mod rbf;
 mod samples;
 mod streams;
+mod transitions;
 
 pub use crate::inference::Method;
 pub use evaluate::{
@@ -21,12 +25,15 @@ pub use features::{
     BLOCK_LEN, FEATURE_DIM, N_RBF, RBF_CENTRES, StateBlock, feature_vector, state_block,
 };
 pub use iteration::{
-    IterationObserver, IterationReport, IterationSummary, NoIterationObserver, PendulumTask,
-    PolicyIteration, PolicyIterationResult, PolicyIterationSettings, Step, mean_over_tasks,
-    policy_iteration, task_stats,
+    Evaluation, IterationObserver, IterationReport, IterationSummary, NoIterationObserver,
+    PolicyIteration, PolicyIterationResult, PolicyIterationSettings, Step, evaluate,
+    policy_iteration, task_moments, task_stats,
 };
 pub use lstd::{DISCOUNT, lstd_moments, lstd_weights, next_actions};
 pub use mse::{MseReference, MseReport, MseSettings};
-pub use policy::{GreedyPolicy, Policy};
+pub use pendulum::{PendulumTask, mean_over_tasks};
+pub use policy::{GreedyPolicy, Policy, greedy_action};
+pub use rbf::{MAX_FEATURE_DIM, RbfConfig, RbfFeatures};
 pub use samples::{START_HALF_WIDTH, Transition, collect_samples, random_start};
 pub use streams::{Purpose, stream_rng};
+pub use transitions::{FeaturedSamples, LearningTask, TaskTransitions};

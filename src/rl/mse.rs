@@ -10,8 +10,9 @@ use crate::error::{Error, Result};
 use crate::rl::features::{BLOCK_LEN, StateBlock, state_block};
 use crate::rl::lstd::{lstd_moments, lstd_weights, next_actions};
 use crate::rl::policy::Policy;
-use crate::rl::samples::{Transition, collect_samples};
+use crate::rl::samples::collect_samples;
 use crate::rl::streams::{Purpose, stream_rng};
+use crate::rl::transitions::FeaturedSamples;
 
 /// Sizes of the reference sample and of the test set.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -48,7 +49,7 @@ impl MseSettings {
 /// states (drawn from random-action episodes, the training distribution).
 #[derive(Debug, Clone)]
 pub struct MseReference {
-    samples: Vec<Transition>,
+    samples: FeaturedSamples,
     test_blocks: Vec<StateBlock>,
     seed: u64,
     task: u64,
@@ -73,6 +74,7 @@ impl MseReference {
             settings.reference_samples,
             &mut stream_rng(seed, task, Purpose::Reference),
         );
+        let samples = FeaturedSamples::pendulum(&samples);
         let test_blocks = collect_samples(
             params,
             settings.test_states,

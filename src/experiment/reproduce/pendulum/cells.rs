@@ -17,8 +17,8 @@ use crate::inference::{
 };
 use crate::model::TaskStats;
 use crate::rl::{
-    EvaluationSettings, Method, PendulumTask, Policy, PolicyIteration, PolicyIterationSettings,
-    Purpose, lstd_moments, mean_over_tasks, next_actions, stream_rng,
+    EvaluationSettings, LearningTask, Method, PendulumTask, Policy, PolicyIteration,
+    PolicyIterationSettings, Purpose, mean_over_tasks, stream_rng, task_moments,
 };
 
 /// The seed of run `run`.
@@ -153,7 +153,7 @@ fn run_cell_given_stl(
         if method == Method::Mcmtl {
             last_mcmtl = last;
         } else {
-            scmtl = run.policies().iter().copied().zip(per_task).collect();
+            scmtl = run.policies().iter().cloned().zip(per_task).collect();
         }
     }
     let prior_scale = last_mcmtl.as_ref().and_then(|step| step.prior_scale);
@@ -187,9 +187,7 @@ fn partition_log_joints(
     let mut stats = Vec::with_capacity(tasks.len());
     let mut ranks = Vec::with_capacity(tasks.len());
     for (m, task) in tasks.iter().enumerate() {
-        let mut rng = stream_rng(seed, m as u64, Purpose::RandomNextActions);
-        let next = next_actions(&task.samples, &Policy::Random, &mut rng);
-        let moments = lstd_moments(&task.samples, &next, settings.gamma)?;
+        let moments = task_moments(task.featured(), &Policy::Random, seed, m, settings.gamma)?;
         ranks.push(symmetric_rank(&moments.c));
         stats.push(moments.stats()?);
     }

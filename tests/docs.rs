@@ -22,9 +22,9 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 use bmtl::benchmark::RegressionClasses;
-use bmtl::env::PendulumClasses;
 use bmtl::dashboard::config::{RunConfig, Scenario};
 use bmtl::dashboard::snapshot;
+use bmtl::env::PendulumClasses;
 use bmtl::experiment::fit::{FitInput, FitOutput};
 use bmtl::experiment::paper;
 use bmtl::experiment::reproduce::AnyReport;

@@ -202,7 +202,8 @@ pub fn run(args: &LearnArgs) -> Result<String, Failure> {
     let problem = config
         .validate(&file, &origin)
         .map_err(|e| Failure::from_error(e, flag))?;
-    let threads = resolve_threads(args.threads).map_err(|e| Failure::from_error(e, flag_of))?;
+    let threads =
+        resolve_threads(args.threads, "threads").map_err(|e| Failure::from_error(e, flag_of))?;
     use std::io::IsTerminal;
     let mut progress = Progress {
         shown: std::io::stderr().is_terminal(),

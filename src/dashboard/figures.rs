@@ -12,9 +12,9 @@ use std::path::{Path, PathBuf};
 
 use crate::benchmark::MeanSe;
 use crate::dashboard::config::Scenario;
+use crate::dashboard::snapshot::{ClassMse, RunState};
 use crate::dashboard::snapshot::{MethodScores, Snapshot, TraceEntry};
 use crate::error::Result;
-use crate::dashboard::snapshot::{ClassMse, RunState};
 use crate::experiment::files;
 use crate::figures::{Figure, LineChart, Mark, Panel, Point, Series, Strip};
 use crate::rl::Method;

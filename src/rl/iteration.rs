@@ -393,12 +393,8 @@ pub fn evaluate(
     mcmtl_observer: &mut impl McmtlObserver,
 ) -> Result<Evaluation> {
     let learner_settings = settings.learner_settings(method);
-    let fit = Learner::new(&settings.prior, &learner_settings).fit(
-        method,
-        stats,
-        rng,
-        mcmtl_observer,
-    )?;
+    let fit =
+        Learner::new(&settings.prior, &learner_settings).fit(method, stats, rng, mcmtl_observer)?;
     Ok(Evaluation {
         weights: fit.weights(),
         classes: fit.classes.len(),

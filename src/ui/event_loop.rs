@@ -8,7 +8,7 @@ use std::time::{Duration, Instant};
 use crossbeam_channel::{Receiver, after, never, select};
 use crossterm::event::{Event, KeyEventKind};
 use ratatui::Terminal;
-use ratatui::backend::Backend;
+use ratatui::backend::{Backend, ClearType};
 
 use crate::dashboard::figures;
 use crate::dashboard::snapshot::Snapshot;
@@ -86,9 +86,16 @@ pub fn run<B: Backend>(
                 }
             },
             recv(resumed) -> _ => {
-                // The screen was the shell's meanwhile: forget what ratatui thinks is on it.
+                // The screen was the shell's meanwhile: clear it and forget what ratatui thinks
+                // is on it. Not `Terminal::clear`, which asks the terminal for the cursor
+                // position: the input thread would take the answer and the query time out.
                 let _screen = screen_lock();
-                terminal.clear().map_err(|e| io::Error::other(e.to_string()))?;
+                terminal
+                    .backend_mut()
+                    .clear_region(ClearType::All)
+                    .map_err(|e| io::Error::other(e.to_string()))?;
+                terminal.swap_buffers();
+                terminal.swap_buffers();
                 last_frame = None;
                 Some(Message::Redraw)
             },

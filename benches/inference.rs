@@ -8,8 +8,8 @@
 
 use bmtl::inference::{Gibbs, e_step, m_step, objective};
 use bmtl::model::{
-    ClassParams, ComponentFamily, FullFamily, Hyperprior, KnownCovFamily, ModelPrior, ModelSettings,
-    TaskObs, TaskStats,
+    ClassParams, ComponentFamily, FullFamily, Hyperprior, KnownCovFamily, ModelPrior,
+    ModelSettings, TaskObs, TaskStats,
 };
 use criterion::{BatchSize, BenchmarkId, Criterion, criterion_group, criterion_main};
 use nalgebra::{DMatrix, DVector};

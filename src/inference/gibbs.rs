@@ -33,7 +33,7 @@ const NO_STAMP: u64 = u64::MAX;
 
 /// The sampler's state: the fixed observations of every task, the current assignment, one
 /// component per non-empty class with its stamp, and the tasks' weight caches.
-#[derive(Debug, Clone)]
+#[derive(Debug)]
 pub struct Gibbs<'f, F: ComponentFamily> {
     pub(crate) family: &'f F,
     pub(crate) obs: Vec<F::Obs>,
@@ -49,6 +49,24 @@ pub struct Gibbs<'f, F: ComponentFamily> {
     caches: Vec<TaskCache>,
     /// The weights of the task being stepped while K > [`CACHED_CLASSES_MAX`].
     uncached: TaskCache,
+}
+
+// By hand: the derive would ask `F: Clone`, but the family is only borrowed.
+impl<F: ComponentFamily> Clone for Gibbs<'_, F> {
+    fn clone(&self) -> Self {
+        Gibbs {
+            family: self.family,
+            obs: self.obs.clone(),
+            ln_new: self.ln_new.clone(),
+            assignment: self.assignment.clone(),
+            classes: self.classes.clone(),
+            stamps: self.stamps.clone(),
+            next_stamp: self.next_stamp,
+            scratch: self.scratch.clone(),
+            caches: self.caches.clone(),
+            uncached: self.uncached.clone(),
+        }
+    }
 }
 
 /// One task's cached weights: `weights[c]` is valid while class c carries `stamps[c]`;

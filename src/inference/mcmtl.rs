@@ -12,9 +12,10 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
 use crate::inference::averaging::{AveragingSettings, KeptDraws};
-use crate::inference::em::{ClassFit, EmSettings, fit_class, fit_classes};
+use crate::inference::em::{ClassFit, EmSettings};
 use crate::inference::empirical::ResolvedPrior;
-use crate::inference::gibbs::{Gibbs, canonical_labels};
+use crate::inference::gibbs::Gibbs;
+use crate::inference::partition::PartitionFits;
 use crate::model::{
     ClassCov, ComponentFamily, FullFamily, Hyperprior, KnownCovFamily, ModelPrior, ModelSettings,
     TaskObs, TaskPosterior, TaskStats, Tau, VarianceFamily,
@@ -559,100 +560,6 @@ pub fn log_joint_given_weights(
     };
     let log_joint = LogJoint { assignment, tau };
     Ok(families.run(known.as_ref(), weights, &samples, &residuals, log_joint)? + noise_factor)
-}
-
-impl ResolvedPrior {
-    /// EM per class for a fixed assignment (docs/model.md §5 step 2) under this prior, e.g.
-    /// the "oracle" MCMTL given the true classes ([`ResolvedPrior::paper`] for the paper's
-    /// model). Labels are compacted by first appearance; the scale is recorded in
-    /// `prior_scale`.
-    pub fn fit_partition(
-        &self,
-        stats: &[TaskStats],
-        assignment: &[usize],
-        em: &EmSettings,
-    ) -> Result<McmtlFit> {
-        PartitionFits::default().fit(stats, self, assignment, em)
-    }
-}
-
-/// The EM fits of the classes of the last partition fitted, so that [`mcmtl`]'s next EM
-/// step refits only the classes whose members changed (docs/model.md §5.2, step 2).
-///
-/// Exact: EM per class is deterministic given its members in ascending order, the resolved
-/// prior and the EM settings, so a class with the same members gets bit for bit the fit it
-/// would get again. Under a tied covariance the classes are fitted jointly, so only an
-/// identical partition is reused. Only the last partition's classes are held, so memory stays
-/// that of one fit.
-#[derive(Debug, Default)]
-struct PartitionFits {
-    /// The last partition's classes.
-    classes: Vec<McmtlClass>,
-    /// The last partition's canonical labels.
-    labels: Vec<usize>,
-}
-
-impl PartitionFits {
-    /// [`ResolvedPrior::fit_partition`], reusing the classes of the previous call whose
-    /// members are unchanged; `resolved` and `em` must be those of every earlier call.
-    fn fit(
-        &mut self,
-        stats: &[TaskStats],
-        resolved: &ResolvedPrior,
-        assignment: &[usize],
-        em: &EmSettings,
-    ) -> Result<McmtlFit> {
-        if assignment.len() != stats.len() {
-            return Err(Error::invalid(
-                "assignment",
-                format!("{} labels for {} tasks", assignment.len(), stats.len()),
-            ));
-        }
-        let labels = canonical_labels(assignment);
-        let k = labels.iter().copied().max().map_or(0, |v| v + 1);
-        let members_of =
-            |c: usize| -> Vec<usize> { (0..stats.len()).filter(|&t| labels[t] == c).collect() };
-        let classes = if labels == self.labels {
-            self.classes.clone()
-        } else if resolved.prior.settings().tied {
-            let refs: Vec<&TaskStats> = stats.iter().collect();
-            fit_classes(&refs, &labels, &resolved.prior, em)?
-                .into_iter()
-                .enumerate()
-                .map(|(c, mut fit)| {
-                    fit.prior_scale = resolved.scale;
-                    McmtlClass {
-                        members: members_of(c),
-                        fit,
-                    }
-                })
-                .collect()
-        } else {
-            (0..k)
-                .map(|c| {
-                    let members = members_of(c);
-                    if let Some(old) = self.classes.iter().find(|old| old.members == members) {
-                        return Ok(old.clone());
-                    }
-                    let refs: Vec<&TaskStats> = members.iter().map(|&t| &stats[t]).collect();
-                    fit_class(&refs, &resolved.prior, em).map(|mut fit| {
-                        fit.prior_scale = resolved.scale;
-                        McmtlClass { members, fit }
-                    })
-                })
-                .collect::<Result<Vec<_>>>()?
-        };
-        self.classes = classes.clone();
-        self.labels = labels.clone();
-        Ok(McmtlFit {
-            assignment: labels,
-            classes,
-            trace: Vec::new(),
-            tau: None,
-            prior_scale: resolved.scale,
-            kept: KeptDraws::new(),
-        })
-    }
 }
 
 #[cfg(test)]

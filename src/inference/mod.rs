@@ -13,6 +13,7 @@ mod geweke;
 mod gibbs;
 mod learner;
 mod mcmtl;
+mod partition;
 mod split_merge;
 mod transfer;
 

@@ -158,7 +158,9 @@ impl<F: ComponentFamily> Gibbs<'_, F> {
     /// One restricted Gibbs scan over the launch state's members (each to i's or j's side,
     /// `∝ |side_{−k}| · p(obs_k | side_{−k})`), drawing the sides, or forcing them to
     /// `forced` (to evaluate a reverse proposal). Returns the log probability of the
-    /// sides taken.
+    /// sides taken. A member's own side is weighed in place
+    /// ([`ComponentFamily::ln_weight_own`]), so only a member that changes sides touches
+    /// the components.
     fn restricted_scan(
         &self,
         launch: &mut Launch<F::Component>,
@@ -166,22 +168,12 @@ impl<F: ComponentFamily> Gibbs<'_, F> {
         rng: &mut impl Rng,
     ) -> Result<f64> {
         let family = self.family;
+        let mut scratch = Vec::new();
         let mut ln_q = 0.0;
         for (idx, &k) in launch.members.iter().enumerate() {
             let obs = &self.obs[k];
             let was_i = launch.side_i[idx];
-            family.remove(
-                if was_i {
-                    &mut launch.with_i
-                } else {
-                    &mut launch.with_j
-                },
-                obs,
-            )?;
-            let wi = (family.count(&launch.with_i) as f64).ln()
-                + family.ln_predictive(&launch.with_i, obs);
-            let wj = (family.count(&launch.with_j) as f64).ln()
-                + family.ln_predictive(&launch.with_j, obs);
+            let (wi, wj) = self.side_weights(launch, was_i, obs, &mut scratch)?;
             if (wi - wj).is_nan() {
                 return Err(Error::non_finite(format!(
                     "split–merge weights of task {k}"
@@ -193,17 +185,50 @@ impl<F: ComponentFamily> Gibbs<'_, F> {
                 None => rng.random::<f64>() < ln_pi.exp(),
             };
             ln_q += if to_i { ln_pi } else { ln_pj };
-            family.add(
-                if to_i {
-                    &mut launch.with_i
+            if to_i != was_i {
+                let (from, to) = if was_i {
+                    (&mut launch.with_i, &mut launch.with_j)
                 } else {
-                    &mut launch.with_j
-                },
-                obs,
-            )?;
-            launch.side_i[idx] = to_i;
+                    (&mut launch.with_j, &mut launch.with_i)
+                };
+                family.remove(from, obs)?;
+                family.add(to, obs)?;
+                launch.side_i[idx] = to_i;
+            }
         }
         Ok(ln_q)
+    }
+
+    /// The restricted-scan weights `(w_i, w_j)` of a member on i's side (`was_i`) or j's,
+    /// its own side weighed as if it were removed; if the family cannot weigh it in place,
+    /// it is removed from a copy.
+    fn side_weights(
+        &self,
+        launch: &Launch<F::Component>,
+        was_i: bool,
+        obs: &F::Obs,
+        scratch: &mut Vec<f64>,
+    ) -> Result<(f64, f64)> {
+        let family = self.family;
+        let (own, other) = if was_i {
+            (&launch.with_i, &launch.with_j)
+        } else {
+            (&launch.with_j, &launch.with_i)
+        };
+        let w_own = match family.ln_weight_own(own, obs, scratch) {
+            Some(w) => w,
+            None => {
+                let mut without = own.clone();
+                family.remove(&mut without, obs)?;
+                family.ln_weight_join(&without, obs, scratch)
+            }
+        };
+        let w_other = family.ln_weight_join(other, obs, scratch);
+        Ok(if was_i {
+            (w_own, w_other)
+        } else {
+            (w_other, w_own)
+        })
     }
 }
 

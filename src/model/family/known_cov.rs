@@ -18,11 +18,20 @@ use crate::model::family::{ComponentFamily, TaskObs, ln_noise_evidence};
 pub struct KnownCovFamily {
     factor: nalgebra::Cholesky<f64, nalgebra::Dyn>,
     ln_det: f64,
+    /// `ln_norms[K]`: the predictive's normaliser of a class of K tasks, for K below
+    /// [`COUNTS_TABULATED`]; the same expression as [`KnownCovFamily::ln_norm`] evaluates.
+    ln_norms: Vec<f64>,
+    /// `ln_counts[K] = ln K`, for K below [`COUNTS_TABULATED`].
+    ln_counts: Vec<f64>,
     mean0: DVector<f64>,
     strength: f64,
     noise_shape: f64,
     noise_rate: f64,
 }
+
+/// Class sizes whose normaliser and `ln K` are tabulated at construction: the split–merge
+/// scans and Gibbs steps of a settled chain then evaluate no logarithm but the data's.
+const COUNTS_TABULATED: usize = 1024;
 
 /// A task's observations for a [`KnownCovFamily`]: `z = L⁻¹ŵ`, `‖z‖²`, n and q.
 #[derive(Debug, Clone, PartialEq)]
@@ -58,14 +67,42 @@ impl KnownCovFamily {
             .l()
             .solve_lower_triangular(prior.mean())
             .ok_or_else(|| Error::non_finite("whitened μ0"))?;
-        Ok(KnownCovFamily {
+        let mut family = KnownCovFamily {
             factor,
             ln_det,
+            ln_norms: Vec::new(),
+            ln_counts: Vec::new(),
             mean0,
             strength: prior.strength(),
             noise_shape: prior.shape(),
             noise_rate: prior.rate(),
-        })
+        };
+        family.ln_norms = (0..COUNTS_TABULATED)
+            .map(|count| family.ln_norm(count))
+            .collect();
+        family.ln_counts = (0..COUNTS_TABULATED)
+            .map(|count| (count as f64).ln())
+            .collect();
+        Ok(family)
+    }
+
+    /// The predictive's normaliser of a class of `count` tasks:
+    /// `−(d/2) ln(2π(1 + 1/k')) − ½ ln|Σ|`, `k' = k0 + K`.
+    fn ln_norm(&self, count: usize) -> f64 {
+        if let Some(&v) = self.ln_norms.get(count) {
+            return v;
+        }
+        let df = self.mean0.len() as f64;
+        let inflate = 1.0 + 1.0 / (self.strength + count as f64);
+        -0.5 * df * (2.0 * PI * inflate).ln() - 0.5 * self.ln_det
+    }
+
+    /// `ln K`.
+    fn ln_count(&self, count: usize) -> f64 {
+        match self.ln_counts.get(count) {
+            Some(&v) => v,
+            None => (count as f64).ln(),
+        }
     }
 
     fn whiten(&self, w: &DVector<f64>) -> DVector<f64> {
@@ -76,16 +113,14 @@ impl KnownCovFamily {
     }
 
     /// Recomputes the class's posterior mean (whitened), `k' = k0 + K` and the predictive's
-    /// normaliser `−(d/2) ln(2π(1 + 1/k')) − ½ ln|Σ|` from its sums.
+    /// normaliser from its sums.
     fn refresh(&self, class: &mut KnownCovSums) {
-        let df = self.mean0.len() as f64;
         let k = self.strength + class.count as f64;
         for ((mean, &mean0), &sum) in class.mean.iter_mut().zip(&self.mean0).zip(&class.sum_z) {
             *mean = (mean0 * self.strength + sum) / k;
         }
         class.strength = k;
-        let inflate = 1.0 + 1.0 / k;
-        class.ln_norm = -0.5 * df * (2.0 * PI * inflate).ln() - 0.5 * self.ln_det;
+        class.ln_norm = self.ln_norm(class.count);
     }
 }
 
@@ -164,6 +199,38 @@ impl ComponentFamily for KnownCovFamily {
         class.ln_norm - dist / (2.0 * inflate) + ln_noise_evidence(alpha, beta, obs.n, obs.q)
     }
 
+    fn ln_weight_join(&self, class: &KnownCovSums, obs: &WhitenedObs, _: &mut Vec<f64>) -> f64 {
+        self.ln_count(class.count) + self.ln_predictive(class, obs)
+    }
+
+    /// The class's sums less the task's, its mean recomputed into `scratch`: the
+    /// arithmetic of [`ComponentFamily::remove`] then [`ComponentFamily::ln_weight_join`],
+    /// so the same bits, without copying the class.
+    fn ln_weight_own(
+        &self,
+        class: &KnownCovSums,
+        obs: &WhitenedObs,
+        scratch: &mut Vec<f64>,
+    ) -> Option<f64> {
+        let count = class.count.checked_sub(1).filter(|&c| c > 0)?;
+        let k = self.strength + count as f64;
+        scratch.clear();
+        scratch.extend(
+            self.mean0
+                .iter()
+                .zip(&class.sum_z)
+                .zip(&obs.z)
+                .map(|((&mean0, &sum), &z)| (mean0 * self.strength + (sum - z)) / k),
+        );
+        let inflate = 1.0 + 1.0 / k;
+        let dist = squared_distance(obs.z.as_slice(), scratch);
+        let alpha = self.noise_shape + (class.sum_n - obs.n) / 2.0;
+        let beta = self.noise_rate + (class.sum_q - obs.q) / 2.0;
+        let ln_predictive = self.ln_norm(count) - dist / (2.0 * inflate)
+            + ln_noise_evidence(alpha, beta, obs.n, obs.q);
+        Some(self.ln_count(count) + ln_predictive)
+    }
+
     /// # Formula
     ///
     /// `−(Kd/2) ln 2π − (K/2) ln|Σ| + (d/2) ln(k0/k') − ½ (Σ‖z‖² + k0‖z0‖² − k'‖μ'‖²)` in
@@ -198,6 +265,31 @@ mod tests {
         let d = 3;
         let cov = DMatrix::from_fn(d, d, |i, j| if i == j { 1.0 + i as f64 } else { 0.3 });
         check_predictive_is_ratio(&KnownCovFamily::new(&prior(d), &cov).unwrap(), d, 3);
+    }
+
+    #[test]
+    fn own_weight_is_the_weight_after_removal_to_the_bit() {
+        // Independent of the in-place arithmetic: remove from a copy, then weigh.
+        use rand::SeedableRng;
+        let d = 3;
+        let cov = DMatrix::from_fn(d, d, |i, j| if i == j { 2.0 + i as f64 } else { 0.2 });
+        let family = KnownCovFamily::new(&prior(d), &cov).unwrap();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(4);
+        let obs: Vec<WhitenedObs> = (0..4)
+            .map(|_| family.observe(&crate::model::family::testing::random_obs(d, &mut rng)))
+            .collect();
+        let mut class = family.empty();
+        for o in &obs {
+            family.add(&mut class, o).unwrap();
+        }
+        let mut scratch = Vec::new();
+        for o in &obs {
+            let mut without = class.clone();
+            family.remove(&mut without, o).unwrap();
+            let removed = family.ln_weight_join(&without, o, &mut scratch);
+            let own = family.ln_weight_own(&class, o, &mut scratch).unwrap();
+            assert_eq!(own.to_bits(), removed.to_bits(), "{own} vs {removed}");
+        }
     }
 
     #[test]

@@ -6,7 +6,7 @@
 //! [`variance`] (diagonal and isotropic Normal-inverse-Gamma), [`known_cov`] (a known
 //! covariance shared by all classes, the tied model). The one Gibbs sampler
 //! ([`crate::inference::Gibbs`]) and the split–merge moves are written against the trait
-//! only; docs/architecture-sampler.md walks through adding a family.
+//! only; docs/architecture.md walks through adding a family.
 
 use nalgebra::DVector;
 

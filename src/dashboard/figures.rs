@@ -331,7 +331,7 @@ pub fn export_figures(snapshot: &Snapshot, dir: &Path) -> Result<[PathBuf; 2]> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::dashboard::snapshot::tests::sample;
+    use crate::dashboard::snapshot::tests::{assign, sample};
     use crate::dashboard::snapshot::{HistoryEntry, Improvement, TaskRecord};
     use crate::figures::tests::assert_renders;
     use crate::model::ModelSettings;
@@ -428,7 +428,7 @@ mod tests {
                 ..task.clone()
             })
             .to_vec();
-        snapshot.set_assignment(&[0, 0, 1, 1, 0]);
+        assign(&mut snapshot, &[0, 0, 1, 1, 0]);
         let figure = dashboard_figure(&snapshot);
         let Panel::Strip(strip) = &figure.panels[2] else {
             panic!("the third panel is the strip")

@@ -9,7 +9,7 @@
 //! - the configuration keys and environment variables of `docs/usage.md` are exactly those of
 //!   the code;
 //! - every JSON example of `docs/formats.md` parses and loads with bmtl's own loader, and an
-//!   example of an output has exactly the keys bmtl writes;
+//!   example of an output has exactly the keys bmtl writes (`policies.json` included);
 //! - every relative link of README.md, CHANGELOG.md and `docs/*.md` points to a file and
 //!   heading that exist;
 //! - no document, `--help` text or source comment speaks of how bmtl was made.
@@ -26,6 +26,7 @@ use bmtl::dashboard::config::{RunConfig, Scenario};
 use bmtl::dashboard::snapshot;
 use bmtl::env::PendulumClasses;
 use bmtl::experiment::fit::{FitInput, FitOutput};
+use bmtl::experiment::learn::output::Policies;
 use bmtl::experiment::paper;
 use bmtl::experiment::reproduce::AnyReport;
 use bmtl::model::ModelSettings;
@@ -503,7 +504,11 @@ fn every_configuration_key_is_documented_and_back() {
         tau: Some(2.0),
         seed: Some(0),
         hyperprior: Some(paper::PENDULUM_PRIOR.config()),
-        model: Some(ModelSettings::extended()),
+        // Every optional key set, so that every key is serialised.
+        model: Some(ModelSettings {
+            gibbs_sweeps: Some(100),
+            ..ModelSettings::extended()
+        }),
     };
     let mut keys = BTreeSet::new();
     key_paths(
@@ -632,6 +637,13 @@ fn load_example(tag: &str, text: &str, value: &Value) -> Result<(), String> {
             let loaded = snapshot::load(&path).map_err(|e| show(&e))?;
             same_keys(value, &serde_json::to_value(&loaded).map_err(|e| show(&e))?)
         }
+        "policies" => {
+            let dir = tempfile::tempdir().map_err(|e| show(&e))?;
+            let path = dir.path().join("policies.json");
+            std::fs::write(&path, text).map_err(|e| show(&e))?;
+            let loaded = Policies::read(&path).map_err(|e| show(&e))?;
+            same_keys(value, &serde_json::to_value(&loaded).map_err(|e| show(&e))?)
+        }
         "config" => {
             let config = RunConfig::from_json(text, "example").map_err(|e| show(&e))?;
             config.validate().map(|_| ()).map_err(|e| show(&e))
@@ -656,7 +668,7 @@ fn load_example(tag: &str, text: &str, value: &Value) -> Result<(), String> {
         other => Err(format!(
             "unknown tag `{other}`: tag every ```json block with the file it shows \
              (fit-input, fit-output, snapshot, config, regression-classes, pendulum-classes, \
-             results-pendulum, results-regression)"
+             results-pendulum, results-regression, policies)"
         )),
     }
 }
@@ -693,6 +705,7 @@ fn every_json_example_loads() {
         "config",
         "results-pendulum",
         "results-regression",
+        "policies",
     ] {
         if !tags.contains(needed) {
             problems.push(format!("{FORMATS} has no ```json {needed} example"));

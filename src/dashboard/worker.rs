@@ -37,7 +37,7 @@ pub enum Stop {
     /// The UI asked to quit (or went away).
     Quit,
     /// Start this run instead (a restart, a new N or the other model).
-    Restart(NextRun),
+    Restart(Box<NextRun>),
     /// The computation failed; the message is shown in the error panel.
     Failed(String),
 }
@@ -361,7 +361,7 @@ impl Session {
                 Some(Command::SetSamples(_) | Command::Restart | Command::ToggleModel)
             );
             if !restarts {
-                return Stop::Restart(next);
+                return Stop::Restart(Box::new(next));
             }
             if let Ok(Some(command)) = self.next_command(false) {
                 self.plan(command, &mut next);
@@ -482,7 +482,7 @@ fn run_worker(job: &mut dyn Job, session: &mut Session) {
         };
         let next = match stop {
             Stop::Quit => return,
-            Stop::Restart(next) => next,
+            Stop::Restart(next) => *next,
             Stop::Failed(_) => NextRun {
                 seed: session.snapshot.seed,
                 config: session.snapshot.config.clone(),

@@ -99,6 +99,11 @@ pub fn clip(line: &[XY], bounds: &Bounds) -> Vec<Vec<XY>> {
     out
 }
 
+/// A point on the canvas.
+type Pixel = (i32, i32);
+/// A unit direction of travel.
+type Heading = (f64, f64);
+
 /// `line` (with its points in pixels, `pixels`, one per point) cut into pieces wherever it
 /// turns back by more than 150°; consecutive points on the same pixel count as one.
 pub fn split_sharp_turns(line: &[XY], pixels: &[(i32, i32)]) -> Vec<Vec<XY>> {
@@ -107,7 +112,7 @@ pub fn split_sharp_turns(line: &[XY], pixels: &[(i32, i32)]) -> Vec<Vec<XY>> {
     const SHARPEST: f64 = -0.866;
     let mut out: Vec<Vec<XY>> = Vec::new();
     let mut piece: Vec<XY> = Vec::new();
-    let mut last: Option<((i32, i32), Option<(f64, f64)>)> = None;
+    let mut last: Option<(Pixel, Option<Heading>)> = None;
     for (&point, &pixel) in line.iter().zip(pixels) {
         let Some((previous, heading)) = last else {
             piece.push(point);

@@ -1,6 +1,7 @@
 //! Multi-task policy iteration (docs/model.md §8): every step evaluates each task's current policy
 //! on the same fixed samples, building the `lstd` statistics and running STL, SCMTL or
-//! MCMTL over all tasks; the next policies are greedy on the resulting Q-functions.
+//! MCMTL over all tasks, or plain LSTD-Q on each (`lspi`, §11); the next policies are greedy
+//! on the resulting Q-functions.
 //!
 //! Synchronous: a caller observes each step through an [`IterationObserver`] and MCMTL's
 //! sweeps through a [`McmtlObserver`]; either may cancel.
@@ -16,10 +17,11 @@ use crate::inference::{
     ClassFit, EmSettings, McmtlFit, McmtlObserver, McmtlSettings, Method, mcmtl, scmtl_with,
     stl_with,
 };
-use crate::model::{Hyperprior, TaskStats};
+use crate::model::{Hyperprior, LstdMoments, TaskStats};
 use crate::rl::evaluate::{EvaluationJob, EvaluationSettings, balanced_steps_batch};
 use crate::rl::features::FEATURE_DIM;
-use crate::rl::lstd::{lstd_moments, next_actions};
+use crate::rl::learner::Learner;
+use crate::rl::lstd::{lstd_moments, lstd_weights, next_actions};
 use crate::rl::mse::{MseReference, MseReport};
 use crate::rl::policy::{GreedyPolicy, Policy};
 use crate::rl::samples::{Transition, collect_samples};
@@ -105,11 +107,11 @@ pub struct IterationReport<'a> {
     pub iteration: usize,
     /// Total steps.
     pub iterations: usize,
-    /// The method.
-    pub method: Method,
+    /// The learner.
+    pub learner: Learner,
     /// ŵ_m of every task after this step's evaluation.
     pub weights: &'a [DVector<f64>],
-    /// MCMTL's assignment after this step (`None` for STL/SCMTL).
+    /// MCMTL's assignment after this step (`None` for the other learners).
     pub assignment: Option<&'a [usize]>,
     /// MSE against the references, if references were given.
     pub mse: Option<MseReport>,
@@ -155,7 +157,7 @@ pub struct PolicyIterationResult {
     pub policies: Vec<GreedyPolicy>,
     /// One summary per step.
     pub summaries: Vec<IterationSummary>,
-    /// MCMTL's fit of the last step (`None` for STL/SCMTL).
+    /// MCMTL's fit of the last step (`None` for the other learners).
     pub last_mcmtl: Option<McmtlFit>,
 }
 
@@ -169,7 +171,7 @@ pub struct PolicyIterationResult {
 #[derive(Debug, Clone)]
 pub struct PolicyIteration<'t> {
     tasks: &'t [PendulumTask],
-    method: Method,
+    learner: Learner,
     seed: u64,
     policies: Vec<Policy>,
     completed: usize,
@@ -178,8 +180,8 @@ pub struct PolicyIteration<'t> {
 /// The outcome of one policy-iteration step.
 #[derive(Debug, Clone)]
 pub struct Step {
-    /// The method that evaluated.
-    pub method: Method,
+    /// The learner that evaluated.
+    pub learner: Learner,
     /// Step number, from 1.
     pub iteration: usize,
     /// The `lstd` statistics the step evaluated, one per task.
@@ -188,33 +190,33 @@ pub struct Step {
     pub evaluated: Vec<Policy>,
     /// ŵ_m of every task after the evaluation.
     pub weights: Vec<DVector<f64>>,
-    /// Number of classes: M for STL, 1 for SCMTL, K found by MCMTL.
+    /// Number of classes: M for STL and lspi, 1 for SCMTL, K found by MCMTL.
     pub classes: usize,
     /// The empirical-Bayes hyper-prior scale s chosen for this step (docs/model.md §10.3),
     /// `None` under a fixed hyper-prior.
     pub prior_scale: Option<f64>,
-    /// MCMTL's fit (`None` for STL/SCMTL).
+    /// MCMTL's fit (`None` for the other learners).
     pub mcmtl: Option<McmtlFit>,
 }
 
 impl<'t> PolicyIteration<'t> {
-    /// Starts policy iteration of `method` on `tasks` (at least one) from the random policy.
-    pub fn new(tasks: &'t [PendulumTask], method: Method, seed: u64) -> Result<Self> {
+    /// Starts policy iteration of `learner` on `tasks` (at least one) from the random policy.
+    pub fn new(tasks: &'t [PendulumTask], learner: impl Into<Learner>, seed: u64) -> Result<Self> {
         if tasks.is_empty() {
             return Err(Error::invalid("tasks", "need at least one task"));
         }
         Ok(PolicyIteration {
             tasks,
-            method,
+            learner: learner.into(),
             seed,
             policies: vec![Policy::Random; tasks.len()],
             completed: 0,
         })
     }
 
-    /// The method.
-    pub fn method(&self) -> Method {
-        self.method
+    /// The learner.
+    pub fn learner(&self) -> Learner {
+        self.learner
     }
 
     /// Steps completed so far.
@@ -237,27 +239,35 @@ impl<'t> PolicyIteration<'t> {
     ) -> Result<Step> {
         settings.validate()?;
         let iteration = self.completed + 1;
-        let stats = self
+        let moments = self
             .tasks
             .iter()
             .zip(&self.policies)
             .enumerate()
-            .map(|(m, (task, policy))| task_stats(task, policy, self.seed, m, settings.gamma))
+            .map(|(m, (task, policy))| task_moments(task, policy, self.seed, m, settings.gamma))
+            .collect::<Result<Vec<LstdMoments>>>()?;
+        let stats = moments
+            .iter()
+            .map(LstdMoments::stats)
             .collect::<Result<Vec<TaskStats>>>()?;
         let model = &settings.mcmtl.model;
-        let (weights, classes, prior_scale, fit) = match self.method {
-            Method::Stl => {
+        let (weights, classes, prior_scale, fit) = match self.learner {
+            Learner::Lspi => {
+                let weights = moments.iter().map(lstd_weights).collect::<Result<_>>()?;
+                (weights, self.tasks.len(), None, None)
+            }
+            Learner::Bayesian(Method::Stl) => {
                 let fits = stl_with(&stats, &settings.prior, model, &settings.em)?;
                 let scale = fits.first().and_then(|f| f.prior_scale);
                 let means = fits.into_iter().flat_map(ClassFit::means).collect();
                 (means, self.tasks.len(), scale, None)
             }
-            Method::Scmtl => {
+            Learner::Bayesian(Method::Scmtl) => {
                 let fit = scmtl_with(&stats, &settings.prior, model, &settings.em)?;
                 let scale = fit.prior_scale;
                 (fit.means(), 1, scale, None)
             }
-            Method::Mcmtl => {
+            Learner::Bayesian(Method::Mcmtl) => {
                 let mut rng = stream_rng(self.seed, iteration as u64, Purpose::Mcmtl);
                 let fit = mcmtl(
                     &stats,
@@ -276,7 +286,7 @@ impl<'t> PolicyIteration<'t> {
         let evaluated = std::mem::replace(&mut self.policies, greedy);
         self.completed = iteration;
         Ok(Step {
-            method: self.method,
+            learner: self.learner,
             iteration,
             stats,
             evaluated,
@@ -379,8 +389,8 @@ impl Step {
                 ),
             ));
         }
-        let stl = match self.method {
-            Method::Stl => None,
+        let stl = match self.learner {
+            Learner::Bayesian(Method::Stl) => None,
             _ => Some(
                 stl_with(
                     &self.stats,
@@ -409,20 +419,20 @@ impl Step {
     }
 }
 
-/// Runs all `settings.iterations` steps of [`PolicyIteration`] with one method.
+/// Runs all `settings.iterations` steps of [`PolicyIteration`] with one learner.
 ///
 /// With `references` (one per task), each step also reports the MSE against reference LSTD
 /// weights under the same policy, for the method and for STL on the same statistics.
 pub fn policy_iteration(
     tasks: &[PendulumTask],
-    method: Method,
+    learner: impl Into<Learner>,
     settings: &PolicyIterationSettings,
     seed: u64,
     references: Option<&[MseReference]>,
     observer: &mut impl IterationObserver,
     mcmtl_observer: &mut impl McmtlObserver,
 ) -> Result<PolicyIterationResult> {
-    let mut run = PolicyIteration::new(tasks, method, seed)?;
+    let mut run = PolicyIteration::new(tasks, learner, seed)?;
     let mut summaries = Vec::with_capacity(settings.iterations);
     let mut last = None;
     for _ in 0..settings.iterations {
@@ -431,7 +441,7 @@ pub fn policy_iteration(
         let report = IterationReport {
             iteration: step.iteration,
             iterations: settings.iterations,
-            method,
+            learner: run.learner(),
             weights: &step.weights,
             assignment: step.mcmtl.as_ref().map(|f| f.assignment.as_slice()),
             mse,
@@ -474,9 +484,20 @@ pub fn task_stats(
     m: usize,
     gamma: f64,
 ) -> Result<TaskStats> {
+    task_moments(task, policy, seed, m, gamma)?.stats()
+}
+
+/// The LSTD moments behind [`task_stats`], from the same next actions.
+pub fn task_moments(
+    task: &PendulumTask,
+    policy: &Policy,
+    seed: u64,
+    m: usize,
+    gamma: f64,
+) -> Result<LstdMoments> {
     let mut rng = stream_rng(seed, m as u64, Purpose::RandomNextActions);
     let next = next_actions(&task.samples, policy, &mut rng);
-    lstd_moments(&task.samples, &next, gamma)?.stats()
+    lstd_moments(&task.samples, &next, gamma)
 }
 
 #[cfg(test)]

@@ -1,4 +1,5 @@
-//! LSTD statistics of a task's samples under the policy being evaluated (docs/model.md §1, §8).
+//! LSTD statistics of a task's samples under the policy being evaluated (docs/model.md §1, §8),
+//! and the plain LSTD-Q solution of `lspi` (§11).
 //!
 //! φ(s, a) has only one active block of 10, so each sample touches a 10×10 block of `C`
 //! and at most two 10×10 blocks of `A`; the moments are accumulated in fixed-size arrays.
@@ -71,8 +72,14 @@ pub fn lstd_moments(samples: &[Transition], next: &[usize], gamma: f64) -> Resul
     })
 }
 
-/// Plain LSTD weights: the minimum-norm least-squares solution of `A w = b` (via SVD,
-/// singular values below 1e-10 of the largest dropped); used as the MSE reference.
+/// Plain LSTD-Q weights (Lagoudakis & Parr 2003; docs/model.md §11): the evaluation step of
+/// `lspi`, and the MSE reference of §8.9.
+///
+/// # Formula
+///
+/// `w = A⁺ b`, the minimum-norm least-squares solution of `A w = b` with `A = Σ φ_n ψ_nᵀ`,
+/// `b = Σ φ_n r_n`: by SVD, singular values below 10⁻¹⁰ of the largest dropped, no ridge.
+/// With tabular features and exact transition frequencies it is `Q^π` itself.
 pub fn lstd_weights(moments: &LstdMoments) -> Result<DVector<f64>> {
     let svd = moments.a.clone().svd(true, true);
     let max = svd.singular_values.max();
@@ -125,6 +132,70 @@ mod tests {
         assert!((&sparse.gram - &dense.gram).norm() < 1e-9 * dense.gram.norm());
         assert!((&sparse.cross - &dense.cross).norm() < 1e-9 * (1.0 + dense.cross.norm()));
         assert!((sparse.energy - dense.energy).abs() < 1e-9 * (1.0 + dense.energy));
+    }
+
+    /// A two-state, two-action MDP with one-hot features φ(s, a) = e_{2s+a}: action 0
+    /// stays, action 1 switches; rewards r(0,·) = (0, 1), r(1,·) = (2, 0); staying in state 1
+    /// lands in state 0 or 1 with probability ½ each (two samples, one per outcome). Under π
+    /// = (switch, stay), by hand with γ = 0.9: V1 = 2 + γ(V0 + V1)/2 and V0 = 1 + γ V1 give
+    /// V1 = 2.45/0.145 = 490/29, V0 = 470/29, so Q = (γ V0, V0, V1, γ V0) = (423, 470, 490,
+    /// 423)/29.
+    fn two_state_chain(absorbing_from_state_1: bool) -> LstdMoments {
+        let gamma = 0.9;
+        let e = |i: usize| DVector::from_fn(4, |k, _| (k == i) as u8 as f64);
+        let policy = [1, 0];
+        let feature = |s: usize, a: usize| e(2 * s + a);
+        // (s, a, r, s') with the switch/stay moves; state 1 "stay" once to each state.
+        let samples = [
+            (0, 0, 0.0, 0),
+            (0, 1, 1.0, 1),
+            (1, 0, 2.0, 1),
+            (1, 0, 2.0, 0),
+            (1, 1, 0.0, 0),
+        ];
+        let mut m = LstdMoments::zeros(4);
+        for (s, a, r, next) in samples {
+            let phi = feature(s, a);
+            let psi = if absorbing_from_state_1 && s == 1 {
+                phi.clone()
+            } else {
+                &phi - gamma * feature(next, policy[next])
+            };
+            m.push(&phi, &psi, r);
+        }
+        m
+    }
+
+    #[test]
+    fn lstd_q_is_the_hand_solved_q_of_a_two_state_chain() {
+        let w = lstd_weights(&two_state_chain(false)).unwrap();
+        let q = [423.0, 470.0, 490.0, 423.0].map(|x| x / 29.0);
+        for (k, (got, want)) in w.iter().zip(q).enumerate() {
+            assert!(
+                (got - want).abs() < 1e-12 * want,
+                "Q[{k}] = {got}, want {want}"
+            );
+        }
+        // Every transition out of state 1 absorbing: Q(1, ·) = r(1, ·) = (2, 0), and then
+        // Q(0, 0) = γ Q(0, 1), Q(0, 1) = 1 + γ Q(1, 0) = 2.8.
+        let w = lstd_weights(&two_state_chain(true)).unwrap();
+        let q = [0.9 * 2.8, 2.8, 2.0, 0.0];
+        for (k, (got, want)) in w.iter().zip(q).enumerate() {
+            assert!((got - want).abs() < 1e-12, "Q[{k}] = {got}, want {want}");
+        }
+    }
+
+    /// A pair never sampled leaves a zero row in `A`: its weight is 0 (minimum norm) and
+    /// the others are still the Q-values of the sampled part.
+    #[test]
+    fn an_unsampled_pair_gets_zero_weight_and_the_rest_stays_exact() {
+        let m = two_state_chain(true);
+        let mut padded = LstdMoments::zeros(5);
+        padded.a.view_mut((0, 0), (4, 4)).copy_from(&m.a);
+        padded.b.rows_mut(0, 4).copy_from(&m.b);
+        let w = lstd_weights(&padded).unwrap();
+        assert!(w[4].abs() < 1e-12, "{w}");
+        assert!((w[1] - 2.8).abs() < 1e-12, "{w}");
     }
 
     #[test]

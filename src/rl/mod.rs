@@ -1,12 +1,14 @@
 //! Reinforcement learning on pendulum tasks (docs/model.md §8, §9): features, transitions and their
 //! prefix-stable collection, policies, LSTD statistics, balanced-steps evaluation and
-//! multi-task policy iteration whose evaluation step is STL, SCMTL or MCMTL.
+//! multi-task policy iteration whose evaluation step is STL, SCMTL, MCMTL or plain LSTD-Q
+//! (`lspi`).
 //!
 //! Synchronous; progress is reported through observers. Used by [`crate::experiment`].
 
 mod evaluate;
 mod features;
 mod iteration;
+mod learner;
 mod lstd;
 mod mse;
 mod policy;
@@ -23,8 +25,9 @@ pub use features::{
 pub use iteration::{
     IterationObserver, IterationReport, IterationSummary, NoIterationObserver, PendulumTask,
     PolicyIteration, PolicyIterationResult, PolicyIterationSettings, Step, mean_over_tasks,
-    policy_iteration, task_stats,
+    policy_iteration, task_moments, task_stats,
 };
+pub use learner::Learner;
 pub use lstd::{DISCOUNT, lstd_moments, lstd_weights, next_actions};
 pub use mse::{MseReference, MseReport, MseSettings};
 pub use policy::{GreedyPolicy, Policy};

@@ -1,6 +1,7 @@
 //! One run of the pendulum reproduction (docs/model.md §8): the run's tasks, and per (M, N)
-//! cell policy iteration with STL, SCMTL and MCMTL, the balanced-steps evaluation and the log
-//! joint of fixed partitions (a diagnostic). Used by [`super::run`] and the benchmarks.
+//! cell policy iteration with STL, SCMTL, MCMTL and plain LSTD-Q (`lspi`, §11), the
+//! balanced-steps evaluation and the log joint of fixed partitions (a diagnostic). Used by
+//! [`super::run`] and the benchmarks.
 
 use std::collections::BTreeMap;
 use std::collections::btree_map::Entry;
@@ -17,8 +18,8 @@ use crate::inference::{
 };
 use crate::model::TaskStats;
 use crate::rl::{
-    EvaluationSettings, Method, PendulumTask, Policy, PolicyIteration, PolicyIterationSettings,
-    Purpose, lstd_moments, mean_over_tasks, next_actions, stream_rng,
+    EvaluationSettings, Learner, Method, PendulumTask, Policy, PolicyIteration,
+    PolicyIterationSettings, Purpose, lstd_moments, mean_over_tasks, next_actions, stream_rng,
 };
 
 /// The seed of run `run`.
@@ -63,6 +64,8 @@ pub struct CellResult {
     pub samples: usize,
     /// Balanced steps averaged over tasks, for STL, SCMTL, MCMTL.
     pub balanced: [f64; 3],
+    /// Balanced steps averaged over tasks, for `lspi`.
+    pub lspi: f64,
     /// K found by MCMTL in the last policy-iteration step.
     pub mcmtl_classes: usize,
     /// ARI of MCMTL's last assignment against the true classes.
@@ -89,53 +92,63 @@ pub struct RunResult {
 }
 
 impl CellResult {
-    /// The balanced steps of `method`.
-    pub fn balanced(&self, method: Method) -> f64 {
-        // The order of Method::ALL, in which `run_cell` fills the array.
-        let slot = match method {
-            Method::Stl => 0,
-            Method::Scmtl => 1,
-            Method::Mcmtl => 2,
-        };
-        self.balanced[slot]
+    /// The balanced steps of `learner`.
+    pub fn balanced(&self, learner: impl Into<Learner>) -> f64 {
+        match learner.into() {
+            // The order of Method::ALL, in which `run_cell` fills the array.
+            Learner::Bayesian(method) => self.balanced[method.index()],
+            Learner::Lspi => self.lspi,
+        }
     }
 }
 
-/// Runs one (M, N) cell: policy iteration with each method on the first M tasks with their
+/// Runs one (M, N) cell: policy iteration with each learner on the first M tasks with their
 /// first N samples, then the balanced-steps evaluation (each task's own stream, the same for
-/// every method).
+/// every learner).
 pub fn run_cell(
     tasks: &[PendulumTask],
     settings: &PolicyIterationSettings,
     evaluation: &EvaluationSettings,
     seed: u64,
 ) -> Result<CellResult> {
-    let stl = stl_balanced_per_task(tasks, settings, evaluation, seed)?;
-    run_cell_given_stl(tasks, settings, evaluation, seed, &stl)
+    let single = SingleTask {
+        stl: balanced_per_task(Method::Stl, tasks, settings, evaluation, seed)?,
+        lspi: balanced_per_task(Learner::Lspi, tasks, settings, evaluation, seed)?,
+    };
+    run_cell_given(tasks, settings, evaluation, seed, &single)
 }
 
-/// The balanced steps of each task after STL policy iteration, in task order.
-fn stl_balanced_per_task(
+/// The per-task balanced steps of the single-task learners, in task order.
+struct SingleTask {
+    stl: Vec<f64>,
+    lspi: Vec<f64>,
+}
+
+/// The balanced steps of each task after policy iteration with `learner`, in task order.
+fn balanced_per_task(
+    learner: impl Into<Learner>,
     tasks: &[PendulumTask],
     settings: &PolicyIterationSettings,
     evaluation: &EvaluationSettings,
     seed: u64,
 ) -> Result<Vec<f64>> {
-    let mut run = PolicyIteration::new(tasks, Method::Stl, seed)?;
+    let mut run = PolicyIteration::new(tasks, learner, seed)?;
     for _ in 0..settings.iterations {
         run.step(settings, &mut NoObserver)?;
     }
     Ok(run.balanced_steps_per_task(evaluation))
 }
 
-/// [`run_cell`] with STL's per-task balanced steps already known (`stl[m]` for task m).
-fn run_cell_given_stl(
+/// [`run_cell`] with the single-task learners' per-task balanced steps already known
+/// (`single.stl[m]`, `single.lspi[m]` for task m).
+fn run_cell_given(
     tasks: &[PendulumTask],
     settings: &PolicyIterationSettings,
     evaluation: &EvaluationSettings,
     seed: u64,
-    stl: &[f64],
+    single: &SingleTask,
 ) -> Result<CellResult> {
+    let stl = &single.stl;
     let mut balanced = [0.0; 3];
     balanced[Method::Stl.index()] = mean_over_tasks(stl);
     let mut last_mcmtl = None;
@@ -169,6 +182,7 @@ fn run_cell_given_stl(
         tasks: tasks.len(),
         samples: tasks[0].samples.len(),
         balanced,
+        lspi: mean_over_tasks(&single.lspi),
         mcmtl_classes: fit.classes.len(),
         mcmtl_ari: adjusted_rand_index(&fit.assignment, &truth)?,
         true_classes: distinct.len(),
@@ -297,36 +311,46 @@ pub fn run_one(config: &PendulumSettings, run: usize) -> Result<RunResult> {
     let settings = run_settings(config)?;
     let cells = config.cells();
     let all = run_tasks(config, seed);
-    // Under a fixed hyper-prior, STL on task m depends on task m alone (its samples, policy
-    // and evaluation streams are indexed by m), so one STL run on the largest M at each N
-    // serves every smaller M at that N, bit for bit.
-    let mut stl_at: BTreeMap<usize, Vec<f64>> = BTreeMap::new();
+    // `lspi`, and STL under a fixed hyper-prior, on task m depend on task m alone (its
+    // samples, policy and evaluation streams are indexed by m), so one run on the largest M
+    // at each N serves every smaller M at that N, bit for bit.
+    let fixed = settings.mcmtl.model.prior_is_fixed();
+    let per_task = |learner: Learner, tasks: &[PendulumTask]| {
+        balanced_per_task(learner, tasks, &settings, &config.evaluation, seed)
+    };
+    // Per N: lspi on the largest M, and STL too under a fixed hyper-prior (else empty).
+    let mut largest_at: BTreeMap<usize, SingleTask> = BTreeMap::new();
     let mut results = Vec::with_capacity(cells.len());
     for &(m, n) in &cells {
         let tasks: Vec<PendulumTask> = all[..m].iter().map(|t| t.truncated(n)).collect();
-        let stl = if settings.mcmtl.model.prior_is_fixed() {
-            let per_task = match stl_at.entry(n) {
-                Entry::Occupied(known) => known.into_mut(),
-                Entry::Vacant(slot) => {
-                    let largest: Vec<PendulumTask> = all.iter().map(|t| t.truncated(n)).collect();
-                    slot.insert(stl_balanced_per_task(
-                        &largest,
-                        &settings,
-                        &config.evaluation,
-                        seed,
-                    )?)
-                }
-            };
-            per_task[..m].to_vec()
-        } else {
-            stl_balanced_per_task(&tasks, &settings, &config.evaluation, seed)?
+        let largest = match largest_at.entry(n) {
+            Entry::Occupied(known) => known.into_mut(),
+            Entry::Vacant(slot) => {
+                let largest: Vec<PendulumTask> = all.iter().map(|t| t.truncated(n)).collect();
+                slot.insert(SingleTask {
+                    stl: if fixed {
+                        per_task(Method::Stl.into(), &largest)?
+                    } else {
+                        Vec::new()
+                    },
+                    lspi: per_task(Learner::Lspi, &largest)?,
+                })
+            }
         };
-        results.push(run_cell_given_stl(
+        let single = SingleTask {
+            stl: if fixed {
+                largest.stl[..m].to_vec()
+            } else {
+                per_task(Method::Stl.into(), &tasks)?
+            },
+            lspi: largest.lspi[..m].to_vec(),
+        };
+        results.push(run_cell_given(
             &tasks,
             &settings,
             &config.evaluation,
             seed,
-            &stl,
+            &single,
         )?);
     }
     Ok(RunResult {
@@ -334,4 +358,71 @@ pub fn run_one(config: &PendulumSettings, run: usize) -> Result<RunResult> {
         seed,
         cells: results,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::experiment::reproduce::pendulum::{Figure, PendulumConfig};
+    use crate::rl::{GreedyPolicy, balanced_steps, lstd_weights};
+
+    /// Plain LSTD-Q policy iteration on one task, written out without [`PolicyIteration`]:
+    /// the same streams, `w = A⁺ b` each step, greedy policies, then the task's evaluation.
+    fn lspi_by_hand(task: &PendulumTask, m: usize, seed: u64, config: &PendulumSettings) -> f64 {
+        let mut policy = Policy::Random;
+        for _ in 0..config.iterations {
+            let mut rng = stream_rng(seed, m as u64, Purpose::RandomNextActions);
+            let next = next_actions(&task.samples, &policy, &mut rng);
+            let moments = lstd_moments(&task.samples, &next, crate::rl::DISCOUNT).unwrap();
+            let w = lstd_weights(&moments).unwrap();
+            policy = Policy::Greedy(GreedyPolicy::new(&w).unwrap());
+        }
+        let Policy::Greedy(greedy) = policy else {
+            panic!("at least one step")
+        };
+        let mut rng = stream_rng(seed, m as u64, Purpose::Evaluation);
+        balanced_steps(&task.params, &greedy, &config.evaluation, &mut rng)
+    }
+
+    #[test]
+    fn every_cells_lspi_is_plain_lstd_q_policy_iteration_on_its_tasks() {
+        let mut config = PendulumConfig {
+            figure: Figure::Fig5c,
+            runs: Some(1),
+            samples: Some(vec![30, 60]),
+            task_counts: Some(vec![1, 3]),
+            seed: 5,
+            iterations: Some(3),
+            threads: Some(1),
+            ..PendulumConfig::default()
+        }
+        .validate()
+        .unwrap();
+        config.evaluation = EvaluationSettings {
+            episodes: 2,
+            max_steps: 300,
+        };
+        let run = run_one(&config, 0).unwrap();
+        let all = run_tasks(&config, run.seed);
+        let mut any_balances = false;
+        for cell in &run.cells {
+            let per_task: Vec<f64> = all[..cell.tasks]
+                .iter()
+                .enumerate()
+                .map(|(m, t)| lspi_by_hand(&t.truncated(cell.samples), m, run.seed, &config))
+                .collect();
+            any_balances |= per_task.iter().any(|&v| v > 0.0);
+            assert_eq!(
+                cell.balanced(Learner::Lspi),
+                mean_over_tasks(&per_task),
+                "M = {}, N = {}",
+                cell.tasks,
+                cell.samples
+            );
+        }
+        assert!(
+            any_balances,
+            "a test that compares zeros only proves little"
+        );
+    }
 }

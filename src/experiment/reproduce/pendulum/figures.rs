@@ -1,11 +1,12 @@
 //! The paper's pendulum figures from a [`PendulumReport`]: Fig. 5b (balanced steps vs N,
-//! every method) and Fig. 5c (area ratio vs M), with ± 1 s.e. bars. The paper reports no
-//! numbers for them (docs/model.md §8), so they carry no reference markers.
+//! every learner, `lspi` included), its paired differences against `lspi`, and Fig. 5c (area
+//! ratio vs M), with ± 1 s.e. bars. The paper reports no numbers for them (docs/model.md
+//! §8), so they carry no reference markers.
 
 use crate::experiment::reproduce::pendulum::PendulumReport;
-use crate::experiment::reproduce::pendulum::report::MULTI_TASK;
+use crate::experiment::reproduce::pendulum::report::OVER_STL;
 use crate::figures::{Figure, LineChart, Point, Series};
-use crate::rl::Method;
+use crate::rl::{Learner, Method};
 
 impl PendulumReport {
     /// The subtitle of every figure: experiment, runs, seed and model.
@@ -27,11 +28,11 @@ impl PendulumReport {
             "samples per task N",
             "balanced steps (at most 3000)",
         );
-        for method in Method::ALL {
+        for learner in Learner::ALL {
             let points = rows
                 .iter()
                 .map(|(n, row)| {
-                    let s = &row[method.index()];
+                    let s = &row[learner.index()];
                     Point {
                         x: *n as f64,
                         y: s.mean,
@@ -39,10 +40,37 @@ impl PendulumReport {
                     }
                 })
                 .collect();
-            chart.series.push(Series::line(method.to_string(), points));
+            chart.series.push(Series::line(learner.to_string(), points));
         }
         Figure::single(
             "Fig. 5b — balanced steps of the final policies",
+            self.figure_subtitle(),
+            chart,
+        )
+    }
+
+    fn fig5b_minus_lspi_figure(&self) -> Figure {
+        let rows = self.fig5b_minus_lspi();
+        let mut chart = LineChart::new(
+            format!("M = {} tasks, paired per run", self.config.tasks),
+            "samples per task N",
+            "balanced steps X − lspi",
+        );
+        for method in Method::ALL {
+            let points = rows
+                .iter()
+                .map(|(n, row)| Point {
+                    x: *n as f64,
+                    y: row[method.index()].mean,
+                    se: row[method.index()].se,
+                })
+                .collect();
+            chart
+                .series
+                .push(Series::line(method.to_string(), points).styled(method.index()));
+        }
+        Figure::single(
+            "Fig. 5b against lspi — paired differences in balanced steps",
             self.figure_subtitle(),
             chart,
         )
@@ -60,7 +88,7 @@ impl PendulumReport {
             "tasks M",
             "area ratio (A − A_STL) / A_STL",
         );
-        for (k, method) in MULTI_TASK.iter().enumerate() {
+        for (k, learner) in OVER_STL.iter().enumerate() {
             let points = rows
                 .iter()
                 .map(|(m, row)| Point {
@@ -71,7 +99,7 @@ impl PendulumReport {
                 .collect();
             chart
                 .series
-                .push(Series::line(method.to_string(), points).styled(method.index()));
+                .push(Series::line(learner.to_string(), points).styled(learner.index()));
         }
         Figure::single(
             "Fig. 5c — area ratio over STL",
@@ -85,6 +113,7 @@ impl PendulumReport {
         let mut out = Vec::new();
         if self.config.figure.has_5b() {
             out.push(("fig5b", self.fig5b_figure()));
+            out.push(("fig5b_minus_lspi", self.fig5b_minus_lspi_figure()));
         }
         if self.config.figure.has_5c() {
             out.push(("fig5c", self.fig5c_figure()));
@@ -94,7 +123,7 @@ impl PendulumReport {
 }
 
 #[cfg(test)]
-mod tests {
+pub(super) mod tests {
     use super::*;
     use crate::experiment::reproduce::pendulum::{
         CellResult, PartitionLogJoint, PendulumConfig, RunResult,
@@ -102,8 +131,9 @@ mod tests {
     use crate::figures::Panel;
     use crate::figures::tests::assert_renders;
 
-    /// Two runs of fixed balanced steps on N ∈ {100, 200}, M ∈ {2, 4} (M = 4 is Fig. 5b's).
-    fn fixed_report() -> PendulumReport {
+    /// Two runs of fixed balanced steps on N ∈ {100, 200}, M ∈ {2, 4} (M = 4 is Fig. 5b's):
+    /// in run r, STL scores N + 10 r, SCMTL twice that, MCMTL three times, lspi four times.
+    pub(in crate::experiment::reproduce::pendulum) fn fixed_report() -> PendulumReport {
         let config = PendulumConfig {
             runs: Some(2),
             tasks: Some(4),
@@ -125,6 +155,7 @@ mod tests {
                             tasks,
                             samples,
                             balanced: [stl, 2.0 * stl, 3.0 * stl],
+                            lspi: 4.0 * stl,
                             mcmtl_classes: 1,
                             mcmtl_ari: 0.0,
                             true_classes: 2,
@@ -160,9 +191,13 @@ mod tests {
         let report = fixed_report();
         let figures = report.figures();
         let stems: Vec<&str> = figures.iter().map(|(s, _)| *s).collect();
-        assert_eq!(stems, ["fig5b", "fig5c"]);
-        assert_eq!(figures[0].1.legend_entries(), ["STL", "SCMTL", "MCMTL"]);
-        assert_eq!(figures[1].1.legend_entries(), ["SCMTL", "MCMTL"]);
+        assert_eq!(stems, ["fig5b", "fig5b_minus_lspi", "fig5c"]);
+        assert_eq!(
+            figures[0].1.legend_entries(),
+            ["STL", "SCMTL", "MCMTL", "lspi"]
+        );
+        assert_eq!(figures[1].1.legend_entries(), ["STL", "SCMTL", "MCMTL"]);
+        assert_eq!(figures[2].1.legend_entries(), ["SCMTL", "MCMTL", "lspi"]);
         for (_, figure) in &figures {
             assert!(
                 figure.subtitle.contains("2 runs · seed 2010"),
@@ -177,11 +212,18 @@ mod tests {
         // STL at N = 100: runs 100 and 110, mean 105 ± 5.
         let p = fig5b.series[0].points[0];
         assert_eq!((p.x, p.y, p.se), (100.0, 105.0, 5.0));
-        let Panel::Lines(fig5c) = &figures[1].1.panels[0] else {
+        let Panel::Lines(paired) = &figures[1].1.panels[0] else {
             panic!("one line chart")
         };
-        // SCMTL doubles STL everywhere, so its area ratio is exactly 1 in every run.
+        // SCMTL − lspi = 2·STL − 4·STL at N = 100: runs −200 and −220, mean −210 ± 10.
+        let p = paired.series[1].points[0];
+        assert_eq!((p.x, p.y, p.se), (100.0, -210.0, 10.0));
+        let Panel::Lines(fig5c) = &figures[2].1.panels[0] else {
+            panic!("one line chart")
+        };
+        // SCMTL doubles STL everywhere, so its area ratio is exactly 1 in every run; lspi's 3.
         let p = fig5c.series[0].points[0];
         assert_eq!((p.x, p.y, p.se), (2.0, 1.0, 0.0));
+        assert_eq!(fig5c.series[2].points[0].y, 3.0);
     }
 }

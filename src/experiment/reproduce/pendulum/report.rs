@@ -1,6 +1,7 @@
 //! The results of `reproduce pendulum`: every run's cells, the Fig. 5b and Fig. 5c
-//! summaries (mean ± standard error over runs), the Markdown tables and the CSV files
-//! `fig5b.csv`, `fig5c.csv` and `cells.csv`.
+//! summaries (mean ± standard error over runs) with `lspi` beside the paper's learners and
+//! each Bayesian method paired against it, the Markdown tables and the CSV files
+//! `fig5b.csv`, `fig5c.csv`, `fig5b_minus_lspi.csv`, `fig5c_over_lspi.csv` and `cells.csv`.
 
 use std::collections::BTreeSet;
 use std::fmt::Write as _;
@@ -11,7 +12,7 @@ use crate::benchmark::MeanSe;
 use crate::experiment::reproduce::pendulum::{CellResult, PendulumSettings, RunResult};
 use crate::experiment::reproduce::{Report, csv_number, format_mean_se};
 use crate::figures::Figure;
-use crate::rl::Method;
+use crate::rl::{Learner, Method};
 
 /// Everything a reproduction produced.
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -24,8 +25,12 @@ pub struct PendulumReport {
     pub runs: Vec<RunResult>,
 }
 
-/// The methods compared with STL in Fig. 5c.
-pub(super) const MULTI_TASK: [Method; 2] = [Method::Scmtl, Method::Mcmtl];
+/// The learners compared with STL in Fig. 5c: the paper's two, then `lspi`.
+pub(super) const OVER_STL: [Learner; 3] = [
+    Learner::Bayesian(Method::Scmtl),
+    Learner::Bayesian(Method::Mcmtl),
+    Learner::Lspi,
+];
 
 /// Area under a piecewise-linear curve (trapezoid rule).
 fn area(xs: &[usize], ys: &[f64]) -> f64 {
@@ -48,41 +53,73 @@ impl PendulumReport {
             .collect()
     }
 
-    /// Fig. 5b rows: (N, balanced steps of [`Method::ALL`] in order).
-    pub fn fig5b(&self) -> Vec<(usize, [MeanSe; 3])> {
+    /// Fig. 5b rows: (N, balanced steps of [`Learner::ALL`] in order).
+    pub fn fig5b(&self) -> Vec<(usize, [MeanSe; 4])> {
         let m = self.config.tasks;
         self.config
             .samples
             .iter()
             .map(|&n| {
-                let row = Method::ALL
-                    .map(|method| MeanSe::of(&self.cell_values(m, n, |c| c.balanced(method))));
+                let row = Learner::ALL
+                    .map(|learner| MeanSe::of(&self.cell_values(m, n, |c| c.balanced(learner))));
                 (n, row)
             })
             .collect()
     }
 
-    /// Fig. 5c rows: (M, area ratio `(A_X − A_STL)/A_STL` of SCMTL and MCMTL).
-    pub fn fig5c(&self) -> Vec<(usize, [MeanSe; 2])> {
+    /// Fig. 5b paired against `lspi`: (N, `X − lspi` per run, for [`Method::ALL`] in order).
+    pub fn fig5b_minus_lspi(&self) -> Vec<(usize, [MeanSe; 3])> {
+        let m = self.config.tasks;
+        self.config
+            .samples
+            .iter()
+            .map(|&n| {
+                let row = Method::ALL.map(|method| {
+                    MeanSe::of(
+                        &self.cell_values(m, n, |c| c.balanced(method) - c.balanced(Learner::Lspi)),
+                    )
+                });
+                (n, row)
+            })
+            .collect()
+    }
+
+    /// Fig. 5c rows: (M, area ratio `(A_X − A_STL)/A_STL` of [`OVER_STL`] in order).
+    pub fn fig5c(&self) -> Vec<(usize, [MeanSe; 3])> {
+        self.area_ratios(Method::Stl.into(), OVER_STL)
+    }
+
+    /// Fig. 5c over `lspi`: (M, area ratio `(A_X − A_lspi)/A_lspi` of [`Method::ALL`]).
+    pub fn fig5c_over_lspi(&self) -> Vec<(usize, [MeanSe; 3])> {
+        self.area_ratios(Learner::Lspi, Method::ALL.map(Learner::from))
+    }
+
+    /// Per M, the area ratio `(A_X − A_base)/A_base` of each learner X, computed per run
+    /// (paired) and summarised over runs; the area is the trapezoid over the N grid.
+    fn area_ratios<const K: usize>(
+        &self,
+        base: Learner,
+        learners: [Learner; K],
+    ) -> Vec<(usize, [MeanSe; K])> {
         let ns = &self.config.samples;
         self.config
             .task_counts
             .iter()
             .map(|&m| {
-                let area_of = |run: &RunResult, method: Method| {
+                let area_of = |run: &RunResult, learner: Learner| {
                     let curve: Vec<f64> = ns
                         .iter()
-                        .map(|&n| Self::cell(run, m, n).map_or(f64::NAN, |c| c.balanced(method)))
+                        .map(|&n| Self::cell(run, m, n).map_or(f64::NAN, |c| c.balanced(learner)))
                         .collect();
                     area(ns, &curve)
                 };
-                let row = MULTI_TASK.map(|method| {
+                let row = learners.map(|learner| {
                     let per_run: Vec<f64> = self
                         .runs
                         .iter()
                         .map(|r| {
-                            let stl = area_of(r, Method::Stl);
-                            (area_of(r, method) - stl) / stl
+                            let base = area_of(r, base);
+                            (area_of(r, learner) - base) / base
                         })
                         .collect();
                     MeanSe::of(&per_run)
@@ -95,13 +132,13 @@ impl PendulumReport {
     /// `cells.csv`: every cell of every run.
     fn cells_csv(&self, header: &str) -> String {
         let mut cells = format!(
-            "{header}run,run_seed,tasks,samples,stl,scmtl,mcmtl,mcmtl_classes,mcmtl_ari,true_classes,ln_joint_one,ln_joint_true,ln_joint_singletons,sum_q_one,ln_joint_one_rank_n,ln_joint_true_rank_n\n"
+            "{header}run,run_seed,tasks,samples,stl,scmtl,mcmtl,mcmtl_classes,mcmtl_ari,true_classes,ln_joint_one,ln_joint_true,ln_joint_singletons,sum_q_one,ln_joint_one_rank_n,ln_joint_true_rank_n,lspi\n"
         );
         for r in &self.runs {
             for x in &r.cells {
                 let _ = writeln!(
                     cells,
-                    "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+                    "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
                     r.run,
                     r.seed,
                     x.tasks,
@@ -117,7 +154,8 @@ impl PendulumReport {
                     x.log_joint.singletons,
                     x.log_joint.residual_one_class,
                     x.log_joint.one_class_rank_n,
-                    x.log_joint.true_classes_rank_n
+                    x.log_joint.true_classes_rank_n,
+                    x.balanced(Learner::Lspi)
                 );
             }
         }
@@ -138,25 +176,41 @@ impl Report for PendulumReport {
         if c.figure.has_5b() {
             let _ = writeln!(
                 s,
-                "## Fig. 5b — balanced steps (mean ± s.e. over runs), M = {}\n\n| N | STL | SCMTL | MCMTL |\n|---|---|---|---|",
+                "## Fig. 5b — balanced steps (mean ± s.e. over runs), M = {}\n\nSTL is the paper's single-task learner; lspi is plain LSTD-Q policy iteration (docs/model.md §11).\n\n| N | STL | SCMTL | MCMTL | lspi |\n|---|---|---|---|---|",
                 c.tasks
             );
             for (n, row) in self.fig5b() {
+                let [stl, scmtl, mcmtl, lspi] = row.map(|x| format_mean_se(&x, 1, 1.0));
+                let _ = writeln!(s, "| {n} | {stl} | {scmtl} | {mcmtl} | {lspi} |");
+            }
+            let _ = writeln!(
+                s,
+                "\n### Fig. 5b paired against lspi — X − lspi per run (mean ± s.e. over runs), M = {}\n\n| N | STL − lspi | SCMTL − lspi | MCMTL − lspi |\n|---|---|---|---|",
+                c.tasks
+            );
+            for (n, row) in self.fig5b_minus_lspi() {
                 let [stl, scmtl, mcmtl] = row.map(|x| format_mean_se(&x, 1, 1.0));
                 let _ = writeln!(s, "| {n} | {stl} | {scmtl} | {mcmtl} |");
             }
             s.push('\n');
         }
         if c.figure.has_5c() {
+            let (first, last) = (c.samples[0], c.samples[c.samples.len() - 1]);
             let _ = writeln!(
                 s,
-                "## Fig. 5c — area ratio (A_X − A_STL)/A_STL over N ∈ [{}, {}]\n\n| M | SCMTL | MCMTL |\n|---|---|---|",
-                c.samples[0],
-                c.samples[c.samples.len() - 1]
+                "## Fig. 5c — area ratio (A_X − A_STL)/A_STL over N ∈ [{first}, {last}]\n\n| M | SCMTL | MCMTL | lspi |\n|---|---|---|---|"
             );
             for (m, row) in self.fig5c() {
-                let [scmtl, mcmtl] = row.map(|x| format_mean_se(&x, 3, 1.0));
-                let _ = writeln!(s, "| {m} | {scmtl} | {mcmtl} |");
+                let [scmtl, mcmtl, lspi] = row.map(|x| format_mean_se(&x, 3, 1.0));
+                let _ = writeln!(s, "| {m} | {scmtl} | {mcmtl} | {lspi} |");
+            }
+            let _ = writeln!(
+                s,
+                "\n### Fig. 5c over lspi — area ratio (A_X − A_lspi)/A_lspi per run over N ∈ [{first}, {last}]\n\n| M | STL | SCMTL | MCMTL |\n|---|---|---|---|"
+            );
+            for (m, row) in self.fig5c_over_lspi() {
+                let [stl, scmtl, mcmtl] = row.map(|x| format_mean_se(&x, 3, 1.0));
+                let _ = writeln!(s, "| {m} | {stl} | {scmtl} | {mcmtl} |");
             }
             s.push('\n');
         }
@@ -206,26 +260,50 @@ impl Report for PendulumReport {
         let header = format!("# seed={} runs={}\n", self.config.seed, self.config.runs);
         let mut files = Vec::new();
         if self.config.figure.has_5b() {
-            let mut b = format!("{header}samples,method,mean,se\n");
-            for (n, row) in self.fig5b() {
-                for (method, x) in Method::ALL.iter().zip(row) {
-                    let _ = writeln!(b, "{n},{method},{},{}", x.mean, csv_number(x.se));
-                }
-            }
+            let b = summary_csv(
+                &header,
+                "samples,method,mean,se",
+                &self.fig5b(),
+                Learner::ALL,
+            );
             files.push(("fig5b.csv", b));
+            let methods = Method::ALL.map(Learner::from);
+            let paired = summary_csv(
+                &header,
+                "samples,method,minus_lspi_mean,minus_lspi_se",
+                &self.fig5b_minus_lspi(),
+                methods,
+            );
+            files.push(("fig5b_minus_lspi.csv", paired));
         }
         if self.config.figure.has_5c() {
-            let mut c = format!("{header}tasks,method,area_ratio_mean,area_ratio_se\n");
-            for (m, row) in self.fig5c() {
-                for (method, x) in MULTI_TASK.iter().zip(row) {
-                    let _ = writeln!(c, "{m},{method},{},{}", x.mean, csv_number(x.se));
-                }
-            }
+            let columns = "tasks,method,area_ratio_mean,area_ratio_se";
+            let c = summary_csv(&header, columns, &self.fig5c(), OVER_STL);
             files.push(("fig5c.csv", c));
+            let methods = Method::ALL.map(Learner::from);
+            let over = summary_csv(&header, columns, &self.fig5c_over_lspi(), methods);
+            files.push(("fig5c_over_lspi.csv", over));
         }
         files.push(("cells.csv", self.cells_csv(&header)));
         files
     }
+}
+
+/// A summary CSV: `header`, the column line, then one line `x,learner,mean,se` per row and
+/// learner (`se` empty when undefined).
+fn summary_csv<const K: usize>(
+    header: &str,
+    columns: &str,
+    rows: &[(usize, [MeanSe; K])],
+    learners: [Learner; K],
+) -> String {
+    let mut out = format!("{header}{columns}\n");
+    for (x, row) in rows {
+        for (learner, s) in learners.iter().zip(row) {
+            let _ = writeln!(out, "{x},{learner},{},{}", s.mean, csv_number(s.se));
+        }
+    }
+    out
 }
 
 #[cfg(test)]
@@ -235,5 +313,44 @@ mod tests {
     #[test]
     fn area_is_the_trapezoid_rule() {
         assert_eq!(area(&[100, 200, 400], &[1.0, 3.0, 3.0]), 200.0 + 600.0);
+    }
+
+    /// In the fixture every learner is a multiple of STL in every run and cell, so each
+    /// paired difference and area ratio is known by hand.
+    #[test]
+    fn lspi_has_its_column_and_every_method_is_paired_against_it() {
+        let report = super::super::figures::tests::fixed_report();
+        let markdown = report.markdown();
+        assert!(
+            markdown.contains("| N | STL | SCMTL | MCMTL | lspi |"),
+            "{markdown}"
+        );
+        // N = 100: lspi = 4·STL over runs 100 and 110, so 420 ± 20; STL − lspi = −3·STL.
+        assert!(
+            markdown.contains("| 100 | 105.0 ± 5.0 | 210.0 ± 10.0 | 315.0 ± 15.0 | 420.0 ± 20.0 |"),
+            "{markdown}"
+        );
+        assert!(
+            markdown.contains("| 100 | -315.0 ± 15.0 | -210.0 ± 10.0 | -105.0 ± 5.0 |"),
+            "{markdown}"
+        );
+        // Area ratios over STL: 1, 2, 3; over lspi: (k − 4)/4 for STL, SCMTL, MCMTL = k.
+        assert!(
+            markdown.contains("| 2 | 1.000 ± 0.000 | 2.000 ± 0.000 | 3.000 ± 0.000 |"),
+            "{markdown}"
+        );
+        assert!(
+            markdown.contains("| 2 | -0.750 ± 0.000 | -0.500 ± 0.000 | -0.250 ± 0.000 |"),
+            "{markdown}"
+        );
+        let files = report.csv_files();
+        let file = |name: &str| &files.iter().find(|(n, _)| *n == name).unwrap().1;
+        assert!(file("fig5b.csv").contains("\n100,lspi,420,20\n"));
+        assert!(file("fig5b_minus_lspi.csv").contains("\n200,MCMTL,-205,5\n"));
+        assert!(file("fig5c.csv").contains("\n4,lspi,3,0\n"));
+        assert!(file("fig5c_over_lspi.csv").contains("\n4,STL,-0.75,0\n"));
+        let cells = file("cells.csv");
+        assert!(cells.lines().nth(1).unwrap().ends_with(",lspi"));
+        assert!(cells.lines().nth(2).unwrap().ends_with(",400"), "{cells}");
     }
 }

@@ -1,0 +1,76 @@
+//! What evaluates the policies in a policy-iteration step (docs/model.md §8, §11): plain
+//! LSTD-Q on each task alone (`lspi`, the single-task baseline of Lagoudakis & Parr 2003), or
+//! one of the Bayesian methods STL, SCMTL, MCMTL. Used by [`crate::rl::PolicyIteration`] and
+//! the pendulum reproduction.
+
+use std::fmt;
+
+use serde::{Deserialize, Serialize};
+
+use crate::inference::Method;
+
+/// A policy-iteration learner: plain LSTD-Q, or a Bayesian [`Method`].
+///
+/// `lspi` is kept beside [`Method`] rather than inside it: it has no prior, no EM and no
+/// classes, so the inference layer (and everything that consumes a fitted model) never
+/// meets it; only the evaluation step of policy iteration chooses between the two.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Learner {
+    /// Plain LSTD-Q on each task alone: `w = A⁺ b` (docs/model.md §11).
+    Lspi,
+    /// A Bayesian method on the tasks' `lstd` statistics.
+    Bayesian(Method),
+}
+
+impl Learner {
+    /// Every learner in table order: the Bayesian methods in [`Method::ALL`] order, then
+    /// `lspi` (so a Bayesian method's position is its [`Method::index`]).
+    pub const ALL: [Learner; 4] = [
+        Learner::Bayesian(Method::Stl),
+        Learner::Bayesian(Method::Scmtl),
+        Learner::Bayesian(Method::Mcmtl),
+        Learner::Lspi,
+    ];
+
+    /// The learner's position in [`Learner::ALL`] (for per-learner arrays and figure styles).
+    pub fn index(self) -> usize {
+        match self {
+            Learner::Bayesian(method) => method.index(),
+            Learner::Lspi => Method::ALL.len(),
+        }
+    }
+}
+
+impl From<Method> for Learner {
+    fn from(method: Method) -> Self {
+        Learner::Bayesian(method)
+    }
+}
+
+impl fmt::Display for Learner {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Learner::Lspi => f.write_str("lspi"),
+            Learner::Bayesian(method) => method.fmt(f),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn index_matches_the_table_order_and_bayesian_methods_keep_theirs() {
+        for (i, learner) in Learner::ALL.iter().enumerate() {
+            assert_eq!(learner.index(), i);
+        }
+        for method in Method::ALL {
+            assert_eq!(Learner::from(method).index(), method.index());
+            assert_eq!(Learner::from(method).to_string(), method.to_string());
+        }
+        assert_eq!(Learner::Lspi.to_string(), "lspi");
+        assert_eq!(serde_json::to_string(&Learner::Lspi).unwrap(), "\"lspi\"");
+    }
+}

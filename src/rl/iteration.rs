@@ -1,6 +1,7 @@
 //! Multi-task policy iteration (docs/model.md §8): every step evaluates each task's current policy
 //! on the same fixed samples, building the `lstd` statistics and running STL, SCMTL or
-//! MCMTL over all tasks; the next policies are greedy on the resulting Q-functions.
+//! MCMTL over all tasks, or plain LSTD-Q on each (`lspi`, §11); the next policies are greedy
+//! on the resulting Q-functions.
 //!
 //! The one loop for every source of transitions: the built-in pendulum
 //! ([`crate::rl::PendulumTask`]) and tasks read from files ([`FeaturedSamples`]) are both
@@ -17,7 +18,8 @@ use crate::inference::{
     EmSettings, Learner, McmtlFit, McmtlObserver, McmtlSettings, Method, NoObserver,
 };
 use crate::model::{Hyperprior, LstdMoments, TaskStats};
-use crate::rl::lstd::{lstd_moments, next_actions};
+use crate::rl::estimator::Estimator;
+use crate::rl::lstd::{lstd_moments, lstd_weights, next_actions};
 use crate::rl::mse::{MseReference, MseReport};
 use crate::rl::policy::Policy;
 use crate::rl::streams::{Purpose, stream_rng};
@@ -76,11 +78,11 @@ pub struct IterationReport<'a> {
     pub iteration: usize,
     /// Total steps.
     pub iterations: usize,
-    /// The method.
-    pub method: Method,
+    /// The Q-function estimator.
+    pub estimator: Estimator,
     /// ŵ_m of every task after this step's evaluation.
     pub weights: &'a [DVector<f64>],
-    /// MCMTL's assignment after this step (`None` for STL/SCMTL).
+    /// MCMTL's assignment after this step (`None` for the other estimators).
     pub assignment: Option<&'a [usize]>,
     /// MSE against the references, if references were given.
     pub mse: Option<MseReport>,
@@ -124,11 +126,11 @@ pub struct PolicyIterationResult {
     pub weights: Vec<DVector<f64>>,
     /// One summary per step.
     pub summaries: Vec<IterationSummary>,
-    /// MCMTL's fit of the last step (`None` for STL/SCMTL).
+    /// MCMTL's fit of the last step (`None` for the other estimators).
     pub last_mcmtl: Option<McmtlFit>,
 }
 
-/// Policy iteration of one method over all tasks, one step at a time: the one loop that
+/// Policy iteration with one estimator over all tasks, one step at a time: the one loop that
 /// `reproduce pendulum`, the dashboard and [`policy_iteration`] all step through.
 ///
 /// Step 1 evaluates the random policy (`a'` from each task's [`Purpose::RandomNextActions`]
@@ -138,7 +140,7 @@ pub struct PolicyIterationResult {
 #[derive(Debug, Clone)]
 pub struct PolicyIteration<'t, T> {
     tasks: &'t [T],
-    method: Method,
+    estimator: Estimator,
     seed: u64,
     policies: Vec<Policy>,
     completed: usize,
@@ -147,8 +149,8 @@ pub struct PolicyIteration<'t, T> {
 /// The outcome of one policy-iteration step.
 #[derive(Debug, Clone)]
 pub struct Step {
-    /// The method that evaluated.
-    pub method: Method,
+    /// The estimator that evaluated.
+    pub estimator: Estimator,
     /// Step number, from 1.
     pub iteration: usize,
     /// The `lstd` statistics the step evaluated, one per task.
@@ -157,19 +159,19 @@ pub struct Step {
     pub evaluated: Vec<Policy>,
     /// ŵ_m of every task after the evaluation.
     pub weights: Vec<DVector<f64>>,
-    /// Number of classes: M for STL, 1 for SCMTL, K found by MCMTL.
+    /// Number of classes: M for STL and lspi, 1 for SCMTL, K found by MCMTL.
     pub classes: usize,
     /// The empirical-Bayes hyper-prior scale s chosen for this step (docs/model.md §10.3),
     /// `None` under a fixed hyper-prior.
     pub prior_scale: Option<f64>,
-    /// MCMTL's fit (`None` for STL/SCMTL).
+    /// MCMTL's fit (`None` for the other estimators).
     pub mcmtl: Option<McmtlFit>,
 }
 
 impl<'t, T: LearningTask> PolicyIteration<'t, T> {
-    /// Starts policy iteration of `method` on `tasks` (at least one, all with the same
+    /// Starts policy iteration with `estimator` on `tasks` (at least one, all with the same
     /// feature map's A and d) from the random policy.
-    pub fn new(tasks: &'t [T], method: Method, seed: u64) -> Result<Self> {
+    pub fn new(tasks: &'t [T], estimator: impl Into<Estimator>, seed: u64) -> Result<Self> {
         let Some(first) = tasks.first() else {
             return Err(Error::invalid("tasks", "need at least one task"));
         };
@@ -186,16 +188,16 @@ impl<'t, T: LearningTask> PolicyIteration<'t, T> {
         }
         Ok(PolicyIteration {
             tasks,
-            method,
+            estimator: estimator.into(),
             seed,
             policies: vec![Policy::Random; tasks.len()],
             completed: 0,
         })
     }
 
-    /// The method.
-    pub fn method(&self) -> Method {
-        self.method
+    /// The Q-function estimator of every step.
+    pub fn estimator(&self) -> Estimator {
+        self.estimator
     }
 
     /// The tasks.
@@ -238,20 +240,36 @@ impl<'t, T: LearningTask> PolicyIteration<'t, T> {
             ));
         }
         let iteration = self.completed + 1;
-        let stats = self
+        let moments = self
             .tasks
             .iter()
             .zip(&self.policies)
             .enumerate()
-            .map(|(m, (task, policy))| task_stats(task, policy, self.seed, m, settings.gamma))
+            .map(|(m, (task, policy))| {
+                task_moments(task.featured(), policy, self.seed, m, settings.gamma)
+            })
+            .collect::<Result<Vec<LstdMoments>>>()?;
+        let stats = moments
+            .iter()
+            .map(LstdMoments::stats)
             .collect::<Result<Vec<TaskStats>>>()?;
-        let mut rng = stream_rng(self.seed, iteration as u64, Purpose::Mcmtl);
         let Evaluation {
             weights,
             classes,
             prior_scale,
             mcmtl: fit,
-        } = evaluate(self.method, &stats, settings, &mut rng, mcmtl_observer)?;
+        } = match self.estimator {
+            Estimator::Lspi => Evaluation {
+                weights: moments.iter().map(lstd_weights).collect::<Result<_>>()?,
+                classes: self.tasks.len(),
+                prior_scale: None,
+                mcmtl: None,
+            },
+            Estimator::Bayesian(method) => {
+                let mut rng = stream_rng(self.seed, iteration as u64, Purpose::Mcmtl);
+                evaluate(method, &stats, settings, &mut rng, mcmtl_observer)?
+            }
+        };
         if weights.iter().flatten().any(|w| !w.is_finite()) {
             return Err(Error::non_finite("Q-function weights"));
         }
@@ -259,7 +277,7 @@ impl<'t, T: LearningTask> PolicyIteration<'t, T> {
         let evaluated = std::mem::replace(&mut self.policies, greedy);
         self.completed = iteration;
         Ok(Step {
-            method: self.method,
+            estimator: self.estimator,
             iteration,
             stats,
             evaluated,
@@ -294,8 +312,8 @@ impl Step {
                 ),
             ));
         }
-        let stl = match self.method {
-            Method::Stl => None,
+        let stl = match self.estimator {
+            Estimator::Bayesian(Method::Stl) => None,
             // STL draws nothing from the stream.
             _ => Some(
                 evaluate(
@@ -324,20 +342,20 @@ impl Step {
     }
 }
 
-/// Runs all `settings.iterations` steps of [`PolicyIteration`] with one method.
+/// Runs all `settings.iterations` steps of [`PolicyIteration`] with one estimator.
 ///
 /// With `references` (one per task), each step also reports the MSE against reference LSTD
 /// weights under the same policy, for the method and for STL on the same statistics.
 pub fn policy_iteration<T: LearningTask>(
     tasks: &[T],
-    method: Method,
+    estimator: impl Into<Estimator>,
     settings: &PolicyIterationSettings,
     seed: u64,
     references: Option<&[MseReference]>,
     observer: &mut impl IterationObserver,
     mcmtl_observer: &mut impl McmtlObserver,
 ) -> Result<PolicyIterationResult> {
-    let mut run = PolicyIteration::new(tasks, method, seed)?;
+    let mut run = PolicyIteration::new(tasks, estimator, seed)?;
     let mut summaries = Vec::with_capacity(settings.iterations);
     let mut last = None;
     for _ in 0..settings.iterations {
@@ -346,7 +364,7 @@ pub fn policy_iteration<T: LearningTask>(
         let report = IterationReport {
             iteration: step.iteration,
             iterations: settings.iterations,
-            method,
+            estimator: run.estimator(),
             weights: &step.weights,
             assignment: step.mcmtl.as_ref().map(|f| f.assignment.as_slice()),
             mse,
@@ -393,12 +411,8 @@ pub fn evaluate(
     mcmtl_observer: &mut impl McmtlObserver,
 ) -> Result<Evaluation> {
     let learner_settings = settings.learner_settings(method);
-    let fit = Learner::new(&settings.prior, &learner_settings).fit(
-        method,
-        stats,
-        rng,
-        mcmtl_observer,
-    )?;
+    let fit =
+        Learner::new(&settings.prior, &learner_settings).fit(method, stats, rng, mcmtl_observer)?;
     Ok(Evaluation {
         weights: fit.weights(),
         classes: fit.classes.len(),

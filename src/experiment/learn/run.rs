@@ -76,6 +76,7 @@ pub struct LearnResult {
 #[derive(Debug, Clone)]
 pub struct MethodRun<'p> {
     problem: &'p LearnProblem,
+    method: Method,
     run: PolicyIteration<'p, FeaturedSamples>,
     greedy: Option<Vec<Vec<usize>>>,
     records: Vec<StepRecord>,
@@ -89,6 +90,7 @@ impl<'p> MethodRun<'p> {
     pub fn new(problem: &'p LearnProblem, method: Method) -> Result<Self> {
         Ok(MethodRun {
             problem,
+            method,
             run: PolicyIteration::new(&problem.tasks, method, problem.seed)?,
             greedy: None,
             records: Vec::new(),
@@ -134,7 +136,7 @@ impl<'p> MethodRun<'p> {
             .map(|before| changed_fraction(before, &greedy));
         let classes = match &step.mcmtl {
             Some(fit) => fit.assignment.clone(),
-            None if step.method == Method::Stl => (0..step.weights.len()).collect(),
+            None if self.method == Method::Stl => (0..step.weights.len()).collect(),
             None => vec![0; step.weights.len()],
         };
         let ari = match (&step.mcmtl, self.problem.true_classes()) {
@@ -142,7 +144,7 @@ impl<'p> MethodRun<'p> {
             _ => None,
         };
         let record = StepRecord {
-            method: step.method,
+            method: self.method,
             iteration: step.iteration,
             classes: step.classes,
             policy_change,
@@ -163,7 +165,7 @@ impl<'p> MethodRun<'p> {
             .greedy
             .ok_or_else(|| Error::invalid("iterations", "must be ≥ 1"))?;
         Ok(MethodResult {
-            method: self.run.method(),
+            method: self.method,
             weights: self.weights,
             classes: self.classes,
             records: self.records,

@@ -1,10 +1,11 @@
 //! Reinforcement learning (docs/model.md §8, §9; docs/learn.md): feature maps, transitions from
 //! any source and their prefix-stable collection on the pendulum, policies, LSTD statistics,
-//! multi-task policy iteration whose evaluation step is STL, SCMTL or MCMTL, and the
-//! pendulum's balanced-steps evaluation.
+//! multi-task policy iteration whose evaluation step is STL, SCMTL, MCMTL or plain LSTD-Q
+//! (`lspi`), and the pendulum's balanced-steps evaluation.
 //!
 //! Synchronous; progress is reported through observers. Used by [`crate::experiment`].
 
+mod estimator;
 mod evaluate;
 mod features;
 mod iteration;
@@ -18,6 +19,7 @@ mod streams;
 mod transitions;
 
 pub use crate::inference::Method;
+pub use estimator::Estimator;
 pub use evaluate::{
     EVALUATION_LANES, EvaluationJob, EvaluationSettings, balanced_steps, balanced_steps_batch,
 };

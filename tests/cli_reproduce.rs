@@ -363,6 +363,7 @@ fn stl_never_balances(never: usize) -> PendulumReport {
                         let stl = if m == 2 && run < never { 0.0 } else { 100.0 };
                         [stl, 150.0, 200.0]
                     },
+                    lspi: 120.0,
                     mcmtl_classes: 1,
                     mcmtl_ari: 0.0,
                     true_classes: 1,

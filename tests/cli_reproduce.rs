@@ -318,7 +318,8 @@ fn a_single_n_is_enough_for_fig_5b() {
     );
     assert_success(&out);
     let csv = std::fs::read_to_string(temp.path().join("fig5b.csv")).unwrap();
-    assert_eq!(csv.lines().filter(|l| l.starts_with("20,")).count(), 3);
+    // STL, SCMTL, MCMTL and lspi at N = 20.
+    assert_eq!(csv.lines().filter(|l| l.starts_with("20,")).count(), 4);
     assert!(temp.path().join("fig5b.png").exists());
     let five_c = run(
         &["reproduce", "pendulum", "--figure", "5c"],

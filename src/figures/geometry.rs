@@ -178,7 +178,16 @@ mod tests {
         assert_eq!(pieces[1], [(0.75, 1.0), (1.0, 0.5)]);
         // Inside throughout: one piece, unchanged.
         let inside = [(0.1, 0.1), (0.5, 0.9), (0.9, 0.1)];
-        assert_eq!(clip(&inside, &UNIT), vec![inside.to_vec()]);
+        let kept = clip(&inside, &UNIT);
+        assert_eq!(kept.len(), 1, "{kept:?}");
+        // The same points, to rounding (a point is recomputed from its segment).
+        for (a, b) in kept[0].iter().zip(&inside) {
+            assert!(
+                (a.0 - b.0).abs() < 1e-12 && (a.1 - b.1).abs() < 1e-12,
+                "{kept:?}"
+            );
+        }
+        assert_eq!(kept[0].len(), inside.len());
         // Outside throughout, and lone points.
         assert!(clip(&[(2.0, 2.0), (3.0, 2.0)], &UNIT).is_empty());
         assert!(clip(&[(2.0, 0.5)], &UNIT).is_empty());

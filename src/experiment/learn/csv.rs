@@ -98,10 +98,10 @@ impl Header {
         }
         let state_dim = states.len();
         for (prefix, found) in [("s_", &states), ("next_s_", &next_states)] {
-            if let Some(j) = (0..state_dim).find(|j| !found.contains(j)) {
+            if let Some(j) = (0..found.len()).find(|j| !found.contains(j)) {
                 return Err(at(format!(
                     "missing column '{prefix}{j}': the state columns must be {prefix}0 … {prefix}{}",
-                    found.len().max(1) - 1
+                    found.len() - 1
                 )));
             }
         }
@@ -492,7 +492,7 @@ mod tests {
         let mut t = TaskTransitions::new(2);
         let awkward = [0.1 + 0.2, -1e-310, 1.0 / 3.0, 6.02e23, -0.0, f64::MAX];
         for (i, v) in awkward.iter().enumerate() {
-            t.push(&[*v, -v], i % 3, v / 7.0, &[v * 3.0, 1.0], i % 2 == 0);
+            t.push(&[*v, -v], i % 3, v / 7.0, &[v * 0.5, 1.0], i % 2 == 0);
         }
         let mut bytes = Vec::new();
         let names = vec!["t0".to_string()];

@@ -540,10 +540,14 @@ mod tests {
     #[test]
     fn a_results_file_is_read_back_as_its_kind_or_rejected_naming_it() {
         let dir = temp_dir();
+        // A shard file without its runs' values contradicts its own configuration: read
+        // back, it is refused naming the file (complete files are read back by the merge
+        // tests of both runners).
         for report in <[AnyReport; 2]>::from(empty_shards(1)) {
             report.write(dir.path()).unwrap();
-            let back = AnyReport::read(&dir.path().join("results.json")).unwrap();
-            assert_eq!(back.kind(), report.kind());
+            let path = dir.path().join("results.json");
+            let err = AnyReport::read(&path).unwrap_err().to_string();
+            assert!(err.contains(&path.display().to_string()), "{err}");
         }
         let err = |text: &str| AnyReport::from_json(text, "a/results.json").unwrap_err();
         let broken = err("{\n  \"rows\": [\n");

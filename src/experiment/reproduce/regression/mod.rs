@@ -606,8 +606,8 @@ mod tests {
         };
         let files = names(a.path());
         assert_eq!(files, names(b.path()));
-        // results.json, .csv and .md, and five figures as SVG and PNG.
-        assert_eq!(files.len(), 3 + 2 * 5, "{files:?}");
+        // results.json, .csv and .md, manifest.json, and five figures as SVG and PNG.
+        assert_eq!(files.len(), 4 + 2 * 5, "{files:?}");
         for name in files {
             let left = std::fs::read(a.path().join(&name)).unwrap();
             let right = std::fs::read(b.path().join(&name)).unwrap();

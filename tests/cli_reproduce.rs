@@ -252,7 +252,7 @@ fn merge_refuses_shard_files_that_contradict_their_configuration() {
     for (name, [s1, s2], edit, field) in cases {
         let edited = edited_copy(s1, temp.path(), name, edit);
         let merged = run(&["reproduce", "merge", path(&edited), path(s2)], &[]);
-        assert_bad_input(&merged, &path(&edited.join("results.json")), &[field]);
+        assert_bad_input(&merged, path(&edited.join("results.json")), &[field]);
         assert!(merged.stdout.is_empty(), "{name}");
     }
     for [s1, s2] in [&regression, &pendulum] {

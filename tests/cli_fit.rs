@@ -307,3 +307,96 @@ fn a_tiny_prior_is_named_as_the_cause_of_a_failed_factorisation() {
         "{stderr}"
     );
 }
+
+/// Writes `text` to a fresh file under the system's temporary directory and returns its path.
+fn temp_file(name: &str, text: &str) -> std::path::PathBuf {
+    let dir = std::env::temp_dir().join(format!("bmtl-cli-fit-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join(name);
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+const NEW_TASKS: &str = r#"{"noise": "white", "tasks": [
+  {"name": "n1", "features": [[1, 0], [1, 1]], "targets": [0.2, 1.1]},
+  {"features": [[1, -1], [1, 0.5]], "targets": [-5.1, -4.4]}]}"#;
+
+#[test]
+fn new_tasks_get_class_probabilities_and_transferred_weights() {
+    let new = temp_file("new.json", NEW_TASKS);
+    let new = new.to_str().unwrap();
+    for model in ["paper", "extended"] {
+        for method in ["scmtl", "mcmtl"] {
+            let args = [
+                "fit",
+                "--data",
+                "-",
+                "--new",
+                new,
+                "--method",
+                method,
+                "--model",
+                model,
+                "--gibbs-per-task",
+                "3",
+                "--outer",
+                "2",
+            ];
+            let out = run(&args, TASKS);
+            let err = String::from_utf8_lossy(&out.stderr);
+            assert!(out.status.success(), "{method} {model}: {err}");
+            let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+            let tasks = v["new_tasks"].as_array().unwrap();
+            assert_eq!(tasks.len(), 2);
+            assert_eq!((tasks[0]["name"].as_str(), tasks[1]["name"].as_str()), (Some("n1"), Some("task1")));
+            for t in tasks {
+                for key in ["stl", "transferred"] {
+                    assert_eq!(t[key]["mean"].as_array().unwrap().len(), 2);
+                    assert_eq!(t[key]["cov"].as_array().unwrap().len(), 2);
+                }
+                let total: f64 = t["classes"]
+                    .as_array()
+                    .unwrap()
+                    .iter()
+                    .map(|c| c["probability"].as_f64().unwrap())
+                    .sum();
+                assert!((total - 1.0).abs() < 1e-9, "{method} {model}: {total}");
+            }
+            // Without --new the output has no new_tasks, and the fit itself is the same.
+            let plain = run(&args[..3].iter().chain(&args[5..]).copied().collect::<Vec<_>>(), TASKS);
+            let p: serde_json::Value = serde_json::from_slice(&plain.stdout).unwrap();
+            assert!(p.get("new_tasks").is_none());
+            assert_eq!(p["tasks"], v["tasks"]);
+        }
+    }
+}
+
+#[test]
+fn bad_new_tasks_are_rejected_naming_the_field() {
+    let wide = temp_file(
+        "wide.json",
+        r#"{"noise": "white", "tasks": [{"features": [[1, 0, 2]], "targets": [1]}]}"#,
+    );
+    let empty = temp_file("empty.json", r#"{"noise": "white", "tasks": []}"#);
+    let good = temp_file("good.json", NEW_TASKS);
+    let fit = |path: &std::path::Path, method: &str| {
+        vec![
+            "fit".to_string(),
+            "--data".into(),
+            "-".into(),
+            "--new".into(),
+            path.to_str().unwrap().to_string(),
+            "--method".into(),
+            method.into(),
+        ]
+    };
+    let check = |args: Vec<String>, needle: &str| {
+        let args: Vec<&str> = args.iter().map(String::as_str).collect();
+        assert_bad(&args, TASKS, needle);
+        let out = run(&args, TASKS);
+        assert_eq!(String::from_utf8_lossy(&out.stderr).trim().lines().count(), 1);
+    };
+    check(fit(&wide, "mcmtl"), "tasks[0].features[0]");
+    check(fit(&empty, "scmtl"), "tasks");
+    check(fit(&good, "stl"), "--method stl");
+}

@@ -6,6 +6,7 @@ use bmtl::experiment::files::{max_input_bytes, read_json_text};
 use std::io::Write;
 
 use bmtl::experiment::fit::{COVARIANCE_MAX_ENTRIES, FitInput, ROUND_OFF_MAGNITUDE, run_fit};
+use bmtl::experiment::fit_transfer::NewTasks;
 use bmtl::inference::{EmSettings, InitialAssignment, McmtlSettings, Method};
 use clap::{Args, ValueEnum};
 
@@ -19,6 +20,10 @@ pub struct FitArgs {
     /// Tasks as JSON (format: docs/formats.md); `-` reads standard input.
     #[arg(long, value_name = "FILE")]
     data: String,
+    /// New tasks as JSON (the same format, no hyperprior): transfer to each from the fitted
+    /// tasks (SCMTL, MCMTL), written under `new_tasks`.
+    #[arg(long, value_name = "FILE")]
+    new: Option<String>,
     /// stl: each task alone; scmtl: one shared class (EM); mcmtl: Dirichlet-process classes.
     #[arg(long, value_enum, default_value_t = MethodArg::Mcmtl)]
     method: MethodArg,
@@ -88,24 +93,48 @@ fn flag_of(field: &str) -> Option<&'static str> {
     })
 }
 
+/// Reads and parses a tasks file (`-`: standard input); errors start with `origin`.
+fn read_input(path: &str, origin: &str) -> Result<FitInput, Failure> {
+    let limit = max_input_bytes()?;
+    let text = if path == "-" {
+        read_json_text(std::io::stdin().lock(), origin, limit)?
+    } else {
+        let file = std::fs::File::open(path)
+            .map_err(|e| Failure::bad_input(format!("{origin}: {e}")))?;
+        read_json_text(file, origin, limit)?
+    };
+    serde_json::from_str(&text).map_err(|e| Failure::bad_input(format!("{origin}: {e}")))
+}
+
+/// The new tasks of `--new`, checked against the training tasks' d; errors name the field
+/// after `--new FILE:`.
+fn read_new(path: &str, d: usize, method: Method) -> Result<NewTasks, Failure> {
+    let origin = format!("--new {path}");
+    if method == Method::Stl {
+        return Err(Failure::bad_input(format!(
+            "{origin}: --method stl learns nothing to transfer; choose --method scmtl or mcmtl"
+        )));
+    }
+    let input = read_input(path, &origin)?;
+    let (names, stats) = input
+        .validate_new(d)
+        .map_err(|e| Failure::bad_input(format!("{origin}: {e}")))?;
+    Ok(NewTasks { names, stats })
+}
+
 /// Runs `fit` and returns its JSON output.
 pub fn run(args: &FitArgs) -> Result<String, Failure> {
     let origin = format!("--data {}", args.data);
-    let limit = max_input_bytes()?;
-    let text = if args.data == "-" {
-        read_json_text(std::io::stdin().lock(), &origin, limit)?
-    } else {
-        let file = std::fs::File::open(&args.data)
-            .map_err(|e| Failure::bad_input(format!("{origin}: {e}")))?;
-        read_json_text(file, &origin, limit)?
-    };
-    let input: FitInput =
-        serde_json::from_str(&text).map_err(|e| Failure::bad_input(format!("{origin}: {e}")))?;
+    let input = read_input(&args.data, &origin)?;
     let data = input.validate()?;
     let method = match args.method {
         MethodArg::Stl => Method::Stl,
         MethodArg::Scmtl => Method::Scmtl,
         MethodArg::Mcmtl => Method::Mcmtl,
+    };
+    let new = match &args.new {
+        Some(path) => Some(read_new(path, data.prior.dim(), method)?),
+        None => None,
     };
     let settings = McmtlSettings {
         tau: args.tau,
@@ -134,7 +163,7 @@ pub fn run(args: &FitArgs) -> Result<String, Failure> {
         )));
     }
     let output =
-        run_fit(&data, method, &settings, args.seed, covariances).map_err(|e| match e {
+        run_fit(&data, new.as_ref(), method, &settings, args.seed, covariances).map_err(|e| match e {
             Error::Numerical(NumericalError::NotPositiveDefinite { .. }) => {
                 match input.numerical_hint() {
                     Some(hint) => Failure::runtime(format!("{e}; {hint}")),

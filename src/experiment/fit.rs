@@ -11,6 +11,7 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
+use crate::experiment::fit_transfer::{NewTaskOutput, NewTasks, transfer_new};
 use crate::inference::{
     ClassFit, GibbsTraceEntry, Learner, McmtlFit, McmtlSettings, Method, NoObserver, PointPartition,
 };
@@ -68,6 +69,51 @@ impl FitInput {
     /// Checks every field and builds the statistics; errors name the field
     /// (`tasks[2].features[4]`, `gamma`, `hyperprior.nu0`, …).
     pub fn validate(&self) -> Result<FitData> {
+        let d = self
+            .tasks
+            .first()
+            .and_then(|t| t.features.first())
+            .map_or(0, Vec::len);
+        let (names, stats) = self.task_stats(d, "the length of tasks[0].features[0]")?;
+        let prior = match &self.hyperprior {
+            Some(cfg) => {
+                let prior = cfg.validate()?;
+                if prior.dim() != d {
+                    return Err(Error::invalid(
+                        "hyperprior.mu0",
+                        format!(
+                            "has {} entries, expected d = {d} (the feature count)",
+                            prior.dim()
+                        ),
+                    ));
+                }
+                prior
+            }
+            None => Hyperprior::default_for_dim(d)?,
+        };
+        Ok(FitData {
+            names,
+            stats,
+            prior,
+        })
+    }
+
+    /// New tasks to transfer to (`fit --new`): the checks of [`FitInput::validate`], with
+    /// `d` the training tasks' feature count; a hyper-prior here is refused (it is the
+    /// training file's).
+    pub fn validate_new(&self, d: usize) -> Result<(Vec<String>, Vec<TaskStats>)> {
+        if self.hyperprior.is_some() {
+            return Err(Error::invalid(
+                "hyperprior",
+                "belongs to the training tasks' file, not to the new tasks'",
+            ));
+        }
+        self.task_stats(d, "d of the training tasks")
+    }
+
+    /// The names and statistics of the tasks, every row of length `d` (`source` says where
+    /// d comes from, for the messages).
+    fn task_stats(&self, d: usize, source: &str) -> Result<(Vec<String>, Vec<TaskStats>)> {
         if !(self.gamma.is_finite() && (0.0..1.0).contains(&self.gamma)) {
             return Err(Error::invalid(
                 "gamma",
@@ -77,13 +123,12 @@ impl FitInput {
         if self.tasks.is_empty() {
             return Err(Error::invalid("tasks", "must hold at least one task"));
         }
-        let d = self.tasks[0].features.first().map_or(0, Vec::len);
         let mut names = Vec::new();
         let mut stats = Vec::new();
         for (i, task) in self.tasks.iter().enumerate() {
             let field = format!("tasks[{i}]");
             let n = task.features.len();
-            let features = matrix(&task.features, d, &format!("{field}.features"))?;
+            let features = matrix(&task.features, d, source, &format!("{field}.features"))?;
             if task.targets.len() != n {
                 return Err(Error::invalid(
                     format!("{field}.targets"),
@@ -101,7 +146,7 @@ impl FitInput {
                             format!("has {} rows, expected {n}", rows.len()),
                         ));
                     }
-                    matrix(rows, d, &format!("{field}.next_features"))?
+                    matrix(rows, d, source, &format!("{field}.next_features"))?
                 }
                 None => DMatrix::zeros(n, d),
             };
@@ -126,32 +171,13 @@ impl FitInput {
             stats.push(s);
             names.push(task.name.clone().unwrap_or_else(|| format!("task{i}")));
         }
-        let prior = match &self.hyperprior {
-            Some(cfg) => {
-                let prior = cfg.validate()?;
-                if prior.dim() != d {
-                    return Err(Error::invalid(
-                        "hyperprior.mu0",
-                        format!(
-                            "has {} entries, expected d = {d} (the feature count)",
-                            prior.dim()
-                        ),
-                    ));
-                }
-                prior
-            }
-            None => Hyperprior::default_for_dim(d)?,
-        };
-        Ok(FitData {
-            names,
-            stats,
-            prior,
-        })
+        Ok((names, stats))
     }
 }
 
-/// Rows → an N×d matrix, rejecting empty, ragged or non-finite rows.
-fn matrix(rows: &[Vec<f64>], d: usize, field: &str) -> Result<DMatrix<f64>> {
+/// Rows → an N×d matrix, rejecting empty, ragged or non-finite rows (`source`: where d
+/// comes from, for the message).
+fn matrix(rows: &[Vec<f64>], d: usize, source: &str, field: &str) -> Result<DMatrix<f64>> {
     if rows.is_empty() {
         return Err(Error::invalid(field, "must hold at least one row"));
     }
@@ -166,7 +192,7 @@ fn matrix(rows: &[Vec<f64>], d: usize, field: &str) -> Result<DMatrix<f64>> {
             return Err(Error::invalid(
                 format!("{field}[{r}]"),
                 format!(
-                    "has {} entries, expected {d} (the length of tasks[0].features[0])",
+                    "has {} entries, expected {d} ({source})",
                     row.len()
                 ),
             ));
@@ -217,6 +243,9 @@ pub struct FitOutput {
     /// The returned partition and how it was chosen (MCMTL only).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub partition: Option<PartitionOutput>,
+    /// Transfer to the tasks of `--new` (SCMTL, MCMTL; docs/model.md §10.11), in their order.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub new_tasks: Vec<NewTaskOutput>,
 }
 
 /// MCMTL's returned partition among its kept draws (docs/model.md §10.5).
@@ -377,10 +406,12 @@ pub struct ClassOutput {
     pub converged: bool,
 }
 
-/// Runs `method` on validated data. `settings` is used by MCMTL (and its `em` by all); the
-/// tasks' and classes' d × d covariances are written when `covariances` holds.
+/// Runs `method` on validated data, then transfers to the `new` tasks if any. `settings` is
+/// used by MCMTL (and its `em` by all); the tasks' and classes' d × d covariances are written
+/// when `covariances` holds.
 pub fn run_fit(
     data: &FitData,
+    new: Option<&NewTasks>,
     method: Method,
     settings: &McmtlSettings,
     seed: u64,
@@ -390,6 +421,18 @@ pub fn run_fit(
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let fit =
         Learner::new(&data.prior, settings).fit(method, &data.stats, &mut rng, &mut NoObserver)?;
+    let new_tasks = match new {
+        Some(new) => transfer_new(
+            &fit,
+            &data.stats,
+            &data.prior,
+            method,
+            settings,
+            new,
+            covariances,
+        )?,
+        None => Vec::new(),
+    };
     let (mut co_clustering, mut partition) = (None, None);
     if method == Method::Mcmtl {
         partition = PartitionOutput::of(&fit, settings.averaging.point);
@@ -439,10 +482,12 @@ pub fn run_fit(
         gibbs_trace: trace,
         co_clustering,
         partition,
+        new_tasks,
     })
 }
 
-fn rows(m: &DMatrix<f64>) -> Vec<Vec<f64>> {
+/// A matrix row by row, for JSON.
+pub(crate) fn rows(m: &DMatrix<f64>) -> Vec<Vec<f64>> {
     m.row_iter().map(|r| r.iter().copied().collect()).collect()
 }
 
@@ -466,6 +511,7 @@ mod tests {
         for method in [Method::Stl, Method::Scmtl, Method::Mcmtl] {
             let out = run_fit(
                 &data,
+                None,
                 method,
                 &McmtlSettings {
                     gibbs_per_task: 2,
@@ -550,7 +596,7 @@ mod tests {
         let json = r#"{"noise": "lstd", "gamma": 0.9, "tasks": [{"features": [[1, 0], [0, 1], [1, 1]],
             "next_features": [[0, 1], [1, 1], [0, 0]], "absorbing": [false, false, true], "targets": [0, 0, -1]}]}"#;
         let data = input(json).unwrap();
-        let out = run_fit(&data, Method::Stl, &McmtlSettings::regression(), 0, true).unwrap();
+        let out = run_fit(&data, None, Method::Stl, &McmtlSettings::regression(), 0, true).unwrap();
         assert!(out.tasks[0].mean.iter().all(|v| v.is_finite()));
     }
 }

@@ -2,7 +2,8 @@
 //! (synchronous, parallel over independent runs), and the serialisable inputs, outputs and
 //! reports of the command line.
 //!
-//! - [`fit`] — `bmtl-tui fit`: STL, SCMTL or MCMTL on tasks read from JSON.
+//! - [`fit`] — `bmtl-tui fit`: STL, SCMTL or MCMTL on tasks read from JSON;
+//!   [`fit_transfer`] — its transfer to new tasks (`--new`).
 //! - [`learn`] — `bmtl-tui learn`: multi-task policy iteration on tasks read from a CSV of
 //!   transitions.
 //! - [`reproduce`] — the paper's experiments: the regression benchmark of §6.1 and
@@ -14,6 +15,7 @@
 
 pub mod files;
 pub mod fit;
+pub mod fit_transfer;
 pub mod learn;
 pub mod paper;
 pub mod parallel;

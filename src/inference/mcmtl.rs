@@ -356,15 +356,16 @@ fn task_noise_factor(prior: &ModelPrior, samples: &[f64], residuals: &[f64]) -> 
 }
 
 /// Under a tied covariance, the known-covariance family of the fit's shared Σ.
-fn shared_family(prior: &ModelPrior, fit: &McmtlFit) -> Result<Option<KnownCovFamily>> {
+pub(crate) fn shared_family(prior: &ModelPrior, fit: &McmtlFit) -> Result<Option<KnownCovFamily>> {
     if !prior.settings().tied {
         return Ok(None);
     }
     KnownCovFamily::new(prior.niw(), &fit.classes[0].fit.params.cov).map(Some)
 }
 
-/// The component families of a resolved prior, built once so that samplers can borrow them.
-struct Families<'p> {
+/// The component families of a resolved prior, built once so that samplers (and the
+/// transfer of [`crate::inference::AveragedTransfer`]) can borrow them.
+pub(crate) struct Families<'p> {
     prior: &'p ModelPrior,
     full: FullFamily<'p>,
     variance: VarianceFamily,
@@ -372,13 +373,13 @@ struct Families<'p> {
 
 /// Work written once for every family, run by [`Families::run`] with the model's family
 /// and the tasks' observations.
-trait FamilyTask {
+pub(crate) trait FamilyTask {
     type Output;
     fn run<F: ComponentFamily>(self, family: &F, obs: &[TaskObs]) -> Result<Self::Output>;
 }
 
 impl<'p> Families<'p> {
-    fn new(prior: &'p ModelPrior) -> Self {
+    pub(crate) fn new(prior: &'p ModelPrior) -> Self {
         Families {
             prior,
             full: FullFamily::new(prior.niw()),
@@ -389,7 +390,7 @@ impl<'p> Families<'p> {
     /// Runs `task` with the model's family (the tied family of the fit's shared Σ when
     /// `known`) over the observations `(ŵ_m, n_m, q_m)` (the class sees `n = q = 0` under
     /// task noise).
-    fn run<T: FamilyTask>(
+    pub(crate) fn run<T: FamilyTask>(
         &self,
         known: Option<&KnownCovFamily>,
         weights: Vec<DVector<f64>>,
@@ -402,10 +403,20 @@ impl<'p> Families<'p> {
             .zip(samples.iter().zip(residuals))
             .map(|(w, (&n, &q))| self.prior.class_obs(w, n, q))
             .collect();
+        self.run_obs(known, &obs, task)
+    }
+
+    /// [`Families::run`] over observations already mapped by [`ModelPrior::class_obs`].
+    pub(crate) fn run_obs<T: FamilyTask>(
+        &self,
+        known: Option<&KnownCovFamily>,
+        obs: &[TaskObs],
+        task: T,
+    ) -> Result<T::Output> {
         match (known, self.prior.settings().class_cov) {
-            (Some(family), _) => task.run(family, &obs),
-            (None, ClassCov::Full) => task.run(&self.full, &obs),
-            (None, ClassCov::Diag | ClassCov::Iso) => task.run(&self.variance, &obs),
+            (Some(family), _) => task.run(family, obs),
+            (None, ClassCov::Full) => task.run(&self.full, obs),
+            (None, ClassCov::Diag | ClassCov::Iso) => task.run(&self.variance, obs),
         }
     }
 }

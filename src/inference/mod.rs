@@ -5,6 +5,7 @@
 //! Everything here consumes [`crate::model::TaskStats`] only; it knows nothing about where
 //! the statistics came from.
 
+mod averaged_transfer;
 mod averaging;
 mod em;
 mod empirical;
@@ -28,6 +29,8 @@ pub use mcmtl::{
     refit_partition,
 };
 pub use split_merge::LAUNCH_SCANS;
+pub use averaged_transfer::AveragedTransfer;
 pub use transfer::{
-    AveragedTransfer, TransferClass, TransferFit, TransferMode, transfer_mcmtl, transfer_scmtl,
+    TransferClass, TransferFit, TransferMode, is_papers_model, new_task_posterior, transfer_mcmtl,
+    transfer_scmtl,
 };

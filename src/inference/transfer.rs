@@ -1,8 +1,7 @@
-//! Transfer to a new task — asymmetric learning: SCMTL's (docs/model.md §6.1), MCMTL's by the
-//! last Gibbs draw as in the paper (§6.2), and MCMTL's by posterior averaging over the kept
-//! draws (§10.5). `reproduce regression` (E3) runs them.
-
-use std::collections::HashMap;
+//! Transfer to a new task — asymmetric learning: SCMTL's (docs/model.md §6.1), the new task's
+//! posterior under a class of any model (§10.11), and MCMTL's by the last Gibbs draw as in the
+//! paper (§6.2). Posterior averaging over the kept draws is in
+//! [`crate::inference::AveragedTransfer`]. `reproduce regression` (E3) runs them.
 
 use nalgebra::{DMatrix, DVector};
 use rand::Rng;
@@ -11,7 +10,7 @@ use serde::{Deserialize, Serialize};
 use crate::error::{Error, Result};
 use crate::inference::em::{ClassFit, EmSettings, fit_class};
 use crate::inference::mcmtl::{McmtlFit, McmtlSettings};
-use crate::math::{SpdFactor, ln_sum_exp, sample_ln_weights, symmetrize};
+use crate::math::sample_ln_weights;
 use crate::model::{
     ClassCov, ClassParams, ClassSums, Hyperprior, HyperpriorScale, ModelPrior, ModelSettings,
     NoiseScope, PreparedClass, TaskPosterior, TaskStats,
@@ -42,6 +41,49 @@ pub fn transfer_scmtl(params: &ClassParams, stats: &TaskStats) -> Result<TaskPos
     params.prepare()?.posterior(stats)
 }
 
+/// The posterior of a new task's weights under a class θ = (μ, Σ, σ²) of a model with prior
+/// `prior` (docs/model.md §10.11): §3 under θ with class noise; under task noise §3 with the
+/// task's own σ²_new, found by EM with (μ, Σ) fixed. Only the noise scope and `(α0, β0)` of
+/// `prior` are used.
+///
+/// # Formula
+///
+/// ```text
+/// task noise:  σ²_0 = β0/(α0 + 1);   repeat  (m, V) = §3 under (μ, Σ, σ²_t),
+///              σ²_{t+1} = [β0 + ½ (q(m) + tr(G V))] / (α0 + 1 + n/2)
+///              until |L_t − L_{t−1}| ≤ ε_EM |L_{t−1}|,   L = ln p(R | μ, Σ, σ²) + ln IG(σ²; α0, β0)
+/// ```
+pub fn new_task_posterior(
+    class: &PreparedClass,
+    stats: &TaskStats,
+    prior: &ModelPrior,
+    em: &EmSettings,
+) -> Result<TaskPosterior> {
+    if prior.settings().noise_scope == NoiseScope::Class {
+        return class.posterior(stats);
+    }
+    let (alpha, beta) = (prior.niw().shape(), prior.niw().rate());
+    let n = stats.n as f64;
+    let mut noise = beta / (alpha + 1.0);
+    let mut post = class.posterior_with_noise(stats, noise)?;
+    let mut objective = post.ln_marginal + prior.ln_density_noise(noise);
+    for _ in 0..em.max_iterations {
+        let expected = stats.residual(&post.mean) + stats.gram.component_mul(&post.cov).sum();
+        noise = (beta + 0.5 * expected) / (alpha + 1.0 + n / 2.0);
+        post = class.posterior_with_noise(stats, noise)?;
+        let next = post.ln_marginal + prior.ln_density_noise(noise);
+        if !next.is_finite() {
+            return Err(Error::non_finite("new task's noise EM objective"));
+        }
+        let done = (next - objective).abs() <= em.tolerance * objective.abs();
+        objective = next;
+        if done {
+            break;
+        }
+    }
+    Ok(post)
+}
+
 /// A class the new task may join, with its probability.
 #[derive(Debug, Clone, PartialEq)]
 pub struct TransferClass {
@@ -63,16 +105,23 @@ pub struct TransferFit {
     pub classes: Vec<TransferClass>,
 }
 
-/// Transfer is derived for the paper's model only (docs/model.md §6, §10.5).
+/// Whether `model` is the paper's model for inference (split–merge and the sweep budget
+/// aside, which change the chain only).
+pub fn is_papers_model(model: &ModelSettings) -> bool {
+    model.class_cov == ClassCov::Full
+        && model.noise_scope == NoiseScope::Class
+        && model.hyperprior_scale == HyperpriorScale::Fixed
+        && !model.tied
+        && !model.empirical_mean
+}
+
+/// The paper's last-draw transfer (docs/model.md §6.2) is the paper model's; other models
+/// transfer by the mixture ([`crate::inference::AveragedTransfer::of_partition`], §10.11).
 fn check_paper_model(settings: &McmtlSettings) -> Result<()> {
-    let model = &settings.model;
-    if model.class_cov != ClassCov::Full
-        || model.noise_scope != NoiseScope::Class
-        || model.hyperprior_scale != HyperpriorScale::Fixed
-    {
+    if !is_papers_model(&settings.model) {
         return Err(Error::invalid(
             "model",
-            "MCMTL transfer supports the paper's model only (full covariance, class noise, fixed hyper-prior)",
+            "the last-draw transfer of docs/model.md §6.2 is the paper's model's (full covariance, class noise, fixed hyper-prior, untied); other models transfer by the mixture over the last draw",
         ));
     }
     Ok(())
@@ -142,191 +191,10 @@ pub fn transfer_mcmtl(
     })
 }
 
-/// One member set of the kept draws: its size, ψ_S (the posterior of ψ0 given its tasks'
-/// `(ŵ_m, n_m, q̂_m)`, with ŵ from EM on S) and θ_S (EM on S).
-#[derive(Debug, Clone)]
-struct DrawClass {
-    members: Vec<usize>,
-    psi: Hyperprior,
-    theta: PreparedClass,
-}
-
-/// Transfer by posterior averaging (docs/model.md §10.5), prepared once from a fit and its
-/// training tasks, then applied to any number of new tasks. Every class of every kept draw
-/// is fitted once per distinct member set.
-#[derive(Debug, Clone)]
-pub struct AveragedTransfer {
-    prior: Hyperprior,
-    em: EmSettings,
-    tau: f64,
-    classes: Vec<DrawClass>,
-    /// Each distinct kept draw: its fraction of the kept draws and its classes (indices into
-    /// `classes`).
-    draws: Vec<(f64, Vec<usize>)>,
-}
-
-impl AveragedTransfer {
-    /// Prepares the mixture from `fit`'s kept draws (its own partition if it kept none),
-    /// with τ the fit's final τ.
-    pub fn new(
-        fit: &McmtlFit,
-        train: &[TaskStats],
-        prior: &Hyperprior,
-        settings: &McmtlSettings,
-    ) -> Result<Self> {
-        settings.validate()?;
-        check_paper_model(settings)?;
-        if fit.assignment.len() != train.len() {
-            return Err(Error::invalid(
-                "train",
-                format!(
-                    "{} training tasks for a fit of {}",
-                    train.len(),
-                    fit.assignment.len()
-                ),
-            ));
-        }
-        let partitions: Vec<(&[usize], f64)> = if fit.kept.is_empty() {
-            vec![(fit.assignment.as_slice(), 1.0)]
-        } else {
-            fit.kept.distinct().collect()
-        };
-        let mut index: HashMap<Vec<usize>, usize> = HashMap::new();
-        let mut classes = Vec::new();
-        let mut draws = Vec::with_capacity(partitions.len());
-        for (labels, weight) in partitions {
-            let k = labels.iter().copied().max().map_or(0, |v| v + 1);
-            let mut ids = Vec::with_capacity(k);
-            for c in 0..k {
-                let members: Vec<usize> = (0..labels.len()).filter(|&t| labels[t] == c).collect();
-                let id = match index.get(&members) {
-                    Some(&id) => id,
-                    None => {
-                        classes.push(draw_class(&members, train, prior, settings)?);
-                        index.insert(members, classes.len() - 1);
-                        classes.len() - 1
-                    }
-                };
-                ids.push(id);
-            }
-            draws.push((weight, ids));
-        }
-        Ok(AveragedTransfer {
-            prior: prior.clone(),
-            em: settings.em,
-            tau: fit.tau.unwrap_or(settings.tau),
-            classes,
-            draws,
-        })
-    }
-
-    /// The transferred weights of a new task.
-    ///
-    /// # Formula
-    ///
-    /// ```text
-    /// ŵ_new = STL estimate,  q̂_new = q_new(ŵ_new)
-    /// per kept draw l:  ω_k ∝ M_k exp ℓ(new | ψ_{S_k}),  ω_new ∝ τ exp ℓ(new | ψ0),  Σ ω = 1
-    /// w̃ = Σ_l (1/L) [Σ_k ω_k m_k + ω_new m_new]          (m_k: §3 under θ_{S_k}; m_new: STL)
-    /// Ṽ = Σ_l (1/L) [Σ_k ω_k (V_k + m_k m_kᵀ) + ω_new (V_new + m_new m_newᵀ)] − w̃ w̃ᵀ
-    /// ```
-    pub fn transfer(&self, stats: &TaskStats) -> Result<TransferFit> {
-        let stl = paper_em(&[stats], &self.prior, &self.em)?.tasks.remove(0);
-        let posts: Vec<TaskPosterior> = self
-            .classes
-            .iter()
-            .map(|c| c.theta.posterior(stats))
-            .collect::<Result<_>>()?;
-        let ln_evidence: Vec<f64> = self
-            .classes
-            .iter()
-            .zip(&posts)
-            .map(|(c, post)| {
-                Ok((c.members.len() as f64).ln() + ln_laplace_evidence(&c.psi, post, stats)?)
-            })
-            .collect::<Result<_>>()?;
-        let ln_new = self.tau.ln() + ln_laplace_evidence(&self.prior, &stl, stats)?;
-        let mut probability = vec![0.0; self.classes.len()];
-        let mut p_new = 0.0;
-        let mut ln_weights = Vec::new();
-        for (weight, ids) in &self.draws {
-            ln_weights.clear();
-            ln_weights.extend(ids.iter().map(|&id| ln_evidence[id]));
-            ln_weights.push(ln_new);
-            let total = ln_sum_exp(&ln_weights);
-            for (&id, w) in ids.iter().zip(&ln_weights) {
-                probability[id] += weight * (w - total).exp();
-            }
-            p_new += weight * (ln_new - total).exp();
-        }
-        let mut mean = &stl.mean * p_new;
-        let mut second = (&stl.cov + &stl.mean * stl.mean.transpose()) * p_new;
-        let mut classes = Vec::new();
-        for ((class, &p), post) in self.classes.iter().zip(&probability).zip(&posts) {
-            if p > 0.0 {
-                mean += &post.mean * p;
-                second += (&post.cov + &post.mean * post.mean.transpose()) * p;
-            }
-            classes.push(TransferClass {
-                members: class.members.clone(),
-                probability: p,
-            });
-        }
-        classes.push(TransferClass {
-            members: Vec::new(),
-            probability: p_new,
-        });
-        let cov = symmetrize(second - &mean * mean.transpose());
-        Ok(TransferFit { mean, cov, classes })
-    }
-}
-
-/// `ln p(R_new | ψ)` up to a constant common to every option, by Laplace's method about the
-/// class's posterior of the new task's weights (docs/model.md §10.5):
-///
-/// # Formula
-///
-/// ```text
-/// ln p(R_new | ψ) = ln ∫ p(w, R_new | ψ) dw ≈ ℓ(m | ψ) + ½ ln|V| + (d/2) ln 2π
-/// ```
-///
-/// with `ℓ(w | ψ) = ln p(w, R_new | ψ)` the §5.5 predictive at `(w, n_new, q_new(w))` and
-/// `(m, V)` the posterior mean and covariance of the new task's weights under the class; the
-/// `(d/2) ln 2π` is common and dropped.
-pub fn ln_laplace_evidence(
-    psi: &Hyperprior,
-    post: &TaskPosterior,
-    stats: &TaskStats,
-) -> Result<f64> {
-    let volume = SpdFactor::new(post.cov.clone(), "transfer posterior covariance V")?.ln_det();
-    let fit = psi.ln_predictive(&post.mean, stats.n as f64, stats.residual(&post.mean));
-    Ok(fit + 0.5 * volume)
-}
-
-/// EM on a member set, and ψ0's posterior given its tasks at the EM estimates.
-fn draw_class(
-    members: &[usize],
-    train: &[TaskStats],
-    prior: &Hyperprior,
-    settings: &McmtlSettings,
-) -> Result<DrawClass> {
-    let refs: Vec<&TaskStats> = members.iter().map(|&t| &train[t]).collect();
-    let fit = paper_em(&refs, prior, &settings.em)?;
-    let mut sums = ClassSums::empty(prior.dim());
-    for (s, post) in refs.iter().zip(&fit.tasks) {
-        sums.add(&post.mean, s.n as f64, s.residual(&post.mean));
-    }
-    Ok(DrawClass {
-        members: members.to_vec(),
-        psi: prior.posterior(&sums)?,
-        theta: fit.params.prepare()?,
-    })
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::inference::{EmSettings, InitialAssignment, NoObserver, mcmtl};
+    use crate::inference::{AveragedTransfer, EmSettings, InitialAssignment, NoObserver, mcmtl};
     use nalgebra::{DMatrix, DVector};
     use rand::SeedableRng;
     use rand_chacha::ChaCha8Rng;
@@ -486,4 +354,58 @@ mod tests {
             "{err_mc} {err_stl} {err_sc}"
         );
     }
+
+    #[test]
+    fn new_task_noise_is_the_map_of_its_own_sigma2() {
+        let mut rng = ChaCha8Rng::seed_from_u64(83);
+        let (_, s) = task(&DVector::from_vec(vec![1.0, -0.5, 0.2]), 12, 0.7, &mut rng);
+        let theta = ClassParams {
+            mean: DVector::from_vec(vec![0.8, -0.4, 0.0]),
+            cov: DMatrix::identity(3, 3) * 0.2,
+            noise_var: 9.0,
+        }
+        .prepare()
+        .unwrap();
+        let p = Hyperprior::isotropic(3, 1.0, 5.0, 1.0, 2.0, 1.5).unwrap();
+        let em = EmSettings {
+            tolerance: 1e-14,
+            max_iterations: 10_000,
+        };
+        let class = ModelPrior::new(&p, ModelSettings::paper()).unwrap();
+        assert_eq!(
+            new_task_posterior(&theta, &s, &class, &em).unwrap(),
+            theta.posterior(&s).unwrap()
+        );
+        let task_noise = ModelPrior::new(
+            &p,
+            ModelSettings {
+                noise_scope: NoiseScope::Task,
+                ..ModelSettings::paper()
+            },
+        )
+        .unwrap();
+        let got = new_task_posterior(&theta, &s, &task_noise, &em).unwrap();
+        // Independent: golden-section search of L(σ²) = ln p(R | μ, Σ, σ²) + ln IG(σ²) on ln σ².
+        let objective = |ln_s2: f64| {
+            let s2 = ln_s2.exp();
+            theta.posterior_with_noise(&s, s2).unwrap().ln_marginal
+                + task_noise.ln_density_noise(s2)
+        };
+        let ratio = (5f64.sqrt() - 1.0) / 2.0;
+        let (mut lo, mut hi) = (-10.0f64, 10.0f64);
+        while hi - lo > 1e-10 {
+            let (x1, x2) = (hi - ratio * (hi - lo), lo + ratio * (hi - lo));
+            if objective(x1) >= objective(x2) {
+                hi = x2;
+            } else {
+                lo = x1;
+            }
+        }
+        let best = theta.posterior_with_noise(&s, ((lo + hi) / 2.0).exp()).unwrap();
+        assert!((&got.mean - &best.mean).norm() < 1e-7, "{} {}", got.mean, best.mean);
+        assert!((&got.cov - &best.cov).norm() < 1e-7);
+        // Not the class's σ² (9.0): the task's own data set it.
+        assert!((&got.mean - &theta.posterior(&s).unwrap().mean).norm() > 1e-3);
+    }
 }
+

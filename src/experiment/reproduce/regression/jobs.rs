@@ -12,10 +12,10 @@ use crate::benchmark::{
 use crate::error::Result;
 use crate::inference::{
     AveragedTransfer, EmSettings, Learner, McmtlFit, McmtlSettings, NoObserver, PointPartition,
-    ResolvedPrior, TransferClass, TransferMode, mcmtl, refit_partition, transfer_mcmtl,
-    transfer_scmtl,
+    ResolvedPrior, TransferClass, TransferFit, TransferMode, is_papers_model, mcmtl,
+    new_task_posterior, refit_partition, transfer_mcmtl,
 };
-use crate::model::{Hyperprior, TaskStats};
+use crate::model::{Hyperprior, ModelPrior, TaskStats};
 
 /// Stream scope of E1's tasks of class c is `E1_SCOPE + c`.
 const E1_SCOPE: u64 = 1;
@@ -331,89 +331,128 @@ fn transfer(ctx: &JobContext<'_>, run: usize) -> Result<JobOutput> {
     let new_tasks = new_generator.tasks(ctx.transfer_tasks, n);
     let new_stats = regression_stats(&new_tasks)?;
     let metric = metric(ctx, run)?;
-    let new_truth = truths(&new_tasks);
-    let base = metric.mean_mse(&new_truth, &stl_weights(ctx, &new_stats)?);
+    let base = metric.mean_mse(&truths(&new_tasks), &stl_weights(ctx, &new_stats)?);
+    let new = NewTasks {
+        tasks: &new_tasks,
+        stats: &new_stats,
+        metric: &metric,
+        base,
+    };
     let cells = ctx
         .grid_m_transfer
         .iter()
-        .map(|&m| {
-            let train_stats = &train_stats[..m];
-            let single = ResolvedPrior::paper(ctx.prior)?
-                .scmtl(train_stats, &ctx.em)?
-                .classes
-                .remove(0)
-                .fit;
-            // The symmetric MCMTL fit uses E2's stream for (N, M): it is the E2 fit whenever
-            // (N, M) is also an E2 cell.
-            let mut rng = gibbs_stream(ctx, run, n, m).rng();
-            let fit = mcmtl(
-                train_stats,
-                ctx.prior,
-                &ctx.mcmtl,
-                &mut rng,
-                &mut NoObserver,
-            )?;
-            let last = last_draw_fit(ctx, train_stats, &fit)?;
-            let last = last.as_ref().unwrap_or(&fit);
-            let averaged = match ctx.transfer {
-                TransferMode::Averaged => Some(AveragedTransfer::new(
-                    &fit,
-                    train_stats,
-                    ctx.prior,
-                    &ctx.mcmtl,
-                )?),
-                TransferMode::LastDraw => None,
-            };
-            let n_classes = ctx.classes.len();
-            let labels = &labels[..m];
-            let mut scmtl_w = Vec::with_capacity(new_stats.len());
-            let (mut mcmtl_w, mut last_w) = (Vec::new(), Vec::new());
-            let (mut joined_mc, mut joined_last) = (0.0, 0.0);
-            for (j, (stats, task)) in new_stats.iter().zip(&new_tasks).enumerate() {
-                scmtl_w.push(transfer_scmtl(&single.params, stats)?.mean);
-                let stream = StreamId {
-                    seed: ctx.seed,
-                    run: run as u64,
-                    scope: E3_NEW_SCOPE,
-                    purpose: StreamPurpose::Transfer,
-                    index: ((m as u64) << 32) | j as u64,
-                };
-                let paper = transfer_mcmtl(
-                    last,
-                    train_stats,
-                    ctx.prior,
-                    stats,
-                    &ctx.mcmtl,
-                    &mut stream.rng(),
-                )?;
-                let moved = match &averaged {
-                    Some(averaged) => averaged.transfer(stats)?,
-                    None if std::ptr::eq(last, &fit) => paper.clone(),
-                    None => transfer_mcmtl(
-                        &fit,
-                        train_stats,
-                        ctx.prior,
-                        stats,
-                        &ctx.mcmtl,
-                        &mut stream.rng(),
-                    )?,
-                };
-                joined_last += joined(&paper.classes, labels, n_classes, task.class);
-                joined_mc += joined(&moved.classes, labels, n_classes, task.class);
-                last_w.push(paper.mean);
-                mcmtl_w.push(moved.mean);
-            }
-            let count = new_stats.len().max(1) as f64;
-            Ok(TransferCell {
-                scmtl: relative_improvement(base, metric.mean_mse(&new_truth, &scmtl_w)),
-                mcmtl: relative_improvement(base, metric.mean_mse(&new_truth, &mcmtl_w)),
-                mcmtl_last_draw: relative_improvement(base, metric.mean_mse(&new_truth, &last_w)),
-                joined_true_class: joined_mc / count,
-                joined_true_class_last_draw: joined_last / count,
-            })
-        })
+        .map(|&m| transfer_cell(ctx, run, m, &train_stats[..m], &labels[..m], &new))
         .collect::<Result<Vec<_>>>()?;
     Ok(JobOutput::Transfer(cells))
+}
+
+/// The new tasks of one run: their truth and statistics, the run's MSE and STL's MSE on them.
+struct NewTasks<'a> {
+    tasks: &'a [RegressionTask],
+    stats: &'a [TaskStats],
+    metric: &'a MseMetric,
+    base: f64,
+}
+
+/// E3 at M training tasks: SCMTL's transfer, MCMTL's (the context's partition and transfer)
+/// and the paper's (last draw), each under the run's model (docs/model.md §6, §10.11).
+fn transfer_cell(
+    ctx: &JobContext<'_>,
+    run: usize,
+    m: usize,
+    train_stats: &[TaskStats],
+    labels: &[usize],
+    new: &NewTasks<'_>,
+) -> Result<TransferCell> {
+    let (metric, base) = (new.metric, new.base);
+    let n = ctx.transfer_samples;
+    let new_stats = new.stats;
+    let new_truth = truths(new.tasks);
+    let settings = em_settings(ctx);
+    let single = Learner::new(ctx.prior, &settings)
+        .scmtl(train_stats)?
+        .classes
+        .remove(0)
+        .fit
+        .params
+        .prepare()?;
+    let estimation = ModelPrior::new(ctx.prior, ctx.mcmtl.model.estimation())?;
+    // The symmetric MCMTL fit uses E2's stream for (N, M): it is the E2 fit whenever
+    // (N, M) is also an E2 cell.
+    let mut rng = gibbs_stream(ctx, run, n, m).rng();
+    let fit = mcmtl(
+        train_stats,
+        ctx.prior,
+        &ctx.mcmtl,
+        &mut rng,
+        &mut NoObserver,
+    )?;
+    let last = last_draw_fit(ctx, train_stats, &fit)?;
+    let last = last.as_ref().unwrap_or(&fit);
+    let papers = is_papers_model(&ctx.mcmtl.model);
+    let mixture = |fit: &McmtlFit, kept: bool| -> Result<Vec<TransferFit>> {
+        let mixture = if kept {
+            AveragedTransfer::new(fit, train_stats, ctx.prior, &ctx.mcmtl)?
+        } else {
+            AveragedTransfer::of_partition(fit, train_stats, ctx.prior, &ctx.mcmtl)?
+        };
+        mixture.transfer_all(new_stats)
+    };
+    let averaged = match ctx.transfer {
+        TransferMode::Averaged => Some(mixture(&fit, true)?),
+        TransferMode::LastDraw if !papers => Some(mixture(&fit, false)?),
+        TransferMode::LastDraw => None,
+    };
+    let last_mixture = if papers { None } else { Some(mixture(last, false)?) };
+    let n_classes = ctx.classes.len();
+    let mut scmtl_w = Vec::with_capacity(new_stats.len());
+    let (mut mcmtl_w, mut last_w) = (Vec::new(), Vec::new());
+    let (mut joined_mc, mut joined_last) = (0.0, 0.0);
+    for (j, (stats, task)) in new_stats.iter().zip(new.tasks).enumerate() {
+        scmtl_w.push(new_task_posterior(&single, stats, &estimation, &ctx.em)?.mean);
+        let stream = StreamId {
+            seed: ctx.seed,
+            run: run as u64,
+            scope: E3_NEW_SCOPE,
+            purpose: StreamPurpose::Transfer,
+            index: ((m as u64) << 32) | j as u64,
+        };
+        let paper = match &last_mixture {
+            Some(fits) => fits[j].clone(),
+            None => transfer_mcmtl(
+                last,
+                train_stats,
+                ctx.prior,
+                stats,
+                &ctx.mcmtl,
+                &mut stream.rng(),
+            )?,
+        };
+        let moved = match &averaged {
+            Some(fits) => fits[j].clone(),
+            None if std::ptr::eq(last, &fit) => paper.clone(),
+            None => transfer_mcmtl(
+                &fit,
+                train_stats,
+                ctx.prior,
+                stats,
+                &ctx.mcmtl,
+                &mut stream.rng(),
+            )?,
+        };
+        joined_last += joined(&paper.classes, labels, n_classes, task.class);
+        joined_mc += joined(&moved.classes, labels, n_classes, task.class);
+        last_w.push(paper.mean);
+        mcmtl_w.push(moved.mean);
+    }
+    let count = new_stats.len().max(1) as f64;
+    Ok(TransferCell {
+        scmtl: relative_improvement(base, metric.mean_mse(&new_truth, &scmtl_w)),
+        mcmtl: relative_improvement(base, metric.mean_mse(&new_truth, &mcmtl_w)),
+        mcmtl_last_draw: relative_improvement(base, metric.mean_mse(&new_truth, &last_w)),
+        joined_true_class: joined_mc / count,
+        joined_true_class_last_draw: joined_last / count,
+    })
 }
 
 #[cfg(test)]
@@ -465,3 +504,4 @@ mod tests {
         assert!(cells[0].scmtl > 0.0, "{:?}", cells);
     }
 }
+

@@ -274,12 +274,6 @@ impl RegressionConfig {
         mcmtl.model = self.model;
         mcmtl.averaging = self.averaging;
         mcmtl.validate()?;
-        if !self.model.is_paper() && experiments.contains(&Experiment::E3) {
-            return Err(Error::invalid(
-                "experiments",
-                "E3 (transfer) is implemented for the paper's model only; choose E1 or E2",
-            ));
-        }
         Ok(RegressionSettings {
             experiments,
             runs,

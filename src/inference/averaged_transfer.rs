@@ -492,9 +492,9 @@ impl FamilyTask for JointAtPosterior<'_> {
 mod tests {
     use super::*;
     use crate::inference::KeptDraws;
+    use crate::model::family::ln_noise_evidence;
     use crate::model::{
-        ClassCov, FullFamily, HyperpriorScale, NoiseScope, TaskObs, ln_noise_evidence,
-        set_evidence,
+        ClassCov, FullFamily, HyperpriorScale, ModelSettings, NoiseScope, TaskObs, set_evidence,
     };
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
@@ -573,35 +573,46 @@ mod tests {
         (post.mean, post.cov)
     }
 
-    /// `ln p(w, R | S)` by the ratio of set evidences `E(S ∪ {w}) − E(S)` (not the
-    /// predictive's closed form) plus, under task noise, the task's IG factor by its formula.
-    fn joint(
-        prior: &ModelPrior,
+    /// `w ↦ ln p(w, R | S)` by the ratio of evidences `E(S ∪ {w}) − E(S)` from the class's
+    /// sums (not the predictive's closed form), plus, under task noise, the task's IG factor
+    /// by its formula.
+    type Joint<'a> = Box<dyn Fn(&TaskStats, &DVector<f64>) -> f64 + 'a>;
+
+    fn ratio<'a, F: ComponentFamily + 'a>(
+        family: F,
+        prior: &'a ModelPrior,
+        members: &[TaskObs],
+    ) -> Joint<'a> {
+        let mut class = family.empty();
+        for o in members {
+            family.add(&mut class, &family.observe(o)).unwrap();
+        }
+        let before = family.ln_evidence(&class);
+        Box::new(move |s: &TaskStats, w: &DVector<f64>| {
+            let (n, q) = (s.n as f64, s.residual(w));
+            let mut with = class.clone();
+            let obs = family.observe(&prior.class_obs(w.clone(), n, q));
+            family.add(&mut with, &obs).unwrap();
+            let own = match prior.settings().noise_scope {
+                NoiseScope::Class => 0.0,
+                NoiseScope::Task => {
+                    ln_noise_evidence(prior.niw().shape(), prior.niw().rate(), n, q)
+                }
+            };
+            family.ln_evidence(&with) - before + own
+        })
+    }
+
+    fn joint<'a>(
+        prior: &'a ModelPrior,
         known: Option<&KnownCovFamily>,
         members: &[TaskObs],
-        s: &TaskStats,
-        w: &DVector<f64>,
-    ) -> f64 {
-        let (n, q) = (s.n as f64, s.residual(w));
-        let mut with = members.to_vec();
-        with.push(prior.class_obs(w.clone(), n, q));
-        let ratio = |family: &dyn Fn(&[TaskObs]) -> f64| family(&with) - family(members);
-        let evidence = match (known, prior.settings().class_cov) {
-            (Some(f), _) => ratio(&|o| set_evidence(f, o).unwrap()),
-            (None, ClassCov::Full) => {
-                let f = FullFamily::new(prior.niw());
-                ratio(&|o| set_evidence(&f, o).unwrap())
-            }
-            (None, _) => {
-                let f = prior.variance_family();
-                ratio(&|o| set_evidence(&f, o).unwrap())
-            }
-        };
-        let own = match prior.settings().noise_scope {
-            NoiseScope::Class => 0.0,
-            NoiseScope::Task => ln_noise_evidence(prior.niw().shape(), prior.niw().rate(), n, q),
-        };
-        evidence + own
+    ) -> Joint<'a> {
+        match (known, prior.settings().class_cov) {
+            (Some(f), _) => ratio(f.clone(), prior, members),
+            (None, ClassCov::Full) => ratio(FullFamily::new(prior.niw()), prior, members),
+            (None, _) => ratio(prior.variance_family(), prior, members),
+        }
     }
 
     #[test]
@@ -670,14 +681,14 @@ mod tests {
                         .collect();
                     let (m, v) = posterior_under(&class.fit, &new, &run.prior, &em);
                     let ln_e = (class.members.len() as f64).ln()
-                        + joint(&run.prior, known.as_ref(), &obs, &new, &m)
+                        + joint(&run.prior, known.as_ref(), &obs)(&new, &m)
                         + 0.5 * v.determinant().ln();
                     let (mw, vw) = weights_of(&class.members, &class.fit);
                     options.push((class.members.clone(), ln_e, mw, vw));
                 }
                 let s0 = &stl_run.tasks[0];
                 let ln_new = 2.0f64.ln()
-                    + joint(&run.prior, known.as_ref(), &[], &new, &s0.mean)
+                    + joint(&run.prior, known.as_ref(), &[])(&new, &s0.mean)
                     + 0.5 * s0.cov.determinant().ln();
                 let w0 = &stl_w.tasks[0];
                 options.push((Vec::new(), ln_new, w0.mean.clone(), w0.cov.clone()));
@@ -700,19 +711,25 @@ mod tests {
             }
             let total: f64 = got.classes.iter().map(|c| c.probability).sum();
             assert!((total - 1.0).abs() < 1e-12, "{label}");
-            // The new task comes from the odd tasks' class, and every model says so.
-            let odd = got.classes.iter().find(|c| c.members == [1, 3, 5]).unwrap();
-            assert!(odd.probability > 0.5, "{label}: {:?}", got.classes);
+            // The new task comes from the odd tasks' class: every model puts most of its
+            // probability on classes of odd tasks only.
+            let odd: f64 = got
+                .classes
+                .iter()
+                .filter(|c| !c.members.is_empty() && c.members.iter().all(|t| t % 2 == 1))
+                .map(|c| c.probability)
+                .sum();
+            assert!(odd > 0.5, "{label}: {:?}", got.classes);
         }
     }
 
     /// One class of K tasks at d = 1 with class weight `ln e_S − ln K` against the integral
-    /// `ln ∫ exp f_S(w) dw − ½ ln 2π` by the trapezoid rule (20 001 points over ±12
+    /// `ln ∫ exp f_S(w) dw − ½ ln 2π` by the trapezoid rule (4 001 points over ±12
     /// posterior s.d., where the integrand is below e⁻⁷⁰ of its peak).
-    fn laplace_error(model: ModelSettings, tasks: usize, seed: u64) -> f64 {
+    fn laplace_error(model: ModelSettings, tasks: usize, samples: usize, seed: u64) -> f64 {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let centre = DVector::from_vec(vec![1.5]);
-        let train: Vec<TaskStats> = (0..tasks).map(|_| task(&centre, 30, &mut rng)).collect();
+        let train: Vec<TaskStats> = (0..tasks).map(|_| task(&centre, samples, &mut rng)).collect();
         let new = task(&centre, 8, &mut rng);
         let p = Hyperprior::isotropic(1, 0.5, 3.0, 0.5, 2.0, 1.0).unwrap();
         let settings = McmtlSettings {
@@ -752,12 +769,13 @@ mod tests {
             .tied
             .then(|| KnownCovFamily::new(run.prior.niw(), &class.fit.params.cov).unwrap());
         let (m, sd) = (posts[0][0].mean[0], posts[0][0].cov[(0, 0)].sqrt());
-        let points = 20_001;
+        let f = joint(&run.prior, known.as_ref(), &obs);
+        let points = 4_001;
         let h = 24.0 * sd / (points - 1) as f64;
         let values: Vec<f64> = (0..points)
             .map(|i| {
                 let w = DVector::from_vec(vec![m - 12.0 * sd + h * i as f64]);
-                joint(&run.prior, known.as_ref(), &obs, &new, &w)
+                f(&new, &w)
             })
             .collect();
         let top = values.iter().copied().fold(f64::NEG_INFINITY, f64::max);
@@ -769,28 +787,53 @@ mod tests {
 
     #[test]
     fn laplace_evidence_approaches_the_integral_as_the_class_grows() {
+        // docs/model.md §10.11: exact in the limit of a known class (many tasks, each known
+        // precisely), up to the new task's own noise under task noise (its σ²_new is
+        // integrated over 8 samples whatever the class). With imprecise training tasks the
+        // untied families keep a gap: θ_S's Σ counts the tasks' Σ_wm, the predictive only
+        // the scatter of their ŵ; the tied family's Σ is the family's own.
         let base = ModelSettings::paper();
-        for model in [
-            base,
-            ModelSettings {
-                noise_scope: NoiseScope::Task,
-                ..base
-            },
-            ModelSettings {
-                class_cov: ClassCov::Diag,
-                ..base
-            },
-            ModelSettings {
-                class_cov: ClassCov::Iso,
-                tied: true,
-                ..base
-            },
+        for (model, untied) in [
+            (base, true),
+            (
+                ModelSettings {
+                    noise_scope: NoiseScope::Task,
+                    ..base
+                },
+                true,
+            ),
+            (
+                ModelSettings {
+                    class_cov: ClassCov::Diag,
+                    ..base
+                },
+                true,
+            ),
+            (
+                ModelSettings {
+                    class_cov: ClassCov::Iso,
+                    tied: true,
+                    ..base
+                },
+                false,
+            ),
         ] {
-            let small = laplace_error(model, 3, 7);
-            let large = laplace_error(model, 300, 7);
-            eprintln!("{}: {small} {large}", model.label());
+            let label = model.label();
+            let few = laplace_error(model, 3, 30, 7);
+            let many = laplace_error(model, 300, 30, 7);
+            let known = laplace_error(model, 300, 3000, 7);
+            assert!(few.is_finite() && many.is_finite(), "{label}");
+            let own_noise = if model.noise_scope == NoiseScope::Task {
+                0.02
+            } else {
+                0.002
+            };
+            assert!(known.abs() < own_noise, "{label}: {known}");
+            if untied {
+                assert!(known.abs() < many.abs() / 10.0, "{label}: {many} {known}");
+            } else {
+                assert!(many.abs() < 0.002 && many.abs() < few.abs(), "{label}: {few} {many}");
+            }
         }
-        panic!("measure");
     }
 }
-

@@ -34,7 +34,8 @@ pub struct FitArgs {
     /// EM/Gibbs alternations (MCMTL), ≥ 1.
     #[arg(long, default_value_t = 10, value_parser = clap::value_parser!(u64).range(1..))]
     outer: u64,
-    /// Initial assignment (MCMTL): every task its own class, or all in one.
+    /// Initial assignment (MCMTL): every task its own class, all in one, or seated one by one
+    /// by the first sweep (O(M·K) where singletons cost O(M²)).
     #[arg(long, value_enum, default_value_t = InitArg::Singletons)]
     init: InitArg,
     /// EM stops when the objective's relative change is at most this (> 0).
@@ -65,6 +66,7 @@ enum MethodArg {
 enum InitArg {
     Singletons,
     One,
+    Sequential,
 }
 
 fn positive_f64(s: &str) -> Result<f64, String> {
@@ -114,6 +116,7 @@ pub fn run(args: &FitArgs) -> Result<String, Failure> {
         init: match args.init {
             InitArg::Singletons => InitialAssignment::Singletons,
             InitArg::One => InitialAssignment::One,
+            InitArg::Sequential => InitialAssignment::Sequential,
         },
         em: EmSettings {
             tolerance: args.tolerance,

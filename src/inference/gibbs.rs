@@ -90,35 +90,47 @@ impl<'f, F: ComponentFamily> Gibbs<'f, F> {
                 format!("{} labels for {} tasks", assignment.len(), obs.len()),
             ));
         }
+        let mut state = Self::unseated(family, obs);
+        let labels = canonical_labels(assignment);
+        let k = labels.iter().copied().max().map_or(0, |v| v + 1);
+        let mut members: Vec<Vec<&F::Obs>> = vec![Vec::new(); k];
+        for (o, &c) in state.obs.iter().zip(&labels) {
+            members[c].push(o);
+        }
+        state.classes = members
+            .iter()
+            .map(|m| family.collect(m))
+            .collect::<Result<Vec<_>>>()?;
+        state.assignment = labels.into_iter().map(Some).collect();
+        state.stamps = (1..=k as u64).collect();
+        state.next_stamp = k as u64;
+        Ok(state)
+    }
+
+    /// Builds the state with every task removed (no class yet): a sweep then seats the
+    /// tasks in order, each drawn from its Gibbs conditional given the tasks seated before
+    /// it (docs/model.md §10.11) — O(M·K) weights, where a start from singletons weighs
+    /// O(M²).
+    pub fn unseated(family: &'f F, obs: &[TaskObs]) -> Self {
         let obs: Vec<F::Obs> = obs.iter().map(|o| family.observe(o)).collect();
         let empty = family.empty();
         let ln_new = obs
             .iter()
             .map(|o| family.ln_predictive(&empty, o))
             .collect();
-        let labels = canonical_labels(assignment);
-        let k = labels.iter().copied().max().map_or(0, |v| v + 1);
-        let mut members: Vec<Vec<&F::Obs>> = vec![Vec::new(); k];
-        for (o, &c) in obs.iter().zip(&labels) {
-            members[c].push(o);
-        }
-        let classes = members
-            .iter()
-            .map(|m| family.collect(m))
-            .collect::<Result<Vec<_>>>()?;
         let m = obs.len();
-        Ok(Gibbs {
+        Gibbs {
             family,
             obs,
             ln_new,
-            assignment: labels.into_iter().map(Some).collect(),
-            stamps: (1..=k as u64).collect(),
-            next_stamp: k as u64,
-            classes,
+            assignment: vec![None; m],
+            classes: Vec::new(),
+            stamps: Vec::new(),
+            next_stamp: 0,
             scratch: Vec::new(),
             caches: vec![TaskCache::default(); m],
             uncached: TaskCache::default(),
-        })
+        }
     }
 
     /// K, the number of non-empty classes.
@@ -497,6 +509,50 @@ mod tests {
             "{} vs {chain}",
             g.log_joint(tau)
         );
+    }
+
+    #[test]
+    fn a_seating_sweep_draws_the_sequential_allocation() {
+        // P(c) = Π_m P(c_m | c_<m), each factor the Gibbs conditional of task m given the
+        // tasks before it, computed here from log joints of the prefixes (themselves checked
+        // against the predictive chain above); 4 tasks, all 15 partitions, 40 000 seatings.
+        let mut rng = ChaCha8Rng::seed_from_u64(64);
+        let (d, m, tau) = (2, 4, 1.3);
+        let p = prior(d);
+        let obs = observations(m, d, &mut rng);
+        let family = FullFamily::new(&p);
+        let ln_joint = |labels: &[usize]| {
+            Gibbs::new(&family, &obs[..labels.len()], labels)
+                .unwrap()
+                .log_joint(tau)
+        };
+        let exact = |c: &[usize]| -> f64 {
+            (1..m).fold(1.0, |prob, t| {
+                let k = c[..t].iter().max().map_or(0, |v| v + 1);
+                let ln_w: Vec<f64> = (0..=k)
+                    .map(|choice| ln_joint(&[&c[..t], &[choice]].concat()))
+                    .collect();
+                let total: f64 = ln_w.iter().map(|v| (v - ln_w[0]).exp()).sum();
+                prob * (ln_w[c[t]] - ln_w[0]).exp() / total
+            })
+        };
+        let draws = 40_000;
+        let mut counts = std::collections::HashMap::new();
+        for _ in 0..draws {
+            let mut g = Gibbs::unseated(&family, &obs);
+            g.sweep(tau, &mut rng).unwrap();
+            *counts.entry(g.assignment()).or_insert(0usize) += 1;
+        }
+        let partitions = crate::testing::all_partitions(m);
+        let total: f64 = partitions.iter().map(|c| exact(c)).sum();
+        assert!((total - 1.0).abs() < 1e-12, "probabilities sum to {total}");
+        let tv: f64 = partitions
+            .iter()
+            .map(|c| (exact(c) - *counts.get(c).unwrap_or(&0) as f64 / draws as f64).abs())
+            .sum::<f64>()
+            / 2.0;
+        // 15 cells at 40 000 draws: the expected TV of sampling noise is ≈ 0.01.
+        assert!(tv < 0.03, "total variation {tv}");
     }
 
     #[test]

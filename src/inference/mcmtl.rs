@@ -30,6 +30,10 @@ pub enum InitialAssignment {
     Singletons,
     /// All tasks in one class.
     One,
+    /// EM from singletons, then the first sweep seats the tasks one by one, each from its
+    /// Gibbs conditional given those seated before (docs/model.md §10.11): O(M·K) where a
+    /// start from singletons costs O(M²).
+    Sequential,
 }
 
 /// Settings of MCMTL.
@@ -251,7 +255,7 @@ pub fn mcmtl(
     let resolved = ResolvedPrior::resolve(stats, prior, &settings.model, &settings.em)?;
     let families = Families::new(&resolved.prior);
     let assignment: Vec<usize> = match settings.init {
-        InitialAssignment::Singletons => (0..m).collect(),
+        InitialAssignment::Singletons | InitialAssignment::Sequential => (0..m).collect(),
         InitialAssignment::One => vec![0; m],
     };
     let sweeps_per_outer = settings.sweeps_per_outer(m);
@@ -274,6 +278,7 @@ pub fn mcmtl(
             outer,
             sweeps: sweeps_per_outer,
             keep: outer == settings.n_outer,
+            seat: outer == 1 && settings.init == InitialAssignment::Sequential,
             split_merge: settings.model.split_merge,
             em: EmSummary::of(&fit),
             noise_factor: task_noise_factor(&resolved.prior, &samples, &residuals),
@@ -468,6 +473,8 @@ struct Phase<'a, R, O> {
     sweeps: usize,
     /// Offer the draws to the kept draws (the last outer iteration).
     keep: bool,
+    /// Start with every task unseated, so that the first sweep seats them in order.
+    seat: bool,
     split_merge: usize,
     em: EmSummary,
     /// The tasks' own noise factors, added to the sampler's log joint.
@@ -482,7 +489,11 @@ impl<R: Rng, O: McmtlObserver> FamilyTask for Phase<'_, R, O> {
 
     fn run<F: ComponentFamily>(self, family: &F, obs: &[TaskObs]) -> Result<()> {
         let chain = self.chain;
-        let mut gibbs = Gibbs::new(family, obs, &chain.assignment)?;
+        let mut gibbs = if self.seat {
+            Gibbs::unseated(family, obs)
+        } else {
+            Gibbs::new(family, obs, &chain.assignment)?
+        };
         for sweep in 1..=self.sweeps {
             gibbs.sweep(chain.tau, self.rng)?;
             for _ in 0..self.split_merge {
@@ -827,7 +838,7 @@ mod tests {
     }
 
     #[test]
-    fn same_seed_same_result_and_both_inits_work() {
+    fn same_seed_same_result_and_the_starts_from_single_tasks_find_the_classes() {
         let stats = two_class_tasks(6, 10, 72);
         let p = prior();
         let run = |seed: u64, init| {
@@ -845,7 +856,12 @@ mod tests {
             run(5, InitialAssignment::Singletons),
             run(5, InitialAssignment::Singletons)
         );
-        assert_eq!(run(5, InitialAssignment::One).assignment.len(), 6);
+        for init in [InitialAssignment::Singletons, InitialAssignment::Sequential] {
+            assert_eq!(run(5, init).assignment, vec![0, 1, 0, 1, 0, 1], "{init:?}");
+        }
+        // From one class the ŵ are SCMTL's, shrunk towards the one mean: these few sweeps
+        // do not split it.
+        assert_eq!(run(5, InitialAssignment::One).assignment, vec![0; 6]);
     }
 
     struct Scripted {

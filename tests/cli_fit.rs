@@ -348,7 +348,10 @@ fn new_tasks_get_class_probabilities_and_transferred_weights() {
             let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
             let tasks = v["new_tasks"].as_array().unwrap();
             assert_eq!(tasks.len(), 2);
-            assert_eq!((tasks[0]["name"].as_str(), tasks[1]["name"].as_str()), (Some("n1"), Some("task1")));
+            assert_eq!(
+                (tasks[0]["name"].as_str(), tasks[1]["name"].as_str()),
+                (Some("n1"), Some("task1"))
+            );
             for t in tasks {
                 for key in ["stl", "transferred"] {
                     assert_eq!(t[key]["mean"].as_array().unwrap().len(), 2);
@@ -363,7 +366,14 @@ fn new_tasks_get_class_probabilities_and_transferred_weights() {
                 assert!((total - 1.0).abs() < 1e-9, "{method} {model}: {total}");
             }
             // Without --new the output has no new_tasks, and the fit itself is the same.
-            let plain = run(&args[..3].iter().chain(&args[5..]).copied().collect::<Vec<_>>(), TASKS);
+            let plain = run(
+                &args[..3]
+                    .iter()
+                    .chain(&args[5..])
+                    .copied()
+                    .collect::<Vec<_>>(),
+                TASKS,
+            );
             let p: serde_json::Value = serde_json::from_slice(&plain.stdout).unwrap();
             assert!(p.get("new_tasks").is_none());
             assert_eq!(p["tasks"], v["tasks"]);
@@ -394,7 +404,10 @@ fn bad_new_tasks_are_rejected_naming_the_field() {
         let args: Vec<&str> = args.iter().map(String::as_str).collect();
         assert_bad(&args, TASKS, needle);
         let out = run(&args, TASKS);
-        assert_eq!(String::from_utf8_lossy(&out.stderr).trim().lines().count(), 1);
+        assert_eq!(
+            String::from_utf8_lossy(&out.stderr).trim().lines().count(),
+            1
+        );
     };
     check(fit(&wide, "mcmtl"), "tasks[0].features[0]");
     check(fit(&empty, "scmtl"), "tasks");

@@ -26,6 +26,7 @@ use bmtl::dashboard::config::{RunConfig, Scenario};
 use bmtl::dashboard::snapshot;
 use bmtl::env::PendulumClasses;
 use bmtl::experiment::fit::{FitInput, FitOutput};
+use bmtl::experiment::fit_transfer::NewTaskOutput;
 use bmtl::experiment::learn::output::Policies;
 use bmtl::experiment::paper;
 use bmtl::experiment::reproduce::AnyReport;
@@ -630,6 +631,10 @@ fn load_example(tag: &str, text: &str, value: &Value) -> Result<(), String> {
             let output: FitOutput = serde_json::from_str(text).map_err(|e| show(&e))?;
             same_keys(value, &serde_json::to_value(&output).map_err(|e| show(&e))?)
         }
+        "fit-new-task" => {
+            let entry: NewTaskOutput = serde_json::from_str(text).map_err(|e| show(&e))?;
+            same_keys(value, &serde_json::to_value(&entry).map_err(|e| show(&e))?)
+        }
         "snapshot" => {
             let dir = tempfile::tempdir().map_err(|e| show(&e))?;
             let path = dir.path().join("bmtl-snapshot-example.json");
@@ -667,7 +672,7 @@ fn load_example(tag: &str, text: &str, value: &Value) -> Result<(), String> {
         }
         other => Err(format!(
             "unknown tag `{other}`: tag every ```json block with the file it shows \
-             (fit-input, fit-output, snapshot, config, regression-classes, pendulum-classes, \
+             (fit-input, fit-output, fit-new-task, snapshot, config, regression-classes, pendulum-classes, \
              results-pendulum, results-regression, policies)"
         )),
     }
@@ -701,6 +706,7 @@ fn every_json_example_loads() {
     for needed in [
         "fit-input",
         "fit-output",
+        "fit-new-task",
         "snapshot",
         "config",
         "results-pendulum",

@@ -101,8 +101,8 @@ fn read_input(path: &str, origin: &str) -> Result<FitInput, Failure> {
     let text = if path == "-" {
         read_json_text(std::io::stdin().lock(), origin, limit)?
     } else {
-        let file = std::fs::File::open(path)
-            .map_err(|e| Failure::bad_input(format!("{origin}: {e}")))?;
+        let file =
+            std::fs::File::open(path).map_err(|e| Failure::bad_input(format!("{origin}: {e}")))?;
         read_json_text(file, origin, limit)?
     };
     serde_json::from_str(&text).map_err(|e| Failure::bad_input(format!("{origin}: {e}")))
@@ -165,16 +165,23 @@ pub fn run(args: &FitArgs) -> Result<String, Failure> {
             data.prior.dim()
         )));
     }
-    let output =
-        run_fit(&data, new.as_ref(), method, &settings, args.seed, covariances).map_err(|e| match e {
-            Error::Numerical(NumericalError::NotPositiveDefinite { .. }) => {
-                match input.numerical_hint() {
-                    Some(hint) => Failure::runtime(format!("{e}; {hint}")),
-                    None => Failure::runtime(e.to_string()),
-                }
+    let output = run_fit(
+        &data,
+        new.as_ref(),
+        method,
+        &settings,
+        args.seed,
+        covariances,
+    )
+    .map_err(|e| match e {
+        Error::Numerical(NumericalError::NotPositiveDefinite { .. }) => {
+            match input.numerical_hint() {
+                Some(hint) => Failure::runtime(format!("{e}; {hint}")),
+                None => Failure::runtime(e.to_string()),
             }
-            other => Failure::from_error(other, flag_of),
-        })?;
+        }
+        other => Failure::from_error(other, flag_of),
+    })?;
     let largest = input.largest_magnitude();
     if largest >= ROUND_OFF_MAGNITUDE {
         // A warning only: the weights can still be right; the objective and σ² lose meaning.

@@ -191,10 +191,7 @@ fn matrix(rows: &[Vec<f64>], d: usize, source: &str, field: &str) -> Result<DMat
         if row.len() != d {
             return Err(Error::invalid(
                 format!("{field}[{r}]"),
-                format!(
-                    "has {} entries, expected {d} ({source})",
-                    row.len()
-                ),
+                format!("has {} entries, expected {d} ({source})", row.len()),
             ));
         }
         if let Some(c) = row.iter().position(|v| !v.is_finite()) {
@@ -243,7 +240,7 @@ pub struct FitOutput {
     /// The returned partition and how it was chosen (MCMTL only).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub partition: Option<PartitionOutput>,
-    /// Transfer to the tasks of `--new` (SCMTL, MCMTL; docs/model.md §10.11), in their order.
+    /// Transfer to the tasks of `--new` (SCMTL, MCMTL; docs/model.md §10.12), in their order.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub new_tasks: Vec<NewTaskOutput>,
 }
@@ -596,7 +593,15 @@ mod tests {
         let json = r#"{"noise": "lstd", "gamma": 0.9, "tasks": [{"features": [[1, 0], [0, 1], [1, 1]],
             "next_features": [[0, 1], [1, 1], [0, 0]], "absorbing": [false, false, true], "targets": [0, 0, -1]}]}"#;
         let data = input(json).unwrap();
-        let out = run_fit(&data, None, Method::Stl, &McmtlSettings::regression(), 0, true).unwrap();
+        let out = run_fit(
+            &data,
+            None,
+            Method::Stl,
+            &McmtlSettings::regression(),
+            0,
+            true,
+        )
+        .unwrap();
         assert!(out.tasks[0].mean.iter().all(|v| v.is_finite()));
     }
 }

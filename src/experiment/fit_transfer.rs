@@ -1,5 +1,5 @@
 //! `bmtl-tui fit --new`: transfer from the fitted training tasks to new tasks
-//! (docs/model.md §6, §10.11). Each new task gets its STL estimate, its class probabilities
+//! (docs/model.md §6, §10.12). Each new task gets its STL estimate, its class probabilities
 //! and its transferred weights — MCMTL's by [`AveragedTransfer`] (the call E3 makes), SCMTL's
 //! by the new task's posterior under the shared class.
 
@@ -9,8 +9,7 @@ use serde::{Deserialize, Serialize};
 use crate::error::{Error, Result};
 use crate::experiment::fit::rows;
 use crate::inference::{
-    AveragedTransfer, McmtlFit, McmtlSettings, Method, ResolvedPrior, fit_class,
-    new_task_posterior,
+    AveragedTransfer, McmtlFit, McmtlSettings, Method, ResolvedPrior, fit_class, new_task_posterior,
 };
 use crate::model::{Hyperprior, TaskStats};
 
@@ -120,7 +119,9 @@ pub fn transfer_new(
         .zip(&new.stats)
         .zip(transferred)
         .map(|((name, s), (transferred, classes))| {
-            let stl = fit_class(&[s], &estimation.prior, &settings.em)?.tasks.swap_remove(0);
+            let stl = fit_class(&[s], &estimation.prior, &settings.em)?
+                .tasks
+                .swap_remove(0);
             Ok(NewTaskOutput {
                 name: name.clone(),
                 stl: weights(&stl.mean, &stl.cov),

@@ -1,5 +1,5 @@
 //! Transfer to new tasks by posterior averaging over MCMTL's kept draws, under any model
-//! (docs/model.md §10.5, §10.11): a mixture over the draws' classes and a new class, each
+//! (docs/model.md §10.5, §10.12): a mixture over the draws' classes and a new class, each
 //! weighed by the Laplace evidence of the new task's data under the model's own component
 //! family. `reproduce regression` (E3) and `fit --new` run it.
 //!
@@ -16,12 +16,12 @@ use nalgebra::{DMatrix, DVector};
 use crate::error::{Error, Result};
 use crate::inference::em::{ClassFit, EmSettings, fit_class};
 use crate::inference::empirical::ResolvedPrior;
-use crate::inference::mcmtl::{FamilyTask, Families, McmtlFit, McmtlSettings, shared_family};
+use crate::inference::mcmtl::{Families, FamilyTask, McmtlFit, McmtlSettings, shared_family};
 use crate::inference::transfer::{TransferClass, TransferFit, new_task_posterior};
 use crate::math::{SpdFactor, ln_sum_exp, symmetrize};
 use crate::model::{
-    ComponentFamily, Hyperprior, KnownCovFamily, ModelPrior, PreparedClass,
-    TaskObs, TaskPosterior, TaskStats,
+    ComponentFamily, Hyperprior, KnownCovFamily, ModelPrior, PreparedClass, TaskObs, TaskPosterior,
+    TaskStats,
 };
 
 /// One class of the mixture: its training tasks, what the model's family sees of them
@@ -54,7 +54,7 @@ struct Draw {
     group: usize,
 }
 
-/// Transfer by posterior averaging (docs/model.md §10.5, §10.11), prepared once from a fit
+/// Transfer by posterior averaging (docs/model.md §10.5, §10.12), prepared once from a fit
 /// and its training tasks, then applied to any number of new tasks. Under an untied model
 /// every distinct member set of the kept draws is fitted once; under a tied one every
 /// distinct draw is (its classes share the draw's Σ).
@@ -88,7 +88,7 @@ impl AveragedTransfer {
     }
 
     /// The mixture over `fit`'s own partition only (one draw of weight 1): the last-draw
-    /// transfer of a model other than the paper's (docs/model.md §10.11).
+    /// transfer of a model other than the paper's (docs/model.md §10.12).
     pub fn of_partition(
         fit: &McmtlFit,
         train: &[TaskStats],
@@ -215,7 +215,10 @@ impl AveragedTransfer {
             .iter()
             .map(|c| self.posteriors(&c.evidence, &self.run.prior, new))
             .collect::<Result<_>>()?;
-        let (ln_class, ln_new) = self.ln_evidences(new, &stl, &posts)?;
+        let LnWeights {
+            class: ln_class,
+            fresh: ln_new,
+        } = self.ln_evidences(new, &stl, &posts)?;
         let (stl_w, posts_w) = match &self.estimation {
             None => (stl, posts),
             Some(est) => {
@@ -256,7 +259,7 @@ impl AveragedTransfer {
         new: &[TaskStats],
         stl: &[TaskPosterior],
         posts: &[Vec<TaskPosterior>],
-    ) -> Result<(Vec<Vec<f64>>, Vec<Vec<f64>>)> {
+    ) -> Result<LnWeights> {
         let families = Families::new(&self.run.prior);
         let mut ln_class = vec![Vec::new(); self.classes.len()];
         let mut ln_new = Vec::with_capacity(self.groups.len());
@@ -295,7 +298,10 @@ impl AveragedTransfer {
                     .collect::<Result<_>>()?,
             );
         }
-        Ok((ln_class, ln_new))
+        Ok(LnWeights {
+            class: ln_class,
+            fresh: ln_new,
+        })
     }
 
     /// The mixture of one new task from its log weights: `ln_class[c]` per class,
@@ -345,6 +351,13 @@ impl AveragedTransfer {
         let cov = symmetrize(second - &mean * mean.transpose());
         Ok(TransferFit { mean, cov, classes })
     }
+}
+
+/// The log weights of every new task: `class[c][j]` = `ln M_c + ln e_c` of class c,
+/// `fresh[g][j]` = `ln τ + ln e_0` under group g's family.
+struct LnWeights {
+    class: Vec<Vec<f64>>,
+    fresh: Vec<Vec<f64>>,
 }
 
 /// `ln |V|` of a posterior covariance.
@@ -432,7 +445,7 @@ impl Builder<'_> {
 }
 
 /// `ln p(w, R_new | class)` at each new task's posterior mean under each class of a group,
-/// and under a new class at its STL mean (docs/model.md §10.11), written once for every
+/// and under a new class at its STL mean (docs/model.md §10.12), written once for every
 /// family.
 struct JointAtPosterior<'a> {
     prior: &'a ModelPrior,
@@ -660,11 +673,16 @@ mod tests {
             };
             let (mut mean, mut second) = (DVector::zeros(3), DMatrix::zeros(3, 3));
             let mut probs: Vec<(Vec<usize>, f64)> = Vec::new();
-            let mut add = |members: Vec<usize>, p: f64| match probs.iter_mut().find(|x| x.0 == members) {
-                Some(x) => x.1 += p,
-                None => probs.push((members, p)),
-            };
-            for (labels, weight) in [(&truth[..], 0.5), (&[0; 6][..], 0.25), (&[0, 1, 0, 1, 0, 2][..], 0.25)] {
+            let mut add =
+                |members: Vec<usize>, p: f64| match probs.iter_mut().find(|x| x.0 == members) {
+                    Some(x) => x.1 += p,
+                    None => probs.push((members, p)),
+                };
+            for (labels, weight) in [
+                (&truth[..], 0.5),
+                (&[0; 6][..], 0.25),
+                (&[0, 1, 0, 1, 0, 2][..], 0.25),
+            ] {
                 let part = run.fit_partition(&train, labels, &em).unwrap();
                 let known = model.tied.then(|| {
                     KnownCovFamily::new(run.prior.niw(), &part.classes[0].fit.params.cov).unwrap()
@@ -676,7 +694,11 @@ mod tests {
                         .iter()
                         .zip(&class.fit.tasks)
                         .map(|(&t, post)| {
-                            run.prior.class_obs(post.mean.clone(), train[t].n as f64, train[t].residual(&post.mean))
+                            run.prior.class_obs(
+                                post.mean.clone(),
+                                train[t].n as f64,
+                                train[t].residual(&post.mean),
+                            )
                         })
                         .collect();
                     let (m, v) = posterior_under(&class.fit, &new, &run.prior, &em);
@@ -692,7 +714,10 @@ mod tests {
                     + 0.5 * s0.cov.determinant().ln();
                 let w0 = &stl_w.tasks[0];
                 options.push((Vec::new(), ln_new, w0.mean.clone(), w0.cov.clone()));
-                let top = options.iter().map(|o| o.1).fold(f64::NEG_INFINITY, f64::max);
+                let top = options
+                    .iter()
+                    .map(|o| o.1)
+                    .fold(f64::NEG_INFINITY, f64::max);
                 let total: f64 = options.iter().map(|o| (o.1 - top).exp()).sum();
                 for (members, ln_w, m, v) in options {
                     let omega = weight * (ln_w - top).exp() / total;
@@ -703,11 +728,20 @@ mod tests {
             }
             let cov = second - &mean * mean.transpose();
             let label = model.label();
-            assert!((&got.mean - &mean).norm() < 1e-6 * mean.norm(), "{label}: {} {}", got.mean, mean);
+            assert!(
+                (&got.mean - &mean).norm() < 1e-6 * mean.norm(),
+                "{label}: {} {}",
+                got.mean,
+                mean
+            );
             assert!((&got.cov - &cov).norm() < 1e-6 * cov.norm(), "{label}");
             for (members, p) in &probs {
                 let found = got.classes.iter().find(|c| &c.members == members).unwrap();
-                assert!((found.probability - p).abs() < 1e-6, "{label} {members:?}: {} {p}", found.probability);
+                assert!(
+                    (found.probability - p).abs() < 1e-6,
+                    "{label} {members:?}: {} {p}",
+                    found.probability
+                );
             }
             let total: f64 = got.classes.iter().map(|c| c.probability).sum();
             assert!((total - 1.0).abs() < 1e-12, "{label}");
@@ -723,13 +757,28 @@ mod tests {
         }
     }
 
+    /// `ln ∫ exp f(w) dw` at d = 1 by the trapezoid rule, 4 001 points over `centre ± half`.
+    fn ln_integral(f: impl Fn(f64) -> f64, centre: f64, half: f64) -> f64 {
+        let points = 4_001;
+        let h = 2.0 * half / (points - 1) as f64;
+        let values: Vec<f64> = (0..points)
+            .map(|i| f(centre - half + h * i as f64))
+            .collect();
+        let top = values.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        let inner: f64 = values.iter().map(|v| (v - top).exp()).sum::<f64>()
+            - 0.5 * ((values[0] - top).exp() + (values[points - 1] - top).exp());
+        top + (inner * h).ln()
+    }
+
     /// One class of K tasks at d = 1 with class weight `ln e_S − ln K` against the integral
     /// `ln ∫ exp f_S(w) dw − ½ ln 2π` by the trapezoid rule (4 001 points over ±12
     /// posterior s.d., where the integrand is below e⁻⁷⁰ of its peak).
     fn laplace_error(model: ModelSettings, tasks: usize, samples: usize, seed: u64) -> f64 {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let centre = DVector::from_vec(vec![1.5]);
-        let train: Vec<TaskStats> = (0..tasks).map(|_| task(&centre, samples, &mut rng)).collect();
+        let train: Vec<TaskStats> = (0..tasks)
+            .map(|_| task(&centre, samples, &mut rng))
+            .collect();
         let new = task(&centre, 8, &mut rng);
         let p = Hyperprior::isotropic(1, 0.5, 3.0, 0.5, 2.0, 1.0).unwrap();
         let settings = McmtlSettings {
@@ -751,10 +800,10 @@ mod tests {
             .map(|c| mixture.posteriors(&c.evidence, &run.prior, std::slice::from_ref(&new)))
             .collect::<Result<_>>()
             .unwrap();
-        let (ln_class, _) = mixture
+        let weights = mixture
             .ln_evidences(std::slice::from_ref(&new), &stl, &posts)
             .unwrap();
-        let laplace = ln_class[0][0] - (tasks as f64).ln();
+        let laplace = weights.class[0][0] - (tasks as f64).ln();
         let class = &fit.classes[0];
         let obs: Vec<TaskObs> = class
             .members
@@ -770,24 +819,14 @@ mod tests {
             .then(|| KnownCovFamily::new(run.prior.niw(), &class.fit.params.cov).unwrap());
         let (m, sd) = (posts[0][0].mean[0], posts[0][0].cov[(0, 0)].sqrt());
         let f = joint(&run.prior, known.as_ref(), &obs);
-        let points = 4_001;
-        let h = 24.0 * sd / (points - 1) as f64;
-        let values: Vec<f64> = (0..points)
-            .map(|i| {
-                let w = DVector::from_vec(vec![m - 12.0 * sd + h * i as f64]);
-                f(&new, &w)
-            })
-            .collect();
-        let top = values.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-        let inner: f64 = values.iter().map(|v| (v - top).exp()).sum::<f64>()
-            - 0.5 * ((values[0] - top).exp() + (values[points - 1] - top).exp());
-        let quadrature = top + (inner * h).ln() - 0.5 * (2.0 * std::f64::consts::PI).ln();
+        let quadrature = ln_integral(|w| f(&new, &DVector::from_vec(vec![w])), m, 12.0 * sd)
+            - 0.5 * (2.0 * std::f64::consts::PI).ln();
         laplace - quadrature
     }
 
     #[test]
     fn laplace_evidence_approaches_the_integral_as_the_class_grows() {
-        // docs/model.md §10.11: exact in the limit of a known class (many tasks, each known
+        // docs/model.md §10.12: exact in the limit of a known class (many tasks, each known
         // precisely), up to the new task's own noise under task noise (its σ²_new is
         // integrated over 8 samples whatever the class). With imprecise training tasks the
         // untied families keep a gap: θ_S's Σ counts the tasks' Σ_wm, the predictive only
@@ -832,8 +871,168 @@ mod tests {
             if untied {
                 assert!(known.abs() < many.abs() / 10.0, "{label}: {many} {known}");
             } else {
-                assert!(many.abs() < 0.002 && many.abs() < few.abs(), "{label}: {few} {many}");
+                assert!(
+                    many.abs() < 0.002 && many.abs() < few.abs(),
+                    "{label}: {few} {many}"
+                );
             }
         }
+    }
+
+    /// The kept draws of the enumeration test: every partition of the training tasks, each
+    /// `round(1000 π_l)` times, π_l ∝ CRP(l; τ) · Π_S exp E_F(S) (its joint under the draw's
+    /// family at the tasks' EM estimates).
+    fn enumerated_draws(
+        run: &ResolvedPrior,
+        train: &[TaskStats],
+        em: &EmSettings,
+        tau: f64,
+    ) -> Vec<(Vec<usize>, usize)> {
+        let partitions = crate::testing::all_partitions(train.len());
+        let ln_joint: Vec<f64> = partitions
+            .iter()
+            .map(|labels| {
+                let part = run.fit_partition(train, labels, em).unwrap();
+                let known = run.prior.settings().tied.then(|| {
+                    KnownCovFamily::new(run.prior.niw(), &part.classes[0].fit.params.cov).unwrap()
+                });
+                part.classes
+                    .iter()
+                    .map(|class| {
+                        let obs = class_obs(run, train, class);
+                        let size = class.members.len();
+                        let ln_factorial: f64 = (1..size).map(|i| (i as f64).ln()).sum();
+                        tau.ln() + ln_factorial + set_ln_evidence(&run.prior, known.as_ref(), &obs)
+                    })
+                    .sum()
+            })
+            .collect();
+        let total = ln_sum_exp(&ln_joint);
+        partitions
+            .into_iter()
+            .zip(&ln_joint)
+            .map(|(labels, lj)| (labels, (1000.0 * (lj - total).exp()).round() as usize))
+            .filter(|(_, count)| *count > 0)
+            .collect()
+    }
+
+    /// `(ŵ_m, n_m, q̂_m)` of a fitted class's tasks, mapped for the family.
+    fn class_obs(
+        run: &ResolvedPrior,
+        train: &[TaskStats],
+        class: &crate::inference::mcmtl::McmtlClass,
+    ) -> Vec<TaskObs> {
+        class
+            .members
+            .iter()
+            .zip(&class.fit.tasks)
+            .map(|(&t, post)| {
+                let q = train[t].residual(&post.mean);
+                run.prior.class_obs(post.mean.clone(), train[t].n as f64, q)
+            })
+            .collect()
+    }
+
+    /// The family's evidence of a set of observations (the draw's known Σ under `tied`).
+    fn set_ln_evidence(prior: &ModelPrior, known: Option<&KnownCovFamily>, obs: &[TaskObs]) -> f64 {
+        match (known, prior.settings().class_cov) {
+            (Some(f), _) => set_evidence(f, obs),
+            (None, ClassCov::Full) => set_evidence(&FullFamily::new(prior.niw()), obs),
+            (None, _) => set_evidence(&prior.variance_family(), obs),
+        }
+        .unwrap()
+    }
+
+    #[test]
+    fn class_probabilities_match_enumeration_with_exact_evidences_on_a_tiny_case() {
+        // docs/model.md §10.12 end to end, every model: three training tasks at d = 1 (two
+        // near 1.5, one near −1), kept draws = all five partitions weighed by their joint;
+        // the reference weighs each class S of each draw by M_S ∫ p(w, R_new | S) dw, the
+        // integral by quadrature of the family's evidence ratio (τ ∫ p(w, R_new | ∅) dw for a
+        // new class), without Laplace's method or θ_S. What remains is Laplace's error: the
+        // Gaussian about (m_S, V_S) misses the Student-t tails of a small untied class (the
+        // singleton {2}, far from the new task: 0.0003 against 0.008), a few hundredths
+        // at most, where a wrong count, τ, volume or noise factor moves a probability by
+        // tenths.
+        let centres = [1.5, 1.5, -1.0];
+        let p = Hyperprior::isotropic(1, 0.5, 3.0, 0.5, 2.0, 1.0).unwrap();
+        let tau = 1.0;
+        let mut worst = 0.0f64;
+        for model in models() {
+            let mut rng = ChaCha8Rng::seed_from_u64(91);
+            let train: Vec<TaskStats> = centres
+                .iter()
+                .map(|&c| task(&DVector::from_vec(vec![c]), 200, &mut rng))
+                .collect();
+            let new = task(&DVector::from_vec(vec![1.5]), 6, &mut rng);
+            let settings = McmtlSettings {
+                model,
+                ..McmtlSettings::regression()
+            };
+            let em = EmSettings {
+                tolerance: 1e-12,
+                max_iterations: 10_000,
+            };
+            let settings = McmtlSettings { em, ..settings };
+            let run = ResolvedPrior::resolve(&train, &p, &model, &em).unwrap();
+            let draws = enumerated_draws(&run, &train, &em, tau);
+            let mut fit = run.fit_partition(&train, &[0, 0, 1], &em).unwrap();
+            fit.tau = Some(tau);
+            fit.kept = KeptDraws::new();
+            for (labels, count) in &draws {
+                for _ in 0..*count {
+                    fit.kept.push(labels);
+                }
+            }
+            let got = AveragedTransfer::new(&fit, &train, &p, &settings)
+                .unwrap()
+                .transfer(&new)
+                .unwrap();
+
+            let stl = fit_class(&[&new], &run.prior, &em).unwrap().tasks.remove(0);
+            let kept: usize = draws.iter().map(|d| d.1).sum();
+            let mut expected: Vec<(Vec<usize>, f64)> = Vec::new();
+            for (labels, count) in &draws {
+                let part = run.fit_partition(&train, labels, &em).unwrap();
+                let known = model.tied.then(|| {
+                    KnownCovFamily::new(run.prior.niw(), &part.classes[0].fit.params.cov).unwrap()
+                });
+                let integral = |obs: &[TaskObs], centre: f64| {
+                    let f = joint(&run.prior, known.as_ref(), obs);
+                    ln_integral(|w| f(&new, &DVector::from_vec(vec![w])), centre, 15.0)
+                };
+                let mut options: Vec<(Vec<usize>, f64)> = part
+                    .classes
+                    .iter()
+                    .map(|class| {
+                        let centre = class.fit.params.mean[0];
+                        let size = (class.members.len() as f64).ln();
+                        let ln_e = size + integral(&class_obs(&run, &train, class), centre);
+                        (class.members.clone(), ln_e)
+                    })
+                    .collect();
+                options.push((Vec::new(), tau.ln() + integral(&[], stl.mean[0])));
+                let total = ln_sum_exp(&options.iter().map(|o| o.1).collect::<Vec<_>>());
+                for (members, ln_e) in options {
+                    let omega = *count as f64 / kept as f64 * (ln_e - total).exp();
+                    match expected.iter_mut().find(|e| e.0 == members) {
+                        Some(e) => e.1 += omega,
+                        None => expected.push((members, omega)),
+                    }
+                }
+            }
+            let label = model.label();
+            assert_eq!(got.classes.len(), expected.len(), "{label}");
+            for (members, p) in &expected {
+                let found = got.classes.iter().find(|c| &c.members == members).unwrap();
+                let error = (found.probability - p).abs();
+                worst = worst.max(error);
+            }
+            // Not a degenerate case: the draws disagree on the new task's class.
+            let held = expected.iter().filter(|e| e.1 > 0.1).count();
+            assert!(held >= 2, "{label}: {expected:?}");
+        }
+        // Measured: 0.025 (task noise, class {0, 1}: 0.649 against 0.625).
+        assert!(worst < 0.03, "{worst}");
     }
 }

@@ -18,6 +18,7 @@ mod partition;
 mod split_merge;
 mod transfer;
 
+pub use averaged_transfer::AveragedTransfer;
 pub use averaging::{AveragingSettings, KeptDraws, PointPartition};
 pub use em::{ClassFit, EmReport, EmSettings, e_step, fit_class, fit_classes, m_step, objective};
 pub use empirical::{LN_SCALE_RANGE, LN_SCALE_TOLERANCE, ResolvedPrior, empirical_scale};
@@ -29,7 +30,6 @@ pub use mcmtl::{
     refit_partition,
 };
 pub use split_merge::LAUNCH_SCANS;
-pub use averaged_transfer::AveragedTransfer;
 pub use transfer::{
     TransferClass, TransferFit, TransferMode, is_papers_model, new_task_posterior, transfer_mcmtl,
     transfer_scmtl,

@@ -1,5 +1,5 @@
 //! Transfer to a new task — asymmetric learning: SCMTL's (docs/model.md §6.1), the new task's
-//! posterior under a class of any model (§10.11), and MCMTL's by the last Gibbs draw as in the
+//! posterior under a class of any model (§10.12), and MCMTL's by the last Gibbs draw as in the
 //! paper (§6.2). Posterior averaging over the kept draws is in
 //! [`crate::inference::AveragedTransfer`]. `reproduce regression` (E3) runs them.
 
@@ -42,7 +42,7 @@ pub fn transfer_scmtl(params: &ClassParams, stats: &TaskStats) -> Result<TaskPos
 }
 
 /// The posterior of a new task's weights under a class θ = (μ, Σ, σ²) of a model with prior
-/// `prior` (docs/model.md §10.11): §3 under θ with class noise; under task noise §3 with the
+/// `prior` (docs/model.md §10.12): §3 under θ with class noise; under task noise §3 with the
 /// task's own σ²_new, found by EM with (μ, Σ) fixed. Only the noise scope and `(α0, β0)` of
 /// `prior` are used.
 ///
@@ -116,7 +116,7 @@ pub fn is_papers_model(model: &ModelSettings) -> bool {
 }
 
 /// The paper's last-draw transfer (docs/model.md §6.2) is the paper model's; other models
-/// transfer by the mixture ([`crate::inference::AveragedTransfer::of_partition`], §10.11).
+/// transfer by the mixture ([`crate::inference::AveragedTransfer::of_partition`], §10.12).
 fn check_paper_model(settings: &McmtlSettings) -> Result<()> {
     if !is_papers_model(&settings.model) {
         return Err(Error::invalid(
@@ -401,11 +401,17 @@ mod tests {
                 lo = x1;
             }
         }
-        let best = theta.posterior_with_noise(&s, ((lo + hi) / 2.0).exp()).unwrap();
-        assert!((&got.mean - &best.mean).norm() < 1e-7, "{} {}", got.mean, best.mean);
+        let best = theta
+            .posterior_with_noise(&s, ((lo + hi) / 2.0).exp())
+            .unwrap();
+        assert!(
+            (&got.mean - &best.mean).norm() < 1e-7,
+            "{} {}",
+            got.mean,
+            best.mean
+        );
         assert!((&got.cov - &best.cov).norm() < 1e-7);
         // Not the class's σ² (9.0): the task's own data set it.
         assert!((&got.mean - &theta.posterior(&s).unwrap().mean).norm() > 1e-3);
     }
 }
-

@@ -355,7 +355,7 @@ struct NewTasks<'a> {
 }
 
 /// E3 at M training tasks: SCMTL's transfer, MCMTL's (the context's partition and transfer)
-/// and the paper's (last draw), each under the run's model (docs/model.md §6, §10.11).
+/// and the paper's (last draw), each under the run's model (docs/model.md §6, §10.12).
 fn transfer_cell(
     ctx: &JobContext<'_>,
     run: usize,
@@ -403,7 +403,11 @@ fn transfer_cell(
         TransferMode::LastDraw if !papers => Some(mixture(&fit, false)?),
         TransferMode::LastDraw => None,
     };
-    let last_mixture = if papers { None } else { Some(mixture(last, false)?) };
+    let last_mixture = if papers {
+        None
+    } else {
+        Some(mixture(last, false)?)
+    };
     let n_classes = ctx.classes.len();
     let mut scmtl_w = Vec::with_capacity(new_stats.len());
     let (mut mcmtl_w, mut last_w) = (Vec::new(), Vec::new());
@@ -504,4 +508,3 @@ mod tests {
         assert!(cells[0].scmtl > 0.0, "{:?}", cells);
     }
 }
-

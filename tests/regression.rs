@@ -218,3 +218,62 @@ fn the_binary_merges_two_shards_into_the_whole_run() {
     assert!(stderr.contains("b/results.json: not the results.json of a regression run"));
     assert!(stderr.contains("line 2"), "{stderr}");
 }
+
+#[test]
+fn e3_runs_under_a_model_other_than_the_papers() {
+    // docs/model.md §10.12: E3 under the extended model and under task noise with a diagonal
+    // class covariance; with the last-draw partition and transfer both MCMTL columns are the
+    // mixture over that one partition, so they agree run by run.
+    let task_diag = bmtl::model::ModelSettings {
+        noise_scope: bmtl::model::NoiseScope::Task,
+        class_cov: bmtl::model::ClassCov::Diag,
+        ..bmtl::model::ModelSettings::paper()
+    };
+    let mut paper = small_all(2);
+    paper.experiments = vec![Experiment::E3];
+    let paper = report(&paper);
+    for model in [bmtl::model::ModelSettings::extended(), task_diag] {
+        let mut config = small_all(2);
+        config.experiments = vec![Experiment::E3];
+        config.model = model;
+        let r = report(&config);
+        let mcmtl: Vec<_> = r
+            .rows
+            .iter()
+            .filter(|row| row.metric == Metric::Mcmtl)
+            .collect();
+        assert_eq!(mcmtl.len(), 2, "{}", model.label());
+        for row in &mcmtl {
+            assert!(row.values.iter().all(|v| v.is_finite()), "{:?}", row.key());
+        }
+        let joined: Vec<f64> = r
+            .rows
+            .iter()
+            .filter(|row| row.metric == Metric::JoinedTrueClass)
+            .flat_map(|row| row.values.clone())
+            .collect();
+        assert!(
+            !joined.is_empty() && joined.iter().all(|v| (0.0..=1.0).contains(v)),
+            "{joined:?}"
+        );
+        // The model matters: its MCMTL transfer is not the paper model's.
+        let key = mcmtl[1].key();
+        assert_ne!(mcmtl[1].values, paper.find(&key).unwrap().values);
+
+        config.transfer = bmtl::inference::TransferMode::LastDraw;
+        config.averaging.point = bmtl::inference::PointPartition::LastDraw;
+        let last = report(&config);
+        for row in last.rows.iter().filter(|row| row.metric == Metric::Mcmtl) {
+            let key = CellKey {
+                metric: Metric::McmtlLastDraw,
+                ..row.key()
+            };
+            assert_eq!(
+                row.values,
+                last.find(&key).unwrap().values,
+                "{:?}",
+                row.key()
+            );
+        }
+    }
+}

@@ -49,6 +49,9 @@ pub struct Gibbs<'f, F: ComponentFamily> {
     caches: Vec<TaskCache>,
     /// The weights of the task being stepped while K > [`CACHED_CLASSES_MAX`].
     uncached: TaskCache,
+    /// `(stamp, ln Γ(M_c), ln p(data_c | ψ0))` of the class last seen in slot c: the log
+    /// joint's per-class terms, recomputed only for classes whose stamp changed.
+    class_terms: Vec<(u64, f64, f64)>,
 }
 
 // By hand: the derive would ask `F: Clone`, but the family is only borrowed.
@@ -65,6 +68,7 @@ impl<F: ComponentFamily> Clone for Gibbs<'_, F> {
             scratch: self.scratch.clone(),
             caches: self.caches.clone(),
             uncached: self.uncached.clone(),
+            class_terms: self.class_terms.clone(),
         }
     }
 }
@@ -130,6 +134,7 @@ impl<'f, F: ComponentFamily> Gibbs<'f, F> {
             scratch: Vec::new(),
             caches: vec![TaskCache::default(); m],
             uncached: TaskCache::default(),
+            class_terms: Vec::new(),
         }
     }
 
@@ -326,21 +331,31 @@ impl<'f, F: ComponentFamily> Gibbs<'f, F> {
     /// The log joint `ln p({c}) + Σ_c ln p(data_c | ψ0)` of the current assignment
     /// (docs/model.md §5, Gibbs trace), with the CRP prior
     /// `K ln τ + ln Γ(τ) − ln Γ(τ+M) + Σ_c ln Γ(M_c)`.
-    pub fn log_joint(&self, tau: f64) -> f64 {
+    ///
+    /// Cost: the evidence of each class whose stamp changed since the last call (one d×d
+    /// factorisation for the full family), O(K) for the others.
+    pub fn log_joint(&mut self, tau: f64) -> f64 {
         let m = self.obs.len() as f64;
-        let k = self.classes.len() as f64;
+        let k = self.classes.len();
         let family = self.family;
-        let crp = k * tau.ln() + ln_gamma(tau) - ln_gamma(tau + m)
-            + self
-                .classes
-                .iter()
-                .map(|c| ln_gamma(family.count(c) as f64))
-                .sum::<f64>();
-        crp + self
+        self.class_terms.resize(k, (NO_STAMP, 0.0, 0.0));
+        for ((class, &stamp), terms) in self
             .classes
             .iter()
-            .map(|c| family.ln_evidence(c))
-            .sum::<f64>()
+            .zip(&self.stamps)
+            .zip(&mut self.class_terms)
+        {
+            if terms.0 != stamp {
+                *terms = (
+                    stamp,
+                    ln_gamma(family.count(class) as f64),
+                    family.ln_evidence(class),
+                );
+            }
+        }
+        let crp = k as f64 * tau.ln() + ln_gamma(tau) - ln_gamma(tau + m)
+            + self.class_terms.iter().map(|t| t.1).sum::<f64>();
+        crp + self.class_terms.iter().map(|t| t.2).sum::<f64>()
     }
 }
 
@@ -483,7 +498,7 @@ mod tests {
         let obs = observations(m, d, &mut rng);
         let a = [0, 1, 0, 1, 1];
         let family = FullFamily::new(&p);
-        let g = Gibbs::new(&family, &obs, &a).unwrap();
+        let mut g = Gibbs::new(&family, &obs, &a).unwrap();
         // Sequential CRP × predictive chain, task by task, from the hyper-prior's own formulas.
         let tau: f64 = 0.8;
         let mut chain = 0.0;
@@ -553,6 +568,37 @@ mod tests {
             / 2.0;
         // 15 cells at 40 000 draws: the expected TV of sampling noise is ≈ 0.01.
         assert!(tv < 0.03, "total variation {tv}");
+    }
+
+    #[test]
+    fn the_cached_log_joint_equals_a_rebuilt_states_after_every_move() {
+        // The per-class terms are reused while a class keeps its stamp: after each sweep or
+        // split–merge move (both change classes, drop and append them) the log joint must
+        // equal that of a state built afresh from the assignment, whose terms are all new.
+        let mut rng = ChaCha8Rng::seed_from_u64(66);
+        let (d, m, tau) = (3, 24, 1.1);
+        let p = prior(d);
+        let obs = observations(m, d, &mut rng);
+        let family = FullFamily::new(&p);
+        let mut g = Gibbs::new(&family, &obs, &(0..m).collect::<Vec<_>>()).unwrap();
+        let mut classes_seen = std::collections::BTreeSet::new();
+        for round in 0..40 {
+            if round % 2 == 0 {
+                g.sweep(tau, &mut rng).unwrap();
+            } else {
+                g.split_merge(tau, &mut rng).unwrap();
+            }
+            classes_seen.insert(g.num_classes());
+            let cached = g.log_joint(tau);
+            let rebuilt = Gibbs::new(&family, &obs, &g.assignment())
+                .unwrap()
+                .log_joint(tau);
+            assert!(
+                (cached - rebuilt).abs() <= 1e-9 * rebuilt.abs().max(1.0),
+                "round {round}: {cached} vs {rebuilt}"
+            );
+        }
+        assert!(classes_seen.len() > 2, "K visited only {classes_seen:?}");
     }
 
     #[test]

@@ -11,4 +11,4 @@ mod vector;
 pub use sampling::{Categorical, ln_sum_exp, sample_ln_weights};
 pub use spd::{SpdFactor, pseudo_inverse_sym, symmetrize};
 pub use special::{ln_gamma, ln_multigamma};
-pub use vector::squared_distance;
+pub use vector::{squared_distance, squared_distance_to};

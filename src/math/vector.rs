@@ -9,9 +9,15 @@ pub fn squared_distance(a: &[f64], b: &[f64]) -> f64 {
         b.len(),
         "squared_distance of vectors of unequal length"
     );
+    squared_distance_to(a, |k| b[k])
+}
+
+/// `‖a − b‖²` with `b_k = b(k)` computed on the fly (nothing stored), in the summation order
+/// of [`squared_distance`], so it equals `squared_distance(a, b)` bit for bit.
+pub fn squared_distance_to(a: &[f64], b: impl Fn(usize) -> f64) -> f64 {
     let n = a.len();
     let diff = |k: usize| {
-        let v = a[k] - b[k];
+        let v = a[k] - b(k);
         v * v
     };
     let mut acc = [0.0f64; 8];
@@ -50,6 +56,8 @@ mod tests {
                 let expected = (&a - &b).norm_squared();
                 let got = squared_distance(a.as_slice(), b.as_slice());
                 assert_eq!(got.to_bits(), expected.to_bits(), "n = {n}");
+                let on_the_fly = squared_distance_to(a.as_slice(), |k| b[k]);
+                assert_eq!(on_the_fly.to_bits(), expected.to_bits(), "n = {n}");
             }
         }
     }

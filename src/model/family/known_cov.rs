@@ -6,7 +6,7 @@ use nalgebra::{DMatrix, DVector};
 use std::f64::consts::PI;
 
 use crate::error::{Error, Result};
-use crate::math::squared_distance;
+use crate::math::{squared_distance, squared_distance_to};
 use crate::model::Hyperprior;
 use crate::model::family::{ComponentFamily, TaskObs, ln_noise_evidence};
 
@@ -203,27 +203,25 @@ impl ComponentFamily for KnownCovFamily {
         self.ln_count(class.count) + self.ln_predictive(class, obs)
     }
 
-    /// The class's sums less the task's, its mean recomputed into `scratch`: the
-    /// arithmetic of [`ComponentFamily::remove`] then [`ComponentFamily::ln_weight_join`],
-    /// so the same bits, without copying the class.
+    /// The class's sums less the task's, its mean recomputed element by element inside the
+    /// distance: the arithmetic of [`ComponentFamily::remove`] then
+    /// [`ComponentFamily::ln_weight_join`], so the same bits, without copying the class.
     fn ln_weight_own(
         &self,
         class: &KnownCovSums,
         obs: &WhitenedObs,
-        scratch: &mut Vec<f64>,
+        _: &mut Vec<f64>,
     ) -> Option<f64> {
         let count = class.count.checked_sub(1).filter(|&c| c > 0)?;
         let k = self.strength + count as f64;
-        scratch.clear();
-        scratch.extend(
-            self.mean0
-                .iter()
-                .zip(&class.sum_z)
-                .zip(&obs.z)
-                .map(|((&mean0, &sum), &z)| (mean0 * self.strength + (sum - z)) / k),
+        let (mean0, sum_z, z) = (
+            self.mean0.as_slice(),
+            class.sum_z.as_slice(),
+            obs.z.as_slice(),
         );
+        // The class mean without the task, μ'_j = (k0 z0_j + Σz_j − z_j) / k, on the fly.
+        let dist = squared_distance_to(z, |j| (mean0[j] * self.strength + (sum_z[j] - z[j])) / k);
         let inflate = 1.0 + 1.0 / k;
-        let dist = squared_distance(obs.z.as_slice(), scratch);
         let alpha = self.noise_shape + (class.sum_n - obs.n) / 2.0;
         let beta = self.noise_rate + (class.sum_q - obs.q) / 2.0;
         let ln_predictive = self.ln_norm(count) - dist / (2.0 * inflate)

@@ -231,7 +231,7 @@ fn partition_log_joints(
             })
             .collect();
         let family = FullFamily::new(&settings.prior);
-        let state = Gibbs::new(&family, &obs, assignment)?;
+        let mut state = Gibbs::new(&family, &obs, assignment)?;
         Ok((state.log_joint(settings.mcmtl.tau), total_q))
     };
     let one = vec![0; tasks.len()];

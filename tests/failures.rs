@@ -54,7 +54,7 @@ fn data_file(name: &str) -> (tempfile::TempDir, String) {
 }
 
 /// The smallest headless run: three regression tasks of ten samples, one policy iteration;
-/// its final snapshot is `bmtl-snapshot-0-1.json`.
+/// its final snapshot is `bmtl-snapshot-run1-seed0-N10-paper-k1.json`.
 fn headless_command(out_dir: &std::path::Path) -> Command {
     let mut command = Command::new(BIN);
     command
@@ -134,7 +134,9 @@ fn a_full_stdout_is_a_runtime_failure() {
 fn a_failed_final_export_still_prints_the_summary() {
     // --out-dir takes new files, but a directory holds the final snapshot's name.
     let dir = tempfile::tempdir().unwrap();
-    let blocker = dir.path().join("bmtl-snapshot-0-1.json");
+    let blocker = dir
+        .path()
+        .join("bmtl-snapshot-run1-seed0-N10-paper-k1.json");
     std::fs::create_dir(&blocker).unwrap();
     std::fs::write(blocker.join("x"), b"x").unwrap();
     let out = run_to_end(&mut headless_command(dir.path()), Stdio::piped());
@@ -352,7 +354,9 @@ fn replay_without_a_terminal_does_not_suggest_headless() {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    let snapshot = dir.path().join("bmtl-snapshot-0-1.json");
+    let snapshot = dir
+        .path()
+        .join("bmtl-snapshot-run1-seed0-N10-paper-k1.json");
     let out = Command::new(BIN)
         .arg("replay")
         .arg(&snapshot)

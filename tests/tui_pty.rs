@@ -125,7 +125,7 @@ fn dashboard_under_a_pty_pauses_sets_tau_exports_and_quits() {
     assert!(status.success(), "exit status {status:?}");
     let path = exported(&dir).unwrap();
     let name = path.file_name().unwrap().to_string_lossy().to_string();
-    assert!(name.starts_with("bmtl-snapshot-3-"), "{name}");
+    assert!(name.starts_with("bmtl-snapshot-run1-seed3-"), "{name}");
     let snapshot = snapshot::load(&path).unwrap();
     assert_eq!(snapshot.seed, 3);
     assert_eq!(snapshot.state, RunState::Paused);
@@ -287,7 +287,8 @@ fn headless_writes_progress_the_final_snapshot_and_a_summary() {
     assert!(stderr.contains("policy iteration 10/10"), "{stderr}");
     let stdout = String::from_utf8_lossy(&output.stdout);
     assert!(stdout.contains("final balanced steps"), "{stdout}");
-    let snapshot = snapshot::load(&dir.join("bmtl-snapshot-1-10.json")).unwrap();
+    let snapshot =
+        snapshot::load(&dir.join("bmtl-snapshot-run1-seed1-N30-extended-k10.json")).unwrap();
     assert_eq!(snapshot.state, RunState::Done);
     assert_eq!(snapshot.balanced_steps.len(), 10);
     std::fs::remove_dir_all(&dir).unwrap();

@@ -8,6 +8,7 @@ use bmtl::dashboard::figures::export_figures;
 use bmtl::dashboard::headless::{run_headless, summary};
 use bmtl::dashboard::jobs::job_for;
 use bmtl::dashboard::protocol::Pace;
+use bmtl::dashboard::runs::RunLedger;
 use bmtl::dashboard::snapshot::{self, RunState};
 use bmtl::dashboard::worker::WorkerHandle;
 use bmtl::experiment::files::{max_input_bytes, read_json_text};
@@ -152,7 +153,10 @@ pub fn run(args: &DashboardArgs) -> Result<String, Failure> {
                 );
             }
         };
-        let text = format!("{text}\nsnapshot: {}", path.display());
+        let mut runs = RunLedger::default();
+        runs.observe(&outcome.snapshot);
+        runs.mark_saved(outcome.snapshot.run);
+        let text = format!("{text}\nsnapshot: {}\n{}", path.display(), runs.summary());
         if outcome.snapshot.state == RunState::Error {
             return Err(Failure::runtime("the run failed (see the summary)").with_stdout(text));
         }
@@ -166,8 +170,7 @@ pub fn run(args: &DashboardArgs) -> Result<String, Failure> {
     let worker = WorkerHandle::spawn(job, config, seed, pace, args.out_dir.clone())
         .map_err(|e| Failure::runtime(format!("starting the worker thread: {e}")))?;
     bmtl::ui::run_live(worker, pace, &args.out_dir)
-        .map_err(|e| Failure::runtime(format!("terminal: {e}")))?;
-    Ok(String::new())
+        .map_err(|e| Failure::runtime(format!("terminal: {e}")))
 }
 
 /// `--out-dir` must be an existing directory that takes a new file: checked before a run,

@@ -194,6 +194,17 @@ pub fn check_tau(tau: f64) -> Result<()> {
     Tau::new(tau).map(|_| ())
 }
 
+/// τ for people (the dashboard, the event log, summaries and figure titles): at most three decimals without trailing zeros (`2`, `4.5`, `1.333`),
+/// or three significant digits in exponent form below 5e-4, where three decimals would
+/// read `0` (`3.33e-4`, `1.00e-6`).
+pub fn tau_text(v: f64) -> String {
+    if v != 0.0 && v.abs() < 5e-4 {
+        return format!("{v:.2e}");
+    }
+    let text = format!("{v:.3}");
+    text.trim_end_matches('0').trim_end_matches('.').to_string()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

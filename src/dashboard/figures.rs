@@ -11,13 +11,13 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use crate::benchmark::MeanSe;
-use crate::dashboard::config::Scenario;
-use crate::dashboard::snapshot::{ClassMse, RunState};
+use crate::dashboard::config::{Scenario, tau_text};
+use crate::dashboard::snapshot::{ClassMse, RunState, computing_time};
 use crate::dashboard::snapshot::{MethodScores, Snapshot, TraceEntry};
 use crate::error::Result;
 use crate::experiment::files;
 use crate::figures::{Figure, LineChart, Mark, Panel, Point, Series, Strip};
-use crate::rl::Method;
+use crate::rl::{Estimator, Method};
 
 /// Most points drawn of a Gibbs trace; longer traces are thinned evenly (the last sweep
 /// always kept), which a 800-pixel-wide panel cannot tell apart.
@@ -69,22 +69,35 @@ fn balanced_steps_chart(snapshot: &Snapshot) -> LineChart {
         snapshot,
         LineChart::new(
             "balanced steps per policy iteration",
-            "policy iteration k",
+            "policy iteration",
             "balanced steps",
         ),
     )
     .limited(Some(0.0), None);
-    for method in Method::ALL {
-        let points = snapshot
-            .balanced_steps
+    let scores: Vec<&MethodScores> = snapshot.balanced_steps.iter().collect();
+    for estimator in scored(&scores) {
+        let points = scores
             .iter()
-            .map(|s| Point::exact(s.iteration as f64, method_score(s, method)))
+            .filter_map(|s| {
+                Some(Point::exact(
+                    s.iteration as f64,
+                    method_score(s, estimator)?,
+                ))
+            })
             .collect();
         chart
             .series
-            .push(Series::line(method.to_string(), points).styled(method.index()));
+            .push(Series::line(estimator.to_string(), points).styled(estimator.index()));
     }
     chart
+}
+
+/// The estimators `scores` hold: STL, SCMTL, MCMTL, and lspi when any score has it.
+fn scored(scores: &[&MethodScores]) -> Vec<Estimator> {
+    Estimator::ALL
+        .into_iter()
+        .filter(|&e| e != Estimator::Lspi || scores.iter().any(|s| s.lspi.is_some()))
+        .collect()
 }
 
 /// The y label of every MSE improvement: percent, at most 100.
@@ -93,7 +106,7 @@ const IMPROVEMENT: &str = "MSE improvement over STL (%)";
 fn improvement_chart(snapshot: &Snapshot) -> LineChart {
     let mut chart = waiting(
         snapshot,
-        LineChart::new("MSE improvement vs STL", "policy iteration k", IMPROVEMENT),
+        LineChart::new("MSE improvement vs STL", "policy iteration", IMPROVEMENT),
     )
     .limited(None, Some(100.0));
     for method in [Method::Scmtl, Method::Mcmtl] {
@@ -116,15 +129,18 @@ fn improvement_chart(snapshot: &Snapshot) -> LineChart {
     chart
 }
 
-fn method_score(s: &MethodScores, method: Method) -> f64 {
-    match method {
-        Method::Stl => s.stl,
-        Method::Scmtl => s.scmtl,
-        Method::Mcmtl => s.mcmtl,
+fn method_score(s: &MethodScores, estimator: Estimator) -> Option<f64> {
+    match estimator {
+        Estimator::Bayesian(Method::Stl) => Some(s.stl),
+        Estimator::Bayesian(Method::Scmtl) => Some(s.scmtl),
+        Estimator::Bayesian(Method::Mcmtl) => Some(s.mcmtl),
+        Estimator::Lspi => s.lspi,
     }
 }
 
-/// Final balanced steps vs N over the finished runs: mean ± s.e. per N and method.
+/// Final balanced steps vs N over the finished runs, a series per method and model (runs
+/// of two models are never pooled; the first model's drawn as lines, the others' as
+/// markers): mean ± s.e. over the runs (seeds) of each N.
 fn history_chart(snapshot: &Snapshot) -> LineChart {
     let mut chart = waiting(
         snapshot,
@@ -135,28 +151,52 @@ fn history_chart(snapshot: &Snapshot) -> LineChart {
         ),
     )
     .limited(Some(0.0), None);
-    let mut by_n: BTreeMap<usize, Vec<&MethodScores>> = BTreeMap::new();
+    let mut by_model: BTreeMap<String, BTreeMap<usize, Vec<&MethodScores>>> = BTreeMap::new();
     for entry in &snapshot.history {
-        by_n.entry(entry.samples_per_task)
+        by_model
+            .entry(entry.model.label())
+            .or_default()
+            .entry(entry.samples_per_task)
             .or_default()
             .push(&entry.balanced_steps);
     }
-    for method in Method::ALL {
-        let points = by_n
-            .iter()
-            .map(|(&n, scores)| {
-                let values: Vec<f64> = scores.iter().map(|s| method_score(s, method)).collect();
-                let s = MeanSe::of(&values);
-                Point {
-                    x: n as f64,
-                    y: s.mean,
-                    se: s.se,
-                }
-            })
-            .collect();
-        chart
-            .series
-            .push(Series::line(method.to_string(), points).styled(method.index()));
+    let named = by_model.len() > 1;
+    // The first model's runs as lines, any other's as markers only: same colour per
+    // method, told apart by the line.
+    for (i, (model, by_n)) in by_model.iter().enumerate() {
+        let all: Vec<&MethodScores> = by_n.values().flatten().copied().collect();
+        for estimator in scored(&all) {
+            let points = by_n
+                .iter()
+                .filter_map(|(&n, scores)| {
+                    let values: Vec<f64> = scores
+                        .iter()
+                        .filter_map(|s| method_score(s, estimator))
+                        .collect();
+                    let s = MeanSe::of(&values);
+                    (!values.is_empty()).then_some(Point {
+                        x: n as f64,
+                        y: s.mean,
+                        se: s.se,
+                    })
+                })
+                .collect();
+            let name = if named {
+                format!("{estimator} · {model}")
+            } else {
+                estimator.to_string()
+            };
+            let mark = if i == 0 {
+                Mark::LineAndMarkers
+            } else {
+                Mark::Markers
+            };
+            chart.series.push(
+                Series::line(name, points)
+                    .marked(mark)
+                    .styled(estimator.index()),
+            );
+        }
     }
     chart
 }
@@ -299,27 +339,30 @@ pub fn dashboard_figure(snapshot: &Snapshot) -> Figure {
             snapshot.state.label()
         ),
         subtitle: format!(
-            "model {} · τ {} · N {} · M {} · policy iteration {}/{} · sweep {} · computing time {:.1} s",
+            "model {} · τ {} · N {} · M {} · {} · sweep {} · computing time {}",
             c.model.label(),
-            c.tau,
+            tau_text(c.tau),
             c.samples_per_task,
             c.tasks,
-            snapshot.progress.policy_iteration,
-            c.policy_iterations,
+            match c.scenario {
+                Scenario::Pendulum => format!(
+                    "policy iteration {}/{}",
+                    snapshot.progress.policy_iteration, c.policy_iterations
+                ),
+                Scenario::Regression => "one fit".into(),
+            },
             snapshot.progress.gibbs_sweep,
-            snapshot.elapsed_seconds
+            computing_time(snapshot.elapsed_seconds)
         ),
         panels,
         columns: 3,
     }
 }
 
-/// The file stem `bmtl-figures-<seed>-<k>`, beside the snapshot `bmtl-snapshot-<seed>-<k>.json`.
+/// The file stem `bmtl-figures-<key>`, beside the snapshot `bmtl-snapshot-<key>.json`
+/// ([`Snapshot::file_key`]).
 pub fn file_stem(snapshot: &Snapshot) -> String {
-    format!(
-        "bmtl-figures-{}-{}",
-        snapshot.seed, snapshot.progress.policy_iteration
-    )
+    format!("bmtl-figures-{}", snapshot.file_key())
 }
 
 /// Writes [`dashboard_figure`] of `snapshot` as `dir/<stem>.svg` and `.png` (atomically,
@@ -345,6 +388,7 @@ mod tests {
                 stl: 100.0 * k as f64,
                 scmtl: 300.0,
                 mcmtl: 310.0,
+                lspi: None,
             };
             snapshot.balanced_steps.push(scores);
             snapshot.mse_improvement.push(Improvement {
@@ -364,6 +408,7 @@ mod tests {
                     stl,
                     scmtl: 2000.0,
                     mcmtl: 2100.0,
+                    lspi: None,
                 },
                 ari: Some(1.0),
             });
@@ -511,7 +556,9 @@ mod tests {
         snapshot.elapsed_seconds = 0.654;
         let figure = dashboard_figure(&snapshot);
         assert!(
-            figure.subtitle.ends_with("computing time 0.7 s"),
+            figure
+                .subtitle
+                .ends_with("policy iteration 1/10 · sweep 1 · computing time 0.7 s"),
             "{}",
             figure.subtitle
         );
@@ -539,11 +586,20 @@ mod tests {
     fn export_writes_both_pictures_beside_the_snapshot() {
         let dir = crate::testing::temp_dir();
         let [svg, png] = export_figures(&sample(), dir.path()).unwrap();
-        assert_eq!(svg.file_name().unwrap(), "bmtl-figures-0-1.svg");
-        assert_eq!(png.file_name().unwrap(), "bmtl-figures-0-1.png");
+        assert_eq!(
+            svg.file_name().unwrap(),
+            "bmtl-figures-run1-seed0-N300-extended-k1.svg"
+        );
+        assert_eq!(
+            png.file_name().unwrap(),
+            "bmtl-figures-run1-seed0-N300-extended-k1.png"
+        );
         assert!(std::fs::read(&png).unwrap().starts_with(b"\x89PNG"));
         let missing = dir.path().join("missing");
         let error = export_figures(&sample(), &missing).unwrap_err().to_string();
-        assert!(error.contains("bmtl-figures-0-1.svg"), "{error}");
+        assert!(
+            error.contains("bmtl-figures-run1-seed0-N300-extended-k1.svg"),
+            "{error}"
+        );
     }
 }

@@ -4,9 +4,10 @@
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
-use crate::dashboard::config::JobConfig;
+use crate::dashboard::config::{JobConfig, tau_text};
 use crate::dashboard::protocol::Pace;
-use crate::dashboard::snapshot::{self, RunState, Snapshot};
+use crate::dashboard::runs::percent;
+use crate::dashboard::snapshot::{self, RunState, Snapshot, computing_time};
 use crate::dashboard::worker::{Job, WorkerHandle};
 
 /// The end of a headless run.
@@ -51,12 +52,12 @@ pub fn run_headless(
     }
 }
 
-/// `[  12.3 s] policy iteration 3/10 · MCMTL 4/10 · sweep 812 · K 2 · ARI 1.00`.
+/// `[   12.3 s] policy iteration 3/10 · MCMTL 4/10 · sweep 812 · K 2 · ARI 1.00`.
 pub fn progress_line(s: &Snapshot) -> String {
     let ari = s.ari.map_or("–".to_string(), |a| format!("{a:.2}"));
     format!(
-        "[{:7.1} s] policy iteration {}/{} · MCMTL {}/{} · sweep {} · K {} · ARI {ari}",
-        s.elapsed_seconds,
+        "[{:>9}] policy iteration {}/{} · MCMTL {}/{} · sweep {} · K {} · ARI {ari}",
+        computing_time(s.elapsed_seconds),
         s.progress.policy_iteration,
         s.config.policy_iterations,
         s.progress.mcmtl_iteration,
@@ -75,24 +76,32 @@ pub fn summary(s: &Snapshot) -> String {
         format!(" · model {}", s.config.model.label())
     };
     let mut text = format!(
-        "{}{model} · seed {} · M {} · N {} · τ {}: {}",
+        "{}{model} · seed {} · M {} · N {} · τ {}: {} · computing time {}",
         s.config.scenario.name(),
         s.seed,
         s.tasks.len(),
         s.config.samples_per_task,
-        s.config.tau,
-        s.state.label()
+        tau_text(s.config.tau),
+        s.state.label(),
+        computing_time(s.elapsed_seconds)
     );
     if let Some(b) = s.balanced_steps.last() {
+        let scores: Vec<String> = b
+            .named()
+            .iter()
+            .map(|(name, v)| format!("{name} {v:.1}"))
+            .collect();
         text.push_str(&format!(
-            "\nfinal balanced steps (policy iteration {}): STL {:.1} · SCMTL {:.1} · MCMTL {:.1}",
-            b.iteration, b.stl, b.scmtl, b.mcmtl
+            "\nfinal balanced steps (policy iteration {}): {}",
+            b.iteration,
+            scores.join(" · ")
         ));
     }
     if let Some(i) = s.mse_improvement.last() {
         text.push_str(&format!(
-            "\nMSE improvement over STL: SCMTL {:.3} · MCMTL {:.3}",
-            i.scmtl, i.mcmtl
+            "\nMSE improvement over STL: SCMTL {} · MCMTL {}",
+            percent(i.scmtl),
+            percent(i.mcmtl)
         ));
     }
     let ari = s.ari.map_or("–".to_string(), |a| format!("{a:.2}"));
@@ -121,13 +130,18 @@ mod tests {
         let outcome = run_headless(Box::new(fast(3, 4)), config, 9, dir, &mut lines).unwrap();
         assert_eq!(outcome.snapshot.state, RunState::Done);
         let path = outcome.export.unwrap();
-        assert_eq!(path, dir.join("bmtl-snapshot-9-3.json"));
+        assert_eq!(
+            path,
+            dir.join("bmtl-snapshot-run1-seed9-N300-extended-k3.json")
+        );
         assert_eq!(snapshot::load(&path).unwrap(), outcome.snapshot);
         let text = String::from_utf8(lines).unwrap();
         assert!(text.contains("policy iteration 3/10"), "{text}");
         let summary = summary(&outcome.snapshot);
         assert!(
-            summary.contains("seed 9") && summary.contains("MCMTL 302.0"),
+            summary.contains("seed 9")
+                && summary.contains("MCMTL 302.0 · lspi 299.0")
+                && summary.contains("SCMTL +0.0 %"),
             "{summary}"
         );
     }

@@ -17,7 +17,7 @@ use std::time::{Duration, Instant};
 
 use crossbeam_channel::{Receiver, RecvTimeoutError, Sender, TryRecvError, TrySendError};
 
-use crate::dashboard::config::{JobConfig, check_samples};
+use crate::dashboard::config::{JobConfig, check_samples, tau_text};
 use crate::dashboard::protocol::{Command, Pace};
 use crate::dashboard::snapshot::{self, RunState, Snapshot, Update};
 use crate::model::{ModelSettings, Tau};
@@ -145,11 +145,35 @@ impl Session {
         }
     }
 
+    /// The run's computing time so far: since it started, less its pauses (the current one
+    /// included); `None` once it is over, when the clock stands still whatever is done
+    /// afterwards (an export, a τ change).
+    fn computing_time(&self) -> Option<Duration> {
+        if matches!(self.snapshot.state, RunState::Done | RunState::Error) {
+            return None;
+        }
+        let pausing = self.paused_since.map_or(Duration::ZERO, |t| t.elapsed());
+        Some(
+            self.run_started
+                .elapsed()
+                .saturating_sub(self.paused_total + pausing),
+        )
+    }
+
+    /// Records the computing time of a run that has just ended, before it is marked so.
+    fn stop_clock(&mut self) {
+        if let Some(computing) = self.computing_time() {
+            self.snapshot
+                .apply(Update::Elapsed(computing.as_secs_f64()));
+        }
+    }
+
     /// Publishes the snapshot, replacing a stale one the UI has not taken yet.
     fn publish_now(&mut self) {
-        let computing = self.run_started.elapsed().saturating_sub(self.paused_total);
-        self.snapshot
-            .apply(Update::Elapsed(computing.as_secs_f64()));
+        if let Some(computing) = self.computing_time() {
+            self.snapshot
+                .apply(Update::Elapsed(computing.as_secs_f64()));
+        }
         let mut message = Box::new(self.snapshot.clone());
         loop {
             match self.snapshots.try_send(message) {
@@ -281,7 +305,10 @@ impl Session {
                 };
                 let old = self.snapshot.config.tau;
                 self.snapshot.apply(Update::Tau(tau));
-                self.log(Command::SetTau(tau), format!("τ {old} → {tau}"));
+                self.log(
+                    Command::SetTau(tau),
+                    format!("τ {} → {}", tau_text(old), tau_text(tau)),
+                );
                 Ok(Some(valid))
             }
             Command::Export => {
@@ -466,6 +493,7 @@ fn run_worker(job: &mut dyn Job, session: &mut Session) {
         let outcome = catch_unwind(AssertUnwindSafe(|| job.run(session)));
         let stop = match outcome {
             Ok(Ok(())) => {
+                session.stop_clock();
                 session.emit(Update::Finished);
                 session.idle()
             }
@@ -497,6 +525,7 @@ fn run_worker(job: &mut dyn Job, session: &mut Session) {
 
 /// Marks the run as failed, publishes it and waits for what comes next.
 fn fail(session: &mut Session, message: String) -> Stop {
+    session.stop_clock();
     session.emit(Update::Failed(message));
     session.idle()
 }
@@ -775,6 +804,24 @@ mod tests {
         assert_eq!(back.config.model, ModelSettings::extended());
     }
 
+    /// After DONE the clock stands still: an export and a τ change 60 ms later publish the
+    /// same computing time; the τ change is logged with short digits.
+    #[test]
+    fn the_computing_time_stops_with_the_run() {
+        let temp = crate::testing::temp_dir();
+        let (config, _) = RunConfig::default().validate().unwrap();
+        let job = Box::new(fast(1, 2));
+        let worker =
+            WorkerHandle::spawn(job, config, 5, Pace::Full, temp.path().to_path_buf()).unwrap();
+        let done = wait_for(&worker, |s| s.state == RunState::Done);
+        std::thread::sleep(Duration::from_millis(60));
+        worker.send(Command::Export);
+        worker.send(Command::SetTau(2.0 / 1.5));
+        let later = wait_for(&worker, |s| commands(s).len() == 2);
+        assert_eq!(later.elapsed_seconds, done.elapsed_seconds);
+        assert_eq!(commands(&later)[1].2, "τ 2 → 1.333");
+    }
+
     #[test]
     fn done_run_keeps_history_over_new_sample_counts_and_restarts() {
         let worker = spawn(fast(2, 3), 0);
@@ -821,8 +868,11 @@ mod tests {
         worker.send(Command::Export);
         let exported = wait_for(&worker, |s| !commands(s).is_empty());
         assert!(commands(&exported)[0].2.starts_with("exported to "));
-        assert!(dir.join("bmtl-snapshot-5-1.json").is_file());
-        let blocked = dir.join("bmtl-snapshot-5-1.json");
+        assert!(
+            dir.join("bmtl-snapshot-run1-seed5-N300-extended-k1.json")
+                .is_file()
+        );
+        let blocked = dir.join("bmtl-snapshot-run1-seed5-N300-extended-k1.json");
         let worker =
             WorkerHandle::spawn(Box::new(fast(1, 2)), config, 5, Pace::Full, blocked).unwrap();
         wait_for(&worker, |s| s.state == RunState::Done);

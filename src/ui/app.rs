@@ -5,11 +5,14 @@ use std::path::PathBuf;
 
 use crossterm::event::KeyEvent;
 
-use crate::dashboard::config::{SAMPLES_RANGE, TAU_RANGE, check_tau};
+use crate::dashboard::config::{SAMPLES_RANGE, TAU_RANGE, check_tau, tau_text};
 use crate::dashboard::protocol::{Command, Pace};
+use crate::dashboard::runs::RunLedger;
 use crate::dashboard::snapshot::{LogKind, RunState, Snapshot};
 use crate::ui::keys::{self, Action, MIN_SAMPLES, SAMPLES_STEP, TAU_FACTOR};
-use crate::ui::layout::{self, Content, Viewport};
+use crate::ui::layout::{self, Content, Shown, Viewport};
+use crate::ui::theme::Theme;
+use crate::ui::view::View;
 
 /// Where the dashboard's data comes from.
 #[derive(Debug, Clone, PartialEq)]
@@ -102,6 +105,12 @@ pub struct App {
     pub size: (u16, u16),
     /// Where `p` writes the pictures (the snapshot exports' directory).
     pub figures_dir: PathBuf,
+    /// Colours or plain text (`NO_COLOR`).
+    pub theme: Theme,
+    /// The panels shown and the balanced-steps chart.
+    pub view: View,
+    /// Every run of the session seen so far (the runs table, the summary on leaving).
+    pub runs: RunLedger,
     /// The τ of `+` / `-` as (base, k): τ = base × [`TAU_FACTOR`]^k, so that k back at 0
     /// gives the base exactly however many presses went by.
     tau_ladder: Option<(f64, i32)>,
@@ -134,6 +143,9 @@ impl App {
             log_scroll: 0,
             size: (layout::MIN_WIDTH, layout::MIN_HEIGHT),
             figures_dir: PathBuf::from("."),
+            theme: Theme::default(),
+            view: View::default(),
+            runs: RunLedger::default(),
             tau_ladder: None,
             commands_sent: 0,
             logged_seen: 0,
@@ -179,12 +191,55 @@ impl App {
             .map_or(Content::default(), |s| Content {
                 true_classes: s.tasks.iter().map(|t| t.true_class + 1).max().unwrap_or(0),
                 heat_map_tasks: s.co_clustering.len(),
+                tasks_per_line: if self.theme.colour { 2 } else { 1 },
             })
+    }
+
+    /// The panels shown at the terminal's size.
+    pub fn shown(&self) -> Shown {
+        self.view.shown(self.size)
     }
 
     /// The page sizes of the scrollable panels at the terminal's size.
     pub fn viewport(&self) -> Viewport {
-        layout::viewport(self.size, self.content())
+        layout::viewport(self.size, self.content(), self.shown())
+    }
+
+    /// The panel the scroll keys move: the one shown when only one is, else [`App::focus`].
+    pub fn scroll_focus(&self) -> Focus {
+        let shown = self.shown();
+        match (shown.side == Some(layout::Side::Clusters), shown.log) {
+            (true, false) => Focus::Tasks,
+            (false, true) => Focus::Log,
+            _ => self.focus,
+        }
+    }
+
+    /// Whether `action` does something now (the footer lists only those keys).
+    pub fn works(&self, action: Action) -> bool {
+        let state = self.snapshot.as_ref().map(|s| s.state);
+        let over = matches!(state, Some(RunState::Done | RunState::Error));
+        let live = self.mode == Mode::Live;
+        match action {
+            Action::TogglePause | Action::Slower | Action::Faster => live && !over,
+            Action::Step => live && state == Some(RunState::Paused),
+            Action::TauUp | Action::TauDown => live && !over,
+            Action::SamplesUp
+            | Action::SamplesDown
+            | Action::Restart
+            | Action::ToggleModel
+            | Action::Export => live && state.is_some(),
+            Action::Figures => state.is_some(),
+            Action::ToggleStepsView => self
+                .snapshot
+                .as_ref()
+                .is_some_and(|s| s.config.scenario == crate::dashboard::config::Scenario::Pendulum),
+            Action::SwitchFocus => {
+                let shown = self.shown();
+                shown.log && shown.side == Some(layout::Side::Clusters)
+            }
+            _ => true,
+        }
     }
 
     /// Rows of the focused panel, rows it shows at a time, and its scroll offset.
@@ -194,7 +249,7 @@ impl App {
             .snapshot
             .as_ref()
             .map_or((0, 0), |s| (s.tasks.len(), s.log.len()));
-        match self.focus {
+        match self.scroll_focus() {
             Focus::Tasks => (tasks, view.task_rows, &mut self.task_scroll),
             Focus::Log => (log, view.log_rows, &mut self.log_scroll),
         }
@@ -229,6 +284,15 @@ impl App {
         if self.snapshot.is_none() && self.mode == Mode::Live {
             self.message = "running: ? shows every key".into();
         }
+        let was = self.snapshot.as_ref().map(|s| (s.run, s.state));
+        if snapshot.state == RunState::Done && was != Some((snapshot.run, RunState::Done)) {
+            self.message = match self.mode {
+                Mode::Live => "done: e exports, r / ] / m start a new run, h shows the runs",
+                Mode::Replay(_) => "replay of a finished run: read-only",
+            }
+            .into();
+        }
+        self.runs.observe(&snapshot);
         // Counted, not compared: a second export of a stopped run logs an equal line.
         let new_lines = snapshot.logged.saturating_sub(self.logged_seen);
         let newest_command = snapshot
@@ -315,6 +379,14 @@ impl App {
                 return Effect::None;
             }
             Action::Suspend => return Effect::Suspend,
+            Action::ToggleClusters
+            | Action::ToggleRuns
+            | Action::ToggleLog
+            | Action::ToggleStepsView => {
+                self.message = self.view.toggle(action, self.size);
+                self.clamp_scroll();
+                return Effect::None;
+            }
             Action::ToggleTrace => {
                 self.trace_view = match self.trace_view {
                     TraceView::Full => TraceView::Recent,
@@ -349,7 +421,8 @@ impl App {
             _ => {}
         }
         if matches!(self.mode, Mode::Replay(_)) {
-            self.message = "replay is read-only: only t, p, ?, q, Tab and scrolling work".into();
+            self.message =
+                "replay is read-only: only t, p, c, h, l, n, ?, q, Tab and scrolling work".into();
             return Effect::None;
         }
         self.command_for(action).map_or(Effect::None, Effect::Send)
@@ -418,6 +491,10 @@ impl App {
             | Action::Help
             | Action::Suspend
             | Action::ToggleTrace
+            | Action::ToggleClusters
+            | Action::ToggleRuns
+            | Action::ToggleLog
+            | Action::ToggleStepsView
             | Action::ScrollUp
             | Action::ScrollDown
             | Action::PageUp
@@ -466,17 +543,6 @@ impl App {
         self.message = format!("N → {new}: restarting policy iteration{note}");
         Some(Command::SetSamples(new))
     }
-}
-
-/// τ for the screen: at most three decimals without trailing zeros (`2`, `4.5`, `1.333`),
-/// or three significant digits in exponent form below 5e-4, where three decimals would
-/// read `0` (`3.33e-4`, `1.00e-6`).
-pub fn tau_text(v: f64) -> String {
-    if v != 0.0 && v.abs() < 5e-4 {
-        return format!("{v:.2e}");
-    }
-    let text = format!("{v:.3}");
-    text.trim_end_matches('0').trim_end_matches('.').to_string()
 }
 
 /// τ at rung k of a ladder: base × [`TAU_FACTOR`]^k, a division for k < 0 (so one `-`
@@ -663,6 +729,8 @@ mod tests {
         assert_eq!(app.update(key('r')), Effect::Send(Command::Restart));
         app.update(key('t'));
         assert_eq!(app.trace_view, TraceView::Recent);
+        assert_eq!(app.update(key('n')), Effect::None);
+        assert_eq!(app.view.steps, crate::ui::view::StepsView::ByN);
         app.update(key('?'));
         assert!(app.show_help);
         assert_eq!(app.update(key('q')), Effect::Send(Command::Quit));
@@ -764,6 +832,8 @@ mod tests {
         let mut app = live();
         app.update(Message::Resize(80, 24));
         app.update(Message::Snapshot(Box::new(snapshot)));
+        assert_eq!(app.viewport().task_rows, 0, "folded away at 80×24");
+        app.update(key('c'));
         let page = app.viewport().task_rows;
         assert!(page >= 5, "{page}");
         app.update(press(KeyCode::Down));
@@ -784,16 +854,18 @@ mod tests {
         assert_eq!(app.task_scroll, 0);
         app.update(press(KeyCode::Up));
         assert_eq!(app.task_scroll, 0);
-        app.update(press(KeyCode::Tab));
-        assert_eq!(app.focus, Focus::Log);
-        app.update(press(KeyCode::Down));
-        assert_eq!(app.task_scroll, 0, "the log scrolls now");
         // A bigger terminal shows more rows: the offset shrinks to fit.
         app.task_scroll = 100 - page;
         app.update(Message::Resize(160, 48));
         let bigger = app.viewport().task_rows;
         assert!(bigger > page);
         assert_eq!(app.task_scroll, 100 - bigger);
+        // With the log beside the tasks, Tab moves the scroll keys to it.
+        app.update(key('l'));
+        app.update(press(KeyCode::Tab));
+        assert_eq!(app.focus, Focus::Log);
+        app.update(press(KeyCode::Home));
+        assert_eq!(app.task_scroll, 100 - bigger, "the log scrolls now");
     }
 
     #[test]

@@ -165,7 +165,7 @@ mod tests {
         assert!(app.quit);
         assert!(started.elapsed() < Duration::from_millis(500));
         let screen = text(terminal.backend().buffer()).join("\n");
-        assert!(screen.contains("Gibbs trace (recent"), "{screen}");
+        assert!(screen.contains("(recent, t switches)"), "{screen}");
         assert!(screen.contains("replay is read-only"), "{screen}");
     }
 

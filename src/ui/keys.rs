@@ -46,6 +46,14 @@ pub enum Action {
     ToggleModel,
     /// Switch the Gibbs trace between the full and the recent view.
     ToggleTrace,
+    /// Show or hide the clusters: contingency table, task table, heat map.
+    ToggleClusters,
+    /// Show or hide the runs table.
+    ToggleRuns,
+    /// Show or hide the event log.
+    ToggleLog,
+    /// Balanced steps: per policy iteration, or the final ones vs N.
+    ToggleStepsView,
     /// Show or hide the help overlay.
     Help,
     /// Suspend the dashboard (Ctrl-Z): back to the shell until `fg`.
@@ -85,7 +93,8 @@ pub struct Binding {
     pub action: Action,
 }
 
-/// Every key of the dashboard.
+/// Every key of the dashboard, in the order of the help overlay. A row with an empty
+/// `help` joins the row above it in the overlay (`<` and `>`, the scroll keys).
 pub const BINDINGS: &[Binding] = &[
     Binding {
         keys: &[Key::Plain(KeyCode::Char('?'))],
@@ -95,81 +104,43 @@ pub const BINDINGS: &[Binding] = &[
         action: Action::Help,
     },
     Binding {
+        keys: &[
+            Key::Plain(KeyCode::Char('q')),
+            Key::Plain(KeyCode::Esc),
+            Key::Ctrl('c'),
+        ],
+        label: "q Esc ^C",
+        hint: "quit",
+        help: "quit, printing a summary of the runs",
+        action: Action::Quit,
+    },
+    Binding {
         keys: &[Key::Plain(KeyCode::Char(' '))],
         label: "space",
         hint: "pause",
-        help: "pause / resume the computation (at the next Gibbs sweep)",
+        help: "pause / resume (at the next Gibbs sweep)",
         action: Action::TogglePause,
+    },
+    Binding {
+        keys: &[Key::Plain(KeyCode::Char('.'))],
+        label: ".",
+        hint: "step",
+        help: "while paused: one sweep (or policy-iteration step)",
+        action: Action::Step,
     },
     Binding {
         keys: &[Key::Plain(KeyCode::Char('<'))],
         label: "<",
         hint: "slower",
-        help: "slower: full speed → 2000 → 500 → 100 → 20 Gibbs sweeps per second",
+        help: "slower / faster: full, 2000, 500, 100, 20 sweeps/s",
         action: Action::Slower,
     },
     Binding {
         keys: &[Key::Plain(KeyCode::Char('>'))],
         label: ">",
         hint: "faster",
-        help: "faster, up to full speed (the numbers are the same at every pace)",
+        help: "",
         action: Action::Faster,
-    },
-    Binding {
-        keys: &[Key::Plain(KeyCode::Char('.'))],
-        label: ".",
-        hint: "step",
-        help: "while paused: one Gibbs sweep (or one step of policy iteration outside Gibbs)",
-        action: Action::Step,
-    },
-    Binding {
-        keys: &[Key::Plain(KeyCode::Up)],
-        label: "↑",
-        hint: "scroll",
-        help: "scroll the task table (or the event log, see Tab) up one row",
-        action: Action::ScrollUp,
-    },
-    Binding {
-        keys: &[Key::Plain(KeyCode::Down)],
-        label: "↓",
-        hint: "",
-        help: "scroll down one row",
-        action: Action::ScrollDown,
-    },
-    Binding {
-        keys: &[Key::Plain(KeyCode::PageUp)],
-        label: "PgUp",
-        hint: "",
-        help: "scroll up one page",
-        action: Action::PageUp,
-    },
-    Binding {
-        keys: &[Key::Plain(KeyCode::PageDown)],
-        label: "PgDn",
-        hint: "",
-        help: "scroll down one page",
-        action: Action::PageDown,
-    },
-    Binding {
-        keys: &[Key::Plain(KeyCode::Home)],
-        label: "Home",
-        hint: "",
-        help: "scroll to the first row",
-        action: Action::ScrollHome,
-    },
-    Binding {
-        keys: &[Key::Plain(KeyCode::End)],
-        label: "End",
-        hint: "",
-        help: "scroll to the last row",
-        action: Action::ScrollEnd,
-    },
-    Binding {
-        keys: &[Key::Plain(KeyCode::Tab)],
-        label: "Tab",
-        hint: "tasks/log",
-        help: "switch scrolling between the task table and the event log",
-        action: Action::SwitchFocus,
     },
     Binding {
         keys: &[
@@ -178,81 +149,147 @@ pub const BINDINGS: &[Binding] = &[
         ],
         label: "+",
         hint: "τ×1.5",
-        help: "multiply the DP concentration τ by 1.5",
+        help: "multiply / divide the DP concentration τ by 1.5",
         action: Action::TauUp,
     },
     Binding {
         keys: &[Key::Plain(KeyCode::Char('-'))],
         label: "-",
         hint: "τ÷1.5",
-        help: "divide the DP concentration τ by 1.5",
+        help: "",
         action: Action::TauDown,
     },
     Binding {
         keys: &[Key::Plain(KeyCode::Char(']'))],
         label: "]",
         hint: "N+50",
-        help: "raise N by 50 and restart policy iteration on the same tasks",
+        help: "N ± 50 (minimum 10): a new run on the same tasks",
         action: Action::SamplesUp,
     },
     Binding {
         keys: &[Key::Plain(KeyCode::Char('['))],
         label: "[",
         hint: "N-50",
-        help: "lower N by 50 (minimum 10) and restart policy iteration",
+        help: "",
         action: Action::SamplesDown,
+    },
+    Binding {
+        keys: &[Key::Plain(KeyCode::Char('m'))],
+        label: "m",
+        hint: "model",
+        help: "a new run with the other model: paper ↔ extended",
+        action: Action::ToggleModel,
+    },
+    Binding {
+        keys: &[Key::Plain(KeyCode::Char('r'))],
+        label: "r",
+        hint: "restart",
+        help: "a new run with the next seed",
+        action: Action::Restart,
     },
     Binding {
         keys: &[Key::Plain(KeyCode::Char('e'))],
         label: "e",
         hint: "export",
-        help: "export bmtl-snapshot-<seed>-<k>.json to the output directory",
+        help: "export the snapshot: bmtl-snapshot-run…-k….json",
         action: Action::Export,
     },
     Binding {
         keys: &[Key::Plain(KeyCode::Char('p'))],
         label: "p",
         hint: "pictures",
-        help: "write the charts as bmtl-figures-<seed>-<k>.svg and .png to the output directory",
+        help: "write the charts: bmtl-figures-run…-k….svg, .png",
         action: Action::Figures,
     },
     Binding {
-        keys: &[Key::Plain(KeyCode::Char('r'))],
-        label: "r",
-        hint: "restart",
-        help: "restart with the next seed (keeps the history)",
-        action: Action::Restart,
+        keys: &[Key::Plain(KeyCode::Char('c'))],
+        label: "c",
+        hint: "clusters",
+        help: "show / hide the clusters: contingency, tasks, P_ij",
+        action: Action::ToggleClusters,
     },
     Binding {
-        keys: &[Key::Plain(KeyCode::Char('m'))],
-        label: "m",
-        hint: "model",
-        help: "restart on the same tasks with the other model: paper ↔ extended (keeps the history)",
-        action: Action::ToggleModel,
+        keys: &[Key::Plain(KeyCode::Char('h'))],
+        label: "h",
+        hint: "runs",
+        help: "show / hide the runs of the session side by side",
+        action: Action::ToggleRuns,
+    },
+    Binding {
+        keys: &[Key::Plain(KeyCode::Char('l'))],
+        label: "l",
+        hint: "log",
+        help: "show / hide the event log",
+        action: Action::ToggleLog,
+    },
+    Binding {
+        keys: &[Key::Plain(KeyCode::Char('n'))],
+        label: "n",
+        hint: "vs N",
+        help: "balanced steps: per policy iteration / final vs N",
+        action: Action::ToggleStepsView,
     },
     Binding {
         keys: &[Key::Plain(KeyCode::Char('t'))],
         label: "t",
         hint: "trace view",
-        help: "Gibbs trace: switch between the full run and the recent sweeps",
+        help: "Gibbs trace: the whole run / the recent sweeps",
         action: Action::ToggleTrace,
     },
     Binding {
-        keys: &[
-            Key::Plain(KeyCode::Char('q')),
-            Key::Plain(KeyCode::Esc),
-            Key::Ctrl('c'),
-        ],
-        label: "q Esc ^C",
-        hint: "quit",
-        help: "quit",
-        action: Action::Quit,
+        keys: &[Key::Plain(KeyCode::Tab)],
+        label: "Tab",
+        hint: "tasks/log",
+        help: "scroll keys move the task table / the event log",
+        action: Action::SwitchFocus,
+    },
+    Binding {
+        keys: &[Key::Plain(KeyCode::Up)],
+        label: "↑",
+        hint: "scroll",
+        help: "scroll by a row, a page, to the ends",
+        action: Action::ScrollUp,
+    },
+    Binding {
+        keys: &[Key::Plain(KeyCode::Down)],
+        label: "↓",
+        hint: "",
+        help: "",
+        action: Action::ScrollDown,
+    },
+    Binding {
+        keys: &[Key::Plain(KeyCode::PageUp)],
+        label: "PgUp",
+        hint: "",
+        help: "",
+        action: Action::PageUp,
+    },
+    Binding {
+        keys: &[Key::Plain(KeyCode::PageDown)],
+        label: "PgDn",
+        hint: "",
+        help: "",
+        action: Action::PageDown,
+    },
+    Binding {
+        keys: &[Key::Plain(KeyCode::Home)],
+        label: "Home",
+        hint: "",
+        help: "",
+        action: Action::ScrollHome,
+    },
+    Binding {
+        keys: &[Key::Plain(KeyCode::End)],
+        label: "End",
+        hint: "",
+        help: "",
+        action: Action::ScrollEnd,
     },
     Binding {
         keys: &[Key::Ctrl('z')],
         label: "^Z",
         hint: "",
-        help: "suspend to the shell (fg comes back); the worker stops too",
+        help: "suspend to the shell (fg comes back)",
         action: Action::Suspend,
     },
 ];
@@ -269,20 +306,45 @@ pub fn action_for(event: &KeyEvent) -> Option<Action> {
         .map(|b| b.action)
 }
 
-/// The footer's hint bar, e.g. `? help  space pause  < slower  …`.
-pub fn hint_bar() -> String {
-    BINDINGS
+/// The footer's key bar for a terminal `width` wide: `? help  q quit` first, then the
+/// hint of every key that does something now (`works`), as many as fit.
+pub fn hint_bar(works: impl Fn(Action) -> bool, width: usize) -> String {
+    let mut bar = String::new();
+    for b in BINDINGS
         .iter()
-        .filter(|b| !b.hint.is_empty())
-        .map(|b| {
-            format!(
-                "{} {}",
-                b.label.split(' ').next().unwrap_or(b.label),
-                b.hint
-            )
-        })
-        .collect::<Vec<_>>()
-        .join("  ")
+        .filter(|b| !b.hint.is_empty() && works(b.action))
+    {
+        let entry = format!(
+            "{} {}",
+            b.label.split(' ').next().unwrap_or(b.label),
+            b.hint
+        );
+        let gap = if bar.is_empty() { 0 } else { 2 };
+        if bar.chars().count() + gap + entry.chars().count() > width {
+            break;
+        }
+        if gap > 0 {
+            bar.push_str("  ");
+        }
+        bar.push_str(&entry);
+    }
+    bar
+}
+
+/// The rows of the help overlay: (keys, explanation), a binding without `help` joined to
+/// the row above it.
+pub fn help_rows() -> Vec<(String, &'static str)> {
+    let mut rows: Vec<(String, &'static str)> = Vec::new();
+    for b in BINDINGS {
+        match rows.last_mut() {
+            Some((keys, _)) if b.help.is_empty() => {
+                keys.push(' ');
+                keys.push_str(b.label);
+            }
+            _ => rows.push((b.label.to_string(), b.help)),
+        }
+    }
+    rows
 }
 
 #[cfg(test)]
@@ -312,11 +374,26 @@ mod tests {
             Some(Action::PageDown)
         );
         assert_eq!(action_for(&press(KeyCode::Char('<'))), Some(Action::Slower));
+        let all = hint_bar(|_| true, 1000);
         assert!(
-            hint_bar().starts_with("? help  space pause  < slower  > faster  . step  ↑ scroll"),
-            "{}",
-            hint_bar()
+            all.starts_with("? help  q quit  space pause  . step  < slower"),
+            "{all}"
         );
-        assert!(!hint_bar().contains("PgDn"), "one hint for the scroll keys");
+        assert!(!all.contains("PgDn"), "one hint for the scroll keys");
+        assert_eq!(hint_bar(|_| true, 14), "? help  q quit");
+        let idle = hint_bar(|a| a != Action::TogglePause && a != Action::Step, 30);
+        assert_eq!(idle, "? help  q quit  < slower");
+        let rows = help_rows();
+        assert!(rows.contains(&(
+            "↑ ↓ PgUp PgDn Home End".into(),
+            "scroll by a row, a page, to the ends"
+        )));
+        assert!(rows.iter().all(|(_, help)| !help.is_empty()));
+        // Every row fits beside the widest keys in an 80-column overlay.
+        let widest = rows.iter().map(|r| r.0.chars().count()).max().unwrap();
+        assert!(
+            rows.iter().all(|r| widest + 1 + r.1.chars().count() <= 76),
+            "{rows:?}"
+        );
     }
 }

@@ -11,6 +11,7 @@ pub mod layout;
 pub mod panels;
 pub mod terminal;
 pub mod theme;
+pub mod view;
 
 use std::io;
 use std::path::Path;
@@ -23,18 +24,20 @@ use app::{App, Message, Mode};
 /// Opens the dashboard on a running worker (started at `pace`) until the user quits; `p`
 /// writes its pictures into `out_dir`, beside the snapshot exports. The terminal is given
 /// back first; the worker is then told to quit and not waited for (it may be inside a long
-/// step), so leaving is immediate.
-pub fn run_live(worker: WorkerHandle, pace: Pace, out_dir: &Path) -> io::Result<()> {
+/// step), so leaving is immediate. Returns the summary of the session's runs, naming the
+/// ones not saved, for the caller to print.
+pub fn run_live(worker: WorkerHandle, pace: Pace, out_dir: &Path) -> io::Result<String> {
     let mut guard = terminal::TerminalGuard::enter()?;
     let input = event_loop::spawn_input_reader()?;
     let mut app = App::new(Mode::Live);
     app.pace = pace;
     app.figures_dir = out_dir.to_path_buf();
+    app.theme = theme::Theme::from_env();
     let resumed = guard.resumed().clone();
     let outcome = event_loop::run(guard.terminal(), &mut app, &input, &resumed, Some(&worker));
     drop(guard);
     worker.detach();
-    outcome
+    outcome.map(|()| app.runs.summary())
 }
 
 /// Opens an exported snapshot read-only; `file` is shown in the header; `p` writes its
@@ -43,6 +46,7 @@ pub fn run_replay(snapshot: Snapshot, file: &str) -> io::Result<()> {
     let mut guard = terminal::TerminalGuard::enter()?;
     let input = event_loop::spawn_input_reader()?;
     let mut app = App::new(Mode::Replay(file.to_string()));
+    app.theme = theme::Theme::from_env();
     app.update(Message::Snapshot(Box::new(snapshot)));
     let resumed = guard.resumed().clone();
     event_loop::run(guard.terminal(), &mut app, &input, &resumed, None)

@@ -109,6 +109,7 @@ impl Job for FakeJob {
                     stl: n,
                     scmtl: n + 1.0,
                     mcmtl: n + 2.0,
+                    lspi: Some(n - 1.0),
                 },
                 improvement: Improvement {
                     iteration: k,

@@ -1,6 +1,6 @@
 //! [`PendulumJob`]: M pendulum tasks from the classes of docs/model.md §8, policy iteration
-//! in which every step evaluates STL, SCMTL and MCMTL side by side on the same samples, with
-//! balanced steps and the MSE improvement over STL after every step.
+//! in which every step evaluates STL, SCMTL, MCMTL and plain LSTD-Q (`lspi`) side by side on
+//! the same samples, with balanced steps and the MSE improvement over STL after every step.
 
 use crate::dashboard::jobs::{SessionObserver, fit_record};
 use crate::dashboard::snapshot::{Improvement, MethodScores, TaskParams, TaskRecord, Update};
@@ -10,11 +10,11 @@ use crate::error::Error;
 use crate::experiment::paper;
 use crate::inference::{EmSettings, McmtlSettings, Method, NoObserver};
 use crate::rl::{
-    EvaluationSettings, MseReference, MseSettings, PendulumTask, PolicyIteration,
+    Estimator, EvaluationSettings, MseReference, MseSettings, PendulumTask, PolicyIteration,
     PolicyIterationSettings,
 };
 
-/// Policy iteration on pendulum tasks with the three learners side by side.
+/// Policy iteration on pendulum tasks with the four learners side by side.
 #[derive(Debug, Clone)]
 pub struct PendulumJob {
     /// Balanced-steps evaluation (paper: 30 episodes of at most 3000 steps).
@@ -77,15 +77,17 @@ impl Job for PendulumJob {
             },
             ..paper::pendulum_policy_iteration()?
         };
-        let [stl, scmtl, mcmtl] =
-            Method::ALL.map(|method| PolicyIteration::new(&tasks, method, seed));
-        let mut runs = [stl?, scmtl?, mcmtl?];
+        // Each learner draws from streams of its own (docs/model.md §9): lspi beside the
+        // three Bayesian learners leaves their numbers as they were.
+        let [stl, scmtl, mcmtl, lspi] =
+            Estimator::ALL.map(|estimator| PolicyIteration::new(&tasks, estimator, seed));
+        let mut runs = [stl?, scmtl?, mcmtl?, lspi?];
         for k in 1..=config.policy_iterations {
             session.emit(Update::PolicyIteration(k));
             session.boundary()?;
             let mut settings = base.clone();
             settings.mcmtl.tau = session.config().tau;
-            let [stl, scmtl, mcmtl] = &mut runs;
+            let [stl, scmtl, mcmtl, lspi] = &mut runs;
             stl.step(&settings, &mut NoObserver)?;
             session.boundary()?;
             let scmtl_step = scmtl.step(&settings, &mut NoObserver)?;
@@ -100,12 +102,14 @@ impl Job for PendulumJob {
                 .ok_or_else(|| Error::Internal("an MCMTL step returned no fit".into()))?;
             session.emit(Update::Fit(fit_record(fit, &mcmtl_step.weights)));
             session.boundary()?;
+            lspi.step(&settings, &mut NoObserver)?;
+            session.boundary()?;
             let improvement = Improvement {
                 iteration: k,
                 scmtl: scmtl_step.mse(&references, &settings)?.improvement,
                 mcmtl: mcmtl_step.mse(&references, &settings)?.improvement,
             };
-            let mut scores = [0.0; 3];
+            let mut scores = [0.0; 4];
             for (score, run) in scores.iter_mut().zip(&runs) {
                 *score = run.mean_balanced_steps(&self.evaluation);
                 session.boundary()?;
@@ -115,6 +119,7 @@ impl Job for PendulumJob {
                 stl: scores[Method::Stl.index()],
                 scmtl: scores[Method::Scmtl.index()],
                 mcmtl: scores[Method::Mcmtl.index()],
+                lspi: Some(scores[Estimator::Lspi.index()]),
             };
             session.emit(Update::Scores {
                 scores,

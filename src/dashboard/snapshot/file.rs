@@ -228,8 +228,8 @@ impl Snapshot {
             check_drawable(|| format!("gibbs_trace[{i}].log_joint"), e.log_joint)?;
         }
         let scores = |field: &str, s: &MethodScores| -> Result<(), Error> {
-            for (name, v) in [("stl", s.stl), ("scmtl", s.scmtl), ("mcmtl", s.mcmtl)] {
-                check_drawable(|| format!("{field}.{name}"), v)?;
+            for (name, v) in s.named() {
+                check_drawable(|| format!("{field}.{}", name.to_lowercase()), v)?;
             }
             Ok(())
         };
@@ -305,7 +305,9 @@ mod tests {
         fs::write(&not_a_dir, b"x").unwrap();
         let error = export(&sample(), &not_a_dir).unwrap_err();
         assert!(
-            error.to_string().contains("bmtl-snapshot-0-1.json"),
+            error
+                .to_string()
+                .contains("bmtl-snapshot-run1-seed0-N300-extended-k1.json"),
             "{error}"
         );
         let left: Vec<_> = fs::read_dir(base.path()).unwrap().collect();
@@ -371,6 +373,7 @@ mod tests {
                 stl: 1.0,
                 scmtl: -3e300,
                 mcmtl: 1.0,
+                lspi: None,
             })
         });
         assert!(message.contains("balanced_steps[0].scmtl"), "{message}");

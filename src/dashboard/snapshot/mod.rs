@@ -1,5 +1,5 @@
 //! The self-contained, cumulative [`Snapshot`] of a run: what the worker sends to the
-//! dashboard, what `e` and `--headless` export as `bmtl-snapshot-<seed>-<k>.json`, and what
+//! dashboard, what `e` and `--headless` export as `bmtl-snapshot-<key>.json` ([`Snapshot::file_key`]), and what
 //! `replay FILE` loads. Every snapshot carries its seed and configuration (docs/model.md §9).
 //!
 //! Jobs and the worker describe what happened as [`Update`]s; [`Snapshot::apply`] is the
@@ -294,6 +294,17 @@ impl Snapshot {
         self.matched_labels.get(class).copied().unwrap_or(class)
     }
 
+    /// The shown label of each class of the last fit's point partition
+    /// ([`Snapshot::partition`], which the sweeps after the fit do not change): the true
+    /// class it is matched to, as [`Snapshot::matched_labels`] does for the current classes.
+    pub fn partition_labels(&self) -> Vec<usize> {
+        let truth: Vec<usize> = self.tasks.iter().map(|t| t.true_class).collect();
+        if truth.len() != self.partition.len() {
+            return Vec::new();
+        }
+        matched_labels(&self.partition, &truth)
+    }
+
     /// The found × true contingency table in shown labels: one `(label, counts per true
     /// class)` row per found class, by label.
     pub fn matched_contingency(&self) -> Vec<(usize, Vec<usize>)> {
@@ -329,12 +340,39 @@ impl Snapshot {
         })
     }
 
-    /// The file name `bmtl-snapshot-<seed>-<k>.json`, k the current policy iteration.
-    pub fn file_name(&self) -> String {
+    /// What tells this export apart from every other of the session:
+    /// `run<r>-seed<seed>-N<N>-<model>-k<k>`, r the run number, k the current policy
+    /// iteration, the model's label with anything but letters and digits as `-`.
+    pub fn file_key(&self) -> String {
+        let model: String = self
+            .config
+            .model
+            .label()
+            .chars()
+            .map(|c| if c.is_ascii_alphanumeric() { c } else { '-' })
+            .collect();
         format!(
-            "bmtl-snapshot-{}-{}.json",
-            self.seed, self.progress.policy_iteration
+            "run{}-seed{}-N{}-{model}-k{}",
+            self.run, self.seed, self.config.samples_per_task, self.progress.policy_iteration
         )
+    }
+
+    /// The file name `bmtl-snapshot-<key>.json` ([`Snapshot::file_key`]).
+    pub fn file_name(&self) -> String {
+        format!("bmtl-snapshot-{}.json", self.file_key())
+    }
+}
+
+/// A computing time ([`Snapshot::elapsed_seconds`]) for people, in the one form the
+/// header, the summaries and the figures share: `12.3 s`, `2 min 05.3 s`, `1 h 02 min`.
+pub fn computing_time(seconds: f64) -> String {
+    let tenths = (seconds.max(0.0) * 10.0).round() as u64;
+    let (minutes, tenths) = (tenths / 600, tenths % 600);
+    let secs = format!("{}.{}", tenths / 10, tenths % 10);
+    match minutes {
+        0 => format!("{secs} s"),
+        1..60 => format!("{minutes} min {secs:0>4} s"),
+        _ => format!("{} h {:02} min", minutes / 60, minutes % 60),
     }
 }
 
@@ -400,7 +438,18 @@ pub(crate) mod tests {
         let snapshot = sample();
         use std::fs;
         let path = export(&snapshot, dir.path()).unwrap();
-        assert_eq!(path.file_name().unwrap(), "bmtl-snapshot-0-1.json");
+        assert_eq!(
+            path.file_name().unwrap(),
+            "bmtl-snapshot-run1-seed0-N300-extended-k1.json"
+        );
+        let mut next = snapshot.clone();
+        next.run = 2;
+        next.config.model = crate::model::ModelSettings::paper();
+        assert_eq!(
+            next.file_name(),
+            "bmtl-snapshot-run2-seed0-N300-paper-k1.json",
+            "another run of the same seed gets a name of its own"
+        );
         assert_eq!(load(&path).unwrap(), snapshot);
         let json: serde_json::Value = serde_json::from_slice(&fs::read(&path).unwrap()).unwrap();
         for key in [
@@ -440,6 +489,15 @@ pub(crate) mod tests {
     }
 
     #[test]
+    fn computing_times_read_the_same_everywhere() {
+        assert_eq!(computing_time(0.0), "0.0 s");
+        assert_eq!(computing_time(12.34), "12.3 s");
+        assert_eq!(computing_time(59.96), "1 min 00.0 s");
+        assert_eq!(computing_time(125.3), "2 min 05.3 s");
+        assert_eq!(computing_time(3725.0), "1 h 02 min");
+    }
+
+    #[test]
     fn the_log_keeps_the_newest_entries() {
         let mut snapshot = sample();
         for sweep in 0..LOG_CAPACITY + 5 {
@@ -467,13 +525,20 @@ pub(crate) mod tests {
             iterations: 8,
             converged: true,
         };
-        assert_eq!(em.describe(), "k 2 outer 4: EM ≤ 8 it. on 2 classes ✓");
+        assert_eq!(
+            em.describe(),
+            "iteration 2 outer 4: EM ≤ 8 it. on 2 classes ✓"
+        );
         let steps = LogKind::BalancedSteps(MethodScores {
             iteration: 10,
             stl: 1176.0,
             scmtl: 2559.4,
             mcmtl: 2400.6,
+            lspi: None,
         });
-        assert_eq!(steps.describe(), "k 10: STL 1176 · SC 2559 · MC 2401 steps");
+        assert_eq!(
+            steps.describe(),
+            "iteration 10: STL 1176 · SC 2559 · MC 2401 steps"
+        );
     }
 }

@@ -121,6 +121,24 @@ pub struct MethodScores {
     pub scmtl: f64,
     /// Multi-class MTL.
     pub mcmtl: f64,
+    /// Plain LSTD-Q policy iteration, one task at a time (`lspi`); absent in files written
+    /// before the dashboard ran it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub lspi: Option<f64>,
+}
+
+impl MethodScores {
+    /// The balanced steps of the methods the run scored, as (name, value), in the
+    /// palette's method order: STL, SCMTL, MCMTL and, when present, lspi.
+    pub fn named(&self) -> Vec<(&'static str, f64)> {
+        let mut all = vec![
+            ("STL", self.stl),
+            ("SCMTL", self.scmtl),
+            ("MCMTL", self.mcmtl),
+        ];
+        all.extend(self.lspi.map(|v| ("lspi", v)));
+        all
+    }
 }
 
 /// Relative MSE improvement over STL after one policy iteration (docs/model.md §7, §8).
@@ -254,13 +272,17 @@ impl LogKind {
                 iterations,
                 converged,
             } => format!(
-                "k {policy_iteration} outer {outer}: EM ≤ {iterations} it. on {classes} class{} {}",
+                "iteration {policy_iteration} outer {outer}: EM ≤ {iterations} it. on {classes} class{} {}",
                 if *classes == 1 { "" } else { "es" },
                 if *converged { "✓" } else { "(cap)" }
             ),
             LogKind::BalancedSteps(b) => format!(
-                "k {}: STL {:.0} · SC {:.0} · MC {:.0} steps",
-                b.iteration, b.stl, b.scmtl, b.mcmtl
+                "iteration {}: STL {:.0} · SC {:.0} · MC {:.0}{} steps",
+                b.iteration,
+                b.stl,
+                b.scmtl,
+                b.mcmtl,
+                b.lspi.map_or(String::new(), |v| format!(" · lspi {v:.0}"))
             ),
             LogKind::Command { outcome, .. } => outcome.clone(),
             LogKind::Finished { classes, ari } => format!(

@@ -11,7 +11,6 @@ use ratatui::widgets::{Block, Cell, Paragraph, Row, Table};
 use crate::dashboard::config::Scenario;
 use crate::ui::app::{App, Focus};
 use crate::ui::panels::{block, has_focus, position};
-use crate::ui::theme::class_colour;
 
 /// Width of one count column of the contingency table.
 const COUNT_WIDTH: usize = 4;
@@ -19,9 +18,10 @@ const COUNT_WIDTH: usize = 4;
 /// Renders the contingency table: one row per true class, one column per found class (by
 /// matched label), so a perfect recovery is a diagonal.
 pub fn render_contingency(frame: &mut Frame, area: Rect, app: &App) {
-    let Some(s) = &app.snapshot else {
+    let Some(s) = app.snapshot.as_ref().filter(|_| area.height > 0) else {
         return;
     };
+    let theme = app.theme;
     let ari = s.ari.map_or("–".to_string(), |a| format!("{a:.2}"));
     let title = format!(" K {} · ARI {ari} · true ↓ × found → ", s.class_count());
     let panel = Block::bordered().title(title);
@@ -35,7 +35,7 @@ pub fn render_contingency(frame: &mut Frame, area: Rect, app: &App) {
     header.extend(shown.iter().map(|(label, _)| {
         Span::styled(
             format!("{:>COUNT_WIDTH$}", format!("c{}", label + 1)),
-            bold.fg(class_colour(*label)),
+            theme.class(*label).add_modifier(Modifier::BOLD),
         )
     }));
     if found.len() > shown.len() {
@@ -46,7 +46,7 @@ pub fn render_contingency(frame: &mut Frame, area: Rect, app: &App) {
     for t in 0..n_true {
         let mut row = vec![Span::styled(
             format!("{:<5}", format!("c{}", t + 1)),
-            Style::new().fg(class_colour(t)),
+            theme.class(t),
         )];
         row.extend(shown.iter().map(|(label, counts)| {
             let n = counts.get(t).copied().unwrap_or(0);
@@ -56,9 +56,7 @@ pub fn render_contingency(frame: &mut Frame, area: Rect, app: &App) {
                 format!("{n:>COUNT_WIDTH$}")
             };
             let style = if *label == t && n > 0 {
-                Style::new()
-                    .fg(class_colour(t))
-                    .add_modifier(Modifier::BOLD)
+                theme.class(t).add_modifier(Modifier::BOLD)
             } else {
                 Style::new()
             };
@@ -72,15 +70,18 @@ pub fn render_contingency(frame: &mut Frame, area: Rect, app: &App) {
 /// Renders the task table from [`App::task_scroll`], with the rows shown in the title.
 pub fn render_tasks(frame: &mut Frame, area: Rect, app: &App) {
     let focused = has_focus(app, Focus::Tasks);
+    if area.height == 0 {
+        return;
+    }
     let Some(s) = &app.snapshot else {
-        frame.render_widget(block(" Tasks ", focused), area);
+        frame.render_widget(block(app, " Tasks ", focused), area);
         return;
     };
     let shown = area.height.saturating_sub(3) as usize;
     let offset = app.task_scroll.min(s.tasks.len().saturating_sub(shown));
     let title = format!(
         " Tasks {} · ↑↓ PgUp PgDn Home End ",
-        position(offset, shown, s.tasks.len())
+        position(offset, shown, s.tasks.len(), 0)
     );
     let header = match s.config.scenario {
         Scenario::Pendulum => Row::new(["task", "class", "true", "m", "l", "M_c", "η"]),
@@ -97,16 +98,14 @@ pub fn render_tasks(frame: &mut Frame, area: Rect, app: &App) {
             let class = match t.class {
                 Some(c) => {
                     let label = s.label_of(c);
-                    Cell::from(format!("c{}", label + 1))
-                        .style(Style::new().fg(class_colour(label)))
+                    Cell::from(format!("c{}", label + 1)).style(app.theme.class(label))
                 }
                 None => Cell::from("–"),
             };
             let mut cells = vec![
                 Cell::from(format!("{m:>3}")),
                 class,
-                Cell::from(format!("c{}", t.true_class + 1))
-                    .style(Style::new().fg(class_colour(t.true_class))),
+                Cell::from(format!("c{}", t.true_class + 1)).style(app.theme.class(t.true_class)),
             ];
             if let Some(p) = &t.params {
                 cells.extend(
@@ -128,7 +127,7 @@ pub fn render_tasks(frame: &mut Frame, area: Rect, app: &App) {
     frame.render_widget(
         Table::new(rows, widths)
             .header(header)
-            .block(block(title, focused)),
+            .block(block(app, title, focused)),
         area,
     );
 }

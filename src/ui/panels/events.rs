@@ -4,26 +4,30 @@
 
 use ratatui::Frame;
 use ratatui::layout::Rect;
-use ratatui::style::{Color, Style};
+use ratatui::style::Style;
 use ratatui::text::{Line, Span};
 use ratatui::widgets::Paragraph;
 
 use crate::dashboard::snapshot::LogKind;
 use crate::ui::app::{App, Focus};
 use crate::ui::panels::{block, has_focus, position};
+use crate::ui::theme::Accent;
 
 /// Renders the log into `area`.
 pub fn render(frame: &mut Frame, area: Rect, app: &App) {
     let focused = has_focus(app, Focus::Log);
+    if area.height == 0 {
+        return;
+    }
     let Some(s) = &app.snapshot else {
-        frame.render_widget(block(" Events ", focused), area);
+        frame.render_widget(block(app, " Events ", focused), area);
         return;
     };
     let shown = area.height.saturating_sub(2) as usize;
     let offset = app.log_scroll.min(s.log.len().saturating_sub(shown));
     let title = format!(
         " Events, newest first · {} · Tab ",
-        position(offset, shown, s.log.len())
+        position(offset, shown, s.log.len(), 1)
     );
     let lines: Vec<Line> = s
         .log
@@ -32,17 +36,22 @@ pub fn render(frame: &mut Frame, area: Rect, app: &App) {
         .skip(offset)
         .take(shown)
         .map(|e| {
-            let colour = match e.kind {
-                LogKind::Command { .. } => Color::Yellow,
-                LogKind::Em { .. } => Color::DarkGray,
-                LogKind::BalancedSteps(_) | LogKind::Finished { .. } => Color::Cyan,
-                _ => Color::Reset,
+            let style = match e.kind {
+                LogKind::Command { .. } => app.theme.accent(Accent::Focus),
+                LogKind::Em { .. } => app.theme.accent(Accent::Quiet),
+                LogKind::BalancedSteps(_) | LogKind::Finished { .. } => {
+                    app.theme.accent(Accent::Result)
+                }
+                _ => Style::new(),
             };
             Line::from(vec![
-                Span::styled(format!("{:>6} ", e.sweep), Style::new().fg(Color::DarkGray)),
-                Span::styled(e.kind.describe(), Style::new().fg(colour)),
+                Span::styled(format!("{:>6} ", e.sweep), app.theme.accent(Accent::Quiet)),
+                Span::styled(e.kind.describe(), style),
             ])
         })
         .collect();
-    frame.render_widget(Paragraph::new(lines).block(block(title, focused)), area);
+    frame.render_widget(
+        Paragraph::new(lines).block(block(app, title, focused)),
+        area,
+    );
 }

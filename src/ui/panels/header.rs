@@ -1,68 +1,83 @@
-//! Header panel: scenario, model, seed, state, elapsed time and pace; then progress in the
-//! scenario's own words (policy iteration for the pendulum, one fit for regression), τ, N, M.
+//! Header (two lines, no border): the program, scenario, model, seed, run, state,
+//! computing time and pace; then progress in the scenario's own words (policy iteration
+//! for the pendulum, one fit for regression), τ, N, M, and the classes found (K, ARI).
 
 use ratatui::Frame;
 use ratatui::layout::Rect;
-use ratatui::style::{Modifier, Style};
+use ratatui::style::Modifier;
 use ratatui::text::{Line, Span};
-use ratatui::widgets::{Block, Paragraph};
+use ratatui::widgets::Paragraph;
 
-use crate::dashboard::config::Scenario;
-use crate::ui::app::{App, Mode, tau_text};
-use crate::ui::theme::state_colour;
+use crate::dashboard::config::{Scenario, tau_text};
+use crate::dashboard::snapshot::{RunState, computing_time};
+use crate::ui::app::{App, Mode};
 
-/// Renders the header into `area` (4 rows).
+/// Renders the header into `area` (2 rows).
 pub fn render(frame: &mut Frame, area: Rect, app: &App) {
+    // Below 100 columns the words that repeat what the numbers say go, so both lines fit.
+    let narrow = area.width < 100;
     let title = match &app.mode {
-        Mode::Live => " bmtl-tui ".to_string(),
-        Mode::Replay(file) => format!(" bmtl-tui · replay of {file} "),
+        Mode::Live if narrow => String::new(),
+        Mode::Live => "bmtl-tui · ".to_string(),
+        Mode::Replay(file) => format!("replay of {file} · "),
     };
-    let block = Block::bordered().title(title);
+    let bold = ratatui::style::Style::new().add_modifier(Modifier::BOLD);
     let Some(s) = &app.snapshot else {
         frame.render_widget(
-            Paragraph::new("waiting for the first snapshot…").block(block),
+            Paragraph::new(vec![
+                Line::styled(format!("{title}starting"), bold),
+                Line::raw("waiting for the first snapshot…"),
+            ]),
             area,
         );
         return;
     };
     let mut state = s.state.label().to_string();
-    if app.pause_requested && s.state == crate::dashboard::snapshot::RunState::Running {
+    if app.pause_requested && s.state == RunState::Running {
         state.push_str(" (pausing)");
     }
-    let elapsed = s.elapsed_seconds as u64;
     let mut first = vec![
+        Span::styled(title, bold),
         Span::raw(format!(
-            "{} · model {} · seed {} · ",
+            "{} · model {} · seed {} · run {} · ",
             s.config.scenario.name(),
             s.config.model.label(),
-            s.seed
+            s.seed,
+            s.run
         )),
-        Span::styled(
-            state,
-            Style::new()
-                .fg(state_colour(s.state))
-                .add_modifier(Modifier::BOLD),
-        ),
-        Span::raw(format!(" · {:02}:{:02}", elapsed / 60, elapsed % 60)),
+        Span::styled(state, app.theme.state(s.state).add_modifier(Modifier::BOLD)),
+        Span::raw(format!(
+            " · computing time {}",
+            computing_time(s.elapsed_seconds)
+        )),
     ];
-    if app.mode == Mode::Live {
-        first.push(Span::raw(format!(" · pace {} (< >)", app.pace)));
+    if app.mode == Mode::Live && !narrow && !matches!(s.state, RunState::Done | RunState::Error) {
+        first.push(Span::raw(format!(" · pace {}", app.pace)));
     }
+    let ari = s.ari.map_or("–".to_string(), |a| format!("{a:.2}"));
     let mut second = format!(
-        "{}MCMTL outer {}/{} · sweep {} · τ {} · N {} · M {}",
+        "{}{} {}/{} · sweep {} · τ {} · N {} · M {} · K {} · ARI {ari}",
         match s.config.scenario {
             Scenario::Pendulum => format!(
-                "policy iteration {}/{} · ",
-                s.progress.policy_iteration, s.config.policy_iterations
+                "{} {}/{} · ",
+                if narrow {
+                    "policy it."
+                } else {
+                    "policy iteration"
+                },
+                s.progress.policy_iteration,
+                s.config.policy_iterations
             ),
             Scenario::Regression => "one fit · ".to_string(),
         },
+        if narrow { "outer" } else { "MCMTL outer" },
         s.progress.mcmtl_iteration,
         s.config.n_outer,
         s.progress.gibbs_sweep,
         tau_text(s.config.tau),
         s.config.samples_per_task,
         s.config.tasks,
+        s.class_count(),
     );
     if let Some(tau) = app.tau_requested {
         second.push_str(&format!(" · τ → {} pending", tau_text(tau)));
@@ -71,7 +86,7 @@ pub fn render(frame: &mut Frame, area: Rect, app: &App) {
         second.push_str(&format!(" · N → {n} pending"));
     }
     frame.render_widget(
-        Paragraph::new(vec![Line::from(first), Line::raw(second)]).block(block),
+        Paragraph::new(vec![Line::from(first), Line::raw(second)]),
         area,
     );
 }

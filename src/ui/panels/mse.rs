@@ -1,67 +1,163 @@
-//! MSE-improvement panel: SCMTL and MCMTL over STL per policy iteration (docs/model.md §8),
-//! the legend in a row of its own above the chart.
+//! MSE-improvement panel, in percent as everywhere (`(MSE_STL − MSE) / MSE_STL`,
+//! docs/model.md §7, §8): for the pendulum SCMTL and MCMTL over STL per policy iteration;
+//! for the regression scenario, one fit, a bar per method and true class (classes
+//! without tasks left out), no policy-iteration axis.
 
 use ratatui::Frame;
 use ratatui::layout::Rect;
-use ratatui::style::{Color, Style};
+use ratatui::style::Style;
 use ratatui::symbols::Marker;
-use ratatui::widgets::{Axis, Block, Chart, Dataset, GraphType};
+use ratatui::text::{Line, Span};
+use ratatui::widgets::{Chart, Dataset, GraphType, Paragraph};
 
+use crate::dashboard::config::Scenario;
+use crate::dashboard::runs::percent;
+use crate::dashboard::snapshot::Snapshot;
+use crate::rl::Method;
 use crate::ui::app::App;
-use crate::ui::panels::{bounds, drawable, end_labels, fit_title, labels, with_legend};
-use crate::ui::theme::METHOD_COLOURS;
+use crate::ui::panels::chart::{
+    METHOD_NAMES, Scale, drawable, render_empty, with_legend, x_labels, y_labels,
+};
 
-/// Renders the chart into `area`.
+/// Renders the panel into `area`.
 pub fn render(frame: &mut Frame, area: Rect, app: &App) {
-    let block = Block::bordered().title(fit_title(
-        area.width,
-        " MSE improvement vs STL ",
-        " MSE vs STL ",
-    ));
+    if area.height == 0 {
+        return;
+    }
+    let regression = app
+        .snapshot
+        .as_ref()
+        .is_some_and(|s| s.config.scenario == Scenario::Regression);
+    let titles = if regression {
+        (" MSE improvement vs STL per class ", " MSE vs STL ")
+    } else {
+        (" MSE improvement vs STL (%) ", " MSE vs STL (%) ")
+    };
+    let methods = [Method::Scmtl, Method::Mcmtl];
+    let legend: Vec<(&str, Style)> = methods
+        .iter()
+        .map(|m| (METHOD_NAMES[m.index()], app.theme.method(m.index())))
+        .collect();
+    let inner = with_legend(frame, area, titles, &legend);
     let Some(s) = &app.snapshot else {
-        frame.render_widget(block, area);
+        render_empty(frame, inner, app);
         return;
     };
-    let scmtl = drawable(
-        s.mse_improvement
-            .iter()
-            .map(|i| (i.iteration as f64, i.scmtl)),
+    if regression {
+        render_bars(frame, inner, app, s);
+    } else {
+        render_lines(frame, inner, app, s);
+    }
+}
+
+/// The pendulum's lines, one point per policy iteration.
+fn render_lines(frame: &mut Frame, area: Rect, app: &App, s: &Snapshot) {
+    if s.mse_improvement.is_empty() {
+        render_empty(frame, area, app);
+        return;
+    }
+    let series: Vec<Vec<(f64, f64)>> = [
+        |i: &crate::dashboard::snapshot::Improvement| i.scmtl,
+        |i: &crate::dashboard::snapshot::Improvement| i.mcmtl,
+    ]
+    .iter()
+    .map(|value| {
+        drawable(
+            s.mse_improvement
+                .iter()
+                .map(|i| (i.iteration as f64, 100.0 * value(i))),
+        )
+    })
+    .collect();
+    let plot_rows = area.height.saturating_sub(2);
+    let y = Scale::of(
+        series.iter().flatten().map(|p| p.1).chain([0.0]),
+        y_labels(plot_rows),
+        false,
     );
-    let mcmtl = drawable(
-        s.mse_improvement
-            .iter()
-            .map(|i| (i.iteration as f64, i.mcmtl)),
+    let x = Scale::new(
+        1.0,
+        s.config.policy_iterations.max(2) as f64,
+        x_labels(area.width.saturating_sub(8), 3),
+        true,
     );
-    let x = [1.0, s.config.policy_iterations.max(2) as f64];
-    let y = bounds(scmtl.iter().chain(&mcmtl).map(|p| p.1).chain([0.0]));
-    let chart_area = with_legend(
-        frame,
-        area,
-        block,
-        &[("SCMTL", METHOD_COLOURS[1]), ("MCMTL", METHOD_COLOURS[2])],
-    );
+    let datasets = series
+        .iter()
+        .zip([Method::Scmtl, Method::Mcmtl])
+        .map(|(data, method)| line(data, app.theme.method(method.index())))
+        .collect();
     frame.render_widget(
-        Chart::new(vec![
-            line("SCMTL", &scmtl, METHOD_COLOURS[1]),
-            line("MCMTL", &mcmtl, METHOD_COLOURS[2]),
-        ])
-        .legend_position(None)
-        .x_axis(Axis::default().title("k").bounds(x).labels(end_labels(x)))
-        .y_axis(Axis::default().bounds(y).labels(labels(y))),
-        chart_area,
+        Chart::new(datasets)
+            .legend_position(None)
+            .x_axis(x.axis("policy iteration"))
+            .y_axis(y.axis("")),
+        area,
     );
 }
 
 /// One method's line; a single point is drawn as a dot (a line through it draws nothing).
-fn line<'a>(name: &'a str, data: &'a [(f64, f64)], colour: Color) -> Dataset<'a> {
+fn line<'a>(data: &'a [(f64, f64)], style: Style) -> Dataset<'a> {
     Dataset::default()
-        .name(name)
         .marker(Marker::Braille)
         .graph_type(if data.len() < 2 {
             GraphType::Scatter
         } else {
             GraphType::Line
         })
-        .style(Style::new().fg(colour))
+        .style(style)
         .data(data)
+}
+
+/// The regression's bars: for each true class with tasks, a row per method, the bar's
+/// length the improvement's share of the largest one (a loss drawn in `░`).
+fn render_bars(frame: &mut Frame, area: Rect, app: &App, s: &Snapshot) {
+    let classes: Vec<_> = s.class_mse.iter().filter(|c| c.tasks > 0).collect();
+    if classes.is_empty() {
+        render_empty(frame, area, app);
+        return;
+    }
+    let rows: Vec<(usize, Method, f64)> = classes
+        .iter()
+        .flat_map(|c| {
+            [(Method::Scmtl, c.scmtl), (Method::Mcmtl, c.mcmtl)]
+                .map(|(m, mse)| (c.class, m, (c.stl - mse) / c.stl))
+        })
+        .collect();
+    let largest = rows
+        .iter()
+        .map(|r| r.2.abs())
+        .filter(|v| v.is_finite())
+        .fold(0.0, f64::max);
+    // "c1 MC " before the bar, " +44.1 %" after it.
+    let room = usize::from(area.width).saturating_sub(6 + 9);
+    let lines: Vec<Line> = rows
+        .iter()
+        .map(|&(class, method, value)| {
+            let share = if largest > 0.0 && value.is_finite() {
+                value.abs() / largest
+            } else {
+                0.0
+            };
+            let length = (share * room as f64).round() as usize;
+            let bar = if value < 0.0 { "░" } else { "█" }.repeat(length);
+            let class_name = if method == Method::Scmtl {
+                format!("c{:<2}", class + 1)
+            } else {
+                "   ".into()
+            };
+            Line::from(vec![
+                Span::styled(class_name, app.theme.class(class)),
+                Span::raw(format!("{:<3}", short(method))),
+                Span::styled(bar, app.theme.method(method.index())),
+                Span::raw(format!(" {}", percent(value))),
+            ])
+        })
+        .collect();
+    frame.render_widget(Paragraph::new(lines), area);
+}
+
+/// `SC` or `MC`.
+fn short(method: Method) -> &'static str {
+    let name = METHOD_NAMES[method.index()];
+    name.strip_suffix("MTL").unwrap_or(name)
 }

@@ -1,64 +1,191 @@
-//! Balanced-steps panel: STL, SCMTL and MCMTL per policy iteration; once runs with another
-//! N have finished, also the final balanced steps vs N (the paper's Fig. 5b, docs/model.md §8). In
-//! the regression scenario it gives way to the MSE of each method per true class (docs/model.md §7).
+//! Balanced-steps panel (pendulum): STL, SCMTL, MCMTL and lspi per policy iteration, or
+//! (`n` switches) the final balanced steps vs N of the finished runs, a point per run and
+//! a mark per model, so neither models nor seeds are averaged together (the paper's
+//! Fig. 5b, docs/model.md §8). In the regression scenario it gives way to the MSE of each
+//! method per true class (docs/model.md §7).
 
 use ratatui::Frame;
-use ratatui::layout::{Constraint, Layout, Rect};
-use ratatui::style::{Color, Modifier, Style};
+use ratatui::layout::{Constraint, Rect};
+use ratatui::style::{Modifier, Style};
 use ratatui::symbols::Marker;
-use ratatui::widgets::{Axis, Block, Cell, Chart, Dataset, GraphType, Row, Table};
+use ratatui::widgets::{Block, Cell, Chart, Dataset, GraphType, Row, Table};
 
 use crate::dashboard::config::Scenario;
 use crate::dashboard::snapshot::{MethodScores, Snapshot};
 use crate::ui::app::App;
-use crate::ui::panels::{drawable, end_labels, fit_title, labels, with_legend, x_range};
-use crate::ui::theme::METHOD_COLOURS;
+use crate::ui::panels::chart::{
+    METHOD_NAMES, Scale, drawable, render_empty, with_legend, x_labels, y_labels,
+};
+use crate::ui::panels::fit_title;
+use crate::ui::view::StepsView;
+
+/// Marks of the models in the chart vs N, by first appearance: `•`, then `█`, then `•`.
+const MODEL_MARKS: [(Marker, &str); 2] = [(Marker::Dot, "•"), (Marker::Block, "█")];
 
 /// Renders the chart(s) into `area`.
 pub fn render(frame: &mut Frame, area: Rect, app: &App) {
+    if area.height == 0 {
+        return;
+    }
     let Some(s) = &app.snapshot else {
-        frame.render_widget(Block::bordered().title(" Balanced steps "), area);
+        let block = Block::bordered().title(" Balanced steps ");
+        let inner = block.inner(area);
+        frame.render_widget(block, area);
+        render_empty(frame, inner, app);
         return;
     };
     if s.config.scenario == Scenario::Regression {
-        render_class_mse(frame, area, s);
+        render_class_mse(frame, area, app, s);
         return;
     }
-    let per_iteration: Vec<(f64, &MethodScores)> = s
-        .balanced_steps
-        .iter()
-        .map(|b| (b.iteration as f64, b))
-        .collect();
-    let mut by_n: Vec<(f64, &MethodScores)> = s
-        .history
-        .iter()
-        .map(|h| (h.samples_per_task as f64, &h.balanced_steps))
-        .collect();
-    by_n.sort_by(|a, b| a.0.total_cmp(&b.0));
-    let several_n = by_n.windows(2).any(|w| w[0].0 != w[1].0);
-    let iterations = [1.0, s.config.policy_iterations.max(2) as f64];
-    if several_n {
-        let [top, bottom] =
-            Layout::vertical([Constraint::Percentage(50), Constraint::Percentage(50)]).areas(area);
-        render_scores(
-            frame,
-            top,
-            fit_title(area.width, " Balanced steps per k ", " Bal. steps "),
-            &per_iteration,
-            iterations,
-        );
-        let n = x_range(by_n.iter().map(|p| p.0));
-        let title = fit_title(area.width, " Final balanced steps vs N ", " Final vs N ");
-        render_scores(frame, bottom, title, &by_n, n);
-    } else {
-        render_scores(
-            frame,
-            area,
-            fit_title(area.width, " Balanced steps per k ", " Bal. steps "),
-            &per_iteration,
-            iterations,
-        );
+    match app.view.steps {
+        StepsView::PerIteration => render_per_iteration(frame, area, app, s),
+        StepsView::ByN => render_by_n(frame, area, app, s),
     }
+}
+
+/// The methods a set of scores has: STL, SCMTL, MCMTL, and lspi when any has it.
+fn methods<'a>(scores: impl Iterator<Item = &'a MethodScores>) -> usize {
+    if scores.into_iter().any(|s| s.lspi.is_some()) {
+        4
+    } else {
+        3
+    }
+}
+
+/// The value of method `index` in `s`.
+fn score(s: &MethodScores, index: usize) -> Option<f64> {
+    s.named().get(index).map(|p| p.1)
+}
+
+fn render_per_iteration(frame: &mut Frame, area: Rect, app: &App, s: &Snapshot) {
+    let count = methods(s.balanced_steps.iter());
+    let legend: Vec<(&str, Style)> = (0..count)
+        .map(|i| (METHOD_NAMES[i], app.theme.method(i)))
+        .collect();
+    let titles = (
+        " Balanced steps per policy iteration · n: vs N ",
+        " Balanced steps ",
+    );
+    let inner = with_legend(frame, area, titles, &legend);
+    if s.balanced_steps.is_empty() {
+        render_empty(frame, inner, app);
+        return;
+    }
+    let series: Vec<Vec<(f64, f64)>> = (0..count)
+        .map(|i| {
+            drawable(
+                s.balanced_steps
+                    .iter()
+                    .filter_map(|b| Some((b.iteration as f64, score(b, i)?))),
+            )
+        })
+        .collect();
+    let x = Scale::new(
+        1.0,
+        s.config.policy_iterations.max(2) as f64,
+        x_labels(inner.width.saturating_sub(8), 3),
+        true,
+    );
+    let datasets = series
+        .iter()
+        .enumerate()
+        .map(|(i, data)| {
+            Dataset::default()
+                .marker(Marker::Braille)
+                .graph_type(if data.len() < 2 {
+                    GraphType::Scatter
+                } else {
+                    GraphType::Line
+                })
+                .style(app.theme.method(i))
+                .data(data)
+        })
+        .collect();
+    render_counts(frame, inner, datasets, &series, x, "policy iteration");
+}
+
+/// A chart of balanced steps (counts from 0) with `x` below.
+fn render_counts(
+    frame: &mut Frame,
+    area: Rect,
+    datasets: Vec<Dataset>,
+    series: &[Vec<(f64, f64)>],
+    x: Scale,
+    x_title: &str,
+) {
+    let y = Scale::of(
+        series.iter().flatten().map(|p| p.1).chain([0.0]),
+        y_labels(area.height.saturating_sub(2)),
+        true,
+    );
+    frame.render_widget(
+        Chart::new(datasets)
+            .legend_position(None)
+            .x_axis(x.axis(x_title))
+            .y_axis(y.axis("")),
+        area,
+    );
+}
+
+fn render_by_n(frame: &mut Frame, area: Rect, app: &App, s: &Snapshot) {
+    let mut models: Vec<String> = Vec::new();
+    for h in &s.history {
+        let label = h.model.label();
+        if !models.contains(&label) {
+            models.push(label);
+        }
+    }
+    let count = methods(s.history.iter().map(|h| &h.balanced_steps));
+    let mut legend: Vec<(String, Style)> = (0..count)
+        .map(|i| (METHOD_NAMES[i].to_string(), app.theme.method(i)))
+        .collect();
+    legend.extend(models.iter().enumerate().map(|(i, model)| {
+        let mark = MODEL_MARKS[i % MODEL_MARKS.len()].1;
+        (format!("{mark} {model}"), Style::new())
+    }));
+    let legend: Vec<(&str, Style)> = legend.iter().map(|(n, s)| (n.as_str(), *s)).collect();
+    let titles = (
+        " Final balanced steps vs N, a point per run · n ",
+        " Final vs N ",
+    );
+    let inner = with_legend(frame, area, titles, &legend);
+    if s.history.is_empty() {
+        render_empty(frame, inner, app);
+        return;
+    }
+    let mut series = Vec::new();
+    let mut styles = Vec::new();
+    for (m, model) in models.iter().enumerate() {
+        for i in 0..count {
+            series.push(drawable(
+                s.history
+                    .iter()
+                    .filter(|h| &h.model.label() == model)
+                    .filter_map(|h| {
+                        Some((h.samples_per_task as f64, score(&h.balanced_steps, i)?))
+                    }),
+            ));
+            styles.push((MODEL_MARKS[m % MODEL_MARKS.len()].0, app.theme.method(i)));
+        }
+    }
+    let x = Scale::of(
+        s.history.iter().map(|h| h.samples_per_task as f64),
+        x_labels(inner.width.saturating_sub(8), 4),
+        true,
+    );
+    let datasets = series
+        .iter()
+        .zip(&styles)
+        .map(|(data, (marker, style))| {
+            Dataset::default()
+                .marker(*marker)
+                .graph_type(GraphType::Scatter)
+                .style(*style)
+                .data(data)
+        })
+        .collect();
+    render_counts(frame, inner, datasets, &series, x, "N");
 }
 
 /// Inner width the full per-class MSE table needs: columns 2, 3 and 3 × 5, spaced by one.
@@ -66,7 +193,7 @@ const FULL_CLASS_TABLE: u16 = 24;
 
 /// The per-class MSE table of the regression scenario; where it does not fit (80×24) the
 /// task count goes and the MSEs get three characters each ([`three_chars`]).
-fn render_class_mse(frame: &mut Frame, area: Rect, s: &Snapshot) {
+fn render_class_mse(frame: &mut Frame, area: Rect, app: &App, s: &Snapshot) {
     let full = area.width.saturating_sub(2) >= FULL_CLASS_TABLE;
     let (names, widths): (Vec<&str>, Vec<Constraint>) = if full {
         (
@@ -80,8 +207,9 @@ fn render_class_mse(frame: &mut Frame, area: Rect, s: &Snapshot) {
         )
     };
     let header = Row::new(names).style(Style::new().add_modifier(Modifier::BOLD));
-    let rows = s.class_mse.iter().map(|c| {
-        let mut cells = vec![Cell::from(format!("c{}", c.class + 1))];
+    let rows = s.class_mse.iter().filter(|c| c.tasks > 0).map(|c| {
+        let mut cells =
+            vec![Cell::from(format!("c{}", c.class + 1)).style(app.theme.class(c.class))];
         if full {
             cells.push(Cell::from(c.tasks.to_string()));
         }
@@ -118,53 +246,6 @@ fn three_chars(v: f64) -> String {
         }
     }
     format!("{v:.0e}")
-}
-
-fn render_scores(
-    frame: &mut Frame,
-    area: Rect,
-    title: &str,
-    points: &[(f64, &MethodScores)],
-    x: [f64; 2],
-) {
-    let series: [Vec<(f64, f64)>; 3] = [
-        drawable(points.iter().map(|(x, s)| (*x, s.stl))),
-        drawable(points.iter().map(|(x, s)| (*x, s.scmtl))),
-        drawable(points.iter().map(|(x, s)| (*x, s.mcmtl))),
-    ];
-    // Balanced steps are counts ≥ 0: start the axis at 0, leave 5 % headroom.
-    let top = series.iter().flatten().map(|p| p.1).fold(1.0, f64::max);
-    let y = [0.0, top * 1.05];
-    let datasets = ["STL", "SCMTL", "MCMTL"]
-        .into_iter()
-        .zip(&series)
-        .zip(METHOD_COLOURS)
-        .map(|((name, data), colour)| {
-            Dataset::default()
-                .name(name)
-                .marker(Marker::Braille)
-                .graph_type(GraphType::Line)
-                .style(Style::new().fg(colour))
-                .data(data)
-        })
-        .collect();
-    let entries: Vec<(&str, Color)> = ["STL", "SCMTL", "MCMTL"]
-        .into_iter()
-        .zip(METHOD_COLOURS)
-        .collect();
-    let chart_area = with_legend(
-        frame,
-        area,
-        Block::bordered().title(title.to_string()),
-        &entries,
-    );
-    frame.render_widget(
-        Chart::new(datasets)
-            .legend_position(None)
-            .x_axis(Axis::default().bounds(x).labels(end_labels(x)))
-            .y_axis(Axis::default().bounds(y).labels(labels(y))),
-        chart_area,
-    );
 }
 
 #[cfg(test)]

@@ -1,26 +1,25 @@
-//! Gibbs-trace panel: log joint and K per sweep, over the whole run or the recent sweeps
-//! (`t` switches), with dotted vertical markers where an outer MCMTL iteration starts (EM
-//! re-estimates the classes there, so the trace jumps) and where a policy-iteration step
-//! starts; the legend sits in a row of its own.
+//! Gibbs-trace panel: MCMTL's log joint and number of classes K per sweep, over the whole
+//! run or the recent sweeps (`t` switches), with dotted vertical markers where an outer
+//! MCMTL iteration starts (EM re-estimates the classes there, so the trace jumps) and where
+//! a new policy iteration starts; the legend sits in a row of its own, the axes have nice
+//! ticks (whole ones for sweeps and K).
 
 use ratatui::Frame;
 use ratatui::layout::{Constraint, Layout, Rect};
-use ratatui::style::{Color, Style};
+use ratatui::style::Style;
 use ratatui::symbols::Marker;
-use ratatui::widgets::{Axis, Block, Chart, Dataset, GraphType};
+use ratatui::widgets::{Chart, Dataset, GraphType};
 
 use crate::dashboard::config::Scenario;
 use crate::dashboard::snapshot::TraceEntry;
+use crate::rl::Method;
 use crate::ui::app::{App, RECENT_SWEEPS, TraceView};
-use crate::ui::panels::{bounds, drawable, end_labels, labels, with_legend, x_range};
+use crate::ui::panels::chart::{Scale, drawable, render_empty, with_legend, x_labels, y_labels};
+use crate::ui::theme::Accent;
 
 /// Most outer-iteration markers drawn; with more in view only policy-iteration steps are
 /// marked, so the markers never hide the trace.
 const MAX_OUTER_MARKERS: usize = 20;
-/// Colour of an outer-iteration (EM) marker.
-const EM_MARKER: Color = Color::DarkGray;
-/// Colour of a policy-iteration marker.
-const STEP_MARKER: Color = Color::White;
 /// Points per marker line: few, so that the line is dotted and reads as a marker.
 const MARKER_POINTS: usize = 8;
 
@@ -30,43 +29,53 @@ pub fn render(frame: &mut Frame, area: Rect, app: &App) {
         TraceView::Full => "full",
         TraceView::Recent => "recent",
     };
-    let mut title = format!(" Gibbs trace ({view}, t switches) ");
-    if title.chars().count() + 2 > area.width as usize {
-        title = format!(" Gibbs trace ({view}, t) ");
+    let (long, short) = (
+        format!(" Gibbs trace of MCMTL ({view}, t switches) "),
+        format!(" Gibbs trace ({view}, t) "),
+    );
+    if area.height == 0 {
+        return;
     }
-    let block = Block::bordered().title(title);
+    let line = app.theme.method(Method::Mcmtl.index());
+    let em_marker = app.theme.accent(Accent::Quiet);
+    let step_marker = app.theme.accent(Accent::Marker);
+    let mut legend = vec![("log joint", line), ("K", line), ("┊ EM", em_marker)];
+    let pendulum = app
+        .snapshot
+        .as_ref()
+        .is_none_or(|s| s.config.scenario == Scenario::Pendulum);
+    if pendulum {
+        legend.push(("┊ new iteration", step_marker));
+    }
+    let inner = with_legend(frame, area, (&long, &short), &legend);
     let Some(s) = &app.snapshot else {
-        frame.render_widget(block, area);
+        render_empty(frame, inner, app);
         return;
     };
-    let mut legend = vec![
-        ("log joint", Color::Cyan),
-        ("K", Color::Yellow),
-        ("┊ EM", EM_MARKER),
-    ];
-    if s.config.scenario == Scenario::Pendulum {
-        legend.push(("┊ new k", STEP_MARKER));
-    }
-    let inner = with_legend(frame, area, block, &legend);
     let skip = match app.trace_view {
         TraceView::Full => 0,
         TraceView::Recent => s.gibbs_trace.len().saturating_sub(RECENT_SWEEPS),
     };
     let entries = &s.gibbs_trace[skip..];
+    if entries.is_empty() {
+        render_empty(frame, inner, app);
+        return;
+    }
     let joint = drawable(entries.iter().map(|e| (e.sweep as f64, e.log_joint)));
     let classes = drawable(entries.iter().map(|e| (e.sweep as f64, e.classes as f64)));
-    let x = x_range(joint.iter().map(|p| p.0));
     let (outer_starts, step_starts) = markers(entries);
     let [left, right] =
         Layout::horizontal([Constraint::Percentage(65), Constraint::Percentage(35)]).areas(inner);
-    for (data, colour, chart_area) in [
-        (&joint, Color::Cyan, left),
-        (&classes, Color::Yellow, right),
-    ] {
-        let y = bounds(data.iter().map(|p| p.1));
-        let em = marker_points(&outer_starts, y);
-        let steps = marker_points(&step_starts, y);
-        frame.render_widget(chart(data, &em, &steps, x, y, colour), chart_area);
+    for (data, chart_area, counts) in [(&joint, left, false), (&classes, right, true)] {
+        // The y labels take about 7 columns, the x labels about 6 characters.
+        let plot_rows = chart_area.height.saturating_sub(1);
+        let y = Scale::of(data.iter().map(|p| p.1), y_labels(plot_rows), counts);
+        let x_room = chart_area.width.saturating_sub(8);
+        let x = Scale::of(data.iter().map(|p| p.0), x_labels(x_room, 6), true);
+        let em = marker_points(&outer_starts, y.bounds);
+        let steps = marker_points(&step_starts, y.bounds);
+        let styles = [em_marker, step_marker, line];
+        frame.render_widget(chart(data, &em, &steps, &x, &y, styles), chart_area);
     }
 }
 
@@ -101,34 +110,41 @@ fn marker_points(xs: &[f64], y: [f64; 2]) -> Vec<(f64, f64)> {
         .collect()
 }
 
+/// The trace chart: the EM markers, the policy-iteration markers and the line, in the
+/// `styles` of those three.
 fn chart<'a>(
     data: &'a [(f64, f64)],
     em: &'a [(f64, f64)],
     steps: &'a [(f64, f64)],
-    x: [f64; 2],
-    y: [f64; 2],
-    colour: Color,
+    x: &Scale,
+    y: &Scale,
+    styles: [Style; 3],
 ) -> Chart<'a> {
-    let marker_set = |points: &'a [(f64, f64)], colour: Color| {
+    let marker_set = |points: &'a [(f64, f64)], style: Style| {
         Dataset::default()
             .marker(Marker::Braille)
             .graph_type(GraphType::Scatter)
-            .style(Style::new().fg(colour))
+            .style(style)
             .data(points)
+    };
+    let graph = if data.len() < 2 {
+        GraphType::Scatter
+    } else {
+        GraphType::Line
     };
     // Markers first, so the trace is drawn over them.
     Chart::new(vec![
-        marker_set(em, EM_MARKER),
-        marker_set(steps, STEP_MARKER),
+        marker_set(em, styles[0]),
+        marker_set(steps, styles[1]),
         Dataset::default()
             .marker(Marker::Braille)
-            .graph_type(GraphType::Line)
-            .style(Style::new().fg(colour))
+            .graph_type(graph)
+            .style(styles[2])
             .data(data),
     ])
     .legend_position(None)
-    .x_axis(Axis::default().bounds(x).labels(end_labels(x)))
-    .y_axis(Axis::default().bounds(y).labels(labels(y)))
+    .x_axis(x.axis(""))
+    .y_axis(y.axis(""))
 }
 
 #[cfg(test)]

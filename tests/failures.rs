@@ -299,7 +299,7 @@ fn flag_errors_are_one_line_naming_the_flag() {
         (&["fit"][..], "--data: is required"),
         (
             &["fit", "--data", "-", "--init", "x"][..],
-            "(allowed: singletons, one)",
+            "(allowed: singletons, one, sequential)",
         ),
     ] {
         let out = Command::new(BIN)

@@ -53,7 +53,7 @@ impl Dashboard {
         let output = Arc::clone(&script.output);
         let seen = |text: &str| output.lock().unwrap().contains(text);
         assert!(
-            wait_until(PATIENCE, || seen("Tasks") && seen("RUNNING")),
+            wait_until(PATIENCE, || seen("Gibbs") && seen("RUNNING")),
             "panels not drawn: {}",
             output.lock().unwrap()
         );
@@ -158,7 +158,7 @@ impl Dashboard {
         assert!(
             wait_until(PATIENCE, || {
                 let text = self.output();
-                text.contains("\x1b[?1049h") && text.contains("Tasks")
+                text.contains("\x1b[?1049h") && text.contains("Gibbs")
             }),
             "not redrawn after SIGCONT: {:?}",
             self.output()
@@ -275,7 +275,7 @@ fn soak(seed: u64, args: &str) -> Option<String> {
         dashboard.forget_output();
         dashboard.resize(100, 51 + burst % 2);
         assert!(
-            wait_until(PATIENCE, || dashboard.output().contains("Tasks")),
+            wait_until(PATIENCE, || dashboard.output().contains("Gibbs")),
             "burst {burst}: not drawn after the resize"
         );
     }

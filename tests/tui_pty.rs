@@ -100,19 +100,13 @@ fn dashboard_under_a_pty_pauses_sets_tau_exports_and_quits() {
         "--tasks 2 --samples 40 --seed 3 --out-dir {}",
         dir.display()
     );
-    let Some(mut pty) = Pty::start(&args, 100, 30) else {
+    // Wide enough for the clusters and the event log beside the charts.
+    let Some(mut pty) = Pty::start(&args, 120, 36) else {
         return;
     };
     pty.expect(
         Duration::from_secs(30),
-        &[
-            "Tasks",
-            "Gibbs",
-            "Balanced",
-            "improvement",
-            "Events",
-            "RUNNING",
-        ],
+        &["Tasks", "Gibbs", "Balanced", "MSE", "Events", "RUNNING"],
     );
     pty.press(" ");
     pty.press("+");
@@ -151,8 +145,10 @@ fn pace_step_and_scrolling_under_a_pty_at_80_by_24() {
     let Some(mut pty) = Pty::start(&args, 80, 24) else {
         return;
     };
-    pty.expect(Duration::from_secs(30), &["RUNNING", "sweeps/s", "/30"]);
-    // The event log shows the first sweep's classes: Gibbs sampling has begun.
+    pty.expect(Duration::from_secs(30), &["RUNNING", "Gibbs"]);
+    // At 80×24 the event log takes the charts' place on `l`; it shows the first sweep's
+    // classes: Gibbs sampling has begun.
+    pty.press("l");
     pty.expect(Duration::from_secs(60), &["born"]);
     pty.press(">");
     pty.press(" ");
@@ -194,10 +190,12 @@ fn pace_step_and_scrolling_under_a_pty_at_80_by_24() {
         paused.progress.gibbs_sweep + 1,
         "`.` ran one sweep"
     );
+    // The clusters in the log's place, then xterm's End key scrolls the task table.
+    pty.press("c");
+    pty.expect(Duration::from_secs(10), &["Tasks"]);
     pty.clear();
-    // xterm's End key.
     pty.press("\x1b[F");
-    pty.expect(Duration::from_secs(10), &["–30/30"]);
+    pty.expect(Duration::from_secs(10), &["–29 of 30"]);
     let status = pty.quit();
     assert!(status.success(), "exit status {status:?}");
     std::fs::remove_dir_all(&dir).unwrap();

@@ -34,6 +34,8 @@ pub struct RunRow {
     pub state: RunState,
     /// Whether a snapshot of it was exported (`e`, or the end of `--headless`).
     pub saved: bool,
+    /// Whether a later run replaced it before it ended (a restart, `m`, `]` / `[`).
+    pub stopped: bool,
 }
 
 impl RunRow {
@@ -83,13 +85,19 @@ impl RunLedger {
             ari: snapshot.ari,
             state: snapshot.state,
             saved: exported,
+            stopped: false,
         };
         match self.rows.iter_mut().find(|r| r.run == row.run) {
             Some(old) => {
                 let saved = old.saved || row.saved;
                 *old = RunRow { saved, ..row };
             }
-            None => self.rows.push(row),
+            None => {
+                for old in &mut self.rows {
+                    old.stopped |= matches!(old.state, RunState::Running | RunState::Paused);
+                }
+                self.rows.push(row);
+            }
         }
     }
 
@@ -155,7 +163,11 @@ fn summary_line(r: &RunRow) -> String {
         r.samples,
         tau_text(r.tau),
         r.model,
-        r.state.label(),
+        if r.stopped {
+            "stopped by a new run"
+        } else {
+            r.state.label()
+        },
         r.classes,
         r.ari.map_or("–".into(), |a| format!("{a:.2}")),
         if r.saved { "saved" } else { "not saved" }
@@ -191,6 +203,12 @@ mod tests {
         // The next snapshot of run 2 does not see run 1's export again.
         ledger.observe(&s);
         assert_eq!(ledger.rows.len(), 2);
+        assert!(ledger.rows[0].stopped, "run 1 was running when run 2 began");
+        assert!(
+            ledger
+                .summary()
+                .contains("extended · stopped by a new run ·")
+        );
         assert!(ledger.rows[0].saved);
         assert!(!ledger.rows[1].saved);
         assert_eq!(ledger.rows[1].samples, 350);

@@ -115,6 +115,34 @@ pub const BINDINGS: &[Binding] = &[
         action: Action::Quit,
     },
     Binding {
+        keys: &[Key::Plain(KeyCode::Char('c'))],
+        label: "c",
+        hint: "clusters",
+        help: "show / hide the clusters: contingency, tasks, P_ij",
+        action: Action::ToggleClusters,
+    },
+    Binding {
+        keys: &[Key::Plain(KeyCode::Char('h'))],
+        label: "h",
+        hint: "runs",
+        help: "show / hide the runs of the session side by side",
+        action: Action::ToggleRuns,
+    },
+    Binding {
+        keys: &[Key::Plain(KeyCode::Char('l'))],
+        label: "l",
+        hint: "log",
+        help: "show / hide the event log",
+        action: Action::ToggleLog,
+    },
+    Binding {
+        keys: &[Key::Plain(KeyCode::Char('n'))],
+        label: "n",
+        hint: "vs N",
+        help: "balanced steps: per policy iteration / final vs N",
+        action: Action::ToggleStepsView,
+    },
+    Binding {
         keys: &[Key::Plain(KeyCode::Char(' '))],
         label: "space",
         hint: "pause",
@@ -200,34 +228,6 @@ pub const BINDINGS: &[Binding] = &[
         hint: "pictures",
         help: "write the charts: bmtl-figures-run…-k….svg, .png",
         action: Action::Figures,
-    },
-    Binding {
-        keys: &[Key::Plain(KeyCode::Char('c'))],
-        label: "c",
-        hint: "clusters",
-        help: "show / hide the clusters: contingency, tasks, P_ij",
-        action: Action::ToggleClusters,
-    },
-    Binding {
-        keys: &[Key::Plain(KeyCode::Char('h'))],
-        label: "h",
-        hint: "runs",
-        help: "show / hide the runs of the session side by side",
-        action: Action::ToggleRuns,
-    },
-    Binding {
-        keys: &[Key::Plain(KeyCode::Char('l'))],
-        label: "l",
-        hint: "log",
-        help: "show / hide the event log",
-        action: Action::ToggleLog,
-    },
-    Binding {
-        keys: &[Key::Plain(KeyCode::Char('n'))],
-        label: "n",
-        hint: "vs N",
-        help: "balanced steps: per policy iteration / final vs N",
-        action: Action::ToggleStepsView,
     },
     Binding {
         keys: &[Key::Plain(KeyCode::Char('t'))],
@@ -376,13 +376,13 @@ mod tests {
         assert_eq!(action_for(&press(KeyCode::Char('<'))), Some(Action::Slower));
         let all = hint_bar(|_| true, 1000);
         assert!(
-            all.starts_with("? help  q quit  space pause  . step  < slower"),
+            all.starts_with("? help  q quit  c clusters  h runs  l log  n vs N  space pause"),
             "{all}"
         );
         assert!(!all.contains("PgDn"), "one hint for the scroll keys");
         assert_eq!(hint_bar(|_| true, 14), "? help  q quit");
-        let idle = hint_bar(|a| a != Action::TogglePause && a != Action::Step, 30);
-        assert_eq!(idle, "? help  q quit  < slower");
+        let idle = hint_bar(|a| a != Action::ToggleRuns, 30);
+        assert_eq!(idle, "? help  q quit  c clusters");
         let rows = help_rows();
         assert!(rows.contains(&(
             "↑ ↓ PgUp PgDn Home End".into(),

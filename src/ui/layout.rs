@@ -30,7 +30,7 @@ const FOOTER_ROWS: u16 = 2;
 /// Width of the side column showing the clusters.
 const CLUSTERS_WIDTH: u16 = 48;
 /// Width of the side column showing the runs table.
-const RUNS_WIDTH: u16 = 66;
+const RUNS_WIDTH: u16 = 68;
 
 /// What the side column shows.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -55,8 +55,10 @@ pub fn render(frame: &mut Frame, area: Rect, app: &App) {
         first.push(Span::raw(format!(" · pace {}", app.pace)));
     }
     let ari = s.ari.map_or("–".to_string(), |a| format!("{a:.2}"));
+    // Narrow: the settings (τ, N, M) and the result (K, ARI) each in one group.
+    let gap = if narrow { " " } else { " · " };
     let mut second = format!(
-        "{}{} {}/{} · sweep {} · τ {} · N {} · M {} · K {} · ARI {ari}",
+        "{}{} {}/{} · sweep {} · τ {}{gap}N {}{gap}M {} · K {}{gap}ARI {ari}",
         match s.config.scenario {
             Scenario::Pendulum => format!(
                 "{} {}/{} · ",

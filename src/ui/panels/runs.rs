@@ -75,7 +75,7 @@ pub fn render(frame: &mut Frame, area: Rect, app: &App) {
             row
         }
     });
-    let widths = [3, 4, 4, 5, 8, 5, 5, 5, 4, 2, 4, 3].map(Constraint::Length);
+    let widths = [3, 4, 4, 5, 8, 5, 5, 5, 4, 2, 4, 5].map(Constraint::Length);
     let title = format!(
         " Runs ({}, {} not saved · e saves) · h hides ",
         app.runs.rows.len(),

@@ -194,6 +194,13 @@ const FULL_CLASS_TABLE: u16 = 24;
 /// The per-class MSE table of the regression scenario; where it does not fit (80×24) the
 /// task count goes and the MSEs get three characters each ([`three_chars`]).
 fn render_class_mse(frame: &mut Frame, area: Rect, app: &App, s: &Snapshot) {
+    if s.class_mse.is_empty() {
+        let block = Block::bordered().title(" MSE per true class ");
+        let inner = block.inner(area);
+        frame.render_widget(block, area);
+        render_empty(frame, inner, app);
+        return;
+    }
     let full = area.width.saturating_sub(2) >= FULL_CLASS_TABLE;
     let (names, widths): (Vec<&str>, Vec<Constraint>) = if full {
         (

@@ -147,7 +147,8 @@ fn every_panel_at_every_size_for_both_scenarios() {
                 "RUNNING",
                 "outer 2/10",
                 "sweep 40",
-                "K 2 · ARI 1.00",
+                "K 2",
+                "ARI 1.00",
                 "Gibbs trace",
                 "MSE",
                 "? help  q quit",
@@ -213,7 +214,10 @@ fn at_80_by_24_every_chart_keeps_six_rows_of_plot() {
     }
     // The footer's keys start with help and quit and fit the width.
     let keys = &lines[22];
-    assert!(keys.starts_with("? help  q quit  space pause"), "{keys}");
+    assert!(
+        keys.starts_with("? help  q quit  c clusters  h runs  l log"),
+        "{keys}"
+    );
     assert!(keys.chars().count() <= 80);
 }
 
@@ -225,7 +229,8 @@ fn the_footer_offers_the_keys_that_work_now() {
     app.update(Message::Snapshot(Box::new(done)));
     let lines = text(&render(&app, 200, 60));
     let keys = &lines[58];
-    assert!(keys.starts_with("? help  q quit  ] N+50"), "{keys}");
+    assert!(keys.starts_with("? help  q quit  c clusters"), "{keys}");
+    assert!(keys.contains("n vs N  ] N+50"), "{keys}");
     assert!(!keys.contains("pause") && !keys.contains("step"), "{keys}");
     assert!(!lines[59].contains("running"), "{}", lines[59]);
     assert!(lines[59].starts_with("done:"), "{}", lines[59]);

@@ -66,12 +66,13 @@ pub fn render(frame: &mut Frame, area: Rect, app: &App) {
     let (outer_starts, step_starts) = markers(entries);
     let [left, right] =
         Layout::horizontal([Constraint::Percentage(65), Constraint::Percentage(35)]).areas(inner);
+    // One x scale for both charts, with as many labels as the narrower holds (about six
+    // characters each, the y labels taking about eight columns).
+    let x_room = right.width.saturating_sub(8);
+    let x = Scale::of(joint.iter().map(|p| p.0), x_labels(x_room, 6), true);
     for (data, chart_area, counts) in [(&joint, left, false), (&classes, right, true)] {
-        // The y labels take about 7 columns, the x labels about 6 characters.
-        let plot_rows = chart_area.height.saturating_sub(1);
+        let plot_rows = chart_area.height.saturating_sub(2);
         let y = Scale::of(data.iter().map(|p| p.1), y_labels(plot_rows), counts);
-        let x_room = chart_area.width.saturating_sub(8);
-        let x = Scale::of(data.iter().map(|p| p.0), x_labels(x_room, 6), true);
         let em = marker_points(&outer_starts, y.bounds);
         let steps = marker_points(&step_starts, y.bounds);
         let styles = [em_marker, step_marker, line];

@@ -189,7 +189,7 @@ impl App {
         self.snapshot
             .as_ref()
             .map_or(Content::default(), |s| Content {
-                true_classes: s.tasks.iter().map(|t| t.true_class + 1).max().unwrap_or(0),
+                true_classes: s.true_classes().len(),
                 heat_map_tasks: s.co_clustering.len(),
                 tasks_per_line: if self.theme.colour { 2 } else { 1 },
             })

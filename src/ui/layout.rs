@@ -70,7 +70,7 @@ pub fn is_wide((width, height): (u16, u16)) -> bool {
 /// What of the data shapes the layout.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct Content {
-    /// Number of true classes (rows of the contingency table); 0 before any data.
+    /// Number of true classes with tasks (rows of the contingency table); 0 before any data.
     pub true_classes: usize,
     /// Tasks of the co-clustering map; 0 when there is none yet.
     pub heat_map_tasks: usize,

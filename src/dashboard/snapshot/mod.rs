@@ -323,6 +323,15 @@ impl Snapshot {
         rows
     }
 
+    /// The true classes that have tasks, in order (a class without tasks has no row in
+    /// any table).
+    pub fn true_classes(&self) -> Vec<usize> {
+        let mut classes: Vec<usize> = self.tasks.iter().map(|t| t.true_class).collect();
+        classes.sort_unstable();
+        classes.dedup();
+        classes
+    }
+
     /// Number of classes K found (distinct current classes).
     pub fn class_count(&self) -> usize {
         let mut seen: Vec<usize> = self.tasks.iter().filter_map(|t| t.class).collect();

@@ -15,8 +15,8 @@ use crate::ui::panels::{block, has_focus, position};
 /// Width of one count column of the contingency table.
 const COUNT_WIDTH: usize = 4;
 
-/// Renders the contingency table: one row per true class, one column per found class (by
-/// matched label), so a perfect recovery is a diagonal.
+/// Renders the contingency table: one row per true class that has tasks, one column per
+/// found class (by matched label), so a perfect recovery is a diagonal.
 pub fn render_contingency(frame: &mut Frame, area: Rect, app: &App) {
     let Some(s) = app.snapshot.as_ref().filter(|_| area.height > 0) else {
         return;
@@ -41,9 +41,8 @@ pub fn render_contingency(frame: &mut Frame, area: Rect, app: &App) {
     if found.len() > shown.len() {
         header.push(Span::raw(format!(" +{}", found.len() - shown.len())));
     }
-    let n_true = s.tasks.iter().map(|t| t.true_class + 1).max().unwrap_or(0);
     let mut lines = vec![Line::from(header)];
-    for t in 0..n_true {
+    for t in s.true_classes() {
         let mut row = vec![Span::styled(
             format!("{:<5}", format!("c{}", t + 1)),
             theme.class(t),

@@ -44,13 +44,16 @@ pub fn render(frame: &mut Frame, area: Rect, app: &App) {
     }
 }
 
-/// The methods a set of scores has: STL, SCMTL, MCMTL, and lspi when any has it.
+/// The methods a set of scores has: STL, SCMTL, MCMTL, and lspi when any has it or none
+/// is there yet (a run computes lspi; only a snapshot of an older version lacks it), so the
+/// legend does not change when the first scores come.
 fn methods<'a>(scores: impl Iterator<Item = &'a MethodScores>) -> usize {
-    if scores.into_iter().any(|s| s.lspi.is_some()) {
-        4
-    } else {
-        3
+    let (mut any, mut lspi) = (false, false);
+    for s in scores {
+        any = true;
+        lspi |= s.lspi.is_some();
     }
+    if lspi || !any { 4 } else { 3 }
 }
 
 /// The value of method `index` in `s`.

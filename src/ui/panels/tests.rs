@@ -429,6 +429,9 @@ fn empty_app_renders_waiting_panels() {
     app.update(Message::Snapshot(Box::new(fresh)));
     let screen = text(&render(&app, 80, 24)).join("\n");
     assert_eq!(screen.matches("waiting for data").count(), 3, "{screen}");
+    // The balanced-steps legend names lspi before its first score, as after it.
+    let legend = screen.lines().find(|l| l.contains("Balanced")).unwrap();
+    assert!(legend.contains("lspi"), "{screen}");
 }
 
 /// A live app whose trace, balanced steps, MSE improvement and history all hold values
@@ -476,4 +479,24 @@ fn extreme_finite_values_render_without_hanging() {
         .recv_timeout(std::time::Duration::from_secs(20))
         .expect("rendering 1e307 values did not finish in 20 s");
     assert!(screen.contains("Gibbs trace"), "{screen}");
+}
+
+#[test]
+fn the_contingency_table_leaves_out_true_classes_without_tasks() {
+    let mut snapshot = busy_snapshot(Scenario::Regression, 4);
+    // True classes c1 and c3; c2 has no task.
+    for task in &mut snapshot.tasks {
+        task.true_class *= 2;
+    }
+    let mut app = App::new(Mode::Live);
+    app.update(Message::Resize(120, 36));
+    app.update(Message::Snapshot(Box::new(snapshot)));
+    let lines = text(&render(&app, 120, 36));
+    let screen = lines.join("\n");
+    assert!(lines.iter().any(|l| l.starts_with("│c1 ")), "{screen}");
+    assert!(lines.iter().any(|l| l.starts_with("│c3 ")), "{screen}");
+    assert!(!lines.iter().any(|l| l.starts_with("│c2 ")), "{screen}");
+    // Borders, the header row and two classes: the task table starts right below.
+    let tasks = lines.iter().position(|l| l.contains("Tasks")).unwrap();
+    assert_eq!(tasks, 2 + 5, "{screen}");
 }

@@ -202,12 +202,15 @@ fn history_chart(snapshot: &Snapshot) -> LineChart {
 }
 
 /// The true classes that have tasks (an empty class has nothing to show), as categories
-/// "c1 (n tasks)".
+/// "c1 (n tasks)", "c2 (1 task)".
 fn class_categories(snapshot: &Snapshot) -> (Vec<&ClassMse>, Vec<String>) {
     let classes: Vec<&ClassMse> = snapshot.class_mse.iter().filter(|c| c.tasks > 0).collect();
     let names = classes
         .iter()
-        .map(|c| format!("c{} ({} tasks)", c.class + 1, c.tasks))
+        .map(|c| {
+            let plural = if c.tasks == 1 { "" } else { "s" };
+            format!("c{} ({} task{plural})", c.class + 1, c.tasks)
+        })
         .collect();
     (classes, names)
 }
@@ -522,6 +525,7 @@ mod tests {
             (0, 6, 0.4, 0.2, 0.1),
             (1, 0, 0.0, 0.0, 0.0),
             (2, 4, 0.5, 0.25, 0.5),
+            (3, 1, 0.5, 0.25, 0.5),
         ]
         .map(|(class, tasks, stl, scmtl, mcmtl)| ClassMse {
             class,
@@ -536,7 +540,10 @@ mod tests {
         let Panel::Lines(improvement) = &figure.panels[3] else {
             panic!("the fourth panel is the per-class improvement")
         };
-        assert_eq!(improvement.categories, ["c1 (6 tasks)", "c3 (4 tasks)"]);
+        assert_eq!(
+            improvement.categories,
+            ["c1 (6 tasks)", "c3 (4 tasks)", "c4 (1 task)"]
+        );
         assert!(!improvement.x_label.contains("policy iteration"));
         assert!(improvement.series.iter().all(|s| s.mark == Mark::Bars));
         let percent: Vec<f64> = improvement
@@ -545,8 +552,8 @@ mod tests {
             .flat_map(|s| &s.points)
             .map(|p| p.y)
             .collect();
-        // SCMTL: 50 % and 50 %; MCMTL: 75 % and 0 %.
-        assert_eq!(percent, [50.0, 50.0, 75.0, 0.0]);
+        // SCMTL: 50 %, 50 % and 50 %; MCMTL: 75 %, 0 % and 0 %.
+        assert_eq!(percent, [50.0, 50.0, 50.0, 75.0, 0.0, 0.0]);
         assert_renders(&figure);
     }
 

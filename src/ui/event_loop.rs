@@ -127,11 +127,9 @@ fn write_figures(app: &mut App) {
         return;
     };
     app.message = match figures::export_figures(snapshot, &app.figures_dir) {
-        Ok([svg, png]) => format!(
-            "pictures written to {} and {}",
-            svg.display(),
-            png.display()
-        ),
+        // The PNG is the SVG's name with another extension: named once, the message fits
+        // the footer.
+        Ok([svg, _]) => format!("pictures written: {} and .png", svg.display()),
         Err(e) => format!("pictures failed: {e}"),
     };
 }
@@ -167,6 +165,24 @@ mod tests {
         let screen = text(terminal.backend().buffer()).join("\n");
         assert!(screen.contains("(recent, t switches)"), "{screen}");
         assert!(screen.contains("replay is read-only"), "{screen}");
+    }
+
+    #[test]
+    fn the_pictures_message_names_the_files_once() {
+        let temp = crate::testing::temp_dir();
+        let mut app = App::new(Mode::Live);
+        app.figures_dir = temp.path().to_path_buf();
+        app.update(Message::Snapshot(Box::new(sample())));
+        write_figures(&mut app);
+        let svg = temp.path().join(format!(
+            "{}.svg",
+            figures::file_stem(app.snapshot.as_ref().unwrap())
+        ));
+        assert!(svg.exists() && svg.with_extension("png").exists());
+        assert_eq!(
+            app.message,
+            format!("pictures written: {} and .png", svg.display())
+        );
     }
 
     #[test]

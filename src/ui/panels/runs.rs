@@ -12,7 +12,8 @@ use crate::dashboard::config::{Scenario, tau_text};
 use crate::dashboard::runs::RunRow;
 use crate::ui::app::App;
 
-/// The cells of one row after run, seed, N, τ and model.
+/// The cells of one row after run, seed, N, τ and model: "–" where a score is still to
+/// come, blank under the columns the scenario has none in (regression: STL and lspi).
 fn scores(row: &RunRow) -> [String; 4] {
     let steps = |v: Option<f64>| v.map_or("–".into(), |v| format!("{v:.0}"));
     match (row.scenario, &row.scores, row.improvement) {
@@ -22,11 +23,14 @@ fn scores(row: &RunRow) -> [String; 4] {
             steps(Some(s.mcmtl)),
             steps(s.lspi),
         ],
-        (Scenario::Regression, _, Some((sc, mc))) => {
+        (Scenario::Pendulum, None, _) => ["–", "–", "–", "–"].map(String::from),
+        (Scenario::Regression, _, improvement) => {
             let short = |f: f64| format!("{:+.0}%", 100.0 * f);
-            [String::new(), short(sc), short(mc), String::new()]
+            let (sc, mc) = improvement.map_or(("–".into(), "–".into()), |(sc, mc)| {
+                (short(sc), short(mc))
+            });
+            [String::new(), sc, mc, String::new()]
         }
-        _ => ["–", "–", "–", "–"].map(String::from),
     }
 }
 
@@ -88,4 +92,38 @@ pub fn render(frame: &mut Frame, area: Rect, app: &App) {
             .block(Block::bordered().title(title)),
         area,
     );
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::dashboard::snapshot::RunState;
+
+    fn row(scenario: Scenario, improvement: Option<(f64, f64)>) -> RunRow {
+        RunRow {
+            run: 1,
+            seed: 0,
+            scenario,
+            samples: 300,
+            tau: 3.0,
+            model: "paper".into(),
+            scores: None,
+            improvement,
+            classes: 2,
+            ari: None,
+            state: RunState::Running,
+            saved: false,
+            stopped: false,
+        }
+    }
+
+    #[test]
+    fn a_regression_row_fills_only_the_columns_it_has() {
+        let waiting = scores(&row(Scenario::Regression, None));
+        assert_eq!(waiting, ["", "–", "–", ""].map(String::from));
+        let done = scores(&row(Scenario::Regression, Some((0.25, -0.5))));
+        assert_eq!(done, ["", "+25%", "-50%", ""].map(String::from));
+        let pendulum = scores(&row(Scenario::Pendulum, None));
+        assert_eq!(pendulum, ["–"; 4].map(String::from));
+    }
 }

@@ -100,19 +100,13 @@ fn dashboard_under_a_pty_pauses_sets_tau_exports_and_quits() {
         "--tasks 2 --samples 40 --seed 3 --out-dir {}",
         dir.display()
     );
-    let Some(mut pty) = Pty::start(&args, 100, 30) else {
+    // Wide enough for the clusters and the event log beside the charts.
+    let Some(mut pty) = Pty::start(&args, 120, 36) else {
         return;
     };
     pty.expect(
         Duration::from_secs(30),
-        &[
-            "Tasks",
-            "Gibbs",
-            "Balanced",
-            "improvement",
-            "Events",
-            "RUNNING",
-        ],
+        &["Tasks", "Gibbs", "Balanced", "MSE", "Events", "RUNNING"],
     );
     pty.press(" ");
     pty.press("+");
@@ -125,7 +119,7 @@ fn dashboard_under_a_pty_pauses_sets_tau_exports_and_quits() {
     assert!(status.success(), "exit status {status:?}");
     let path = exported(&dir).unwrap();
     let name = path.file_name().unwrap().to_string_lossy().to_string();
-    assert!(name.starts_with("bmtl-snapshot-3-"), "{name}");
+    assert!(name.starts_with("bmtl-snapshot-run1-seed3-"), "{name}");
     let snapshot = snapshot::load(&path).unwrap();
     assert_eq!(snapshot.seed, 3);
     assert_eq!(snapshot.state, RunState::Paused);
@@ -151,8 +145,10 @@ fn pace_step_and_scrolling_under_a_pty_at_80_by_24() {
     let Some(mut pty) = Pty::start(&args, 80, 24) else {
         return;
     };
-    pty.expect(Duration::from_secs(30), &["RUNNING", "sweeps/s", "/30"]);
-    // The event log shows the first sweep's classes: Gibbs sampling has begun.
+    pty.expect(Duration::from_secs(30), &["RUNNING", "Gibbs"]);
+    // At 80×24 the event log takes the charts' place on `l`; it shows the first sweep's
+    // classes: Gibbs sampling has begun.
+    pty.press("l");
     pty.expect(Duration::from_secs(60), &["born"]);
     pty.press(">");
     pty.press(" ");
@@ -194,10 +190,12 @@ fn pace_step_and_scrolling_under_a_pty_at_80_by_24() {
         paused.progress.gibbs_sweep + 1,
         "`.` ran one sweep"
     );
+    // The clusters in the log's place, then xterm's End key scrolls the task table.
+    pty.press("c");
+    pty.expect(Duration::from_secs(10), &["Tasks"]);
     pty.clear();
-    // xterm's End key.
     pty.press("\x1b[F");
-    pty.expect(Duration::from_secs(10), &["–30/30"]);
+    pty.expect(Duration::from_secs(10), &["–29 of 30"]);
     let status = pty.quit();
     assert!(status.success(), "exit status {status:?}");
     std::fs::remove_dir_all(&dir).unwrap();
@@ -287,7 +285,8 @@ fn headless_writes_progress_the_final_snapshot_and_a_summary() {
     assert!(stderr.contains("policy iteration 10/10"), "{stderr}");
     let stdout = String::from_utf8_lossy(&output.stdout);
     assert!(stdout.contains("final balanced steps"), "{stdout}");
-    let snapshot = snapshot::load(&dir.join("bmtl-snapshot-1-10.json")).unwrap();
+    let snapshot =
+        snapshot::load(&dir.join("bmtl-snapshot-run1-seed1-N30-extended-k10.json")).unwrap();
     assert_eq!(snapshot.state, RunState::Done);
     assert_eq!(snapshot.balanced_steps.len(), 10);
     std::fs::remove_dir_all(&dir).unwrap();

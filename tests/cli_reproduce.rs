@@ -370,6 +370,7 @@ fn stl_never_balances(never: usize) -> PendulumReport {
                     true_classes: 1,
                     log_joint,
                     prior_scale: None,
+                    pooling_strength: Vec::new(),
                 })
                 .collect(),
         })

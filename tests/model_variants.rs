@@ -27,8 +27,7 @@ fn model(noise: NoiseScope, cov: ClassCov, scale: HyperpriorScale, sm: usize) ->
         split_merge: sm,
         tied: false,
         empirical_mean: false,
-        paper_weights: false,
-        gibbs_sweeps: None,
+        ..ModelSettings::paper()
     }
 }
 

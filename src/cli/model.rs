@@ -2,7 +2,7 @@
 //! (`--model paper|extended`) and one flag per option of docs/model.md §10, each overriding
 //! the preset, so a user can mix them.
 
-use bmtl::model::{ClassCov, HyperpriorScale, ModelSettings, NoiseScope};
+use bmtl::model::{ClassCov, ClassMeans, HyperpriorScale, ModelSettings, NoiseScope};
 use clap::{Args, ValueEnum};
 
 /// Model flags; every one is optional and overrides the preset.
@@ -39,6 +39,10 @@ pub struct ModelArgs {
     /// (1..=1000000; docs/model.md §10.10) [default: the paper's --gibbs-per-task × M].
     #[arg(long, value_name = "S")]
     gibbs_sweeps: Option<usize>,
+    /// MCMTL's class means: independent (paper) or pooled towards a shared mean with a
+    /// pooling strength chosen by type-II ML (§10.11).
+    #[arg(long, value_enum)]
+    class_means: Option<ClassMeansArg>,
 }
 
 #[derive(Debug, Clone, Copy, ValueEnum)]
@@ -58,6 +62,12 @@ enum ClassCovArg {
     Full,
     Diag,
     Iso,
+}
+
+#[derive(Debug, Clone, Copy, ValueEnum)]
+enum ClassMeansArg {
+    Independent,
+    Pooled,
 }
 
 #[derive(Debug, Clone, Copy, ValueEnum)]
@@ -105,6 +115,12 @@ impl ModelArgs {
             model.paper_weights = on;
         }
         model.gibbs_sweeps = self.gibbs_sweeps.or(model.gibbs_sweeps);
+        if let Some(means) = self.class_means {
+            model.class_means = match means {
+                ClassMeansArg::Independent => ClassMeans::Independent,
+                ClassMeansArg::Pooled => ClassMeans::Pooled,
+            };
+        }
         model
     }
 
@@ -119,6 +135,7 @@ impl ModelArgs {
             || self.empirical_mean.is_some()
             || self.paper_weights.is_some()
             || self.gibbs_sweeps.is_some()
+            || self.class_means.is_some()
     }
 }
 
@@ -173,5 +190,8 @@ mod tests {
         assert!(!untied.tied && untied.paper_weights);
         assert!(Cli::try_parse_from(["x", "--model", "magic"]).is_err());
         assert_eq!(parse(&["--gibbs-sweeps", "3"]).gibbs_sweeps, Some(3));
+        let pooled = parse(&["--model", "extended", "--class-means", "pooled"]);
+        assert_eq!(pooled.class_means, ClassMeans::Pooled);
+        assert!(pooled.tied && pooled.paper_weights);
     }
 }

@@ -114,25 +114,36 @@ pub fn empirical_scale(prior: &ModelPrior, weights: &[DVector<f64>]) -> Result<f
         }
         Ok(value)
     };
+    Ok(golden_section_max(evidence, LN_SCALE_RANGE, LN_SCALE_TOLERANCE)?.exp())
+}
+
+/// The maximiser of `f` on `[lo, hi]` by golden-section search, to a bracket narrower than
+/// `tolerance` (the bracket's midpoint): exact for a unimodal `f`, a local maximum otherwise.
+/// Shared by the empirical scale (docs/model.md §10.3) and the pooling strength (§10.11).
+pub(crate) fn golden_section_max(
+    mut f: impl FnMut(f64) -> Result<f64>,
+    (lo, hi): (f64, f64),
+    tolerance: f64,
+) -> Result<f64> {
+    let (mut lo, mut hi) = (lo, hi);
     let ratio = (5f64.sqrt() - 1.0) / 2.0;
-    let (mut lo, mut hi) = LN_SCALE_RANGE;
     let mut x1 = hi - ratio * (hi - lo);
     let mut x2 = lo + ratio * (hi - lo);
-    let (mut f1, mut f2) = (evidence(x1)?, evidence(x2)?);
-    while hi - lo > LN_SCALE_TOLERANCE {
+    let (mut f1, mut f2) = (f(x1)?, f(x2)?);
+    while hi - lo > tolerance {
         if f1 >= f2 {
             hi = x2;
             (x2, f2) = (x1, f1);
             x1 = hi - ratio * (hi - lo);
-            f1 = evidence(x1)?;
+            f1 = f(x1)?;
         } else {
             lo = x1;
             (x1, f1) = (x2, f2);
             x2 = lo + ratio * (hi - lo);
-            f2 = evidence(x2)?;
+            f2 = f(x2)?;
         }
     }
-    Ok(((lo + hi) / 2.0).exp())
+    Ok((lo + hi) / 2.0)
 }
 
 #[cfg(test)]
@@ -158,8 +169,7 @@ mod tests {
             split_merge: 0,
             tied: false,
             empirical_mean: false,
-            paper_weights: false,
-            gibbs_sweeps: None,
+            ..ModelSettings::paper()
         }
     }
 

@@ -148,6 +148,7 @@ impl ResolvedPrior {
             tau: None,
             prior_scale: self.scale,
             kept: KeptDraws::new(),
+            pooling: None,
         }
     }
 }

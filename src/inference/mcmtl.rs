@@ -16,8 +16,9 @@ use crate::inference::em::{ClassFit, EmSettings};
 use crate::inference::empirical::ResolvedPrior;
 use crate::inference::gibbs::Gibbs;
 use crate::inference::partition::PartitionFits;
+use crate::inference::pooling::PooledMeans;
 use crate::model::{
-    ClassCov, ComponentFamily, FullFamily, Hyperprior, KnownCovFamily, ModelPrior, ModelSettings,
+    ClassCov, ClassMeans, ComponentFamily, FullFamily, Hyperprior, KnownCovFamily, ModelPrior, ModelSettings,
     TaskObs, TaskPosterior, TaskStats, Tau, VarianceFamily,
 };
 
@@ -211,6 +212,9 @@ pub struct McmtlFit {
     /// The kept draws of the last outer iteration (docs/model.md §10.5); empty for a fixed
     /// assignment.
     pub kept: KeptDraws,
+    /// The shared mean and pooling strength κ of the returned classes under
+    /// `class_means = pooled` (docs/model.md §10.11); `None` otherwise.
+    pub pooling: Option<PooledMeans>,
 }
 
 impl McmtlFit {
@@ -249,7 +253,6 @@ pub fn mcmtl(
         return Err(Error::invalid("tasks", "need at least one task"));
     }
     let resolved = ResolvedPrior::resolve(stats, prior, &settings.model, &settings.em)?;
-    let families = Families::new(&resolved.prior);
     let assignment: Vec<usize> = match settings.init {
         InitialAssignment::Singletons => (0..m).collect(),
         InitialAssignment::One => vec![0; m],
@@ -265,11 +268,37 @@ pub fn mcmtl(
     };
     let samples: Vec<f64> = stats.iter().map(|s| s.n as f64).collect();
     let mut fits = PartitionFits::default();
+    let pooled = settings.model.class_means == ClassMeans::Pooled;
+    let mut pooling: Option<PooledMeans> = None;
     for outer in 1..=settings.n_outer {
-        let fit = fits.fit(stats, &resolved, &chain.assignment, &settings.em)?;
+        let fit = match &pooling {
+            // Each κ is a different prior: nothing of an earlier EM step can be reused.
+            Some(means) => PartitionFits::default().fit(
+                stats,
+                &means.apply(&resolved)?,
+                &chain.assignment,
+                &settings.em,
+            )?,
+            None => fits.fit(stats, &resolved, &chain.assignment, &settings.em)?,
+        };
         let weights = fit.weights();
         let residuals = TaskStats::residuals(stats, &weights);
-        let known = shared_family(&resolved.prior, &fit)?;
+        let sampling = if pooled {
+            let means = PooledMeans::choose(
+                &resolved.prior,
+                &fit,
+                &weights,
+                &samples,
+                &residuals,
+                &chain.assignment,
+            )?;
+            let prior = means.apply(&resolved)?.prior;
+            pooling = Some(means);
+            prior
+        } else {
+            resolved.prior.clone()
+        };
+        let known = shared_family(&sampling, &fit)?;
         let phase = Phase {
             outer,
             sweeps: sweeps_per_outer,
@@ -281,7 +310,7 @@ pub fn mcmtl(
             rng: &mut *rng,
             observer: &mut *observer,
         };
-        families.run(known.as_ref(), weights, &samples, &residuals, phase)?;
+        Families::new(&sampling).run(known.as_ref(), weights, &samples, &residuals, phase)?;
     }
     let Chain {
         tau,
@@ -300,9 +329,11 @@ pub fn mcmtl(
 
 /// Step 4 of docs/model.md §5.2 for a chosen partition: EM per class under the run's model,
 /// or under the paper's model and ψ0 when `model.paper_weights`; no trace, τ or kept draws.
+/// Under `class_means = pooled` (docs/model.md §10.11) every class mean is pooled towards the
+/// shared mean with κ chosen in whichever of the two models gives the weights.
 /// Applied by [`mcmtl`] to its point partition; [`refit_partition`] applies it to another
-/// (e.g. the last draw, to compare with the point partition). Under the run's model it reuses
-/// the classes of `fits` whose members are unchanged.
+/// (e.g. the last draw, to compare with the point partition). Under the run's model without
+/// pooling it reuses the classes of `fits` whose members are unchanged.
 fn final_fit(
     stats: &[TaskStats],
     prior: &Hyperprior,
@@ -311,6 +342,16 @@ fn final_fit(
     settings: &McmtlSettings,
     fits: &mut PartitionFits,
 ) -> Result<McmtlFit> {
+    if settings.model.class_means == ClassMeans::Pooled {
+        let base = if settings.model.paper_weights {
+            ResolvedPrior::paper(prior)?
+        } else {
+            resolved.clone()
+        };
+        let mut fit = PooledMeans::fit_partition(stats, &base, assignment, &settings.em)?;
+        fit.prior_scale = resolved.scale;
+        return Ok(fit);
+    }
     if settings.model.paper_weights {
         let mut fit =
             ResolvedPrior::paper(prior)?.fit_partition(stats, assignment, &settings.em)?;
@@ -356,7 +397,7 @@ fn task_noise_factor(prior: &ModelPrior, samples: &[f64], residuals: &[f64]) -> 
 }
 
 /// Under a tied covariance, the known-covariance family of the fit's shared Σ.
-fn shared_family(prior: &ModelPrior, fit: &McmtlFit) -> Result<Option<KnownCovFamily>> {
+pub(crate) fn shared_family(prior: &ModelPrior, fit: &McmtlFit) -> Result<Option<KnownCovFamily>> {
     if !prior.settings().tied {
         return Ok(None);
     }
@@ -364,7 +405,7 @@ fn shared_family(prior: &ModelPrior, fit: &McmtlFit) -> Result<Option<KnownCovFa
 }
 
 /// The component families of a resolved prior, built once so that samplers can borrow them.
-struct Families<'p> {
+pub(crate) struct Families<'p> {
     prior: &'p ModelPrior,
     full: FullFamily<'p>,
     variance: VarianceFamily,
@@ -372,13 +413,13 @@ struct Families<'p> {
 
 /// Work written once for every family, run by [`Families::run`] with the model's family
 /// and the tasks' observations.
-trait FamilyTask {
+pub(crate) trait FamilyTask {
     type Output;
     fn run<F: ComponentFamily>(self, family: &F, obs: &[TaskObs]) -> Result<Self::Output>;
 }
 
 impl<'p> Families<'p> {
-    fn new(prior: &'p ModelPrior) -> Self {
+    pub(crate) fn new(prior: &'p ModelPrior) -> Self {
         Families {
             prior,
             full: FullFamily::new(prior.niw()),
@@ -389,7 +430,7 @@ impl<'p> Families<'p> {
     /// Runs `task` with the model's family (the tied family of the fit's shared Σ when
     /// `known`) over the observations `(ŵ_m, n_m, q_m)` (the class sees `n = q = 0` under
     /// task noise).
-    fn run<T: FamilyTask>(
+    pub(crate) fn run<T: FamilyTask>(
         &self,
         known: Option<&KnownCovFamily>,
         weights: Vec<DVector<f64>>,
@@ -506,9 +547,9 @@ impl<R: Rng, O: McmtlObserver> FamilyTask for Phase<'_, R, O> {
 }
 
 /// The log joint of a fixed assignment under τ.
-struct LogJoint<'a> {
-    assignment: &'a [usize],
-    tau: f64,
+pub(crate) struct LogJoint<'a> {
+    pub(crate) assignment: &'a [usize],
+    pub(crate) tau: f64,
 }
 
 impl FamilyTask for LogJoint<'_> {

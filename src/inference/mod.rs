@@ -14,6 +14,7 @@ mod gibbs;
 mod learner;
 mod mcmtl;
 mod partition;
+mod pooling;
 mod split_merge;
 mod transfer;
 
@@ -27,6 +28,7 @@ pub use mcmtl::{
     McmtlSettings, NoObserver, SweepInfo, log_joint_given_weights, mcmtl, partition_log_joint,
     refit_partition,
 };
+pub use pooling::{LN_STRENGTH_RANGE, LN_STRENGTH_TOLERANCE, PooledMeans, STRENGTH_SCAN_POINTS};
 pub use split_merge::LAUNCH_SCANS;
 pub use transfer::{
     AveragedTransfer, TransferClass, TransferFit, TransferMode, transfer_mcmtl, transfer_scmtl,

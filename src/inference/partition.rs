@@ -108,6 +108,7 @@ impl PartitionFits {
             tau: None,
             prior_scale: resolved.scale,
             kept: KeptDraws::new(),
+            pooling: None,
         })
     }
 }

@@ -69,10 +69,11 @@ fn check_paper_model(settings: &McmtlSettings) -> Result<()> {
     if model.class_cov != ClassCov::Full
         || model.noise_scope != NoiseScope::Class
         || model.hyperprior_scale != HyperpriorScale::Fixed
+        || !model.class_means.is_independent()
     {
         return Err(Error::invalid(
             "model",
-            "MCMTL transfer supports the paper's model only (full covariance, class noise, fixed hyper-prior)",
+            "MCMTL transfer supports the paper's model only (full covariance, class noise, fixed hyper-prior, independent class means)",
         ));
     }
     Ok(())

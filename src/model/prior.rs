@@ -86,6 +86,45 @@ impl ModelPrior {
         Ok(out)
     }
 
+    /// The same model with class means pooled towards `shared` with strength κ =
+    /// `strength` (docs/model.md §10.11); κ = 0 returns the model unchanged.
+    ///
+    /// # Formula
+    ///
+    /// `μ_c | Σ_c ~ N(μ0, Σ_c/k0) · N(μ_c; m, Σ_c/κ) ∝ N(μ0_κ, Σ_c/(k0 + κ))` with
+    /// `μ0_κ = (k0 μ0 + κ m)/(k0 + κ)`: ψ0 with μ0 ← μ0_κ and k0 ← k0 + κ, every other
+    /// hyper-parameter (ν0, Σ0 or (a_v, b_v), α0, β0) unchanged.
+    pub fn with_pooled_means(&self, shared: &DVector<f64>, strength: f64) -> Result<Self> {
+        if !(strength.is_finite() && strength >= 0.0) {
+            return Err(Error::invalid(
+                "pooling strength κ",
+                format!("{strength} must be ≥ 0 and finite"),
+            ));
+        }
+        if shared.len() != self.dim() {
+            return Err(Error::invalid(
+                "shared mean m",
+                format!("length {} must be d = {}", shared.len(), self.dim()),
+            ));
+        }
+        if strength == 0.0 {
+            return Ok(self.clone());
+        }
+        let h = &self.niw;
+        let k0 = h.strength();
+        let mean = (h.mean() * k0 + shared * strength) / (k0 + strength);
+        let mut out = self.clone();
+        out.niw = Hyperprior::new(
+            mean,
+            k0 + strength,
+            h.dof(),
+            h.scale().clone(),
+            h.shape(),
+            h.rate(),
+        )?;
+        Ok(out)
+    }
+
     /// The model settings.
     pub fn settings(&self) -> &ModelSettings {
         &self.settings
@@ -241,6 +280,31 @@ mod tests {
         let expected = ln_gamma(2.0 + 3.5) - ln_gamma(2.0) + 2.0 * 1.5f64.ln()
             - (2.0 + 3.5) * (1.5f64 + 1.0).ln();
         assert!((task.ln_task_noise_evidence(7.0, 2.0) - expected).abs() < 1e-12);
+    }
+
+    #[test]
+    fn pooling_moves_mu0_towards_the_shared_mean_and_adds_to_k0() {
+        let p = prior(3);
+        let full = ModelPrior::new(&p, model(ClassCov::Iso, NoiseScope::Task)).unwrap();
+        let shared = DVector::from_vec(vec![1.0, -2.0, 4.0]);
+        let same = full.with_pooled_means(&shared, 0.0).unwrap();
+        assert_eq!(same.niw().mean(), full.niw().mean());
+        assert_eq!(same.niw().strength(), full.niw().strength());
+        let pooled = full.with_pooled_means(&shared, 3.0).unwrap();
+        // k0 = 1.5, μ0 = (0, 0.3, 0.6): μ0_κ = (1.5 μ0 + 3 m)/4.5.
+        assert_eq!(pooled.niw().strength(), 4.5);
+        let expected = (full.niw().mean() * 1.5 + &shared * 3.0) / 4.5;
+        assert!((pooled.niw().mean() - expected).norm() < 1e-15);
+        assert_eq!(pooled.variance(), full.variance());
+        assert_eq!(pooled.niw().scale(), full.niw().scale());
+        let far = full.with_pooled_means(&shared, 1e12).unwrap();
+        assert!((far.niw().mean() - &shared).norm() < 1e-9);
+        assert!(
+            full.with_pooled_means(&shared, -1.0)
+                .unwrap_err()
+                .to_string()
+                .starts_with("pooling strength")
+        );
     }
 
     #[test]

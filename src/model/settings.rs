@@ -46,6 +46,26 @@ pub enum HyperpriorScale {
     Empirical,
 }
 
+/// How MCMTL's class means relate to each other (docs/model.md §10.11).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ClassMeans {
+    /// Each class mean drawn around the hyper-prior's μ0 alone (the paper).
+    #[default]
+    Independent,
+    /// Each class mean drawn around a shared mean, with a pooling strength κ chosen by
+    /// type-II maximum likelihood on the partition: `μ_c | Σ_c ~ N((k0 μ0 + κ m)/(k0 + κ),
+    /// Σ_c/(k0 + κ))`, m the mean of the tasks' estimates.
+    Pooled,
+}
+
+impl ClassMeans {
+    /// True for the paper's independent class means (not serialised then).
+    pub fn is_independent(&self) -> bool {
+        *self == ClassMeans::Independent
+    }
+}
+
 /// The model shared by every learner of a run; [`ModelSettings::paper`] is the default.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -81,6 +101,11 @@ pub struct ModelSettings {
     /// `None` is the paper's schedule, `gibbs_per_task × M`. Not serialised when `None`.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub gibbs_sweeps: Option<usize>,
+    /// MCMTL only: independent class means (the paper) or class means pooled towards a
+    /// shared mean (docs/model.md §10.11), in the Gibbs predictive and the returned weights.
+    /// STL and SCMTL (one class) are unaffected. Not serialised when independent.
+    #[serde(skip_serializing_if = "ClassMeans::is_independent")]
+    pub class_means: ClassMeans,
 }
 
 /// The largest accepted `split_merge`: each attempt costs about one sweep.
@@ -101,6 +126,7 @@ impl ModelSettings {
             empirical_mean: false,
             paper_weights: false,
             gibbs_sweeps: None,
+            class_means: ClassMeans::Independent,
         }
     }
 
@@ -122,6 +148,7 @@ impl ModelSettings {
             empirical_mean: true,
             paper_weights: true,
             gibbs_sweeps: None,
+            class_means: ClassMeans::Independent,
         }
     }
 
@@ -170,6 +197,9 @@ impl ModelSettings {
         }
         if let Some(sweeps) = self.gibbs_sweeps {
             parts.push(format!("sweeps{sweeps}"));
+        }
+        if self.class_means == ClassMeans::Pooled {
+            parts.push("pooled".into());
         }
         parts.join("·")
     }
@@ -267,6 +297,17 @@ mod tests {
             ..ModelSettings::paper()
         };
         assert_eq!(budget.label(), "sweeps5");
+        let pooled = ModelSettings {
+            class_means: ClassMeans::Pooled,
+            ..ModelSettings::extended()
+        };
+        assert_eq!(
+            pooled.label(),
+            "task-noise·iso·empirical·sm1·tied·mean·paper-weights·pooled"
+        );
+        let json = serde_json::to_string(&pooled).unwrap();
+        assert!(json.ends_with(r#""class_means":"pooled"}"#), "{json}");
+        assert_eq!(serde_json::from_str::<ModelSettings>(&json).unwrap(), pooled);
         assert!(
             ModelSettings {
                 gibbs_sweeps: Some(0),

@@ -135,8 +135,7 @@ pub(crate) mod testing {
             split_merge: 0,
             tied: false,
             empirical_mean: false,
-            paper_weights: false,
-            gibbs_sweeps: None,
+            ..ModelSettings::paper()
         }
     }
 

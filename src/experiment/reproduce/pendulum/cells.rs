@@ -76,6 +76,11 @@ pub struct CellResult {
     /// under a fixed hyper-prior.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub prior_scale: Option<f64>,
+    /// MCMTL's pooling strength κ of the returned classes at each policy-iteration step, in
+    /// step order, under `class_means = pooled` (docs/model.md §10.11; 0 where it found one
+    /// class); omitted otherwise.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub pooling_strength: Vec<f64>,
 }
 
 /// One run: its seed and cells.
@@ -150,6 +155,7 @@ fn run_cell_given(
     let mut balanced = [0.0; 3];
     balanced[Method::Stl.index()] = mean_over_tasks(stl);
     let mut last_mcmtl = None;
+    let mut pooling_strength = Vec::new();
     // SCMTL's final policies and their balanced steps: where MCMTL ends with the same policy
     // (one class, as under the paper's model), its evaluation is SCMTL's.
     let mut scmtl: Vec<(Policy, f64)> = Vec::new();
@@ -157,7 +163,10 @@ fn run_cell_given(
         let mut run = PolicyIteration::new(tasks, method, seed)?;
         let mut last = None;
         for _ in 0..settings.iterations {
-            last = Some(run.step(settings, &mut NoObserver)?);
+            let step = run.step(settings, &mut NoObserver)?;
+            let pooling = step.mcmtl.as_ref().and_then(|fit| fit.pooling.as_ref());
+            pooling_strength.extend(pooling.map(|p| p.strength));
+            last = Some(step);
         }
         let per_task = run.balanced_steps_reusing(evaluation, &scmtl);
         balanced[method.index()] = mean_over_tasks(&per_task);
@@ -186,6 +195,7 @@ fn run_cell_given(
         true_classes: distinct.len(),
         log_joint: partition_log_joints(tasks, settings, seed, &truth)?,
         prior_scale,
+        pooling_strength,
     })
 }
 

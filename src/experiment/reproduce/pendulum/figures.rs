@@ -192,6 +192,7 @@ pub(super) mod tests {
                                 prior_scale: None,
                             },
                             prior_scale: None,
+                            pooling_strength: Vec::new(),
                         }
                     })
                     .collect();

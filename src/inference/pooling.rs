@@ -1,0 +1,416 @@
+//! MCMTL's class means pooled towards a shared mean (docs/model.md §10.11): the shared mean m,
+//! the pooling strength κ chosen by type-II maximum likelihood on a partition, and the prior
+//! they give every class.
+//!
+//! Used by [`crate::inference::mcmtl`] before every Gibbs phase (the sampler's predictive)
+//! and for the returned weights; STL and SCMTL never pool.
+
+use nalgebra::DVector;
+
+use crate::error::{Error, Result};
+use crate::inference::empirical::{LN_SCALE_RANGE, ResolvedPrior, golden_section_max};
+use crate::inference::mcmtl::{Families, LogJoint, McmtlFit, shared_family};
+use crate::inference::em::EmSettings;
+use crate::model::{ModelPrior, TaskStats};
+
+/// The search interval of `ln κ`: that of the empirical scale, `[ln 1e-6, ln 1e6]`.
+pub const LN_STRENGTH_RANGE: (f64, f64) = LN_SCALE_RANGE;
+
+/// Golden-section refinement stops when the bracket of `ln κ` is narrower than this.
+pub const LN_STRENGTH_TOLERANCE: f64 = 1e-4;
+
+/// Points of the coarse scan of `ln κ` that brackets the maximum before golden-section
+/// search (one per unit of `ln κ` over [`LN_STRENGTH_RANGE`]), since the evidence of
+/// several classes need not be unimodal in κ.
+pub const STRENGTH_SCAN_POINTS: usize = 29;
+
+/// The shared mean and pooling strength of MCMTL's class means.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PooledMeans {
+    /// m, the mean of the tasks' weights the sampler saw (length d).
+    pub shared: DVector<f64>,
+    /// κ ≥ 0; 0 (independent class means) at one class.
+    pub strength: f64,
+}
+
+impl PooledMeans {
+    /// The prior with every class mean pooled towards m ([`ModelPrior::with_pooled_means`]).
+    pub fn apply(&self, resolved: &ResolvedPrior) -> Result<ResolvedPrior> {
+        Ok(ResolvedPrior {
+            prior: resolved
+                .prior
+                .with_pooled_means(&self.shared, self.strength)?,
+            scale: resolved.scale,
+        })
+    }
+
+    /// EM per class of `assignment` with pooled class means (docs/model.md §10.11): m and κ
+    /// chosen ([`PooledMeans::choose`]) on the weights of EM under `base` itself (κ = 0),
+    /// then EM under the pooled prior; the fit records them.
+    pub(crate) fn fit_partition(
+        stats: &[TaskStats],
+        base: &ResolvedPrior,
+        assignment: &[usize],
+        em: &EmSettings,
+    ) -> Result<McmtlFit> {
+        let independent = base.fit_partition(stats, assignment, em)?;
+        let weights = independent.weights();
+        let samples: Vec<f64> = stats.iter().map(|s| s.n as f64).collect();
+        let residuals = TaskStats::residuals(stats, &weights);
+        let means = PooledMeans::choose(
+            &base.prior,
+            &independent,
+            &weights,
+            &samples,
+            &residuals,
+            &independent.assignment,
+        )?;
+        let mut fit = if means.strength == 0.0 {
+            independent
+        } else {
+            means.apply(base)?.fit_partition(stats, assignment, em)?
+        };
+        fit.pooling = Some(means);
+        Ok(fit)
+    }
+
+    /// m and κ for the partition `assignment` of the tasks with weights `weights` (their
+    /// samples and residuals), under `prior`'s family (the tied family of `fit`'s shared Σ
+    /// under a tied covariance).
+    ///
+    /// # Formula
+    ///
+    /// `m = (1/M) Σ_m ŵ_m`; with fewer than two classes κ = 0 (m and the one class mean are
+    /// the same quantity, so nothing is left to learn the spread between classes from);
+    /// otherwise `κ = argmax_κ Σ_c E_F(S_c | μ0_κ, k0 + κ)` (docs/model.md §10.11), found by
+    /// a scan of [`STRENGTH_SCAN_POINTS`] values of `ln κ` over [`LN_STRENGTH_RANGE`] and
+    /// golden-section search between the best point's neighbours.
+    pub(crate) fn choose(
+        prior: &ModelPrior,
+        fit: &McmtlFit,
+        weights: &[DVector<f64>],
+        samples: &[f64],
+        residuals: &[f64],
+        assignment: &[usize],
+    ) -> Result<Self> {
+        let Some(first) = weights.first() else {
+            return Err(Error::invalid("tasks", "need at least one task"));
+        };
+        let shared = weights.iter().skip(1).fold(first.clone(), |acc, w| acc + w)
+            / weights.len() as f64;
+        let mut labels = assignment.to_vec();
+        labels.sort_unstable();
+        labels.dedup();
+        if labels.len() < 2 {
+            return Ok(PooledMeans {
+                shared,
+                strength: 0.0,
+            });
+        }
+        let evidence = |ln_strength: f64| -> Result<f64> {
+            let pooled = prior.with_pooled_means(&shared, ln_strength.exp())?;
+            let known = shared_family(&pooled, fit)?;
+            // τ = 1: the partition's prior is the same for every κ and drops out.
+            let joint = LogJoint { assignment, tau: 1.0 };
+            let value =
+                Families::new(&pooled).run(known.as_ref(), weights.to_vec(), samples, residuals, joint)?;
+            if value.is_nan() {
+                return Err(Error::non_finite(format!(
+                    "class evidence at pooling strength {}",
+                    ln_strength.exp()
+                )));
+            }
+            Ok(value)
+        };
+        let ln_strength = scan_then_refine(evidence)?;
+        Ok(PooledMeans {
+            shared,
+            strength: ln_strength.exp(),
+        })
+    }
+}
+
+/// The maximiser of `f` over [`LN_STRENGTH_RANGE`]: the best of [`STRENGTH_SCAN_POINTS`]
+/// evenly spaced points, refined by golden-section search between its neighbours.
+fn scan_then_refine(mut f: impl FnMut(f64) -> Result<f64>) -> Result<f64> {
+    let (lo, hi) = LN_STRENGTH_RANGE;
+    let step = (hi - lo) / (STRENGTH_SCAN_POINTS - 1) as f64;
+    let mut best = (0, f64::NEG_INFINITY);
+    for i in 0..STRENGTH_SCAN_POINTS {
+        let value = f(lo + step * i as f64)?;
+        if value > best.1 {
+            best = (i, value);
+        }
+    }
+    let at = |i: usize| lo + step * i as f64;
+    let bracket = (
+        at(best.0.saturating_sub(1)),
+        at((best.0 + 1).min(STRENGTH_SCAN_POINTS - 1)),
+    );
+    golden_section_max(f, bracket, LN_STRENGTH_TOLERANCE)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::inference::averaging::AveragingSettings;
+    use crate::inference::em::{fit_class, fit_classes};
+    use crate::inference::mcmtl::{
+        InitialAssignment, McmtlSettings, log_joint_given_weights, mcmtl,
+    };
+    use crate::inference::{Learner, NoObserver};
+    use crate::model::{ClassMeans, Hyperprior, ModelSettings};
+    use nalgebra::DMatrix;
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+    use rand_distr::StandardNormal;
+
+    /// Regression tasks (d = 3, n samples) around `centres[t % centres.len()]`, spread
+    /// `spread`, noise 0.5.
+    fn tasks(centres: &[DVector<f64>], m: usize, n: usize, spread: f64, seed: u64) -> Vec<TaskStats> {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        (0..m)
+            .map(|t| {
+                let w = &centres[t % centres.len()]
+                    + DVector::from_fn(3, |_, _| spread * rng.sample::<f64, _>(StandardNormal));
+                let x = DMatrix::from_fn(n, 3, |_, _| rng.random_range(-1.0..1.0));
+                let y = &x * &w
+                    + DVector::from_fn(n, |_, _| 0.5 * rng.sample::<f64, _>(StandardNormal));
+                TaskStats::from_regression(&x, &y).unwrap()
+            })
+            .collect()
+    }
+
+    fn two_centres(gap: f64) -> [DVector<f64>; 2] {
+        [
+            DVector::from_vec(vec![2.0 + gap, -1.0, 1.0]),
+            DVector::from_vec(vec![2.0 - gap, -1.0 + gap, 1.0]),
+        ]
+    }
+
+    fn pooled(model: ModelSettings) -> ModelSettings {
+        ModelSettings {
+            class_means: ClassMeans::Pooled,
+            ..model
+        }
+    }
+
+    fn settings(model: ModelSettings) -> McmtlSettings {
+        McmtlSettings {
+            tau: 1.0,
+            n_outer: 3,
+            gibbs_per_task: 5,
+            init: InitialAssignment::Singletons,
+            em: EmSettings::default(),
+            model,
+            averaging: AveragingSettings::default(),
+        }
+    }
+
+    fn prior() -> Hyperprior {
+        Hyperprior::isotropic(3, 1.0, 4.0, 0.3, 2.0, 1.0).unwrap()
+    }
+
+    /// m and κ for a partition, under the resolved `model` with the weights of its EM fit.
+    fn choose(stats: &[TaskStats], model: ModelSettings, assignment: &[usize]) -> PooledMeans {
+        let em = EmSettings::default();
+        let resolved = ResolvedPrior::resolve(stats, &prior(), &model, &em).unwrap();
+        let fit = resolved.fit_partition(stats, assignment, &em).unwrap();
+        let weights = fit.weights();
+        let samples: Vec<f64> = stats.iter().map(|s| s.n as f64).collect();
+        let residuals = TaskStats::residuals(stats, &weights);
+        PooledMeans::choose(&resolved.prior, &fit, &weights, &samples, &residuals, assignment)
+            .unwrap()
+    }
+
+    #[test]
+    fn at_one_class_pooled_mcmtl_is_scmtl() {
+        // One class of close tasks and a tiny τ: the sampler keeps one class, κ = 0, and
+        // the returned class is SCMTL's, bit for bit (paper weights and not).
+        let stats = tasks(&two_centres(0.0), 6, 20, 0.05, 3);
+        for model in [ModelSettings::extended(), ModelSettings::paper()] {
+            let s = McmtlSettings {
+                tau: 1e-6,
+                init: InitialAssignment::One,
+                ..settings(pooled(model))
+            };
+            let mut rng = ChaCha8Rng::seed_from_u64(5);
+            let fit = mcmtl(&stats, &prior(), &s, &mut rng, &mut NoObserver).unwrap();
+            assert_eq!(fit.classes.len(), 1, "{}", model.label());
+            assert_eq!(fit.pooling.as_ref().map(|p| p.strength), Some(0.0));
+            let scmtl = Learner::new(&prior(), &s).scmtl(&stats).unwrap();
+            assert_eq!(fit.classes[0].fit, scmtl.classes[0].fit, "{}", model.label());
+        }
+    }
+
+    #[test]
+    fn strength_limits_are_independent_classes_and_one_shared_mean() {
+        let stats = tasks(&two_centres(1.0), 8, 15, 0.2, 11);
+        let truth: Vec<usize> = (0..8).map(|t| t % 2).collect();
+        let em = EmSettings::default();
+        let base = ResolvedPrior::paper(&prior()).unwrap();
+        let independent = base.fit_partition(&stats, &truth, &em).unwrap();
+        let shared = DVector::from_vec(vec![2.0, -0.5, 1.0]);
+        let at = |strength: f64| {
+            PooledMeans {
+                shared: shared.clone(),
+                strength,
+            }
+            .apply(&base)
+            .unwrap()
+            .fit_partition(&stats, &truth, &em)
+            .unwrap()
+        };
+        // κ = 0 is the independent classes exactly; a vanishing κ (a between-class scale
+        // Σ_c/(k0 + κ) → Σ_c/k0) approaches them continuously.
+        assert_eq!(at(0.0), independent);
+        let near = at(1e-9);
+        for (a, b) in near.weights().iter().zip(independent.weights()) {
+            assert!((a - b).norm() < 1e-6, "{a} vs {b}");
+        }
+        // κ → ∞ (the between-class scale → 0): every class mean is the shared mean.
+        let far = at(1e9);
+        for class in &far.classes {
+            assert!((&class.fit.params.mean - &shared).norm() < 1e-6);
+        }
+    }
+
+    #[test]
+    fn em_objective_never_decreases_under_pooled_means() {
+        let stats = tasks(&two_centres(1.0), 8, 10, 0.3, 17);
+        let refs: Vec<&TaskStats> = stats.iter().collect();
+        let labels: Vec<usize> = (0..8).map(|t| t % 2).collect();
+        let em = EmSettings {
+            tolerance: 1e-12,
+            max_iterations: 60,
+        };
+        for model in [ModelSettings::paper(), ModelSettings::extended()] {
+            let resolved = ResolvedPrior::resolve(&stats, &prior(), &model, &em).unwrap();
+            let means = PooledMeans {
+                shared: DVector::from_vec(vec![1.0, 0.0, -1.0]),
+                strength: 2.5,
+            };
+            let prior = means.apply(&resolved).unwrap().prior;
+            // Both the per-class EM (untied) and the joint EM of a tied covariance.
+            let fits = if prior.settings().tied {
+                fit_classes(&refs, &labels, &prior, &em).unwrap()
+            } else {
+                let members: Vec<&TaskStats> = refs.iter().step_by(2).copied().collect();
+                vec![fit_class(&members, &prior, &em).unwrap()]
+            };
+            for fit in fits {
+                let trace = &fit.report.objective_trace;
+                assert!(trace.len() > 3, "{}", model.label());
+                for pair in trace.windows(2) {
+                    assert!(
+                        pair[1] >= pair[0] - 1e-9 * pair[0].abs(),
+                        "{}: {} < {}",
+                        model.label(),
+                        pair[1],
+                        pair[0]
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn strength_maximises_the_class_evidence_and_falls_with_the_gap() {
+        let truth: Vec<usize> = (0..10).map(|t| t % 2).collect();
+        let model = pooled(ModelSettings::extended());
+        let near = tasks(&two_centres(0.05), 10, 30, 0.2, 23);
+        let far = tasks(&two_centres(2.0), 10, 30, 0.2, 23);
+        let (k_near, k_far) = (
+            choose(&near, model, &truth).strength,
+            choose(&far, model, &truth).strength,
+        );
+        assert!(k_near > 10.0 * k_far, "κ {k_near} (close classes) vs {k_far} (far)");
+        // A local maximum, checked ±10 % around it.
+        let em = EmSettings::default();
+        let resolved = ResolvedPrior::resolve(&far, &prior(), &model, &em).unwrap();
+        let fit = resolved.fit_partition(&far, &truth, &em).unwrap();
+        let evidence = |strength: f64| {
+            let p = PooledMeans {
+                shared: choose(&far, model, &truth).shared,
+                strength,
+            }
+            .apply(&resolved)
+            .unwrap();
+            log_joint_given_weights(&far, &p, fit.weights(), &truth, 1.0).unwrap()
+        };
+        let best = evidence(k_far);
+        assert!(best >= evidence(k_far * 1.1) && best >= evidence(k_far / 1.1));
+        assert_eq!(choose(&far, model, &[0; 10]).strength, 0.0);
+    }
+
+    #[test]
+    fn co_clustering_matches_the_exact_posterior_by_enumeration() {
+        // As the test of the same name in mcmtl.rs, with pooled means: one outer iteration
+        // from singletons samples p(c | ŵ^STL, R) under the pooled prior of κ chosen on the
+        // singletons, which enumeration over the Bell(5) = 52 partitions gives.
+        let mut rng = ChaCha8Rng::seed_from_u64(91);
+        let centres = [
+            DVector::from_vec(vec![0.6, -0.4, 0.2]),
+            DVector::from_vec(vec![-0.6, 0.4, 0.0]),
+        ];
+        let stats = tasks(&centres, 5, 6, 0.2, 91);
+        let p = Hyperprior::isotropic(3, 0.5, 4.0, 0.3, 2.0, 1.0).unwrap();
+        let s = McmtlSettings {
+            n_outer: 1,
+            gibbs_per_task: 4000,
+            averaging: AveragingSettings {
+                burn_in: 0.05,
+                ..AveragingSettings::default()
+            },
+            ..settings(pooled(ModelSettings::paper()))
+        };
+        let fit = mcmtl(&stats, &p, &s, &mut rng, &mut NoObserver).unwrap();
+        let resolved = ResolvedPrior::resolve(&stats, &p, &s.model, &s.em).unwrap();
+        let singletons: Vec<usize> = (0..5).collect();
+        let stl = resolved.fit_partition(&stats, &singletons, &s.em).unwrap();
+        let weights = stl.weights();
+        let samples: Vec<f64> = stats.iter().map(|t| t.n as f64).collect();
+        let residuals = TaskStats::residuals(&stats, &weights);
+        let means = PooledMeans::choose(
+            &resolved.prior,
+            &stl,
+            &weights,
+            &samples,
+            &residuals,
+            &singletons,
+        )
+        .unwrap();
+        assert!(means.strength > 1e-3, "κ = {}", means.strength);
+        let sampling = means.apply(&resolved).unwrap();
+        let partitions = crate::testing::all_partitions(5);
+        let ln_joint: Vec<f64> = partitions
+            .iter()
+            .map(|c| log_joint_given_weights(&stats, &sampling, weights.clone(), c, s.tau).unwrap())
+            .collect();
+        let total = crate::math::ln_sum_exp(&ln_joint);
+        let mut exact = DMatrix::<f64>::zeros(5, 5);
+        for (c, lj) in partitions.iter().zip(&ln_joint) {
+            let prob = (lj - total).exp();
+            for i in 0..5 {
+                for j in 0..5 {
+                    if c[i] == c[j] {
+                        exact[(i, j)] += prob;
+                    }
+                }
+            }
+        }
+        let sampled = fit.kept.co_clustering();
+        let error = (&sampled - &exact).abs().max();
+        assert!(exact.iter().any(|&v| (0.2..0.8).contains(&v)), "{exact}");
+        // 19 000 kept draws of a chain over 52 states: Monte Carlo error ≈ 0.01.
+        assert!(error < 0.03, "max |P − P_exact| = {error}\n{sampled}\n{exact}");
+    }
+
+    #[test]
+    fn scan_then_refine_finds_the_global_maximum_of_a_bimodal_function() {
+        // Two peaks, the higher at ln κ = 5.3, the other at −6.
+        let f = |u: f64| Ok((-(u + 6.0).powi(2)).exp() + 2.0 * (-(u - 5.3).powi(2)).exp());
+        let u = scan_then_refine(f).unwrap();
+        assert!((u - 5.3).abs() < 1e-3, "{u}");
+    }
+}

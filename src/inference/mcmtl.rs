@@ -18,8 +18,8 @@ use crate::inference::gibbs::Gibbs;
 use crate::inference::partition::PartitionFits;
 use crate::inference::pooling::PooledMeans;
 use crate::model::{
-    ClassCov, ClassMeans, ComponentFamily, FullFamily, Hyperprior, KnownCovFamily, ModelPrior, ModelSettings,
-    TaskObs, TaskPosterior, TaskStats, Tau, VarianceFamily,
+    ClassCov, ClassMeans, ComponentFamily, FullFamily, Hyperprior, KnownCovFamily, ModelPrior,
+    ModelSettings, TaskObs, TaskPosterior, TaskStats, Tau, VarianceFamily,
 };
 
 /// Where the first EM step starts (docs/model.md §5 step 1).

@@ -8,9 +8,9 @@
 use nalgebra::DVector;
 
 use crate::error::{Error, Result};
+use crate::inference::em::EmSettings;
 use crate::inference::empirical::{LN_SCALE_RANGE, ResolvedPrior, golden_section_max};
 use crate::inference::mcmtl::{Families, LogJoint, McmtlFit, shared_family};
-use crate::inference::em::EmSettings;
 use crate::model::{ModelPrior, TaskStats};
 
 /// The search interval of `ln κ`: that of the empirical scale, `[ln 1e-6, ln 1e6]`.
@@ -96,8 +96,8 @@ impl PooledMeans {
         let Some(first) = weights.first() else {
             return Err(Error::invalid("tasks", "need at least one task"));
         };
-        let shared = weights.iter().skip(1).fold(first.clone(), |acc, w| acc + w)
-            / weights.len() as f64;
+        let shared =
+            weights.iter().skip(1).fold(first.clone(), |acc, w| acc + w) / weights.len() as f64;
         let mut labels = assignment.to_vec();
         labels.sort_unstable();
         labels.dedup();
@@ -111,9 +111,17 @@ impl PooledMeans {
             let pooled = prior.with_pooled_means(&shared, ln_strength.exp())?;
             let known = shared_family(&pooled, fit)?;
             // τ = 1: the partition's prior is the same for every κ and drops out.
-            let joint = LogJoint { assignment, tau: 1.0 };
-            let value =
-                Families::new(&pooled).run(known.as_ref(), weights.to_vec(), samples, residuals, joint)?;
+            let joint = LogJoint {
+                assignment,
+                tau: 1.0,
+            };
+            let value = Families::new(&pooled).run(
+                known.as_ref(),
+                weights.to_vec(),
+                samples,
+                residuals,
+                joint,
+            )?;
             if value.is_nan() {
                 return Err(Error::non_finite(format!(
                     "class evidence at pooling strength {}",
@@ -167,7 +175,13 @@ mod tests {
 
     /// Regression tasks (d = 3, n samples) around `centres[t % centres.len()]`, spread
     /// `spread`, noise 0.5.
-    fn tasks(centres: &[DVector<f64>], m: usize, n: usize, spread: f64, seed: u64) -> Vec<TaskStats> {
+    fn tasks(
+        centres: &[DVector<f64>],
+        m: usize,
+        n: usize,
+        spread: f64,
+        seed: u64,
+    ) -> Vec<TaskStats> {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         (0..m)
             .map(|t| {
@@ -219,8 +233,15 @@ mod tests {
         let weights = fit.weights();
         let samples: Vec<f64> = stats.iter().map(|s| s.n as f64).collect();
         let residuals = TaskStats::residuals(stats, &weights);
-        PooledMeans::choose(&resolved.prior, &fit, &weights, &samples, &residuals, assignment)
-            .unwrap()
+        PooledMeans::choose(
+            &resolved.prior,
+            &fit,
+            &weights,
+            &samples,
+            &residuals,
+            assignment,
+        )
+        .unwrap()
     }
 
     #[test]
@@ -239,7 +260,12 @@ mod tests {
             assert_eq!(fit.classes.len(), 1, "{}", model.label());
             assert_eq!(fit.pooling.as_ref().map(|p| p.strength), Some(0.0));
             let scmtl = Learner::new(&prior(), &s).scmtl(&stats).unwrap();
-            assert_eq!(fit.classes[0].fit, scmtl.classes[0].fit, "{}", model.label());
+            assert_eq!(
+                fit.classes[0].fit,
+                scmtl.classes[0].fit,
+                "{}",
+                model.label()
+            );
         }
     }
 
@@ -266,7 +292,7 @@ mod tests {
         assert_eq!(at(0.0), independent);
         let near = at(1e-9);
         for (a, b) in near.weights().iter().zip(independent.weights()) {
-            assert!((a - b).norm() < 1e-6, "{a} vs {b}");
+            assert!((a - &b).norm() < 1e-6, "{a} vs {b}");
         }
         // κ → ∞ (the between-class scale → 0): every class mean is the shared mean.
         let far = at(1e9);
@@ -317,30 +343,47 @@ mod tests {
     #[test]
     fn strength_maximises_the_class_evidence_and_falls_with_the_gap() {
         let truth: Vec<usize> = (0..10).map(|t| t % 2).collect();
-        let model = pooled(ModelSettings::extended());
-        let near = tasks(&two_centres(0.05), 10, 30, 0.2, 23);
-        let far = tasks(&two_centres(2.0), 10, 30, 0.2, 23);
-        let (k_near, k_far) = (
-            choose(&near, model, &truth).strength,
-            choose(&far, model, &truth).strength,
-        );
-        assert!(k_near > 10.0 * k_far, "κ {k_near} (close classes) vs {k_far} (far)");
-        // A local maximum, checked ±10 % around it.
-        let em = EmSettings::default();
-        let resolved = ResolvedPrior::resolve(&far, &prior(), &model, &em).unwrap();
-        let fit = resolved.fit_partition(&far, &truth, &em).unwrap();
-        let evidence = |strength: f64| {
-            let p = PooledMeans {
-                shared: choose(&far, model, &truth).shared,
-                strength,
-            }
-            .apply(&resolved)
-            .unwrap();
-            log_joint_given_weights(&far, &p, fit.weights(), &truth, 1.0).unwrap()
-        };
-        let best = evidence(k_far);
-        assert!(best >= evidence(k_far * 1.1) && best >= evidence(k_far / 1.1));
-        assert_eq!(choose(&far, model, &[0; 10]).strength, 0.0);
+        // Untied, so that the evidence below is exactly the one maximised (the tied family's
+        // Σ comes from the κ = 0 fit in `choose`, and a refit would change it).
+        for model in [ModelSettings::paper(), ModelSettings::extended()] {
+            let model = ModelSettings {
+                tied: false,
+                ..pooled(model)
+            };
+            let near = tasks(&two_centres(0.05), 10, 30, 0.2, 23);
+            let far = tasks(&two_centres(2.0), 10, 30, 0.2, 23);
+            let chosen = choose(&far, model, &truth);
+            let k_near = choose(&near, model, &truth).strength;
+            assert!(
+                k_near > 10.0 * chosen.strength,
+                "{}: κ {k_near} (close classes) vs {} (far)",
+                model.label(),
+                chosen.strength
+            );
+            // A local maximum, checked ±10 % around it.
+            let em = EmSettings::default();
+            let resolved = ResolvedPrior::resolve(&far, &prior(), &model, &em).unwrap();
+            let weights = resolved.fit_partition(&far, &truth, &em).unwrap().weights();
+            let evidence = |strength: f64| {
+                let p = PooledMeans {
+                    shared: chosen.shared.clone(),
+                    strength,
+                }
+                .apply(&resolved)
+                .unwrap();
+                log_joint_given_weights(&far, &p, weights.clone(), &truth, 1.0).unwrap()
+            };
+            let (k, best) = (chosen.strength, evidence(chosen.strength));
+            assert!(best >= evidence(k * 1.1), "{}: κ = {k}", model.label());
+            // Far classes may put the maximum at the interval's lower end.
+            let lower = LN_STRENGTH_RANGE.0.exp();
+            assert!(
+                k < 1.2 * lower || best >= evidence(k / 1.1),
+                "{}: κ = {k}",
+                model.label()
+            );
+            assert_eq!(choose(&far, model, &[0; 10]).strength, 0.0);
+        }
     }
 
     #[test]
@@ -403,7 +446,10 @@ mod tests {
         let error = (&sampled - &exact).abs().max();
         assert!(exact.iter().any(|&v| (0.2..0.8).contains(&v)), "{exact}");
         // 19 000 kept draws of a chain over 52 states: Monte Carlo error ≈ 0.01.
-        assert!(error < 0.03, "max |P − P_exact| = {error}\n{sampled}\n{exact}");
+        assert!(
+            error < 0.03,
+            "max |P − P_exact| = {error}\n{sampled}\n{exact}"
+        );
     }
 
     #[test]

@@ -20,6 +20,7 @@ pub use hyperprior::{ClassSums, Hyperprior, HyperpriorConfig, PredictiveTerms};
 pub use params::{ClassParams, PreparedClass, TaskPosterior};
 pub use prior::{ModelPrior, VariancePrior};
 pub use settings::{
-    ClassCov, ClassMeans, HyperpriorScale, MAX_SPLIT_MERGE, ModelSettings, NoiseScope};
+    ClassCov, ClassMeans, HyperpriorScale, MAX_SPLIT_MERGE, ModelSettings, NoiseScope,
+};
 pub use stats::{LstdMoments, NoiseModel, TaskStats, Transitions};
 pub use units::{Samples, Tau};

@@ -307,7 +307,10 @@ mod tests {
         );
         let json = serde_json::to_string(&pooled).unwrap();
         assert!(json.ends_with(r#""class_means":"pooled"}"#), "{json}");
-        assert_eq!(serde_json::from_str::<ModelSettings>(&json).unwrap(), pooled);
+        assert_eq!(
+            serde_json::from_str::<ModelSettings>(&json).unwrap(),
+            pooled
+        );
         assert!(
             ModelSettings {
                 gibbs_sweeps: Some(0),

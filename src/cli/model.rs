@@ -39,8 +39,8 @@ pub struct ModelArgs {
     /// (1..=1000000; docs/model.md §10.10) [default: the paper's --gibbs-per-task × M].
     #[arg(long, value_name = "S")]
     gibbs_sweeps: Option<usize>,
-    /// MCMTL's class means: independent (paper) or pooled towards a shared mean with a
-    /// pooling strength chosen by type-II ML (§10.11).
+    /// MCMTL's returned class means: independent (paper) or pooled towards a shared mean
+    /// with a pooling strength chosen by type-II ML (§10.13).
     #[arg(long, value_enum)]
     class_means: Option<ClassMeansArg>,
 }

@@ -119,7 +119,7 @@ pub fn empirical_scale(prior: &ModelPrior, weights: &[DVector<f64>]) -> Result<f
 
 /// The maximiser of `f` on `[lo, hi]` by golden-section search, to a bracket narrower than
 /// `tolerance` (the bracket's midpoint): exact for a unimodal `f`, a local maximum otherwise.
-/// Shared by the empirical scale (docs/model.md §10.3) and the pooling strength (§10.11).
+/// Shared by the empirical scale (docs/model.md §10.3) and the pooling strength (§10.13).
 pub(crate) fn golden_section_max(
     mut f: impl FnMut(f64) -> Result<f64>,
     (lo, hi): (f64, f64),

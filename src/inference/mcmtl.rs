@@ -217,7 +217,7 @@ pub struct McmtlFit {
     /// assignment.
     pub kept: KeptDraws,
     /// The shared mean and pooling strength κ of the returned classes under
-    /// `class_means = pooled` (docs/model.md §10.11); `None` otherwise.
+    /// `class_means = pooled` (docs/model.md §10.13); `None` otherwise.
     pub pooling: Option<PooledMeans>,
 }
 
@@ -257,6 +257,7 @@ pub fn mcmtl(
         return Err(Error::invalid("tasks", "need at least one task"));
     }
     let resolved = ResolvedPrior::resolve(stats, prior, &settings.model, &settings.em)?;
+    let families = Families::new(&resolved.prior);
     let assignment: Vec<usize> = match settings.init {
         InitialAssignment::Singletons | InitialAssignment::Sequential => (0..m).collect(),
         InitialAssignment::One => vec![0; m],
@@ -272,37 +273,11 @@ pub fn mcmtl(
     };
     let samples: Vec<f64> = stats.iter().map(|s| s.n as f64).collect();
     let mut fits = PartitionFits::default();
-    let pooled = settings.model.class_means == ClassMeans::Pooled;
-    let mut pooling: Option<PooledMeans> = None;
     for outer in 1..=settings.n_outer {
-        let fit = match &pooling {
-            // Each κ is a different prior: nothing of an earlier EM step can be reused.
-            Some(means) => PartitionFits::default().fit(
-                stats,
-                &means.apply(&resolved)?,
-                &chain.assignment,
-                &settings.em,
-            )?,
-            None => fits.fit(stats, &resolved, &chain.assignment, &settings.em)?,
-        };
+        let fit = fits.fit(stats, &resolved, &chain.assignment, &settings.em)?;
         let weights = fit.weights();
         let residuals = TaskStats::residuals(stats, &weights);
-        let sampling = if pooled {
-            let means = PooledMeans::choose(
-                &resolved.prior,
-                &fit,
-                &weights,
-                &samples,
-                &residuals,
-                &chain.assignment,
-            )?;
-            let prior = means.apply(&resolved)?.prior;
-            pooling = Some(means);
-            prior
-        } else {
-            resolved.prior.clone()
-        };
-        let known = shared_family(&sampling, &fit)?;
+        let known = shared_family(&resolved.prior, &fit)?;
         let phase = Phase {
             outer,
             sweeps: sweeps_per_outer,
@@ -315,7 +290,7 @@ pub fn mcmtl(
             rng: &mut *rng,
             observer: &mut *observer,
         };
-        Families::new(&sampling).run(known.as_ref(), weights, &samples, &residuals, phase)?;
+        families.run(known.as_ref(), weights, &samples, &residuals, phase)?;
     }
     let Chain {
         tau,
@@ -334,7 +309,7 @@ pub fn mcmtl(
 
 /// Step 4 of docs/model.md §5.2 for a chosen partition: EM per class under the run's model,
 /// or under the paper's model and ψ0 when `model.paper_weights`; no trace, τ or kept draws.
-/// Under `class_means = pooled` (docs/model.md §10.11) every class mean is pooled towards the
+/// Under `class_means = pooled` (docs/model.md §10.13) every class mean is pooled towards the
 /// shared mean with κ chosen in whichever of the two models gives the weights.
 /// Applied by [`mcmtl`] to its point partition; [`refit_partition`] applies it to another
 /// (e.g. the last draw, to compare with the point partition). Under the run's model without

@@ -1,9 +1,9 @@
-//! MCMTL's class means pooled towards a shared mean (docs/model.md §10.11): the shared mean m,
+//! MCMTL's class means pooled towards a shared mean (docs/model.md §10.13): the shared mean m,
 //! the pooling strength κ chosen by type-II maximum likelihood on a partition, and the prior
 //! they give every class.
 //!
-//! Used by [`crate::inference::mcmtl`] before every Gibbs phase (the sampler's predictive)
-//! and for the returned weights; STL and SCMTL never pool.
+//! Used by [`crate::inference::mcmtl`] for the returned weights of its partition; the sampler
+//! keeps independent class means, and STL and SCMTL never pool.
 
 use nalgebra::DVector;
 
@@ -27,7 +27,7 @@ pub const STRENGTH_SCAN_POINTS: usize = 29;
 /// The shared mean and pooling strength of MCMTL's class means.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PooledMeans {
-    /// m, the mean of the tasks' weights the sampler saw (length d).
+    /// m, the mean of the tasks' weights under independent class means (length d).
     pub shared: DVector<f64>,
     /// κ ≥ 0; 0 (independent class means) at one class.
     pub strength: f64,
@@ -44,7 +44,7 @@ impl PooledMeans {
         })
     }
 
-    /// EM per class of `assignment` with pooled class means (docs/model.md §10.11): m and κ
+    /// EM per class of `assignment` with pooled class means (docs/model.md §10.13): m and κ
     /// chosen ([`PooledMeans::choose`]) on the weights of EM under `base` itself (κ = 0),
     /// then EM under the pooled prior; the fit records them.
     pub(crate) fn fit_partition(
@@ -82,7 +82,7 @@ impl PooledMeans {
     ///
     /// `m = (1/M) Σ_m ŵ_m`; with fewer than two classes κ = 0 (m and the one class mean are
     /// the same quantity, so nothing is left to learn the spread between classes from);
-    /// otherwise `κ = argmax_κ Σ_c E_F(S_c | μ0_κ, k0 + κ)` (docs/model.md §10.11), found by
+    /// otherwise `κ = argmax_κ Σ_c E_F(S_c | μ0_κ, k0 + κ)` (docs/model.md §10.13), found by
     /// a scan of [`STRENGTH_SCAN_POINTS`] values of `ln κ` over [`LN_STRENGTH_RANGE`] and
     /// golden-section search between the best point's neighbours.
     pub(crate) fn choose(
@@ -163,11 +163,13 @@ mod tests {
     use super::*;
     use crate::inference::averaging::AveragingSettings;
     use crate::inference::em::{fit_class, fit_classes};
+    use crate::inference::gibbs::Gibbs;
     use crate::inference::mcmtl::{
-        InitialAssignment, McmtlSettings, log_joint_given_weights, mcmtl,
+        FamilyTask, InitialAssignment, McmtlSettings, log_joint_given_weights, mcmtl,
     };
     use crate::inference::{Learner, NoObserver};
     use crate::model::{ClassMeans, Hyperprior, ModelSettings};
+    use crate::model::{ComponentFamily, TaskObs};
     use nalgebra::DMatrix;
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
@@ -386,31 +388,48 @@ mod tests {
         }
     }
 
+    /// Gibbs sweeps from singletons; the co-clustering frequencies of the sweeps after the
+    /// first `burn_in`.
+    struct CoClustering<'a> {
+        rng: &'a mut ChaCha8Rng,
+        sweeps: usize,
+        burn_in: usize,
+        tau: f64,
+    }
+
+    impl FamilyTask for CoClustering<'_> {
+        type Output = DMatrix<f64>;
+
+        fn run<F: ComponentFamily>(self, family: &F, obs: &[TaskObs]) -> Result<DMatrix<f64>> {
+            let m = obs.len();
+            let mut gibbs = Gibbs::new(family, obs, &(0..m).collect::<Vec<_>>())?;
+            let mut counts = DMatrix::<f64>::zeros(m, m);
+            for sweep in 0..self.sweeps {
+                gibbs.sweep(self.tau, self.rng)?;
+                if sweep >= self.burn_in {
+                    let c = gibbs.assignment();
+                    counts += DMatrix::from_fn(m, m, |i, j| f64::from(u8::from(c[i] == c[j])));
+                }
+            }
+            Ok(counts / (self.sweeps - self.burn_in) as f64)
+        }
+    }
+
     #[test]
-    fn co_clustering_matches_the_exact_posterior_by_enumeration() {
-        // As the test of the same name in mcmtl.rs, with pooled means: one outer iteration
-        // from singletons samples p(c | ŵ^STL, R) under the pooled prior of κ chosen on the
-        // singletons, which enumeration over the Bell(5) = 52 partitions gives.
-        let mut rng = ChaCha8Rng::seed_from_u64(91);
+    fn gibbs_under_pooled_means_matches_the_exact_posterior_by_enumeration() {
+        // The pooled prior's evidence is what κ maximises; Gibbs under it must sample the
+        // partition posterior it defines, which enumeration over the Bell(5) = 52
+        // partitions gives (weights fixed at the STL estimates).
         let centres = [
             DVector::from_vec(vec![0.6, -0.4, 0.2]),
             DVector::from_vec(vec![-0.6, 0.4, 0.0]),
         ];
         let stats = tasks(&centres, 5, 6, 0.2, 91);
         let p = Hyperprior::isotropic(3, 0.5, 4.0, 0.3, 2.0, 1.0).unwrap();
-        let s = McmtlSettings {
-            n_outer: 1,
-            gibbs_per_task: 4000,
-            averaging: AveragingSettings {
-                burn_in: 0.05,
-                ..AveragingSettings::default()
-            },
-            ..settings(pooled(ModelSettings::paper()))
-        };
-        let fit = mcmtl(&stats, &p, &s, &mut rng, &mut NoObserver).unwrap();
-        let resolved = ResolvedPrior::resolve(&stats, &p, &s.model, &s.em).unwrap();
+        let em = EmSettings::default();
+        let resolved = ResolvedPrior::paper(&p).unwrap();
         let singletons: Vec<usize> = (0..5).collect();
-        let stl = resolved.fit_partition(&stats, &singletons, &s.em).unwrap();
+        let stl = resolved.fit_partition(&stats, &singletons, &em).unwrap();
         let weights = stl.weights();
         let samples: Vec<f64> = stats.iter().map(|t| t.n as f64).collect();
         let residuals = TaskStats::residuals(&stats, &weights);
@@ -425,27 +444,31 @@ mod tests {
         .unwrap();
         assert!(means.strength > 1e-3, "κ = {}", means.strength);
         let sampling = means.apply(&resolved).unwrap();
+        let tau = 1.0;
         let partitions = crate::testing::all_partitions(5);
         let ln_joint: Vec<f64> = partitions
             .iter()
-            .map(|c| log_joint_given_weights(&stats, &sampling, weights.clone(), c, s.tau).unwrap())
+            .map(|c| log_joint_given_weights(&stats, &sampling, weights.clone(), c, tau).unwrap())
             .collect();
         let total = crate::math::ln_sum_exp(&ln_joint);
         let mut exact = DMatrix::<f64>::zeros(5, 5);
         for (c, lj) in partitions.iter().zip(&ln_joint) {
             let prob = (lj - total).exp();
-            for i in 0..5 {
-                for j in 0..5 {
-                    if c[i] == c[j] {
-                        exact[(i, j)] += prob;
-                    }
-                }
-            }
+            exact += DMatrix::from_fn(5, 5, |i, j| if c[i] == c[j] { prob } else { 0.0 });
         }
-        let sampled = fit.kept.co_clustering();
+        let mut rng = ChaCha8Rng::seed_from_u64(91);
+        let task = CoClustering {
+            rng: &mut rng,
+            sweeps: 20_000,
+            burn_in: 1_000,
+            tau,
+        };
+        let sampled = Families::new(&sampling.prior)
+            .run(None, weights, &samples, &residuals, task)
+            .unwrap();
         let error = (&sampled - &exact).abs().max();
         assert!(exact.iter().any(|&v| (0.2..0.8).contains(&v)), "{exact}");
-        // 19 000 kept draws of a chain over 52 states: Monte Carlo error ≈ 0.01.
+        // 19 000 kept sweeps of a chain over 52 states: Monte Carlo error ≈ 0.01.
         assert!(
             error < 0.03,
             "max |P − P_exact| = {error}\n{sampled}\n{exact}"

@@ -87,7 +87,7 @@ impl ModelPrior {
     }
 
     /// The same model with class means pooled towards `shared` with strength κ =
-    /// `strength` (docs/model.md §10.11); κ = 0 returns the model unchanged.
+    /// `strength` (docs/model.md §10.13); κ = 0 returns the model unchanged.
     ///
     /// # Formula
     ///

@@ -46,7 +46,7 @@ pub enum HyperpriorScale {
     Empirical,
 }
 
-/// How MCMTL's class means relate to each other (docs/model.md §10.11).
+/// How MCMTL's class means relate to each other (docs/model.md §10.13).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum ClassMeans {
@@ -101,9 +101,10 @@ pub struct ModelSettings {
     /// `None` is the paper's schedule, `gibbs_per_task × M`. Not serialised when `None`.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub gibbs_sweeps: Option<usize>,
-    /// MCMTL only: independent class means (the paper) or class means pooled towards a
-    /// shared mean (docs/model.md §10.11), in the Gibbs predictive and the returned weights.
-    /// STL and SCMTL (one class) are unaffected. Not serialised when independent.
+    /// MCMTL only: independent class means (the paper) or, in the returned weights, class
+    /// means pooled towards a shared mean (docs/model.md §10.13); the sampler keeps
+    /// independent means. STL and SCMTL (one class) are unaffected. Not serialised when
+    /// independent.
     #[serde(skip_serializing_if = "ClassMeans::is_independent")]
     pub class_means: ClassMeans,
 }

@@ -77,7 +77,7 @@ pub struct CellResult {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub prior_scale: Option<f64>,
     /// MCMTL's pooling strength κ of the returned classes at each policy-iteration step, in
-    /// step order, under `class_means = pooled` (docs/model.md §10.11; 0 where it found one
+    /// step order, under `class_means = pooled` (docs/model.md §10.13; 0 where it found one
     /// class); omitted otherwise.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub pooling_strength: Vec<f64>,

@@ -29,7 +29,7 @@ use bmtl::experiment::fit::{FitInput, FitOutput};
 use bmtl::experiment::learn::output::Policies;
 use bmtl::experiment::paper;
 use bmtl::experiment::reproduce::AnyReport;
-use bmtl::model::ModelSettings;
+use bmtl::model::{ClassMeans, ModelSettings};
 use bmtl::ui::keys::{BINDINGS, Key};
 use crossterm::event::KeyCode;
 use serde_json::Value;
@@ -507,6 +507,7 @@ fn every_configuration_key_is_documented_and_back() {
         // Every optional key set, so that every key is serialised.
         model: Some(ModelSettings {
             gibbs_sweeps: Some(100),
+            class_means: ClassMeans::Pooled,
             ..ModelSettings::extended()
         }),
     };

@@ -412,4 +412,7 @@ fn bad_new_tasks_are_rejected_naming_the_field() {
     check(fit(&wide, "mcmtl"), "tasks[0].features[0]");
     check(fit(&empty, "scmtl"), "tasks");
     check(fit(&good, "stl"), "--method stl");
+    let mut pooled = fit(&good, "mcmtl");
+    pooled.extend(["--class-means".into(), "pooled".into()]);
+    check(pooled, "model.class_means");
 }

@@ -112,6 +112,12 @@ impl AveragedTransfer {
         settings: &McmtlSettings,
     ) -> Result<Self> {
         settings.validate()?;
+        if !settings.model.class_means.is_independent() {
+            return Err(Error::invalid(
+                "model.class_means",
+                "transfer is derived for independent class means; pooled class means (docs/model.md §10.13) shape MCMTL's returned weights only",
+            ));
+        }
         if fit.assignment.len() != train.len() {
             return Err(Error::invalid(
                 "train",

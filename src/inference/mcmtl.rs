@@ -16,9 +16,10 @@ use crate::inference::em::{ClassFit, EmSettings};
 use crate::inference::empirical::ResolvedPrior;
 use crate::inference::gibbs::Gibbs;
 use crate::inference::partition::PartitionFits;
+use crate::inference::pooling::PooledMeans;
 use crate::model::{
-    ClassCov, ComponentFamily, FullFamily, Hyperprior, KnownCovFamily, ModelPrior, ModelSettings,
-    TaskObs, TaskPosterior, TaskStats, Tau, VarianceFamily,
+    ClassCov, ClassMeans, ComponentFamily, FullFamily, Hyperprior, KnownCovFamily, ModelPrior,
+    ModelSettings, TaskObs, TaskPosterior, TaskStats, Tau, VarianceFamily,
 };
 
 /// Where the first EM step starts (docs/model.md §5 step 1).
@@ -215,6 +216,9 @@ pub struct McmtlFit {
     /// The kept draws of the last outer iteration (docs/model.md §10.5); empty for a fixed
     /// assignment.
     pub kept: KeptDraws,
+    /// The shared mean and pooling strength κ of the returned classes under
+    /// `class_means = pooled` (docs/model.md §10.13); `None` otherwise.
+    pub pooling: Option<PooledMeans>,
 }
 
 impl McmtlFit {
@@ -305,9 +309,11 @@ pub fn mcmtl(
 
 /// Step 4 of docs/model.md §5.2 for a chosen partition: EM per class under the run's model,
 /// or under the paper's model and ψ0 when `model.paper_weights`; no trace, τ or kept draws.
+/// Under `class_means = pooled` (docs/model.md §10.13) every class mean is pooled towards the
+/// shared mean with κ chosen in whichever of the two models gives the weights.
 /// Applied by [`mcmtl`] to its point partition; [`refit_partition`] applies it to another
-/// (e.g. the last draw, to compare with the point partition). Under the run's model it reuses
-/// the classes of `fits` whose members are unchanged.
+/// (e.g. the last draw, to compare with the point partition). Under the run's model without
+/// pooling it reuses the classes of `fits` whose members are unchanged.
 fn final_fit(
     stats: &[TaskStats],
     prior: &Hyperprior,
@@ -316,6 +322,16 @@ fn final_fit(
     settings: &McmtlSettings,
     fits: &mut PartitionFits,
 ) -> Result<McmtlFit> {
+    if settings.model.class_means == ClassMeans::Pooled {
+        let base = if settings.model.paper_weights {
+            ResolvedPrior::paper(prior)?
+        } else {
+            resolved.clone()
+        };
+        let mut fit = PooledMeans::fit_partition(stats, &base, assignment, &settings.em)?;
+        fit.prior_scale = resolved.scale;
+        return Ok(fit);
+    }
     if settings.model.paper_weights {
         let mut fit =
             ResolvedPrior::paper(prior)?.fit_partition(stats, assignment, &settings.em)?;
@@ -528,9 +544,9 @@ impl<R: Rng, O: McmtlObserver> FamilyTask for Phase<'_, R, O> {
 }
 
 /// The log joint of a fixed assignment under τ.
-struct LogJoint<'a> {
-    assignment: &'a [usize],
-    tau: f64,
+pub(crate) struct LogJoint<'a> {
+    pub(crate) assignment: &'a [usize],
+    pub(crate) tau: f64,
 }
 
 impl FamilyTask for LogJoint<'_> {

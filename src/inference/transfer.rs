@@ -113,6 +113,7 @@ pub fn is_papers_model(model: &ModelSettings) -> bool {
         && model.hyperprior_scale == HyperpriorScale::Fixed
         && !model.tied
         && !model.empirical_mean
+        && model.class_means.is_independent()
 }
 
 /// The paper's last-draw transfer (docs/model.md §6.2) is the paper model's; other models

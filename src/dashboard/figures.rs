@@ -7,12 +7,10 @@
 //! excluded, [`Snapshot::elapsed_seconds`]). Written by the dashboard's `p` key and by
 //! `replay FILE --figures DIR` through [`export_figures`].
 
-use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use crate::benchmark::MeanSe;
 use crate::dashboard::config::{Scenario, tau_text};
-use crate::dashboard::snapshot::{ClassMse, RunState, computing_time};
+use crate::dashboard::snapshot::{ClassMse, HistoryEntry, RunState, computing_time};
 use crate::dashboard::snapshot::{MethodScores, Snapshot, TraceEntry};
 use crate::error::Result;
 use crate::experiment::files;
@@ -138,47 +136,37 @@ fn method_score(s: &MethodScores, estimator: Estimator) -> Option<f64> {
     }
 }
 
-/// Final balanced steps vs N over the finished runs, a series per method and model (runs
-/// of two models are never pooled; the first model's drawn as lines, the others' as
-/// markers): mean ± s.e. over the runs (seeds) of each N.
+/// Final balanced steps vs N over the finished runs, a point per run (seeds are never
+/// averaged) and a series per method and model (models are never pooled): the first
+/// model's runs as filled markers, the next one's hollow, in the colours and shapes of the
+/// methods; the series stand side by side at each N.
 fn history_chart(snapshot: &Snapshot) -> LineChart {
     let mut chart = waiting(
         snapshot,
         LineChart::new(
-            "final balanced steps vs N (finished runs)",
+            "final balanced steps vs N, a point per run",
             "samples per task N",
             "balanced steps",
         ),
     )
     .limited(Some(0.0), None);
-    let mut by_model: BTreeMap<String, BTreeMap<usize, Vec<&MethodScores>>> = BTreeMap::new();
+    let mut models: Vec<(String, Vec<&HistoryEntry>)> = Vec::new();
     for entry in &snapshot.history {
-        by_model
-            .entry(entry.model.label())
-            .or_default()
-            .entry(entry.samples_per_task)
-            .or_default()
-            .push(&entry.balanced_steps);
+        let label = entry.model.label();
+        match models.iter_mut().find(|(m, _)| *m == label) {
+            Some((_, runs)) => runs.push(entry),
+            None => models.push((label, vec![entry])),
+        }
     }
-    let named = by_model.len() > 1;
-    // The first model's runs as lines, any other's as markers only: same colour per
-    // method, told apart by the line.
-    for (i, (model, by_n)) in by_model.iter().enumerate() {
-        let all: Vec<&MethodScores> = by_n.values().flatten().copied().collect();
-        for estimator in scored(&all) {
-            let points = by_n
+    let named = models.len() > 1;
+    for (i, (model, runs)) in models.iter().enumerate() {
+        let scores: Vec<&MethodScores> = runs.iter().map(|r| &r.balanced_steps).collect();
+        for estimator in scored(&scores) {
+            let points = runs
                 .iter()
-                .filter_map(|(&n, scores)| {
-                    let values: Vec<f64> = scores
-                        .iter()
-                        .filter_map(|s| method_score(s, estimator))
-                        .collect();
-                    let s = MeanSe::of(&values);
-                    (!values.is_empty()).then_some(Point {
-                        x: n as f64,
-                        y: s.mean,
-                        se: s.se,
-                    })
+                .filter_map(|r| {
+                    let y = method_score(&r.balanced_steps, estimator)?;
+                    Some(Point::exact(r.samples_per_task as f64, y))
                 })
                 .collect();
             let name = if named {
@@ -186,10 +174,10 @@ fn history_chart(snapshot: &Snapshot) -> LineChart {
             } else {
                 estimator.to_string()
             };
-            let mark = if i == 0 {
-                Mark::LineAndMarkers
-            } else {
+            let mark = if i % 2 == 0 {
                 Mark::Markers
+            } else {
+                Mark::HollowMarkers
             };
             chart.series.push(
                 Series::line(name, points)
@@ -430,11 +418,14 @@ mod tests {
         let Panel::Lines(history) = &figure.panels[5] else {
             panic!("the last panel is the history")
         };
-        let stl = &history.series[0].points;
-        // N = 300: mean of 800 and 900 with s.e. 50; N = 350: one run, no spread.
-        assert_eq!((stl[0].x, stl[0].y, stl[0].se), (300.0, 850.0, 50.0));
-        assert_eq!((stl[1].x, stl[1].y), (350.0, 1000.0));
-        assert!(stl[1].se.is_nan());
+        let stl: Vec<(f64, f64)> = history.series[0]
+            .points
+            .iter()
+            .map(|p| (p.x, p.y))
+            .collect();
+        // A point per run: both runs at N = 300, not their mean, and no error bars.
+        assert_eq!(stl, [(300.0, 800.0), (300.0, 900.0), (350.0, 1000.0)]);
+        assert!(history.series[0].points.iter().all(|p| p.se.is_nan()));
         let Panel::Strip(strip) = &figure.panels[2] else {
             panic!("the third panel is the strip")
         };
@@ -446,6 +437,59 @@ mod tests {
         // Fractions 0.4 and 0.5 drawn as percent.
         assert_eq!(improvement.series[0].points[0].y, 40.0);
         assert_eq!(improvement.series[1].points[0].y, 50.0);
+    }
+
+    /// `#RRGGBB` of method `index`, as the SVG writes it.
+    fn method_fill(index: usize) -> String {
+        let c = crate::palette::METHODS[index];
+        format!("#{:02X}{:02X}{:02X}", c.red, c.green, c.blue)
+    }
+
+    /// How many polygons of the SVG of `chart` alone are filled with `fill` (markers and
+    /// their legend samples).
+    fn filled_polygons(chart: LineChart, fill: &str) -> usize {
+        let figure = Figure::single("t", "s", chart);
+        let svg = crate::figures::svg(&figure).unwrap();
+        let doc = roxmltree::Document::parse(&svg).unwrap();
+        doc.descendants()
+            .filter(|n| n.has_tag_name("polygon") && n.attribute("fill") == Some(fill))
+            .count()
+    }
+
+    #[test]
+    fn runs_at_the_same_n_are_drawn_apart_and_models_never_pooled() {
+        let mut snapshot = with_history();
+        // Three STL markers (800 and 900 at N = 300, 1000 at N = 350) and the legend's.
+        let stl = method_fill(Method::Stl.index());
+        assert_eq!(filled_polygons(history_chart(&snapshot), &stl), 3 + 1);
+        let mut other = snapshot.history[0].clone();
+        other.model = ModelSettings::extended();
+        other.balanced_steps.stl = 850.0;
+        snapshot.history.push(other);
+        let chart = history_chart(&snapshot);
+        let names: Vec<&str> = chart.series.iter().map(|s| s.name.as_str()).collect();
+        assert_eq!(
+            names,
+            [
+                "STL · paper",
+                "SCMTL · paper",
+                "MCMTL · paper",
+                "STL · extended",
+                "SCMTL · extended",
+                "MCMTL · extended"
+            ]
+        );
+        let extended = &chart.series[3].points;
+        assert_eq!(
+            (extended.len(), extended[0].x, extended[0].y),
+            (1, 300.0, 850.0)
+        );
+        let marks: Vec<Mark> = chart.series.iter().map(|s| s.mark).collect();
+        assert_eq!(marks[..3], [Mark::Markers; 3]);
+        assert_eq!(marks[3..], [Mark::HollowMarkers; 3]);
+        // The extended run is hollow: still three filled STL markers.
+        assert_eq!(filled_polygons(chart.clone(), &stl), 3 + 1);
+        assert_renders(&Figure::single("t", "s", chart));
     }
 
     /// The fill colours of the strip's cells (class colours), in drawing order: the found

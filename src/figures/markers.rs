@@ -1,6 +1,6 @@
 //! Markers of the pictures: a filled circle, triangle, square and plus, then a hollow
 //! diamond and a hollow inverted triangle (series `i` takes marker `i`), and the hollow
-//! diamond of the paper's reference values.
+//! diamond of the paper's reference values; any marker may be drawn hollow (white inside).
 
 use plotters::element::ComposedElement;
 use plotters::prelude::*;
@@ -64,15 +64,16 @@ fn marker_shape(kind: usize, (dx, dy): (i32, i32)) -> (Vec<(i32, i32)>, bool) {
     )
 }
 
-/// The two parts of a marker: its fill (the colour, or white for a hollow one) and its
-/// outline.
+/// The two parts of a marker: its fill (the colour, or white for a hollow one, and for
+/// any marker drawn `hollow`) and its outline.
 pub fn marker_parts(
     kind: usize,
+    hollow: bool,
     offset: (i32, i32),
     colour: RGBColor,
 ) -> (Polygon<BackendCoord>, PathElement<BackendCoord>) {
     let (points, filled) = marker_shape(kind, offset);
-    let fill = if filled {
+    let fill = if filled && !hollow {
         colour.filled()
     } else {
         WHITE.filled()
@@ -85,9 +86,14 @@ pub fn marker_parts(
     )
 }
 
-/// Marker `kind` at `at`, in `colour`.
-pub fn marker<C, DB: DrawingBackend>(kind: usize, at: C, colour: RGBColor) -> MarkerElement<C, DB> {
-    let (fill, outline) = marker_parts(kind, (0, 0), colour);
+/// Marker `kind` at `at`, in `colour`; white inside if `hollow`.
+pub fn marker<C, DB: DrawingBackend>(
+    kind: usize,
+    hollow: bool,
+    at: C,
+    colour: RGBColor,
+) -> MarkerElement<C, DB> {
+    let (fill, outline) = marker_parts(kind, hollow, (0, 0), colour);
     EmptyElement::at(at) + fill + outline
 }
 

@@ -55,6 +55,9 @@ pub enum Mark {
     LineAndMarkers,
     /// Markers only (categories, or runs that are not a curve).
     Markers,
+    /// Markers only, drawn hollow: a second group of points beside [`Mark::Markers`] in the
+    /// same colours and shapes (the runs of another model).
+    HollowMarkers,
     /// A line only (long traces).
     Line,
     /// A bar from 0 to each point (categories); the series of a chart stand side by side.

@@ -348,7 +348,7 @@ fn ink(chart: &LineChart, x: (f64, f64)) -> Vec<XY> {
     let mut out: Vec<XY> = drawn_points(chart).map(|p| (p.x, p.y)).collect();
     for series in &chart.series {
         match series.mark {
-            Mark::Markers => {}
+            Mark::Markers | Mark::HollowMarkers => {}
             Mark::Bars => {
                 let tops = series.points.iter().filter(|p| p.is_finite());
                 out.extend(tops.flat_map(|p| (0..10).map(|k| (p.x, p.y * f64::from(k) / 10.0))));
@@ -475,7 +475,12 @@ fn draw_lines<DB: DrawingBackend>(
     let dodged = chart
         .series
         .iter()
-        .filter(|s| matches!(s.mark, Mark::Markers | Mark::LineAndMarkers))
+        .filter(|s| {
+            matches!(
+                s.mark,
+                Mark::Markers | Mark::HollowMarkers | Mark::LineAndMarkers
+            )
+        })
         .count();
     let mut dodge = dodge_offsets(dodged, x).into_iter();
     let bars = chart.series.iter().filter(|s| s.mark == Mark::Bars).count();
@@ -488,7 +493,9 @@ fn draw_lines<DB: DrawingBackend>(
                 bar += 1;
                 bar_offset(bar - 1, bars)
             }
-            Mark::Markers | Mark::LineAndMarkers => dodge.next().unwrap_or(0.0),
+            Mark::Markers | Mark::HollowMarkers | Mark::LineAndMarkers => {
+                dodge.next().unwrap_or(0.0)
+            }
         };
         draw_series(&mut cc, series, style, shift, bars, &bounds)?;
     }
@@ -580,7 +587,7 @@ fn draw_series<'a, DB: DrawingBackend + 'a>(
         Mark::Line => None,
         _ => DASHES[i % DASHES.len()],
     };
-    if series.mark != Mark::Markers {
+    if !matches!(series.mark, Mark::Markers | Mark::HollowMarkers) {
         for segment in segments(&points) {
             for piece in clip(&segment, bounds) {
                 let pixels: Vec<(i32, i32)> = piece.iter().map(|p| cc.backend_coord(p)).collect();
@@ -604,22 +611,25 @@ fn draw_series<'a, DB: DrawingBackend + 'a>(
             .filter(|&p| bounds.contains(p))
             .collect(),
     };
+    let hollow = series.mark == Mark::HollowMarkers;
     let anno = cc
-        .draw_series(markers.into_iter().map(|at| marker(i, at, colour)))?
+        .draw_series(markers.into_iter().map(|at| marker(i, hollow, at, colour)))?
         .label(series.name.clone());
     // The legend sample: a stretch of the line (if any) with the marker (if any).
     let line = vec![(0, 0), (24, 0)];
     match (series.mark, dashes) {
-        (Mark::Markers | Mark::Bars, _) => anno.legend(move |at| marker(i, at, colour)),
+        (Mark::Markers | Mark::HollowMarkers | Mark::Bars, _) => {
+            anno.legend(move |at| marker(i, hollow, at, colour))
+        }
         (Mark::Line, _) => {
             anno.legend(move |at| EmptyElement::at(at) + PathElement::new(line.clone(), stroke))
         }
         (Mark::LineAndMarkers, None) => anno.legend(move |at| {
-            let (fill, outline) = marker_parts(i, (12, 0), colour);
+            let (fill, outline) = marker_parts(i, false, (12, 0), colour);
             EmptyElement::at(at) + PathElement::new(line.clone(), stroke) + fill + outline
         }),
         (Mark::LineAndMarkers, Some((dash, gap))) => anno.legend(move |at| {
-            let (fill, outline) = marker_parts(i, (12, 0), colour);
+            let (fill, outline) = marker_parts(i, false, (12, 0), colour);
             EmptyElement::at(at)
                 + DashedPathElement::new(line.clone(), dash, gap, stroke)
                 + fill

@@ -64,15 +64,22 @@ impl Scale {
 
     /// The scale of `values` (none: `0..=1`).
     pub fn of(values: impl Iterator<Item = f64>, max_labels: usize, integer: bool) -> Scale {
-        let (lo, hi) = values
-            .filter(|v| v.is_finite())
-            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| {
-                (lo.min(v), hi.max(v))
-            });
-        if lo > hi {
-            return Scale::new(0.0, 1.0, max_labels, integer);
+        match range(values) {
+            Some((lo, hi)) => Scale::new(lo, hi, max_labels, integer),
+            None => Scale::new(0.0, 1.0, max_labels, integer),
         }
-        Scale::new(lo, hi, max_labels, integer)
+    }
+
+    /// The scale of `values` widened by [`PADDING`] of their span on each side (of the
+    /// value, for a single one), so that points drawn at the extremes sit inside the plot
+    /// rather than on its edges: for charts of points (a point per run), not of lines.
+    pub fn padded(values: impl Iterator<Item = f64>, max_labels: usize, integer: bool) -> Scale {
+        let Some((lo, hi)) = range(values) else {
+            return Scale::new(0.0, 1.0, max_labels, integer);
+        };
+        let span = if hi > lo { hi - lo } else { lo.abs().max(1.0) };
+        let pad = PADDING * span;
+        Scale::new(lo - pad, hi + pad, max_labels, integer)
     }
 
     /// The ratatui axis, titled `title` (empty: none).
@@ -86,6 +93,19 @@ impl Scale {
             axis.title(title)
         }
     }
+}
+
+/// The share of the data's span [`Scale::padded`] adds on each side.
+pub const PADDING: f64 = 0.05;
+
+/// The smallest and largest finite value of `values`, if any.
+fn range(values: impl Iterator<Item = f64>) -> Option<(f64, f64)> {
+    let (lo, hi) = values
+        .filter(|v| v.is_finite())
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| {
+            (lo.min(v), hi.max(v))
+        });
+    (lo <= hi).then_some((lo, hi))
 }
 
 /// The next larger step of the 1, 2, 5 × 10^k sequence.
@@ -250,6 +270,24 @@ mod tests {
         assert!(huge.bounds.iter().all(|b| b.is_finite()), "{huge:?}");
         let none = Scale::of(std::iter::empty(), 3, false);
         assert_eq!(none.bounds, [0.0, 1.0]);
+    }
+
+    #[test]
+    fn padded_scales_keep_the_extremes_off_the_edges() {
+        for values in [[300.0, 350.0], [300.0, 300.0], [10.0, 100_000.0]] {
+            let s = Scale::padded(values.into_iter(), 4, true);
+            let [lo, hi] = s.bounds;
+            let margin = PADDING * (values[1] - values[0]).max(1.0);
+            assert!(
+                lo <= values[0] - margin && hi >= values[1] + margin,
+                "{values:?}: {s:?}"
+            );
+            assert!(s.labels.len() <= 4, "{s:?}");
+        }
+        assert_eq!(
+            Scale::padded(std::iter::empty(), 3, false).bounds,
+            [0.0, 1.0]
+        );
     }
 
     #[test]

@@ -172,7 +172,7 @@ fn render_by_n(frame: &mut Frame, area: Rect, app: &App, s: &Snapshot) {
             styles.push((MODEL_MARKS[m % MODEL_MARKS.len()].0, app.theme.method(i)));
         }
     }
-    let x = Scale::of(
+    let x = Scale::padded(
         s.history.iter().map(|h| h.samples_per_task as f64),
         x_labels(inner.width.saturating_sub(8), 4),
         true,

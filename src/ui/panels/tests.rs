@@ -500,3 +500,54 @@ fn the_contingency_table_leaves_out_true_classes_without_tasks() {
     let tasks = lines.iter().position(|l| l.contains("Tasks")).unwrap();
     assert_eq!(tasks, 2 + 5, "{screen}");
 }
+
+#[test]
+fn points_vs_n_sit_inside_the_plot_not_on_its_edges() {
+    let mut snapshot = busy_snapshot(Scenario::Pendulum, 2);
+    for (seed, n, stl) in [(0, 300, 800.0), (1, 300, 900.0), (0, 350, 1000.0)] {
+        snapshot.history.push(HistoryEntry {
+            samples_per_task: n,
+            balanced_steps: MethodScores {
+                iteration: 10,
+                stl,
+                scmtl: 2000.0,
+                mcmtl: 2100.0,
+                lspi: Some(1200.0),
+            },
+            seed,
+            tau: 2.0,
+            model: Default::default(),
+            ari: Some(1.0),
+        });
+    }
+    let mut app = App::new(Mode::Live);
+    app.update(Message::Resize(120, 36));
+    app.update(Message::Snapshot(Box::new(snapshot)));
+    app.update(key('n'));
+    let (width, height) = (60, 16);
+    let mut terminal = Terminal::new(TestBackend::new(width, height)).unwrap();
+    terminal
+        .draw(|frame| steps::render(frame, frame.area(), &app))
+        .unwrap();
+    let lines = text(terminal.backend().buffer());
+    let screen = lines.join("\n");
+    assert!(screen.contains(" Final vs N "), "{screen}");
+    // The x axis row and the y axis column meet at `└`; the plot lies above and right.
+    let axis_row = lines.iter().position(|l| l.contains('└')).unwrap();
+    let axis_column = column(&lines[axis_row], "└") as usize;
+    let dots: Vec<usize> = lines[1..axis_row]
+        .iter()
+        .flat_map(|l| {
+            l.chars()
+                .enumerate()
+                .filter(|&(x, c)| c == '•' && x > axis_column)
+                .map(|(x, _)| x)
+        })
+        .collect();
+    assert!(!dots.is_empty(), "{screen}");
+    let (first, last) = (axis_column + 1, usize::from(width) - 2);
+    assert!(
+        dots.iter().all(|&x| x > first && x < last),
+        "points on the plot's edges (columns {first} and {last}):\n{screen}"
+    );
+}

@@ -27,8 +27,17 @@ pub const CHART_FRAME_ROWS: u16 = 4;
 const HEADER_ROWS: u16 = 2;
 /// Rows of the footer (the keys, the message).
 const FOOTER_ROWS: u16 = 2;
-/// Width of the side column showing the clusters.
+/// Narrowest side column showing the clusters (the one of 120×36).
 const CLUSTERS_WIDTH: u16 = 48;
+/// Widest side column showing the clusters.
+const CLUSTERS_MAX_WIDTH: u16 = 72;
+
+/// Width of the side column showing the clusters on a terminal `width` wide: a third of
+/// it, within [`CLUSTERS_WIDTH`]..=[`CLUSTERS_MAX_WIDTH`], so that a wide terminal gives
+/// the task table its parameters' names and the heat map room for more tasks.
+pub fn clusters_width(width: u16) -> u16 {
+    (width / 3).clamp(CLUSTERS_WIDTH, CLUSTERS_MAX_WIDTH)
+}
 /// Width of the side column showing the runs table.
 const RUNS_WIDTH: u16 = 68;
 
@@ -130,7 +139,7 @@ pub fn areas(area: Rect, content: Content, shown: Shown) -> Areas {
     };
     if is_wide((area.width, area.height)) {
         let width = match shown.side {
-            Some(Side::Clusters) => CLUSTERS_WIDTH,
+            Some(Side::Clusters) => clusters_width(area.width),
             Some(Side::Runs) => RUNS_WIDTH,
             None => 0,
         };
@@ -250,6 +259,33 @@ mod tests {
                 .height,
             12
         );
+    }
+
+    #[test]
+    fn the_clusters_column_grows_with_a_wide_terminal() {
+        let at = |width, height| {
+            let size = (width, height);
+            areas(
+                Rect::new(0, 0, width, height),
+                CONTENT,
+                Shown::default_for(size),
+            )
+        };
+        assert_eq!(at(120, 36).tasks.width, 48);
+        assert_eq!(at(160, 48).tasks.width, 53);
+        assert_eq!(at(200, 60).tasks.width, 66);
+        assert_eq!(at(300, 60).tasks.width, CLUSTERS_MAX_WIDTH);
+        // A heat map of 26 tasks needs 55 columns: too wide at 120, shown at 200.
+        let many = Content {
+            heat_map_tasks: 26,
+            ..CONTENT
+        };
+        let heat_map = |width, height| {
+            let shown = Shown::default_for((width, height));
+            areas(Rect::new(0, 0, width, height), many, shown).coclustering
+        };
+        assert_eq!(heat_map(120, 36).height, 0);
+        assert_eq!(heat_map(200, 60).height, 13 + 2);
     }
 
     #[test]

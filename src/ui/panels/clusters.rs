@@ -66,6 +66,21 @@ pub fn render_contingency(frame: &mut Frame, area: Rect, app: &App) {
     frame.render_widget(Paragraph::new(lines), inner);
 }
 
+/// The task table's headers of the pendulum's parameters (docs/model.md §8): pole mass,
+/// pole length, cart mass and noise, and their columns' widths (a value such as `10.09`
+/// and a space).
+const PARAMS: [(&str, u16); 4] = [("m", 5), ("l", 5), ("M_c", 6), ("η", 6)];
+/// The same headers named, each as wide as its name, where the table is [`NAMED_WIDTH`]
+/// wide.
+const NAMED_PARAMS: [(&str, u16); 4] = [
+    ("pole mass m", 11),
+    ("pole length l", 13),
+    ("cart mass M_c", 13),
+    ("noise η", 7),
+];
+/// Inner width the named headers need: the columns spaced by one.
+const NAMED_WIDTH: u16 = 4 + 5 + 4 + 11 + 13 + 13 + 7 + 6;
+
 /// Renders the task table from [`App::task_scroll`], with the rows shown in the title.
 pub fn render_tasks(frame: &mut Frame, area: Rect, app: &App) {
     let focused = has_focus(app, Focus::Tasks);
@@ -82,8 +97,14 @@ pub fn render_tasks(frame: &mut Frame, area: Rect, app: &App) {
         " Tasks {} · ↑↓ PgUp PgDn Home End ",
         position(offset, shown, s.tasks.len(), 0)
     );
+    let named = area.width.saturating_sub(2) >= NAMED_WIDTH;
+    let params = if named { NAMED_PARAMS } else { PARAMS };
     let header = match s.config.scenario {
-        Scenario::Pendulum => Row::new(["task", "class", "true", "m", "l", "M_c", "η"]),
+        Scenario::Pendulum => Row::new(
+            ["task", "class", "true"]
+                .into_iter()
+                .chain(params.map(|p| p.0)),
+        ),
         Scenario::Regression => Row::new(["task", "class", "true"]),
     }
     .style(Style::new().add_modifier(Modifier::BOLD));
@@ -114,15 +135,10 @@ pub fn render_tasks(frame: &mut Frame, area: Rect, app: &App) {
             }
             Row::new(cells)
         });
-    let widths = [
-        Constraint::Length(4),
-        Constraint::Length(5),
-        Constraint::Length(4),
-        Constraint::Length(5),
-        Constraint::Length(5),
-        Constraint::Length(6),
-        Constraint::Length(6),
-    ];
+    let widths = [4, 5, 4]
+        .into_iter()
+        .chain(params.map(|p| p.1))
+        .map(Constraint::Length);
     frame.render_widget(
         Table::new(rows, widths)
             .header(header)

@@ -551,3 +551,26 @@ fn points_vs_n_sit_inside_the_plot_not_on_its_edges() {
         "points on the plot's edges (columns {first} and {last}):\n{screen}"
     );
 }
+
+#[test]
+fn a_wide_terminal_names_the_task_parameters() {
+    for (width, height, named) in [(120, 36, false), (200, 60, true)] {
+        let mut app = App::new(Mode::Live);
+        app.update(Message::Resize(width, height));
+        app.update(Message::Snapshot(Box::new(busy_snapshot(
+            Scenario::Pendulum,
+            12,
+        ))));
+        let lines = text(&render(&app, width, height));
+        let header = lines
+            .iter()
+            .find(|l| l.contains("│task class true"))
+            .unwrap_or_else(|| panic!("{width}×{height}:\n{}", lines.join("\n")));
+        let expected = if named {
+            "pole mass m pole length l cart mass M_c noise η"
+        } else {
+            "m     l     M_c    η"
+        };
+        assert!(header.contains(expected), "{width}×{height}: {header}");
+    }
+}

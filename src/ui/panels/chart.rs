@@ -5,8 +5,9 @@
 use ratatui::Frame;
 use ratatui::layout::{Alignment, Constraint, Layout, Rect};
 use ratatui::style::{Modifier, Style};
+use ratatui::symbols::Marker;
 use ratatui::text::{Line, Span};
-use ratatui::widgets::{Axis, Block, Paragraph};
+use ratatui::widgets::{Axis, Block, Dataset, GraphType, Paragraph};
 
 use crate::dashboard::snapshot::{DRAWABLE_MAX, RunState};
 use crate::figures::ticks::nice_ticks;
@@ -229,6 +230,19 @@ pub fn drawable(points: impl Iterator<Item = (f64, f64)>) -> Vec<(f64, f64)> {
             )
         })
         .collect()
+}
+
+/// One method's line; a single point is drawn as a dot (a line through it draws nothing).
+pub(super) fn line<'a>(data: &'a [(f64, f64)], style: Style) -> Dataset<'a> {
+    Dataset::default()
+        .marker(Marker::Braille)
+        .graph_type(if data.len() < 2 {
+            GraphType::Scatter
+        } else {
+            GraphType::Line
+        })
+        .style(style)
+        .data(data)
 }
 
 #[cfg(test)]

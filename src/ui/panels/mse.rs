@@ -6,9 +6,8 @@
 use ratatui::Frame;
 use ratatui::layout::Rect;
 use ratatui::style::Style;
-use ratatui::symbols::Marker;
 use ratatui::text::{Line, Span};
-use ratatui::widgets::{Chart, Dataset, GraphType, Paragraph};
+use ratatui::widgets::{Chart, Paragraph};
 
 use crate::dashboard::config::Scenario;
 use crate::dashboard::runs::percent;
@@ -16,7 +15,7 @@ use crate::dashboard::snapshot::Snapshot;
 use crate::rl::Method;
 use crate::ui::app::App;
 use crate::ui::panels::chart::{
-    METHOD_NAMES, Scale, drawable, render_empty, with_legend, x_labels, y_labels,
+    METHOD_NAMES, Scale, drawable, line, render_empty, with_legend, x_labels, y_labels,
 };
 
 /// Renders the panel into `area`.
@@ -93,19 +92,6 @@ fn render_lines(frame: &mut Frame, area: Rect, app: &App, s: &Snapshot) {
             .y_axis(y.axis("")),
         area,
     );
-}
-
-/// One method's line; a single point is drawn as a dot (a line through it draws nothing).
-fn line<'a>(data: &'a [(f64, f64)], style: Style) -> Dataset<'a> {
-    Dataset::default()
-        .marker(Marker::Braille)
-        .graph_type(if data.len() < 2 {
-            GraphType::Scatter
-        } else {
-            GraphType::Line
-        })
-        .style(style)
-        .data(data)
 }
 
 /// The regression's bars: for each true class with tasks, a row per method, the bar's

@@ -14,7 +14,7 @@ use crate::dashboard::config::Scenario;
 use crate::dashboard::snapshot::{MethodScores, Snapshot};
 use crate::ui::app::App;
 use crate::ui::panels::chart::{
-    METHOD_NAMES, Scale, drawable, render_empty, with_legend, x_labels, y_labels,
+    METHOD_NAMES, Scale, drawable, line, render_empty, with_legend, x_labels, y_labels,
 };
 use crate::ui::panels::fit_title;
 use crate::ui::view::StepsView;
@@ -93,17 +93,7 @@ fn render_per_iteration(frame: &mut Frame, area: Rect, app: &App, s: &Snapshot) 
     let datasets = series
         .iter()
         .enumerate()
-        .map(|(i, data)| {
-            Dataset::default()
-                .marker(Marker::Braille)
-                .graph_type(if data.len() < 2 {
-                    GraphType::Scatter
-                } else {
-                    GraphType::Line
-                })
-                .style(app.theme.method(i))
-                .data(data)
-        })
+        .map(|(i, data)| line(data, app.theme.method(i)))
         .collect();
     render_counts(frame, inner, datasets, &series, x, "policy iteration");
 }

@@ -289,8 +289,6 @@ fn soak(seed: u64, args: &str) -> Option<String> {
 }
 
 #[test]
-#[ignore = "intermittent: now and then the dashboard is not redrawn within 30 s after a resize, \
-            or a Ctrl-Z does not stop it; run with --ignored while that is open"]
 fn random_key_bursts_with_q_mid_burst_resizes_and_signals_end_cleanly() {
     for seed in [1, 2] {
         let Some(text) = soak(seed, "--tasks 3 --samples 40 --pace 2000") else {

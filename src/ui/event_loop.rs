@@ -1,6 +1,6 @@
 //! The UI thread's loop: blocks in one `select!` over input events, worker snapshots, the
-//! terminal's return from a suspension and, only while a redraw is pending, a frame timer;
-//! redraws only on change, at most 20 fps.
+//! terminal's return from a suspension and a timer (the next frame while a redraw is
+//! pending, else the next size check); redraws only on change, at most 20 fps.
 
 use std::io;
 use std::time::{Duration, Instant};
@@ -19,6 +19,12 @@ use crate::ui::terminal::{screen_lock, suspend};
 
 /// Shortest time between two frames (20 fps).
 const FRAME: Duration = Duration::from_millis(50);
+
+/// How often an idle loop compares the terminal's size with the last one it drew for. A
+/// resize can arrive without its event: crossterm's reader returns the first event of a
+/// poll and drops the others, so a SIGWINCH that comes with a key is lost, and an idle
+/// dashboard (paused, or done) would keep its old layout until the next key.
+const SIZE_CHECK: Duration = Duration::from_millis(250);
 
 /// Reads terminal events on a thread of its own into a channel (the thread ends with the
 /// process or when the receiver is gone).
@@ -70,7 +76,7 @@ pub fn run<B: Backend>(
         } else {
             None
         };
-        let timer = wait.map_or_else(never, after);
+        let timer = after(wait.unwrap_or(SIZE_CHECK));
         let message = select! {
             recv(input) -> event => match event {
                 Ok(Event::Key(key)) if key.kind == KeyEventKind::Press => Some(Message::Key(key)),
@@ -99,7 +105,7 @@ pub fn run<B: Backend>(
                 last_frame = None;
                 Some(Message::Redraw)
             },
-            recv(timer) -> _ => None,
+            recv(timer) -> _ => resized(terminal, app)?,
         };
         if let Some(message) = message {
             dirty = true;
@@ -118,6 +124,14 @@ pub fn run<B: Backend>(
         }
     }
     Ok(())
+}
+
+/// A resize message when the terminal's size differs from the one the app last heard of.
+fn resized<B: Backend>(terminal: &Terminal<B>, app: &App) -> io::Result<Option<Message>> {
+    let size = terminal
+        .size()
+        .map_err(|e| io::Error::other(e.to_string()))?;
+    Ok((app.size != (size.width, size.height)).then_some(Message::Resize(size.width, size.height)))
 }
 
 /// Writes the current snapshot's charts (`p`) and says so in the footer; a failure is only
@@ -183,6 +197,20 @@ mod tests {
             app.message,
             format!("pictures written: {} and .png", svg.display())
         );
+    }
+
+    #[test]
+    fn a_size_the_app_has_not_heard_of_is_a_resize() {
+        // The size check catches a resize whose event was lost.
+        let terminal = Terminal::new(TestBackend::new(120, 40)).unwrap();
+        let mut app = App::new(Mode::Live);
+        app.update(Message::Resize(100, 30));
+        assert!(matches!(
+            resized(&terminal, &app).unwrap(),
+            Some(Message::Resize(120, 40))
+        ));
+        app.update(Message::Resize(120, 40));
+        assert!(resized(&terminal, &app).unwrap().is_none());
     }
 
     #[test]

@@ -34,11 +34,12 @@ struct Cli {
 
 #[derive(Debug, Subcommand)]
 enum Command {
-    /// Open an exported snapshot (bmtl-snapshot-<seed>-<k>.json) read-only in the dashboard.
+    /// Open an exported snapshot (bmtl-snapshot-run<r>-seed<seed>-N<N>-<model>-k<k>.json)
+    /// read-only in the dashboard.
     Replay {
         /// The snapshot file.
         file: PathBuf,
-        /// Render the snapshot's charts as bmtl-figures-<seed>-<k>.svg and .png into DIR
+        /// Render the snapshot's charts as bmtl-figures-<same key>.svg and .png into DIR
         /// (created if missing) instead of opening the dashboard; needs no terminal.
         #[arg(long, value_name = "DIR")]
         figures: Option<PathBuf>,

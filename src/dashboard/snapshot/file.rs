@@ -85,7 +85,8 @@ impl fmt::Display for SnapshotError {
 
 impl std::error::Error for SnapshotError {}
 
-/// Writes `snapshot` atomically as `dir/bmtl-snapshot-<seed>-<k>.json` and returns the path.
+/// Writes `snapshot` atomically as `dir/bmtl-snapshot-<key>.json` (the key of
+/// `Snapshot::file_key`) and returns the path.
 ///
 /// Through [`files::write_atomic`]: a reader never sees a partial file, and a failure
 /// leaves no file behind.

@@ -9,7 +9,7 @@ use ratatui::symbols::Marker;
 use ratatui::text::{Line, Span};
 use ratatui::widgets::{Axis, Block, Dataset, GraphType, Paragraph};
 
-use crate::dashboard::snapshot::{DRAWABLE_MAX, RunState};
+use crate::dashboard::snapshot::{DRAWABLE_MAX, RunState, Snapshot};
 use crate::figures::ticks::nice_ticks;
 use crate::ui::app::App;
 
@@ -230,6 +230,16 @@ pub fn drawable(points: impl Iterator<Item = (f64, f64)>) -> Vec<(f64, f64)> {
             )
         })
         .collect()
+}
+
+/// The policy-iteration axis 1 … K (at least 1 … 2) of a chart `width` columns wide.
+pub(super) fn iteration_scale(s: &Snapshot, width: u16) -> Scale {
+    Scale::new(
+        1.0,
+        s.config.policy_iterations.max(2) as f64,
+        x_labels(width.saturating_sub(8), 3),
+        true,
+    )
 }
 
 /// One method's line; a single point is drawn as a dot (a line through it draws nothing).

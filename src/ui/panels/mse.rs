@@ -15,7 +15,7 @@ use crate::dashboard::snapshot::Snapshot;
 use crate::rl::Method;
 use crate::ui::app::App;
 use crate::ui::panels::chart::{
-    METHOD_NAMES, Scale, drawable, line, render_empty, with_legend, x_labels, y_labels,
+    METHOD_NAMES, Scale, drawable, iteration_scale, line, render_empty, with_legend, y_labels,
 };
 
 /// Renders the panel into `area`.
@@ -74,12 +74,7 @@ fn render_lines(frame: &mut Frame, area: Rect, app: &App, s: &Snapshot) {
         y_labels(plot_rows),
         false,
     );
-    let x = Scale::new(
-        1.0,
-        s.config.policy_iterations.max(2) as f64,
-        x_labels(area.width.saturating_sub(8), 3),
-        true,
-    );
+    let x = iteration_scale(s, area.width);
     let datasets = series
         .iter()
         .zip([Method::Scmtl, Method::Mcmtl])

@@ -14,7 +14,8 @@ use crate::dashboard::config::Scenario;
 use crate::dashboard::snapshot::{MethodScores, Snapshot};
 use crate::ui::app::App;
 use crate::ui::panels::chart::{
-    METHOD_NAMES, Scale, drawable, line, render_empty, with_legend, x_labels, y_labels,
+    METHOD_NAMES, Scale, drawable, iteration_scale, line, render_empty, with_legend, x_labels,
+    y_labels,
 };
 use crate::ui::panels::fit_title;
 use crate::ui::view::StepsView;
@@ -84,12 +85,7 @@ fn render_per_iteration(frame: &mut Frame, area: Rect, app: &App, s: &Snapshot) 
             )
         })
         .collect();
-    let x = Scale::new(
-        1.0,
-        s.config.policy_iterations.max(2) as f64,
-        x_labels(inner.width.saturating_sub(8), 3),
-        true,
-    );
+    let x = iteration_scale(s, inner.width);
     let datasets = series
         .iter()
         .enumerate()

@@ -421,28 +421,25 @@ fn transfer_cell(
             purpose: StreamPurpose::Transfer,
             index: ((m as u64) << 32) | j as u64,
         };
-        let paper = match &last_mixture {
-            Some(fits) => fits[j].clone(),
-            None => transfer_mcmtl(
-                last,
+        // The paper's last-draw transfer from `from`, each on a fresh copy of the stream.
+        let last_draw = |from: &McmtlFit| {
+            transfer_mcmtl(
+                from,
                 train_stats,
                 ctx.prior,
                 stats,
                 &ctx.mcmtl,
                 &mut stream.rng(),
-            )?,
+            )
+        };
+        let paper = match &last_mixture {
+            Some(fits) => fits[j].clone(),
+            None => last_draw(last)?,
         };
         let moved = match &averaged {
             Some(fits) => fits[j].clone(),
             None if std::ptr::eq(last, &fit) => paper.clone(),
-            None => transfer_mcmtl(
-                &fit,
-                train_stats,
-                ctx.prior,
-                stats,
-                &ctx.mcmtl,
-                &mut stream.rng(),
-            )?,
+            None => last_draw(&fit)?,
         };
         joined_last += joined(&paper.classes, labels, n_classes, task.class);
         joined_mc += joined(&moved.classes, labels, n_classes, task.class);

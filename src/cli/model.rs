@@ -2,7 +2,9 @@
 //! (`--model paper|extended`) and one flag per option of docs/model.md §10, each overriding
 //! the preset, so a user can mix them.
 
-use bmtl::model::{ClassCov, ClassMeans, HyperpriorScale, ModelSettings, NoiseScope};
+use bmtl::model::{
+    ClassCov, ClassMeans, EmpiricalFrom, HyperpriorScale, ModelSettings, NoiseScope,
+};
 use clap::{Args, ValueEnum};
 
 /// Model flags; every one is optional and overrides the preset.
@@ -43,6 +45,19 @@ pub struct ModelArgs {
     /// with a pooling strength chosen by type-II ML (§10.13).
     #[arg(long, value_enum)]
     class_means: Option<ClassMeansArg>,
+    /// The per-task estimates behind the empirical mean and scale: stl (each task's STL
+    /// estimate), ml (its maximum-likelihood weights, the LSTD-Q solution on the pendulum) or
+    /// weak (its STL estimate under the hyper-prior widened 1000×) (§10.15); ml and weak need
+    /// --empirical-mean true or --hyperprior-scale empirical.
+    #[arg(long, value_enum)]
+    empirical_from: Option<EmpiricalFromArg>,
+}
+
+#[derive(Debug, Clone, Copy, ValueEnum)]
+enum EmpiricalFromArg {
+    Stl,
+    Ml,
+    Weak,
 }
 
 #[derive(Debug, Clone, Copy, ValueEnum)]
@@ -121,6 +136,13 @@ impl ModelArgs {
                 ClassMeansArg::Pooled => ClassMeans::Pooled,
             };
         }
+        if let Some(from) = self.empirical_from {
+            model.empirical_from = match from {
+                EmpiricalFromArg::Stl => EmpiricalFrom::Stl,
+                EmpiricalFromArg::Ml => EmpiricalFrom::Ml,
+                EmpiricalFromArg::Weak => EmpiricalFrom::Weak,
+            };
+        }
         model
     }
 
@@ -136,6 +158,7 @@ impl ModelArgs {
             || self.paper_weights.is_some()
             || self.gibbs_sweeps.is_some()
             || self.class_means.is_some()
+            || self.empirical_from.is_some()
     }
 }
 
@@ -144,6 +167,7 @@ pub fn flag_of(field: &str) -> Option<&'static str> {
     Some(match field {
         "model.split_merge" => "--split-merge",
         "model.gibbs_sweeps" => "--gibbs-sweeps",
+        "model.empirical_from" => "--empirical-from",
         "model" => "--model",
         _ => return None,
     })

@@ -11,7 +11,7 @@ use std::path::{Path, PathBuf};
 
 use crate::cli::Failure;
 use crate::cli::averaging::AveragingArgs;
-use crate::cli::model::ModelArgs;
+use crate::cli::model::{self, ModelArgs};
 use bmtl::Error;
 use bmtl::error::InvalidSetting;
 use bmtl::experiment::paper;
@@ -202,7 +202,6 @@ const REGRESSION_FLAGS: &[(&str, &str)] = &[
     ("transfer_tasks", "--transfer-tasks"),
     ("gibbs_per_task", "--gibbs-per-task"),
     ("shard", "--shard"),
-    ("model.split_merge", "--split-merge"),
     ("averaging.burn_in", "--burn-in"),
     ("averaging.thin", "--thin"),
 ];
@@ -217,7 +216,6 @@ const PENDULUM_FLAGS: &[(&str, &str)] = &[
     ("threads", "--threads"),
     ("task_classes", "--task-classes"),
     ("shard", "--shard"),
-    ("model.split_merge", "--split-merge"),
     ("averaging.burn_in", "--burn-in"),
     ("averaging.thin", "--thin"),
 ];
@@ -344,9 +342,14 @@ fn flag_names(error: Error, flags: &[(&str, &str)]) -> Error {
         return error;
     };
     let (head, rest) = field.split_once(' ').unwrap_or((&field, ""));
-    let field = match flags.iter().find(|(name, _)| *name == head) {
-        Some((_, flag)) if rest.is_empty() => flag.to_string(),
-        Some((_, flag)) => format!("{flag} {rest}"),
+    let flag = flags
+        .iter()
+        .find(|(name, _)| *name == head)
+        .map(|(_, flag)| *flag)
+        .or_else(|| model::flag_of(head));
+    let field = match flag {
+        Some(flag) if rest.is_empty() => flag.to_string(),
+        Some(flag) => format!("{flag} {rest}"),
         None => field,
     };
     Error::Invalid(InvalidSetting { field, problem })
@@ -410,6 +413,9 @@ mod tests {
             ("pendulum --task-counts 0", "--task-counts:"),
             ("pendulum --iterations 0", "--iterations:"),
             ("pendulum --runs 2 --shard 3/3", "--shard:"),
+            ("pendulum --split-merge 1001", "--split-merge:"),
+            ("regression --gibbs-sweeps 0", "--gibbs-sweeps:"),
+            ("pendulum --empirical-from ml", "--empirical-from:"),
             (
                 "pendulum --task-classes /nonexistent/c.json",
                 "--task-classes:",

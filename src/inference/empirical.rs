@@ -1,7 +1,7 @@
 //! Resolving a [`ModelSettings`] into the hyper-prior every learner uses: the paper's ψ0
 //! mapped to the chosen covariance family and, under `hyperprior_scale = empirical`, its
 //! scale chosen by type-II maximum likelihood on the tasks' STL estimates
-//! (docs/model.md §10.3).
+//! (docs/model.md §10.3) or their maximum-likelihood weights (§10.15).
 //!
 //! Every learner ([`crate::inference::Learner`], [`crate::inference::mcmtl`]) resolves its
 //! prior ([`ResolvedPrior::resolve`]) on every call, so a policy-iteration loop recomputes the
@@ -14,7 +14,10 @@ use nalgebra::DVector;
 
 use crate::error::{Error, Result};
 use crate::inference::em::{EmSettings, fit_class};
-use crate::model::{Hyperprior, HyperpriorScale, ModelPrior, ModelSettings, TaskStats};
+use crate::model::{
+    EmpiricalFrom, Hyperprior, HyperpriorScale, ModelPrior, ModelSettings, TaskStats,
+    WEAK_PRIOR_FACTOR,
+};
 
 /// The search interval of `ln s`: `[ln 1e-6, ln 1e6]`.
 pub const LN_SCALE_RANGE: (f64, f64) = (-13.815_510_557_964_274, 13.815_510_557_964_274);
@@ -46,7 +49,9 @@ impl ResolvedPrior {
     /// # Formula
     ///
     /// Fixed: `ModelPrior::new(ψ0, model)`. Empirical: `ŵ_m` = STL estimates (EM on each task
-    /// alone under the fixed prior of the same family and noise scope), then
+    /// alone under the fixed prior of the same family and noise scope), or under
+    /// `empirical_from = ml` the maximum-likelihood weights `G_m⁺ g_m`, or under `weak` the
+    /// STL estimates under ψ0 widened by [`WEAK_PRIOR_FACTOR`] (§10.15), then
     /// (with `empirical_mean`, μ0 = mean of the ŵ_m first),
     /// `s* = argmax_s ln p({ŵ_m} | one class, Σ0 = s·I or b_v = s)` (the weights' evidence
     /// only; the noise factor does not depend on s) by golden-section search on `ln s` over
@@ -69,9 +74,19 @@ impl ResolvedPrior {
         if stats.is_empty() {
             return Err(Error::invalid("tasks", "need at least one task"));
         }
+        let stl_under = match model.empirical_from {
+            EmpiricalFrom::Weak => Some(fixed.scaled_by(WEAK_PRIOR_FACTOR)?),
+            EmpiricalFrom::Stl => Some(fixed.clone()),
+            EmpiricalFrom::Ml => None,
+        };
         let weights = stats
             .iter()
-            .map(|s| fit_class(&[s], &fixed, em).map(|mut fit| fit.tasks.swap_remove(0).mean))
+            .map(|s| match &stl_under {
+                Some(prior) => {
+                    fit_class(&[s], prior, em).map(|mut fit| fit.tasks.swap_remove(0).mean)
+                }
+                None => s.ml_weights(),
+            })
             .collect::<Result<Vec<DVector<f64>>>>()?;
         let base = if model.empirical_mean {
             let mean = weights.iter().sum::<DVector<f64>>() / weights.len() as f64;
@@ -240,6 +255,69 @@ mod tests {
         // Off: the given μ0 is kept.
         let off = ResolvedPrior::resolve(&stats, &p, &settings(ClassCov::Diag), &em).unwrap();
         assert_eq!(off.prior.niw().mean(), p.mean());
+    }
+
+    /// `empirical_from`: the empirical mean is the mean of the tasks' maximum-likelihood
+    /// weights (`ml`, here exact least squares: d = 3 < 12 samples), or of their STL
+    /// estimates under ψ0 widened 1000× (`weak`), which lie between the STL estimates and
+    /// least squares; the scale is then fitted to the same estimates.
+    #[test]
+    fn empirical_mean_and_scale_come_from_the_chosen_estimates() {
+        let d = 3;
+        let p = Hyperprior::isotropic(d, 1.0, d as f64 + 2.0, 0.05, 1.1, 0.75).unwrap();
+        let stats = regression_tasks(5, d, 9);
+        let em = EmSettings::default();
+        let mean_of = |w: &[DVector<f64>]| w.iter().sum::<DVector<f64>>() / w.len() as f64;
+        let model = |from| ModelSettings {
+            empirical_mean: true,
+            empirical_from: from,
+            ..ModelSettings::paper()
+        };
+        let fixed = ModelPrior::new(&p, ModelSettings::paper()).unwrap();
+        let stl_under = |prior: &ModelPrior| -> Vec<DVector<f64>> {
+            stats
+                .iter()
+                .map(|s| fit_class(&[s], prior, &em).unwrap().tasks[0].mean.clone())
+                .collect()
+        };
+        let ml: Vec<DVector<f64>> = stats.iter().map(|s| s.ml_weights().unwrap()).collect();
+        for (s, w) in stats.iter().zip(&ml) {
+            // Least squares: the normal equations hold.
+            assert!((&s.gram * w - &s.cross).amax() < 1e-9 * s.cross.amax());
+        }
+        let weak = stl_under(&fixed.scaled_by(WEAK_PRIOR_FACTOR).unwrap());
+        let stl = stl_under(&fixed);
+        for (from, w) in [
+            (EmpiricalFrom::Stl, &stl),
+            (EmpiricalFrom::Ml, &ml),
+            (EmpiricalFrom::Weak, &weak),
+        ] {
+            let r = ResolvedPrior::resolve(&stats, &p, &model(from), &em).unwrap();
+            assert!(
+                (r.prior.niw().mean() - mean_of(w)).amax() < 1e-12,
+                "{from:?}"
+            );
+        }
+        // The tight ψ0 (Σ0 = 0.05·I) shrinks STL far below least squares; the weak prior
+        // moves the estimates most of the way back.
+        let gap = |w: &[DVector<f64>]| (mean_of(w) - mean_of(&ml)).norm();
+        assert!(
+            gap(&weak) < 0.25 * gap(&stl),
+            "{} vs {}",
+            gap(&weak),
+            gap(&stl)
+        );
+        // The scale is fitted to the same estimates as the mean.
+        let scaled = ModelSettings {
+            hyperprior_scale: HyperpriorScale::Empirical,
+            ..model(EmpiricalFrom::Ml)
+        };
+        let r = ResolvedPrior::resolve(&stats, &p, &scaled, &em).unwrap();
+        let shifted = ResolvedPrior::resolve(&stats, &p, &model(EmpiricalFrom::Ml), &em)
+            .unwrap()
+            .prior;
+        let expected = empirical_scale(&shifted, &ml).unwrap();
+        assert!((r.scale.unwrap() / expected - 1.0).abs() < 1e-12);
     }
 
     #[test]

@@ -307,6 +307,24 @@ pub fn symmetrize(a: DMatrix<f64>) -> DMatrix<f64> {
     (&a + a.transpose()) * 0.5
 }
 
+/// Singular values at or below this fraction of the largest are dropped by [`min_norm_solve`].
+pub const MIN_NORM_RCOND: f64 = 1e-10;
+
+/// The minimum-norm least-squares solution `x = A⁺ b` of `A x = b`, by SVD, with singular
+/// values at or below [`MIN_NORM_RCOND`] `· max σ` dropped: finite for every `A`, exact when
+/// `A` is invertible and well conditioned. A non-finite solution is an error naming `what`.
+pub fn min_norm_solve(a: &DMatrix<f64>, b: &DVector<f64>, what: &str) -> Result<DVector<f64>> {
+    let svd = a.clone().svd(true, true);
+    let max = svd.singular_values.max();
+    let x = svd
+        .solve(b, MIN_NORM_RCOND * max)
+        .map_err(|e| Error::non_finite(format!("{what}: {e}")))?;
+    if x.iter().any(|v| !v.is_finite()) {
+        return Err(Error::non_finite(what.to_string()));
+    }
+    Ok(x)
+}
+
 /// Moore–Penrose pseudo-inverse of a symmetric positive semi-definite matrix.
 ///
 /// # Formula

@@ -20,7 +20,8 @@ pub use hyperprior::{ClassSums, Hyperprior, HyperpriorConfig, PredictiveTerms};
 pub use params::{ClassParams, PreparedClass, TaskPosterior};
 pub use prior::{ModelPrior, VariancePrior};
 pub use settings::{
-    ClassCov, ClassMeans, HyperpriorScale, MAX_SPLIT_MERGE, ModelSettings, NoiseScope,
+    ClassCov, ClassMeans, EmpiricalFrom, HyperpriorScale, MAX_SPLIT_MERGE, ModelSettings,
+    NoiseScope, WEAK_PRIOR_FACTOR,
 };
 pub use stats::{LstdMoments, NoiseModel, TaskStats, Transitions};
 pub use units::{Samples, Tau};

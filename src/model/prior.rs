@@ -62,10 +62,38 @@ impl ModelPrior {
 
     /// The same model with scale `s`: `Σ0 = s·I` (full) or every `b_v = s` (diag, iso).
     pub fn with_scale(&self, scale: f64) -> Result<Self> {
-        if !(scale.is_finite() && scale > 0.0) {
+        self.rescaled(
+            "hyperprior scale s",
+            scale,
+            |h| DMatrix::identity(h.dim(), h.dim()) * scale,
+            |rates| rates.fill(scale),
+        )
+    }
+
+    /// The same model with its covariance scale multiplied by `factor`: `Σ0 ← factor·Σ0`
+    /// (full) or every `b_v ← factor·b_v` (diag, iso).
+    pub fn scaled_by(&self, factor: f64) -> Result<Self> {
+        self.rescaled(
+            "hyperprior scale factor",
+            factor,
+            |h| h.scale() * factor,
+            |rates| rates.scale_mut(factor),
+        )
+    }
+
+    /// The model with a new `Σ0` (full) or new rates `b_v` (diag, iso); `value`, which they
+    /// are made from, must be positive and finite (errors name `field`).
+    fn rescaled(
+        &self,
+        field: &str,
+        value: f64,
+        sigma0: impl FnOnce(&Hyperprior) -> DMatrix<f64>,
+        rates: impl FnOnce(&mut DVector<f64>),
+    ) -> Result<Self> {
+        if !(value.is_finite() && value > 0.0) {
             return Err(Error::invalid(
-                "hyperprior scale s",
-                format!("{scale} must be > 0 and finite"),
+                field,
+                format!("{value} must be > 0 and finite"),
             ));
         }
         let mut out = self.clone();
@@ -76,12 +104,12 @@ impl ModelPrior {
                     h.mean().clone(),
                     h.strength(),
                     h.dof(),
-                    DMatrix::identity(h.dim(), h.dim()) * scale,
+                    sigma0(h),
                     h.shape(),
                     h.rate(),
                 )?;
             }
-            ClassCov::Diag | ClassCov::Iso => out.variance.rates.fill(scale),
+            ClassCov::Diag | ClassCov::Iso => rates(&mut out.variance.rates),
         }
         Ok(out)
     }

@@ -46,6 +46,33 @@ pub enum HyperpriorScale {
     Empirical,
 }
 
+/// The per-task estimates that the empirical mean and scale are computed from
+/// (docs/model.md §10.15).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum EmpiricalFrom {
+    /// Each task's STL estimate under the configured ψ0 (docs/model.md §10.3, §10.7).
+    #[default]
+    Stl,
+    /// Each task's maximum-likelihood weights `G⁺ g`: no prior, so the estimates are not
+    /// shrunk by the prior they set (under `lstd` noise, the LSTD-Q solutions).
+    Ml,
+    /// Each task's STL estimate under ψ0 with its covariance scale multiplied by
+    /// [`WEAK_PRIOR_FACTOR`]: a weak prior, a ridge where the data say little.
+    Weak,
+}
+
+/// The factor by which `empirical_from = weak` widens ψ0's covariance scale
+/// (docs/model.md §10.15): `Σ0 = 30·I` of the pendulum's Table 2 becomes `3·10⁴·I`.
+pub const WEAK_PRIOR_FACTOR: f64 = 1000.0;
+
+impl EmpiricalFrom {
+    /// True for the STL estimates (not serialised then).
+    pub fn is_stl(&self) -> bool {
+        *self == EmpiricalFrom::Stl
+    }
+}
+
 /// How MCMTL's class means relate to each other (docs/model.md §10.13).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
@@ -107,6 +134,10 @@ pub struct ModelSettings {
     /// independent.
     #[serde(skip_serializing_if = "ClassMeans::is_independent")]
     pub class_means: ClassMeans,
+    /// The per-task estimates behind the empirical mean and scale (docs/model.md §10.15);
+    /// only meaningful with one of them. Not serialised when STL's.
+    #[serde(skip_serializing_if = "EmpiricalFrom::is_stl")]
+    pub empirical_from: EmpiricalFrom,
 }
 
 /// The largest accepted `split_merge`: each attempt costs about one sweep.
@@ -128,6 +159,7 @@ impl ModelSettings {
             paper_weights: false,
             gibbs_sweeps: None,
             class_means: ClassMeans::Independent,
+            empirical_from: EmpiricalFrom::Stl,
         }
     }
 
@@ -150,6 +182,7 @@ impl ModelSettings {
             paper_weights: true,
             gibbs_sweeps: None,
             class_means: ClassMeans::Independent,
+            empirical_from: EmpiricalFrom::Stl,
         }
     }
 
@@ -202,6 +235,11 @@ impl ModelSettings {
         if self.class_means == ClassMeans::Pooled {
             parts.push("pooled".into());
         }
+        match self.empirical_from {
+            EmpiricalFrom::Stl => {}
+            EmpiricalFrom::Ml => parts.push("from-ml".into()),
+            EmpiricalFrom::Weak => parts.push("from-weak".into()),
+        }
         parts.join("·")
     }
 
@@ -217,7 +255,8 @@ impl ModelSettings {
         *self == Self::paper()
     }
 
-    /// Checks `split_merge ≤ MAX_SPLIT_MERGE`; errors name `model.split_merge`.
+    /// Checks `split_merge ≤ MAX_SPLIT_MERGE`, `gibbs_sweeps` in [`GIBBS_SWEEPS_RANGE`] and
+    /// that `empirical_from = ml | weak` has an empirical mean or scale to set; errors name the field.
     pub fn validate(&self) -> Result<()> {
         if self.split_merge > MAX_SPLIT_MERGE {
             return Err(Error::invalid(
@@ -235,6 +274,13 @@ impl ModelSettings {
                 format!("{sweeps} must be in {low}..={high}"),
             ));
         }
+        if !self.empirical_from.is_stl() && self.prior_is_fixed() {
+            return Err(Error::invalid(
+                "model.empirical_from",
+                "ml and weak set the empirical mean or scale: they need empirical_mean = true \
+                 or hyperprior_scale = empirical",
+            ));
+        }
         Ok(())
     }
 }
@@ -242,6 +288,40 @@ impl ModelSettings {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn estimates_other_than_stl_need_an_empirical_mean_or_scale() {
+        for from in [EmpiricalFrom::Ml, EmpiricalFrom::Weak] {
+            let bare = ModelSettings {
+                empirical_from: from,
+                ..ModelSettings::paper()
+            };
+            let err = bare.validate().unwrap_err().to_string();
+            assert!(err.contains("model.empirical_from"), "{err}");
+            let with_mean = ModelSettings {
+                empirical_mean: true,
+                ..bare
+            };
+            assert!(with_mean.validate().is_ok());
+            let json = serde_json::to_string(&with_mean).unwrap();
+            assert!(json.contains(&format!(
+                r#""empirical_from":"{}""#,
+                match from {
+                    EmpiricalFrom::Ml => "ml",
+                    _ => "weak",
+                }
+            )));
+            assert_eq!(
+                serde_json::from_str::<ModelSettings>(&json).unwrap(),
+                with_mean
+            );
+        }
+        assert!(
+            !serde_json::to_string(&ModelSettings::extended())
+                .unwrap()
+                .contains("empirical_from")
+        );
+    }
 
     #[test]
     fn serde_uses_lowercase_names_and_defaults_to_the_paper() {

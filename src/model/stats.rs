@@ -7,7 +7,7 @@ use nalgebra::{DMatrix, DVector};
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
-use crate::math::{pseudo_inverse_sym, symmetrize};
+use crate::math::{min_norm_solve, pseudo_inverse_sym, symmetrize};
 
 /// The noise-correlation model `P_m` of docs/model.md §1.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -50,6 +50,18 @@ pub struct Transitions {
 }
 
 impl TaskStats {
+    /// The maximum-likelihood weights: the minimum-norm minimiser of the residual
+    /// `q(w) = ρ − 2gᵀw + wᵀGw` (docs/model.md §10.15).
+    ///
+    /// # Formula
+    ///
+    /// `ŵ = G⁺ g` ([`min_norm_solve`]). Under `white` noise it is least squares on the
+    /// samples; under `lstd` noise, with `A` and `C` invertible, it solves `A w = b`, the
+    /// LSTD(-Q) solution `lspi` computes.
+    pub fn ml_weights(&self) -> Result<DVector<f64>> {
+        min_norm_solve(&self.gram, &self.cross, "maximum-likelihood weights")
+    }
+
     /// Empty statistics of dimension `d` (the identity of [`TaskStats::merge`]).
     pub fn zeros(d: usize) -> Self {
         TaskStats {

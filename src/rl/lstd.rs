@@ -9,15 +9,13 @@ use nalgebra::{DMatrix, DVector};
 use rand::Rng;
 
 use crate::error::{Error, Result};
+use crate::math::min_norm_solve;
 use crate::model::LstdMoments;
 use crate::rl::policy::Policy;
 use crate::rl::transitions::FeaturedSamples;
 
 /// The discount γ = 0.9 of the pendulum experiment (docs/model.md §8).
 pub const DISCOUNT: f64 = 0.9;
-
-/// Singular values below this fraction of the largest are dropped by [`lstd_weights`].
-const LSTD_RCOND: f64 = 1e-10;
 
 /// `a'_n = π(s'_n)` for every sample. A random policy draws one action per sample,
 /// absorbing or not, so the draws stay aligned with the samples (prefix-stable).
@@ -86,15 +84,7 @@ pub fn lstd_moments(samples: &FeaturedSamples, next: &[usize], gamma: f64) -> Re
 /// `b = Σ φ_n r_n`: by SVD, singular values below 10⁻¹⁰ of the largest dropped, no ridge.
 /// With tabular features and exact transition frequencies it is `Q^π` itself.
 pub fn lstd_weights(moments: &LstdMoments) -> Result<DVector<f64>> {
-    let svd = moments.a.clone().svd(true, true);
-    let max = svd.singular_values.max();
-    let w = svd
-        .solve(&moments.b, LSTD_RCOND * max)
-        .map_err(|e| Error::non_finite(format!("LSTD solve: {e}")))?;
-    if w.iter().any(|v| !v.is_finite()) {
-        return Err(Error::non_finite("LSTD weights"));
-    }
-    Ok(w)
+    min_norm_solve(&moments.a, &moments.b, "LSTD weights")
 }
 
 #[cfg(test)]
@@ -150,6 +140,27 @@ mod tests {
         assert!((&sparse.gram - &dense.gram).norm() < 1e-9 * dense.gram.norm());
         assert!((&sparse.cross - &dense.cross).norm() < 1e-9 * (1.0 + dense.cross.norm()));
         assert!((sparse.energy - dense.energy).abs() < 1e-9 * (1.0 + dense.energy));
+    }
+
+    /// Under the `lstd` noise model the maximum-likelihood weights of a task's statistics,
+    /// `G⁺ g`, are its LSTD-Q weights (docs/model.md §10.15): N = 400 samples make `A` and
+    /// `C` invertible.
+    #[test]
+    fn maximum_likelihood_weights_of_the_stats_are_the_lstd_weights() {
+        let s = pendulum(400);
+        let next = next_actions(
+            &featured(&s),
+            &Policy::Random,
+            &mut stream_rng(3, 0, Purpose::RandomNextActions),
+        );
+        let moments = lstd_moments(&featured(&s), &next, DISCOUNT).unwrap();
+        let lstd = lstd_weights(&moments).unwrap();
+        let ml = moments.stats().unwrap().ml_weights().unwrap();
+        assert!(lstd.amax() > 1.0, "a non-trivial solution: {}", lstd.amax());
+        assert!(
+            (&ml - &lstd).norm() < 1e-6 * lstd.norm(),
+            "ML {ml} vs LSTD {lstd}"
+        );
     }
 
     /// A two-state, two-action MDP with one-hot features φ(s, a) = e_{2s+a}: action 0

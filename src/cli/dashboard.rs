@@ -1,20 +1,24 @@
-//! The dashboard's flags (the default action), `--headless`, and `replay FILE`.
+//! The dashboard's flags (the default action), `--headless`, `--transitions FILE` (the
+//! dashboard on `learn`'s run, with `learn`'s flags and checks), and `replay FILE`.
 
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 
-use bmtl::dashboard::config::{RunConfig, Scenario};
+use bmtl::dashboard::config::{JobConfig, RunConfig, Scenario};
 use bmtl::dashboard::figures::export_figures;
 use bmtl::dashboard::headless::{run_headless, summary};
-use bmtl::dashboard::jobs::job_for;
+use bmtl::dashboard::jobs::{TransitionsJob, job_for};
 use bmtl::dashboard::protocol::Pace;
 use bmtl::dashboard::runs::RunLedger;
 use bmtl::dashboard::snapshot::{self, RunState};
+use bmtl::dashboard::worker::Job;
 use bmtl::dashboard::worker::WorkerHandle;
 use bmtl::experiment::files::{max_input_bytes, read_json_text};
+use bmtl::inference::{AveragingSettings, McmtlSettings, Method};
 use clap::{Args, ValueEnum};
 
 use crate::cli::Failure;
+use crate::cli::learn::{self, Learners, TaskFileArgs};
 use crate::cli::model::{self, ModelArgs};
 
 /// Flags of the dashboard (the default action) and of `--headless`.
@@ -50,6 +54,18 @@ pub struct DashboardArgs {
     /// [default: 500].
     #[arg(long, value_parser = parse_pace)]
     pace: Option<Pace>,
+    /// Watch `learn` on the tasks of this transitions CSV (docs/learn.md) instead of a
+    /// built-in scenario, with `learn`'s --features, --rbf-grid, --actions, --gamma,
+    /// --iterations, --tau, --seed and model flags; `-` (standard input) only with
+    /// --headless.
+    #[arg(
+        long,
+        value_name = "FILE",
+        conflicts_with_all = ["tasks", "samples", "scenario", "config"]
+    )]
+    transitions: Option<String>,
+    #[command(flatten)]
+    file: TaskFileArgs,
     #[command(flatten)]
     model: ModelArgs,
 }
@@ -113,8 +129,47 @@ fn require_terminal(what: &str, hint: &str) -> Result<(), Failure> {
     }
 }
 
+/// The job and first run of `--transitions FILE`: `learn`'s run with `learn`'s defaults
+/// for what the dashboard has no flag for (--outer, --gibbs-per-task, the kept draws).
+fn transitions_job(
+    path: &str,
+    args: &DashboardArgs,
+) -> Result<(Box<dyn Job>, JobConfig, u64), Failure> {
+    if path == "-" && !args.headless {
+        return Err(Failure::bad_input(
+            "--transitions -: the dashboard reads keys from the terminal, so it takes no tasks \
+             on standard input; give a file, or add --headless",
+        ));
+    }
+    let defaults = McmtlSettings::pendulum();
+    let learners = Learners {
+        methods: Method::ALL.to_vec(),
+        tau: args.tau.unwrap_or(defaults.tau),
+        outer: defaults.n_outer,
+        gibbs_per_task: defaults.gibbs_per_task,
+        model: args.model.settings(),
+        averaging: AveragingSettings::default(),
+        seed: args.seed.unwrap_or(0),
+    };
+    let seed = learners.seed;
+    let (file, config, _) = learn::learn_config(path, &args.file, learners)?;
+    let (job, config) = TransitionsJob::new(file, config, path, args.file.features())
+        .map_err(|e| Failure::from_error(e, |field| learn::features_flag(&args.file, field)))?;
+    Ok((Box::new(job), config, seed))
+}
+
 /// Opens the dashboard, or runs headless.
 pub fn run(args: &DashboardArgs) -> Result<String, Failure> {
+    let (job, config, seed) = match &args.transitions {
+        Some(path) => transitions_job(path, args)?,
+        None => built_in_job(args)?,
+    };
+    check_out_dir(&args.out_dir)?;
+    run_job(job, config, seed, args)
+}
+
+/// The job and first run of a built-in scenario, from --config and the flags.
+fn built_in_job(args: &DashboardArgs) -> Result<(Box<dyn Job>, JobConfig, u64), Failure> {
     let file = match &args.config {
         Some(path) => {
             let origin = format!("--config {}", path.display());
@@ -138,8 +193,16 @@ pub fn run(args: &DashboardArgs) -> Result<String, Failure> {
         .overridden_by(flags)
         .validate()
         .map_err(|e| Failure::from_error(e, flag_of))?;
-    check_out_dir(&args.out_dir)?;
-    let job = job_for(config.scenario)?;
+    Ok((job_for(config.scenario)?, config, seed))
+}
+
+/// Runs `job` headless or in the dashboard.
+fn run_job(
+    job: Box<dyn Job>,
+    config: JobConfig,
+    seed: u64,
+    args: &DashboardArgs,
+) -> Result<String, Failure> {
     if args.headless {
         let outcome = run_headless(job, config, seed, &args.out_dir, &mut std::io::stderr())
             .map_err(|e| Failure::runtime(format!("headless run: {e}")))?;

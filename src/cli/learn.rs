@@ -1,7 +1,8 @@
 //! `bmtl-tui learn`: policy iteration with STL, SCMTL and MCMTL on tasks read from a
 //! transitions CSV (docs/learn.md); and `bmtl-tui transitions pendulum`, which writes the
 //! built-in pendulum's samples in that format. Flags map to [`LearnConfig`]; field names in
-//! the library's errors map back to flags.
+//! the library's errors map back to flags. The dashboard's `--transitions` shares the flags
+//! of [`TaskFileArgs`] and the reading and validation of [`learn_config`].
 
 use std::io::BufReader;
 use std::path::PathBuf;
@@ -9,10 +10,11 @@ use std::path::PathBuf;
 use bmtl::experiment::files::{max_input_bytes, read_json_text};
 use bmtl::experiment::learn::csv::{TransitionsFile, read_transitions, write_transitions};
 use bmtl::experiment::learn::{
-    FeatureChoice, LearnConfig, LearnObserver, StepRecord, output, run_learn,
+    FeatureChoice, LearnConfig, LearnObserver, LearnProblem, StepRecord, output, run_learn,
 };
 use bmtl::experiment::parallel::resolve_threads;
-use bmtl::inference::{EmSettings, InitialAssignment, McmtlSettings, Method};
+use bmtl::inference::{AveragingSettings, EmSettings, InitialAssignment, McmtlSettings, Method};
+use bmtl::model::ModelSettings;
 use bmtl::rl::{PendulumTask, RbfConfig, TaskTransitions};
 use clap::{Args, Subcommand, ValueEnum};
 
@@ -20,28 +22,51 @@ use crate::cli::Failure;
 use crate::cli::averaging::{self, AveragingArgs};
 use crate::cli::model::{self, ModelArgs};
 
+/// The flags of a transitions file's learning problem, shared by `learn` and the
+/// dashboard's `--transitions` (which they need).
+#[derive(Debug, Args)]
+pub struct TaskFileArgs {
+    /// `rbf`: a grid of --rbf-grid RBFs per state dimension over the 5 %–95 % quantiles of
+    /// the states; or a JSON file with `centres`, `widths`, `constant`.
+    #[arg(
+        long,
+        default_value = "rbf",
+        value_name = "rbf|FILE",
+        requires = "transitions"
+    )]
+    features: String,
+    /// Grid points G per state dimension of `--features rbf` (d = A·(1 + G^k)), ≥ 1.
+    #[arg(long, default_value_t = 3, value_name = "G", requires = "transitions")]
+    rbf_grid: usize,
+    /// The number of actions A [default: the largest action in the file + 1].
+    #[arg(long, value_name = "A", requires = "transitions")]
+    actions: Option<usize>,
+    /// The discount γ ∈ [0, 1).
+    #[arg(
+        long,
+        default_value_t = 0.9,
+        allow_negative_numbers = true,
+        requires = "transitions"
+    )]
+    gamma: f64,
+    /// Policy-iteration steps, ≥ 1.
+    #[arg(
+        long,
+        default_value_t = 10,
+        value_parser = clap::value_parser!(u64).range(1..),
+        requires = "transitions"
+    )]
+    iterations: u64,
+}
+
 /// Flags of `bmtl-tui learn`.
 #[derive(Debug, Args)]
 pub struct LearnArgs {
     /// The transitions CSV (format in docs/learn.md); `-` reads standard input.
     #[arg(long, value_name = "FILE")]
     transitions: String,
-    /// `rbf`: a grid of --rbf-grid RBFs per state dimension over the 5 %–95 % quantiles of
-    /// the states; or a JSON file with `centres`, `widths`, `constant`.
-    #[arg(long, default_value = "rbf", value_name = "rbf|FILE")]
-    features: String,
-    /// Grid points G per state dimension of `--features rbf` (d = A·(1 + G^k)), ≥ 1.
-    #[arg(long, default_value_t = 3, value_name = "G")]
-    rbf_grid: usize,
-    /// The number of actions A [default: the largest action in the file + 1].
-    #[arg(long, value_name = "A")]
-    actions: Option<usize>,
-    /// The discount γ ∈ [0, 1).
-    #[arg(long, default_value_t = 0.9, allow_negative_numbers = true)]
-    gamma: f64,
-    /// Policy-iteration steps, ≥ 1.
-    #[arg(long, default_value_t = 10, value_parser = clap::value_parser!(u64).range(1..))]
-    iterations: u64,
+    #[command(flatten)]
+    file: TaskFileArgs,
     /// Which learners to run, each on the same samples.
     #[arg(long, value_enum, default_value_t = MethodArg::All)]
     method: MethodArg,
@@ -132,7 +157,7 @@ fn read_file(path: &str) -> Result<TransitionsFile, Failure> {
 }
 
 /// Reads `--features`: `rbf` or a features file.
-fn feature_choice(args: &LearnArgs) -> Result<FeatureChoice, Failure> {
+fn feature_choice(args: &TaskFileArgs) -> Result<FeatureChoice, Failure> {
     if args.features == "rbf" {
         return Ok(FeatureChoice::Grid {
             points: args.rbf_grid,
@@ -161,47 +186,94 @@ impl LearnObserver for Progress {
     }
 }
 
+/// What `learn` reads besides the file's problem: the learners and MCMTL's settings.
+pub struct Learners {
+    /// The methods run.
+    pub methods: Vec<Method>,
+    /// τ.
+    pub tau: f64,
+    /// Outer MCMTL iterations.
+    pub outer: usize,
+    /// Gibbs sweeps per task and outer iteration.
+    pub gibbs_per_task: usize,
+    /// Every method's model.
+    pub model: ModelSettings,
+    /// MCMTL's kept draws.
+    pub averaging: AveragingSettings,
+    /// The seed.
+    pub seed: u64,
+}
+
+/// Reads `--features` and the file `path` and checks them with the learners' settings as
+/// `learn` does: the file, the configuration and the problem it validates to, or the
+/// error naming the flag.
+pub fn learn_config(
+    path: &str,
+    args: &TaskFileArgs,
+    learners: Learners,
+) -> Result<(TransitionsFile, LearnConfig, LearnProblem), Failure> {
+    let features = feature_choice(args)?;
+    let file = read_file(path)?;
+    let config = LearnConfig {
+        features,
+        actions: args.actions,
+        methods: learners.methods,
+        iterations: args.iterations as usize,
+        gamma: args.gamma,
+        mcmtl: McmtlSettings {
+            tau: learners.tau,
+            n_outer: learners.outer,
+            gibbs_per_task: learners.gibbs_per_task,
+            init: InitialAssignment::Singletons,
+            em: EmSettings::default(),
+            model: learners.model,
+            averaging: learners.averaging,
+        },
+        seed: learners.seed,
+    };
+    let problem = config
+        .validate(&file, &format!("--transitions {path}"))
+        .map_err(|e| Failure::from_error(e, |field| features_flag(args, field)))?;
+    Ok((file, config, problem))
+}
+
+/// The flag of a field named in an error of the file's problem.
+pub fn features_flag(args: &TaskFileArgs, field: &str) -> Option<&'static str> {
+    if field == "features" {
+        return Some(if args.features == "rbf" {
+            "--features"
+        } else {
+            "--features FILE"
+        });
+    }
+    flag_of(field)
+}
+
+impl TaskFileArgs {
+    /// The `--features` value as given.
+    pub fn features(&self) -> &str {
+        &self.features
+    }
+}
+
 /// Runs `learn` and returns the Markdown summary.
 pub fn run(args: &LearnArgs) -> Result<String, Failure> {
-    let features = feature_choice(args)?;
-    let file = read_file(&args.transitions)?;
     let methods = match args.method {
         MethodArg::Stl => vec![Method::Stl],
         MethodArg::Scmtl => vec![Method::Scmtl],
         MethodArg::Mcmtl => vec![Method::Mcmtl],
         MethodArg::All => Method::ALL.to_vec(),
     };
-    let config = LearnConfig {
-        features,
-        actions: args.actions,
+    let learners = Learners {
         methods,
-        iterations: args.iterations as usize,
-        gamma: args.gamma,
-        mcmtl: McmtlSettings {
-            tau: args.tau,
-            n_outer: args.outer as usize,
-            gibbs_per_task: args.gibbs_per_task as usize,
-            init: InitialAssignment::Singletons,
-            em: EmSettings::default(),
-            model: args.model.settings(),
-            averaging: args.averaging.settings(),
-        },
+        tau: args.tau,
+        outer: args.outer as usize,
+        gibbs_per_task: args.gibbs_per_task as usize,
+        model: args.model.settings(),
+        averaging: args.averaging.settings(),
         seed: args.seed,
     };
-    let origin = format!("--transitions {}", args.transitions);
-    let flag = |field: &str| {
-        if field == "features" {
-            return Some(if args.features == "rbf" {
-                "--features"
-            } else {
-                "--features FILE"
-            });
-        }
-        flag_of(field)
-    };
-    let problem = config
-        .validate(&file, &origin)
-        .map_err(|e| Failure::from_error(e, flag))?;
+    let (_, _, problem) = learn_config(&args.transitions, &args.file, learners)?;
     let threads =
         resolve_threads(args.threads, "threads").map_err(|e| Failure::from_error(e, flag_of))?;
     use std::io::IsTerminal;

@@ -1,5 +1,7 @@
 //! Settings of one dashboard / headless run: the raw [`RunConfig`] read from `--config FILE`
-//! and the command line, and the validated [`JobConfig`] the worker runs (docs/model.md §8, §9).
+//! and the command line, and the validated [`JobConfig`] the worker runs (docs/model.md §8, §9);
+//! a `transitions` run's [`JobConfig`] comes from its file instead
+//! ([`crate::dashboard::jobs::TransitionsJob::new`]) and names it in [`TransitionsSource`].
 
 use serde::{Deserialize, Serialize};
 
@@ -15,6 +17,8 @@ pub enum Scenario {
     Pendulum,
     /// The regression benchmark (docs/model.md §7).
     Regression,
+    /// `learn`'s policy iteration on the tasks of a transitions CSV (docs/learn.md).
+    Transitions,
 }
 
 impl Scenario {
@@ -23,7 +27,54 @@ impl Scenario {
         match self {
             Scenario::Pendulum => "pendulum",
             Scenario::Regression => "regression",
+            Scenario::Transitions => "transitions",
         }
+    }
+
+    /// Whether the run is policy iteration (every scenario but the regression's one fit).
+    pub fn iterates(self) -> bool {
+        self != Scenario::Regression
+    }
+}
+
+/// Where the tasks of a `transitions` run come from, and the settings `learn` resolved
+/// from the file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TransitionsSource {
+    /// The transitions CSV as given to `--transitions`.
+    pub file: String,
+    /// The feature map as chosen: `rbf grid G` (G points per state dimension over the
+    /// 5 %–95 % quantiles of the states used) or the features file.
+    pub features: String,
+    /// Actions A.
+    pub actions: usize,
+    /// State dimension k.
+    pub state_dim: usize,
+    /// Feature dimension d = A·B.
+    pub dim: usize,
+    /// The discount γ.
+    pub gamma: f64,
+    /// The `class` column's labels, true class c's at index c; `None` without the column.
+    pub class_labels: Option<Vec<String>>,
+    /// The file's tasks, in order of first appearance.
+    pub tasks: Vec<FileTask>,
+}
+
+/// One task of a transitions file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FileTask {
+    /// Its name (the `task` column).
+    pub name: String,
+    /// Its transitions in the file; a run with N below it uses the first N.
+    pub transitions: usize,
+}
+
+impl TransitionsSource {
+    /// The transitions of the largest task: the largest N that changes anything.
+    pub fn largest_task(&self) -> usize {
+        self.tasks.iter().map(|t| t.transitions).max().unwrap_or(0)
     }
 }
 
@@ -78,6 +129,36 @@ pub struct JobConfig {
     /// The model of every learner (docs/model.md §10); omitted for the paper's model.
     #[serde(default, skip_serializing_if = "ModelSettings::is_paper")]
     pub model: ModelSettings,
+    /// The file of a `transitions` run; absent for the built-in scenarios.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub source: Option<Box<TransitionsSource>>,
+}
+
+impl JobConfig {
+    /// The sample counts N a run may use: [`SAMPLES_RANGE`], or for a `transitions` run
+    /// 10 (or its largest task's count, if lower) up to its largest task's count.
+    pub fn samples_range(&self) -> std::ops::RangeInclusive<usize> {
+        match &self.source {
+            Some(source) => {
+                let largest = source.largest_task();
+                (*SAMPLES_RANGE.start()).min(largest)..=largest
+            }
+            None => SAMPLES_RANGE,
+        }
+    }
+
+    /// Checks a sample count N against [`JobConfig::samples_range`].
+    pub fn check_samples(&self, samples: usize) -> Result<()> {
+        check_in(samples, self.samples_range())
+    }
+
+    /// Whether the tasks have true classes: always for the built-in scenarios, for a
+    /// `transitions` run when its file has a `class` column.
+    pub fn has_true_classes(&self) -> bool {
+        self.source
+            .as_ref()
+            .is_none_or(|s| s.class_labels.is_some())
+    }
 }
 
 impl RunConfig {
@@ -110,6 +191,12 @@ impl RunConfig {
     /// the job settings and the seed.
     pub fn validate(&self) -> Result<(JobConfig, u64)> {
         let scenario = self.scenario.unwrap_or(Scenario::Pendulum);
+        if scenario == Scenario::Transitions {
+            return Err(Error::invalid(
+                "scenario",
+                "transitions runs on a file: give --transitions FILE (allowed here: pendulum, regression)",
+            ));
+        }
         let tasks = self.tasks.unwrap_or(10);
         if !TASKS_RANGE.contains(&tasks) {
             return Err(Error::invalid(
@@ -124,7 +211,7 @@ impl RunConfig {
         let samples = self.samples_per_task.unwrap_or(300);
         check_samples(samples)?;
         let (mcmtl, policy_iterations, prior) = match scenario {
-            Scenario::Pendulum => (
+            Scenario::Pendulum | Scenario::Transitions => (
                 paper::pendulum_mcmtl(),
                 paper::POLICY_ITERATIONS,
                 paper::PENDULUM_PRIOR,
@@ -136,7 +223,7 @@ impl RunConfig {
         let hyperprior = self.hyperprior.clone().unwrap_or_else(|| prior.config());
         let prior = hyperprior.validate()?;
         let expected = match scenario {
-            Scenario::Pendulum => paper::PENDULUM_PRIOR.dim,
+            Scenario::Pendulum | Scenario::Transitions => paper::PENDULUM_PRIOR.dim,
             Scenario::Regression => paper::REGRESSION_PRIOR.dim,
         };
         if prior.dim() != expected {
@@ -153,7 +240,7 @@ impl RunConfig {
         // (docs/model.md §10.9); the regression benchmark's stays the paper's.
         let model = self.model.unwrap_or(match scenario {
             Scenario::Pendulum => ModelSettings::extended(),
-            Scenario::Regression => ModelSettings::paper(),
+            Scenario::Regression | Scenario::Transitions => ModelSettings::paper(),
         });
         model.validate()?;
         Ok((
@@ -167,6 +254,7 @@ impl RunConfig {
                 gibbs_per_task: mcmtl.gibbs_per_task,
                 hyperprior,
                 model,
+                source: None,
             },
             self.seed.unwrap_or(0),
         ))
@@ -175,15 +263,20 @@ impl RunConfig {
 
 /// Checks a sample count N against [`SAMPLES_RANGE`].
 pub fn check_samples(samples: usize) -> Result<()> {
-    if SAMPLES_RANGE.contains(&samples) {
+    check_in(samples, SAMPLES_RANGE)
+}
+
+/// Checks a sample count N against `range`; the error names `samples_per_task`.
+fn check_in(samples: usize, range: std::ops::RangeInclusive<usize>) -> Result<()> {
+    if range.contains(&samples) {
         Ok(())
     } else {
         Err(Error::invalid(
             "samples_per_task",
             format!(
                 "{samples} is outside the allowed range {}..={}",
-                SAMPLES_RANGE.start(),
-                SAMPLES_RANGE.end()
+                range.start(),
+                range.end()
             ),
         ))
     }

@@ -90,6 +90,31 @@ fn balanced_steps_chart(snapshot: &Snapshot) -> LineChart {
     chart
 }
 
+/// The policy change of each method per policy iteration (`transitions` scenario), in
+/// percent of the sample states.
+fn policy_change_chart(snapshot: &Snapshot) -> LineChart {
+    let mut chart = waiting(
+        snapshot,
+        LineChart::new(
+            "greedy actions changed per policy iteration",
+            "policy iteration",
+            "sample states changed (%)",
+        ),
+    )
+    .limited(Some(0.0), Some(100.0));
+    for method in Method::ALL {
+        let points = snapshot
+            .policy_change
+            .iter()
+            .map(|p| Point::exact(p.iteration as f64, 100.0 * p.named()[method.index()].1))
+            .collect();
+        chart
+            .series
+            .push(Series::line(method.to_string(), points).styled(method.index()));
+    }
+    chart
+}
+
 /// The estimators `scores` hold: STL, SCMTL, MCMTL, and lspi when any score has it.
 fn scored(scores: &[&MethodScores]) -> Vec<Estimator> {
     Estimator::ALL
@@ -275,26 +300,26 @@ fn class_improvement_chart(snapshot: &Snapshot) -> LineChart {
 pub fn dashboard_figure(snapshot: &Snapshot) -> Figure {
     let c = &snapshot.config;
     let ari = snapshot.ari.map_or("–".to_string(), |a| format!("{a:.2}"));
-    let strip = Strip {
+    let mut strip = Strip {
         caption: format!(
             "cluster assignments · K {} · ARI {ari}",
             snapshot.class_count()
         ),
-        rows: vec![
-            (
-                "found".into(),
-                snapshot
-                    .tasks
-                    .iter()
-                    .map(|t| t.class.map(|c| snapshot.label_of(c)))
-                    .collect(),
-            ),
-            (
-                "true".into(),
-                snapshot.tasks.iter().map(|t| Some(t.true_class)).collect(),
-            ),
-        ],
+        rows: vec![(
+            "found".into(),
+            snapshot
+                .tasks
+                .iter()
+                .map(|t| t.class.map(|c| snapshot.label_of(c)))
+                .collect(),
+        )],
     };
+    if c.has_true_classes() {
+        strip.rows.push((
+            "true".into(),
+            snapshot.tasks.iter().map(|t| Some(t.true_class)).collect(),
+        ));
+    }
     let mut panels = vec![
         Panel::Lines(trace_chart(
             snapshot,
@@ -320,12 +345,16 @@ pub fn dashboard_figure(snapshot: &Snapshot) -> Figure {
         Scenario::Regression => {
             [class_improvement_chart(snapshot), class_mse_chart(snapshot)].to_vec()
         }
+        Scenario::Transitions => vec![policy_change_chart(snapshot)],
     };
     panels.extend(charts.into_iter().map(Panel::Lines));
     Figure {
         title: format!(
-            "bmtl-tui · {} · seed {} · {}",
+            "bmtl-tui · {}{} · seed {} · {}",
             c.scenario.name(),
+            c.source
+                .as_ref()
+                .map_or(String::new(), |f| format!(" {} · φ {}", f.file, f.features)),
             snapshot.seed,
             snapshot.state.label()
         ),
@@ -336,7 +365,7 @@ pub fn dashboard_figure(snapshot: &Snapshot) -> Figure {
             c.samples_per_task,
             c.tasks,
             match c.scenario {
-                Scenario::Pendulum => format!(
+                Scenario::Pendulum | Scenario::Transitions => format!(
                     "policy iteration {}/{}",
                     snapshot.progress.policy_iteration, c.policy_iterations
                 ),

@@ -5,7 +5,7 @@
 //! summary printed on leaving (and at the end of `--headless`) read it.
 
 use crate::dashboard::config::{Scenario, tau_text};
-use crate::dashboard::snapshot::{LogKind, MethodScores, RunState, Snapshot};
+use crate::dashboard::snapshot::{LogKind, MethodScores, PolicyChange, RunState, Snapshot};
 
 /// One run of the session, as of the latest snapshot of it.
 #[derive(Debug, Clone, PartialEq)]
@@ -26,6 +26,8 @@ pub struct RunRow {
     pub scores: Option<MethodScores>,
     /// MSE improvement over STL of SCMTL and MCMTL, latest (fractions).
     pub improvement: Option<(f64, f64)>,
+    /// The latest policy change of each method (`transitions` scenario).
+    pub policy_change: Option<PolicyChange>,
     /// Classes found K.
     pub classes: usize,
     /// Adjusted Rand index vs the true classes.
@@ -81,6 +83,7 @@ impl RunLedger {
             model: snapshot.config.model.label(),
             scores: snapshot.balanced_steps.last().cloned(),
             improvement: snapshot.mse_improvement.last().map(|i| (i.scmtl, i.mcmtl)),
+            policy_change: snapshot.policy_change.last().cloned(),
             classes: snapshot.class_count(),
             ari: snapshot.ari,
             state: snapshot.state,
@@ -154,6 +157,15 @@ fn summary_line(r: &RunRow) -> String {
             percent(sc),
             percent(mc)
         ),
+        (Scenario::Transitions, _, _) if r.policy_change.is_some() => {
+            let changes: Vec<String> = r
+                .policy_change
+                .iter()
+                .flat_map(|p| p.named())
+                .map(|(name, v)| format!("{name} {:.1} %", 100.0 * v))
+                .collect();
+            format!("greedy actions changed {}", changes.join(" · "))
+        }
         _ => "no scores yet".into(),
     };
     format!(

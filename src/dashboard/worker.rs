@@ -17,7 +17,7 @@ use std::time::{Duration, Instant};
 
 use crossbeam_channel::{Receiver, RecvTimeoutError, Sender, TryRecvError, TrySendError};
 
-use crate::dashboard::config::{JobConfig, check_samples, tau_text};
+use crate::dashboard::config::{JobConfig, tau_text};
 use crate::dashboard::protocol::{Command, Pace};
 use crate::dashboard::snapshot::{self, RunState, Snapshot, Update};
 use crate::model::{ModelSettings, Tau};
@@ -347,7 +347,7 @@ impl Session {
     fn plan(&mut self, command: Command, next: &mut NextRun) -> bool {
         let outcome = match command.clone() {
             Command::SetSamples(n) => {
-                if let Err(e) = check_samples(n) {
+                if let Err(e) = next.config.check_samples(n) {
                     self.log(command, format!("rejected: {e}"));
                     return false;
                 }

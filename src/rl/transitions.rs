@@ -107,6 +107,20 @@ impl TaskTransitions {
     pub fn states(&self) -> &[f64] {
         &self.states
     }
+
+    /// The first `n` transitions (all of them when there are fewer).
+    pub fn truncated(&self, n: usize) -> Self {
+        let n = n.min(self.len());
+        let k = self.state_dim;
+        TaskTransitions {
+            state_dim: k,
+            states: self.states[..n * k].to_vec(),
+            next_states: self.next_states[..n * k].to_vec(),
+            actions: self.actions[..n].to_vec(),
+            rewards: self.rewards[..n].to_vec(),
+            absorbing: self.absorbing[..n].to_vec(),
+        }
+    }
 }
 
 /// A task's transitions with the feature blocks of s and s' (docs/learn.md): what LSTD and
@@ -291,6 +305,9 @@ mod tests {
         );
         assert_eq!(f.truncated(1).len(), 1);
         assert_eq!(f.truncated(1).block(0), f.block(0));
+        let first = two().truncated(1);
+        assert_eq!((first.len(), first.next_state(0)), (1, &[1.0][..]));
+        assert_eq!(two().truncated(5), two());
         assert!(FeaturedSamples::new(&two(), &RbfFeatures::new(&config, 1).unwrap()).is_err());
         assert!(FeaturedSamples::new(&two(), &RbfFeatures::lagoudakis_parr()).is_err());
     }

@@ -529,13 +529,18 @@ impl App {
     /// `]` (`up`) or `[`: N one step up or down, within range; restarts the run.
     fn samples_command(&mut self, up: bool) -> Option<Command> {
         let n = self.samples()?;
+        let range = self
+            .snapshot
+            .as_ref()
+            .map_or(SAMPLES_RANGE, |s| s.config.samples_range());
+        let (low, high) = (MIN_SAMPLES.min(*range.start()), *range.end());
         let new = if up {
-            (n + SAMPLES_STEP).min(*SAMPLES_RANGE.end())
+            (n + SAMPLES_STEP).min(high)
         } else {
-            n.saturating_sub(SAMPLES_STEP).max(MIN_SAMPLES)
+            n.saturating_sub(SAMPLES_STEP).max(low)
         };
         if new == n {
-            self.message = format!("N stays in {MIN_SAMPLES}..=100000 (now {n})");
+            self.message = format!("N stays in {low}..={high} (now {n})");
             return None;
         }
         self.samples_requested = Some(new);

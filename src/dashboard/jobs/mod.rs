@@ -1,6 +1,8 @@
 //! The dashboard's jobs: [`PendulumJob`] (policy iteration with the three learners side by
 //! side, docs/model.md §8) and [`RegressionJob`] (the benchmark of docs/model.md §7 fitted
-//! once), the [`SessionObserver`] their MCMTL runs report through, and what they share.
+//! once), [`TransitionsJob`] (`learn`'s policy iteration on the tasks of a transitions CSV,
+//! docs/learn.md), the [`SessionObserver`] their MCMTL runs report through, and what they
+//! share.
 //! Jobs compute and emit [`crate::dashboard::snapshot::Update`]s; they never write a
 //! snapshot.
 
@@ -9,24 +11,31 @@ pub(crate) mod fake;
 mod observer;
 mod pendulum;
 mod regression;
+mod transitions;
 
 pub use observer::SessionObserver;
 pub use pendulum::PendulumJob;
 pub use regression::RegressionJob;
+pub use transitions::TransitionsJob;
 
 use crate::dashboard::config::Scenario;
 use crate::dashboard::snapshot::{ClassRecord, FitRecord};
 use crate::dashboard::worker::Job;
-use crate::error::Result;
+use crate::error::{Error, Result};
 use crate::experiment::paper;
 
-/// The job of a scenario; errors name `--scenario` and what is available.
+/// The job of a built-in scenario; errors name `--scenario` and what is available (a
+/// `transitions` run is built from its file, [`TransitionsJob::new`]).
 pub fn job_for(scenario: Scenario) -> Result<Box<dyn Job>> {
     match scenario {
         Scenario::Pendulum => Ok(Box::new(PendulumJob::paper())),
         Scenario::Regression => Ok(Box::new(RegressionJob {
             test_points: paper::TEST_POINTS,
         })),
+        Scenario::Transitions => Err(Error::invalid(
+            "scenario",
+            "transitions runs on a file: give --transitions FILE",
+        )),
     }
 }
 

@@ -76,6 +76,8 @@ pub enum Update {
         /// MSE improvement over STL.
         improvement: Improvement,
     },
+    /// A policy-iteration step's policy change (`transitions` scenario).
+    PolicyChange(PolicyChange),
     /// The regression benchmark's MSE per true class and its improvement over STL.
     ClassMse {
         /// One row per true class.
@@ -142,6 +144,7 @@ impl Snapshot {
             gibbs_trace: Vec::new(),
             balanced_steps: Vec::new(),
             mse_improvement: Vec::new(),
+            policy_change: Vec::new(),
             class_mse: Vec::new(),
             log: Default::default(),
             logged: 0,
@@ -176,6 +179,10 @@ impl Snapshot {
                 self.push_log(LogKind::BalancedSteps(scores.clone()));
                 self.balanced_steps.push(scores);
                 self.mse_improvement.push(improvement);
+            }
+            Update::PolicyChange(change) => {
+                self.push_log(LogKind::PolicyChange(change.clone()));
+                self.policy_change.push(change);
             }
             Update::ClassMse {
                 class_mse,
@@ -271,9 +278,25 @@ impl Snapshot {
         for (task, &class) in self.tasks.iter_mut().zip(assignment) {
             task.class = Some(class);
         }
-        let truth: Vec<usize> = self.tasks.iter().map(|t| t.true_class).collect();
+        if !self.config.has_true_classes() {
+            // Without true classes a found class keeps its own label.
+            self.ari = None;
+            self.matched_labels = matched_labels(assignment, assignment);
+            return;
+        }
+        let truth = self.truth();
         self.ari = adjusted_rand_index(&truth, assignment).ok();
         self.matched_labels = matched_labels(assignment, &truth);
+    }
+
+    /// Each task's true class; all 0 (one group of every task) when the run has none
+    /// ([`JobConfig::has_true_classes`]).
+    pub fn truth(&self) -> Vec<usize> {
+        let known = self.config.has_true_classes();
+        self.tasks
+            .iter()
+            .map(|t| if known { t.true_class } else { 0 })
+            .collect()
     }
 
     /// Appends to the event log, dropping the oldest entry beyond [`LOG_CAPACITY`].
@@ -298,7 +321,7 @@ impl Snapshot {
     /// ([`Snapshot::partition`], which the sweeps after the fit do not change): the true
     /// class it is matched to, as [`Snapshot::matched_labels`] does for the current classes.
     pub fn partition_labels(&self) -> Vec<usize> {
-        let truth: Vec<usize> = self.tasks.iter().map(|t| t.true_class).collect();
+        let truth = self.truth();
         if truth.len() != self.partition.len() {
             return Vec::new();
         }
@@ -312,7 +335,7 @@ impl Snapshot {
         if found.len() < self.tasks.len() {
             return Vec::new();
         }
-        let truth: Vec<usize> = self.tasks.iter().map(|t| t.true_class).collect();
+        let truth = self.truth();
         let mut rows: Vec<(usize, Vec<usize>)> = contingency(&found, &truth)
             .into_iter()
             .enumerate()
@@ -326,7 +349,7 @@ impl Snapshot {
     /// The true classes that have tasks, in order (a class without tasks has no row in
     /// any table).
     pub fn true_classes(&self) -> Vec<usize> {
-        let mut classes: Vec<usize> = self.tasks.iter().map(|t| t.true_class).collect();
+        let mut classes = self.truth();
         classes.sort_unstable();
         classes.dedup();
         classes

@@ -141,6 +141,32 @@ impl MethodScores {
     }
 }
 
+/// The fraction of all sample states (every task's s_n) whose greedy action changed in one
+/// policy-iteration step, per method (`transitions` scenario, docs/learn.md); step 1, which
+/// evaluates the random policy, has none.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PolicyChange {
+    /// Policy iteration k (2-based: the first step with a previous greedy policy).
+    pub iteration: usize,
+    /// Single-task learning.
+    pub stl: f64,
+    /// Single-class MTL.
+    pub scmtl: f64,
+    /// Multi-class MTL.
+    pub mcmtl: f64,
+}
+
+impl PolicyChange {
+    /// The fractions as (name, value), in the palette's method order.
+    pub fn named(&self) -> [(&'static str, f64); 3] {
+        [
+            ("STL", self.stl),
+            ("SCMTL", self.scmtl),
+            ("MCMTL", self.mcmtl),
+        ]
+    }
+}
+
 /// Relative MSE improvement over STL after one policy iteration (docs/model.md §7, §8).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Improvement {
@@ -211,6 +237,8 @@ pub enum LogKind {
     },
     /// Balanced steps of each method after a policy-iteration step.
     BalancedSteps(MethodScores),
+    /// The policy change of each method in a policy-iteration step.
+    PolicyChange(PolicyChange),
     /// A command the worker took from its channel, and its outcome.
     Command {
         /// The command; absent in files of schema 1, which kept commands in a list of
@@ -284,6 +312,13 @@ impl LogKind {
                 b.mcmtl,
                 b.lspi.map_or(String::new(), |v| format!(" · lspi {v:.0}"))
             ),
+            LogKind::PolicyChange(p) => format!(
+                "iteration {}: greedy actions changed STL {:.1} % · SC {:.1} % · MC {:.1} %",
+                p.iteration,
+                100.0 * p.stl,
+                100.0 * p.scmtl,
+                100.0 * p.mcmtl
+            ),
             LogKind::Command { outcome, .. } => outcome.clone(),
             LogKind::Finished { classes, ari } => format!(
                 "done: K {classes} · ARI {}",
@@ -355,6 +390,9 @@ pub struct Snapshot {
     pub balanced_steps: Vec<MethodScores>,
     /// MSE improvement per policy iteration.
     pub mse_improvement: Vec<Improvement>,
+    /// The policy change per policy iteration (`transitions` scenario).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub policy_change: Vec<PolicyChange>,
     /// Per-class MSE (regression scenario only).
     #[serde(default)]
     pub class_mse: Vec<ClassMse>,

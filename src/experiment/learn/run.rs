@@ -110,6 +110,21 @@ impl<'p> MethodRun<'p> {
         &self.records
     }
 
+    /// The method.
+    pub fn method(&self) -> Method {
+        self.method
+    }
+
+    /// The last step's ŵ_m of every task (empty before the first step).
+    pub fn weights(&self) -> &[DVector<f64>] {
+        &self.weights
+    }
+
+    /// MCMTL's fit of the last step (MCMTL after a step only).
+    pub fn mcmtl_fit(&self) -> Option<&McmtlFit> {
+        self.mcmtl.as_ref()
+    }
+
     /// One step with the problem's settings.
     pub fn step(&mut self, mcmtl_observer: &mut impl McmtlObserver) -> Result<StepRecord> {
         let settings = self.problem.settings.clone();

@@ -1,6 +1,7 @@
 //! Header (two lines, no border): the program, scenario, model, seed, run, state,
 //! computing time and pace; then progress in the scenario's own words (policy iteration
-//! for the pendulum, one fit for regression), τ, N, M, and the classes found (K, ARI).
+//! for the pendulum and a transitions file, one fit for regression), τ, N, M, and the
+//! classes found (K, ARI). A transitions run names its file, feature map and γ first.
 
 use ratatui::Frame;
 use ratatui::layout::Rect;
@@ -11,6 +12,9 @@ use ratatui::widgets::Paragraph;
 use crate::dashboard::config::{Scenario, tau_text};
 use crate::dashboard::snapshot::{RunState, computing_time};
 use crate::ui::app::{App, Mode};
+
+/// The longest transitions file path the header shows whole.
+const MAX_PATH: usize = 32;
 
 /// Renders the header into `area` (2 rows).
 pub fn render(frame: &mut Frame, area: Rect, app: &App) {
@@ -36,31 +40,50 @@ pub fn render(frame: &mut Frame, area: Rect, app: &App) {
     if app.pause_requested && s.state == RunState::Running {
         state.push_str(" (pausing)");
     }
+    // A transitions run names its file: the path as given when short and there is room,
+    // else the file's name (the MSE panel names the feature map and γ).
+    let scenario = match &s.config.source {
+        Some(f) if !narrow && f.file.chars().count() <= MAX_PATH => {
+            format!("{} {}", s.config.scenario.name(), f.file)
+        }
+        Some(f) => format!(
+            "{} {}",
+            s.config.scenario.name(),
+            std::path::Path::new(&f.file)
+                .file_name()
+                .map_or(f.file.clone(), |n| n.to_string_lossy().into_owned())
+        ),
+        None => s.config.scenario.name().to_string(),
+    };
     let mut first = vec![
         Span::styled(title, bold),
         Span::raw(format!(
-            "{} · model {} · seed {} · run {} · ",
-            s.config.scenario.name(),
+            "{scenario} · model {} · seed {} · run {} · ",
             s.config.model.label(),
             s.seed,
             s.run
         )),
         Span::styled(state, app.theme.state(s.state).add_modifier(Modifier::BOLD)),
         Span::raw(format!(
-            " · computing time {}",
+            " · {}{}",
+            "computing time ",
             computing_time(s.elapsed_seconds)
         )),
     ];
     if app.mode == Mode::Live && !narrow && !matches!(s.state, RunState::Done | RunState::Error) {
         first.push(Span::raw(format!(" · pace {}", app.pace)));
     }
-    let ari = s.ari.map_or("–".to_string(), |a| format!("{a:.2}"));
+    let ari = if s.config.has_true_classes() {
+        s.ari.map_or("–".to_string(), |a| format!("{a:.2}"))
+    } else {
+        "– (no class column)".to_string()
+    };
     // Narrow: the settings (τ, N, M) and the result (K, ARI) each in one group.
     let gap = if narrow { " " } else { " · " };
     let mut second = format!(
         "{}{} {}/{} · sweep {} · τ {}{gap}N {}{gap}M {} · K {}{gap}ARI {ari}",
         match s.config.scenario {
-            Scenario::Pendulum => format!(
+            Scenario::Pendulum | Scenario::Transitions => format!(
                 "{} {}/{} · ",
                 if narrow {
                     "policy it."

@@ -1,7 +1,8 @@
 //! MSE-improvement panel, in percent as everywhere (`(MSE_STL − MSE) / MSE_STL`,
 //! docs/model.md §7, §8): for the pendulum SCMTL and MCMTL over STL per policy iteration;
 //! for the regression scenario, one fit, a bar per method and true class (classes
-//! without tasks left out), no policy-iteration axis.
+//! without tasks left out), no policy-iteration axis. A transitions file's tasks have no
+//! reference Q-function (it would take their simulator), so the panel says so instead.
 
 use ratatui::Frame;
 use ratatui::layout::Rect;
@@ -18,6 +19,10 @@ use crate::ui::panels::chart::{
     METHOD_NAMES, Scale, drawable, iteration_scale, line, render_empty, with_legend, y_labels,
 };
 
+/// Why a transitions file has no MSE (the panel then names the file's feature map).
+pub const NO_REFERENCE: &str = "no MSE on file tasks: it needs each task's true Q-function, \
+     which only a simulator of the task gives (the pendulum scenario has one)";
+
 /// Renders the panel into `area`.
 pub fn render(frame: &mut Frame, area: Rect, app: &App) {
     if area.height == 0 {
@@ -32,7 +37,16 @@ pub fn render(frame: &mut Frame, area: Rect, app: &App) {
     } else {
         (" MSE improvement vs STL (%) ", " MSE vs STL (%) ")
     };
-    let methods = [Method::Scmtl, Method::Mcmtl];
+    let file = app
+        .snapshot
+        .as_ref()
+        .is_some_and(|s| s.config.source.is_some());
+    // A file's tasks have no MSE lines to tell apart.
+    let methods: &[Method] = if file {
+        &[]
+    } else {
+        &[Method::Scmtl, Method::Mcmtl]
+    };
     let legend: Vec<(&str, Style)> = methods
         .iter()
         .map(|m| (METHOD_NAMES[m.index()], app.theme.method(m.index())))
@@ -42,6 +56,21 @@ pub fn render(frame: &mut Frame, area: Rect, app: &App) {
         render_empty(frame, inner, app);
         return;
     };
+    if let Some(f) = &s.config.source {
+        let text = vec![
+            Line::raw(NO_REFERENCE),
+            Line::raw(""),
+            Line::raw(format!(
+                "φ {} · A {} · k {} · d {} · γ {}",
+                f.features, f.actions, f.state_dim, f.dim, f.gamma
+            )),
+        ];
+        frame.render_widget(
+            Paragraph::new(text).wrap(ratatui::widgets::Wrap { trim: true }),
+            inner,
+        );
+        return;
+    }
     if regression {
         render_bars(frame, inner, app, s);
     } else {

@@ -1,6 +1,7 @@
 //! The runs table (`h`): every run of the session side by side — run, seed, N, τ, model,
 //! the latest balanced steps of STL, SCMTL, MCMTL and lspi (the pendulum) or the MSE
-//! improvements over STL (regression), K, ARI, and whether its snapshot was saved; the
+//! improvements over STL (regression) or the share of greedy actions each of STL, SCMTL
+//! and MCMTL changed in its latest step (transitions), K, ARI, and whether its snapshot was saved; the
 //! current run in bold. Every restart, `m` and `]` / `[` add a row.
 
 use ratatui::Frame;
@@ -31,6 +32,14 @@ fn scores(row: &RunRow) -> [String; 4] {
             });
             [String::new(), sc, mc, String::new()]
         }
+        (Scenario::Transitions, _, _) => {
+            let changed = |i: usize| {
+                row.policy_change
+                    .as_ref()
+                    .map_or("–".into(), |p| format!("{:.0}%", 100.0 * p.named()[i].1))
+            };
+            [changed(0), changed(1), changed(2), String::new()]
+        }
     }
 }
 
@@ -40,14 +49,10 @@ pub fn render(frame: &mut Frame, area: Rect, app: &App) {
         return;
     }
     let current = app.snapshot.as_ref().map(|s| s.run);
-    let regression = app
-        .snapshot
-        .as_ref()
-        .is_some_and(|s| s.config.scenario == Scenario::Regression);
-    let score_names = if regression {
-        ["", "SC %", "MC %", ""]
-    } else {
-        ["STL", "SC", "MC", "lspi"]
+    let score_names = match app.snapshot.as_ref().map(|s| s.config.scenario) {
+        Some(Scenario::Regression) => ["", "SC %", "MC %", ""],
+        Some(Scenario::Transitions) => ["STLΔ", "SCΔ", "MCΔ", ""],
+        _ => ["STL", "SC", "MC", "lspi"],
     };
     let bold = Style::new().add_modifier(Modifier::BOLD);
     let mut header = vec!["run", "seed", "N", "τ", "model"];
@@ -109,6 +114,7 @@ mod tests {
             model: "paper".into(),
             scores: None,
             improvement,
+            policy_change: None,
             classes: 2,
             ari: None,
             state: RunState::Running,

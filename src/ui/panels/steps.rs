@@ -2,7 +2,9 @@
 //! (`n` switches) the final balanced steps vs N of the finished runs, a point per run and
 //! a mark per model, so neither models nor seeds are averaged together (the paper's
 //! Fig. 5b, docs/model.md §8). In the regression scenario it gives way to the MSE of each
-//! method per true class (docs/model.md §7).
+//! method per true class (docs/model.md §7); on a transitions file (no simulator to count
+//! balanced steps in) to the policy change: the share of sample states whose greedy action
+//! each method changed, per policy iteration (docs/learn.md).
 
 use ratatui::Frame;
 use ratatui::layout::{Constraint, Rect};
@@ -35,9 +37,10 @@ pub fn render(frame: &mut Frame, area: Rect, app: &App) {
         render_empty(frame, inner, app);
         return;
     };
-    if s.config.scenario == Scenario::Regression {
-        render_class_mse(frame, area, app, s);
-        return;
+    match s.config.scenario {
+        Scenario::Regression => return render_class_mse(frame, area, app, s),
+        Scenario::Transitions => return render_policy_change(frame, area, app, s),
+        Scenario::Pendulum => {}
     }
     match app.view.steps {
         StepsView::PerIteration => render_per_iteration(frame, area, app, s),
@@ -63,28 +66,56 @@ fn score(s: &MethodScores, index: usize) -> Option<f64> {
 }
 
 fn render_per_iteration(frame: &mut Frame, area: Rect, app: &App, s: &Snapshot) {
-    let count = methods(s.balanced_steps.iter());
-    let legend: Vec<(&str, Style)> = (0..count)
-        .map(|i| (METHOD_NAMES[i], app.theme.method(i)))
-        .collect();
     let titles = (
         " Balanced steps per policy iteration · n: vs N ",
         " Balanced steps ",
     );
+    let count = methods(s.balanced_steps.iter());
+    render_iteration_lines(frame, area, app, s, titles, count, |i| {
+        s.balanced_steps
+            .iter()
+            .filter_map(|b| Some((b.iteration as f64, score(b, i)?)))
+            .collect()
+    });
+}
+
+/// The policy change of STL, SCMTL and MCMTL per policy iteration, in percent, from step 2
+/// (step 1 evaluates the random policy, which has no greedy action to change).
+fn render_policy_change(frame: &mut Frame, area: Rect, app: &App, s: &Snapshot) {
+    let titles = (
+        " Greedy actions changed per policy iteration (%) ",
+        " Actions changed (%) ",
+    );
+    render_iteration_lines(frame, area, app, s, titles, 3, |i| {
+        s.policy_change
+            .iter()
+            .map(|p| (p.iteration as f64, 100.0 * p.named()[i].1))
+            .collect()
+    });
+}
+
+/// A line per method `0..count` (palette order) over the policy-iteration axis, from 0;
+/// `points(i)` gives method i's.
+fn render_iteration_lines(
+    frame: &mut Frame,
+    area: Rect,
+    app: &App,
+    s: &Snapshot,
+    titles: (&str, &str),
+    count: usize,
+    points: impl Fn(usize) -> Vec<(f64, f64)>,
+) {
+    let legend: Vec<(&str, Style)> = (0..count)
+        .map(|i| (METHOD_NAMES[i], app.theme.method(i)))
+        .collect();
     let inner = with_legend(frame, area, titles, &legend);
-    if s.balanced_steps.is_empty() {
+    let series: Vec<Vec<(f64, f64)>> = (0..count)
+        .map(|i| drawable(points(i).into_iter()))
+        .collect();
+    if series.iter().all(Vec::is_empty) {
         render_empty(frame, inner, app);
         return;
     }
-    let series: Vec<Vec<(f64, f64)>> = (0..count)
-        .map(|i| {
-            drawable(
-                s.balanced_steps
-                    .iter()
-                    .filter_map(|b| Some((b.iteration as f64, score(b, i)?))),
-            )
-        })
-        .collect();
     let x = iteration_scale(s, inner.width);
     let datasets = series
         .iter()
@@ -94,7 +125,7 @@ fn render_per_iteration(frame: &mut Frame, area: Rect, app: &App, s: &Snapshot) 
     render_counts(frame, inner, datasets, &series, x, "policy iteration");
 }
 
-/// A chart of balanced steps (counts from 0) with `x` below.
+/// A chart of balanced steps or percentages (from 0) with `x` below.
 fn render_counts(
     frame: &mut Frame,
     area: Rect,

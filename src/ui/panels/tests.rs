@@ -13,6 +13,8 @@ use ratatui::Terminal;
 use ratatui::backend::TestBackend;
 use ratatui::buffer::Buffer;
 
+mod transitions;
+
 fn render(app: &App, width: u16, height: u16) -> Buffer {
     let mut terminal = Terminal::new(TestBackend::new(width, height)).unwrap();
     terminal.draw(|frame| draw(frame, app)).unwrap();
@@ -67,6 +69,9 @@ pub(crate) fn busy_snapshot(scenario: Scenario, tasks: usize) -> Snapshot {
             classes: 1 + sweep % 2,
             log_joint: -100.0 + sweep as f64,
         });
+    }
+    if scenario == Scenario::Transitions {
+        transitions::as_file_run(&mut snapshot);
     }
     if scenario == Scenario::Regression {
         snapshot.class_mse.push(ClassMse {
@@ -133,7 +138,11 @@ const SIZES: [(u16, u16); 3] = [(80, 24), (120, 36), (200, 60)];
 
 #[test]
 fn every_panel_at_every_size_for_both_scenarios() {
-    for scenario in [Scenario::Pendulum, Scenario::Regression] {
+    for scenario in [
+        Scenario::Pendulum,
+        Scenario::Regression,
+        Scenario::Transitions,
+    ] {
         for (width, height) in SIZES {
             let mut app = App::new(Mode::Live);
             app.update(Message::Resize(width, height));
@@ -142,6 +151,7 @@ fn every_panel_at_every_size_for_both_scenarios() {
             let scenario_words = match scenario {
                 Scenario::Pendulum => ["pendulum", "policy it", "lspi"],
                 Scenario::Regression => ["regression", "one fit", "MSE per true class"],
+                Scenario::Transitions => ["transitions ", "policy it", "hange"],
             };
             for expected in scenario_words.into_iter().chain([
                 "RUNNING",

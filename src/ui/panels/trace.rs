@@ -10,7 +10,6 @@ use ratatui::style::Style;
 use ratatui::symbols::Marker;
 use ratatui::widgets::{Chart, Dataset, GraphType};
 
-use crate::dashboard::config::Scenario;
 use crate::dashboard::snapshot::TraceEntry;
 use crate::rl::Method;
 use crate::ui::app::{App, RECENT_SWEEPS, TraceView};
@@ -40,11 +39,11 @@ pub fn render(frame: &mut Frame, area: Rect, app: &App) {
     let em_marker = app.theme.accent(Accent::Quiet);
     let step_marker = app.theme.accent(Accent::Marker);
     let mut legend = vec![("log joint", line), ("K", line), ("┊ EM", em_marker)];
-    let pendulum = app
+    let iterates = app
         .snapshot
         .as_ref()
-        .is_none_or(|s| s.config.scenario == Scenario::Pendulum);
-    if pendulum {
+        .is_none_or(|s| s.config.scenario.iterates());
+    if iterates {
         legend.push(("┊ new iteration", step_marker));
     }
     let inner = with_legend(frame, area, (&long, &short), &legend);

@@ -313,7 +313,7 @@ impl LogKind {
                 b.lspi.map_or(String::new(), |v| format!(" · lspi {v:.0}"))
             ),
             LogKind::PolicyChange(p) => format!(
-                "iteration {}: greedy actions changed STL {:.1} % · SC {:.1} % · MC {:.1} %",
+                "iteration {}: policy change STL {:.1} · SC {:.1} · MC {:.1} %",
                 p.iteration,
                 100.0 * p.stl,
                 100.0 * p.scmtl,

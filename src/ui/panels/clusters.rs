@@ -185,7 +185,7 @@ fn render_file_tasks(
             let class = found_cell(app, s, t.class);
             let truth = match labels {
                 Some(labels) => Cell::from(format!(
-                    "c{} {}",
+                    "c{} ({})",
                     t.true_class + 1,
                     labels.get(t.true_class).map_or("", String::as_str)
                 ))
@@ -202,11 +202,11 @@ fn render_file_tasks(
         });
     // The names as wide as the longest, leaving the other columns their room.
     let longest = source.tasks.iter().map(|t| t.name.chars().count()).max();
-    let room = area.width.saturating_sub(2 + 5 + 9 + 5 + 3);
+    let room = area.width.saturating_sub(2 + 5 + 10 + 5 + 3);
     let widths = [
         Constraint::Length((longest.unwrap_or(4).max(4) as u16).min(room)),
         Constraint::Length(5),
-        Constraint::Length(if labels.is_some() { 9 } else { 0 }),
+        Constraint::Length(if labels.is_some() { 10 } else { 0 }),
         Constraint::Length(5),
     ];
     frame.render_widget(

@@ -13,9 +13,6 @@ use crate::dashboard::config::{Scenario, tau_text};
 use crate::dashboard::snapshot::{RunState, computing_time};
 use crate::ui::app::{App, Mode};
 
-/// The longest transitions file path the header shows whole.
-const MAX_PATH: usize = 32;
-
 /// Renders the header into `area` (2 rows).
 pub fn render(frame: &mut Frame, area: Rect, app: &App) {
     // Below 100 columns the words that repeat what the numbers say go, so both lines fit.
@@ -40,39 +37,47 @@ pub fn render(frame: &mut Frame, area: Rect, app: &App) {
     if app.pause_requested && s.state == RunState::Running {
         state.push_str(" (pausing)");
     }
-    // A transitions run names its file: the path as given when short and there is room,
-    // else the file's name (the MSE panel names the feature map and γ).
-    let scenario = match &s.config.source {
-        Some(f) if !narrow && f.file.chars().count() <= MAX_PATH => {
-            format!("{} {}", s.config.scenario.name(), f.file)
+    let first_line = |scenario: String| {
+        let mut first = vec![
+            Span::styled(title.clone(), bold),
+            Span::raw(format!(
+                "{scenario} · model {} · seed {} · run {} · ",
+                s.config.model.label(),
+                s.seed,
+                s.run
+            )),
+            Span::styled(
+                state.clone(),
+                app.theme.state(s.state).add_modifier(Modifier::BOLD),
+            ),
+            Span::raw(format!(
+                " · computing time {}",
+                computing_time(s.elapsed_seconds)
+            )),
+        ];
+        if app.mode == Mode::Live && !narrow && !matches!(s.state, RunState::Done | RunState::Error)
+        {
+            first.push(Span::raw(format!(" · pace {}", app.pace)));
         }
-        Some(f) => format!(
-            "{} {}",
-            s.config.scenario.name(),
-            std::path::Path::new(&f.file)
-                .file_name()
-                .map_or(f.file.clone(), |n| n.to_string_lossy().into_owned())
-        ),
-        None => s.config.scenario.name().to_string(),
+        Line::from(first)
     };
-    let mut first = vec![
-        Span::styled(title, bold),
-        Span::raw(format!(
-            "{scenario} · model {} · seed {} · run {} · ",
-            s.config.model.label(),
-            s.seed,
-            s.run
-        )),
-        Span::styled(state, app.theme.state(s.state).add_modifier(Modifier::BOLD)),
-        Span::raw(format!(
-            " · {}{}",
-            "computing time ",
-            computing_time(s.elapsed_seconds)
-        )),
-    ];
-    if app.mode == Mode::Live && !narrow && !matches!(s.state, RunState::Done | RunState::Error) {
-        first.push(Span::raw(format!(" · pace {}", app.pace)));
-    }
+    let name = s.config.scenario.name();
+    // A transitions run names its file: the path as given where it fits, else the file's
+    // name alone (the MSE panel names the feature map and γ).
+    let first = match &s.config.source {
+        Some(f) => {
+            let whole = first_line(format!("{name} {}", f.file));
+            if whole.width() <= usize::from(area.width) {
+                whole
+            } else {
+                let file = std::path::Path::new(&f.file)
+                    .file_name()
+                    .map_or(f.file.clone(), |n| n.to_string_lossy().into_owned());
+                first_line(format!("{name} {file}"))
+            }
+        }
+        None => first_line(name.to_string()),
+    };
     let ari = if s.config.has_true_classes() {
         s.ari.map_or("–".to_string(), |a| format!("{a:.2}"))
     } else {
@@ -110,8 +115,5 @@ pub fn render(frame: &mut Frame, area: Rect, app: &App) {
     if let Some(n) = app.samples_requested {
         second.push_str(&format!(" · N → {n} pending"));
     }
-    frame.render_widget(
-        Paragraph::new(vec![Line::from(first), Line::raw(second)]),
-        area,
-    );
+    frame.render_widget(Paragraph::new(vec![first, Line::raw(second)]), area);
 }

@@ -20,8 +20,8 @@ use crate::ui::panels::chart::{
 };
 
 /// Why a transitions file has no MSE (the panel then names the file's feature map).
-pub const NO_REFERENCE: &str = "no MSE on file tasks: it needs each task's true Q-function, \
-     which only a simulator of the task gives (the pendulum scenario has one)";
+pub const NO_REFERENCE: &str =
+    "no MSE on file tasks: it needs their true Q-functions, which take a simulator";
 
 /// Renders the panel into `area`.
 pub fn render(frame: &mut Frame, area: Rect, app: &App) {
@@ -61,9 +61,10 @@ pub fn render(frame: &mut Frame, area: Rect, app: &App) {
             Line::raw(NO_REFERENCE),
             Line::raw(""),
             Line::raw(format!(
-                "φ {} · A {} · k {} · d {} · γ {}",
-                f.features, f.actions, f.state_dim, f.dim, f.gamma
+                "A {} · k {} · d {} · γ {}",
+                f.actions, f.state_dim, f.dim, f.gamma
             )),
+            Line::raw(format!("φ {}", f.features)),
         ];
         frame.render_widget(
             Paragraph::new(text).wrap(ratatui::widgets::Wrap { trim: true }),

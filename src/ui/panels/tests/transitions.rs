@@ -50,7 +50,7 @@ fn a_transitions_run_shows_its_file_tasks_and_policy_change() {
         }
         let lines = text(&render(&app, width, height));
         let screen = lines.join("\n");
-        for expected in ["transitions ", "t.csv", "task-3", "c2 right", "ARI 1.00"] {
+        for expected in ["transitions ", "t.csv", "task-3", "c2 (right)", "ARI 1.00"] {
             assert!(
                 screen.contains(expected),
                 "{width}×{height}: {expected:?} in\n{screen}"

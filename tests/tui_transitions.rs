@@ -71,7 +71,13 @@ fn a_headless_run_is_learns_run_and_its_snapshot_replays() {
     args.push(out.to_str().unwrap());
     args.extend(SHARED);
     let summary = ok(&run(&args));
-    assert!(summary.contains("transitions"), "{summary}");
+    for expected in [
+        "transitions · seed 3 · M 4 · N 60",
+        "· A 3 · k 2 · d 30 · γ 0.9",
+        "greedy actions changed in policy iteration 4: STL ",
+    ] {
+        assert!(summary.contains(expected), "{expected:?} in {summary}");
+    }
     let path = out.join("bmtl-snapshot-run1-seed3-N60-paper-k4.json");
     let snapshot: Snapshot = snapshot::load(&path).unwrap();
     assert_eq!(snapshot.config.scenario, Scenario::Transitions);

@@ -97,6 +97,19 @@ pub fn summary(s: &Snapshot) -> String {
             scores.join(" · ")
         ));
     }
+    if let Some(f) = &s.config.source {
+        text.push_str(&format!(
+            "\nfile {} · φ {} · A {} · k {} · d {} · γ {}",
+            f.file, f.features, f.actions, f.state_dim, f.dim, f.gamma
+        ));
+    }
+    if let Some(p) = s.policy_change.last() {
+        text.push_str(&format!(
+            "\ngreedy actions changed in policy iteration {}: {}",
+            p.iteration,
+            p.percents()
+        ));
+    }
     if let Some(i) = s.mse_improvement.last() {
         text.push_str(&format!(
             "\nMSE improvement over STL: SCMTL {} · MCMTL {}",
@@ -104,7 +117,11 @@ pub fn summary(s: &Snapshot) -> String {
             percent(i.mcmtl)
         ));
     }
-    let ari = s.ari.map_or("–".to_string(), |a| format!("{a:.2}"));
+    let ari = if s.config.has_true_classes() {
+        s.ari.map_or("–".to_string(), |a| format!("{a:.2}"))
+    } else {
+        "– (no class column)".to_string()
+    };
     text.push_str(&format!(
         "\nMCMTL classes: K {} · ARI {ari}",
         s.class_count()

@@ -157,15 +157,12 @@ fn summary_line(r: &RunRow) -> String {
             percent(sc),
             percent(mc)
         ),
-        (Scenario::Transitions, _, _) if r.policy_change.is_some() => {
-            let changes: Vec<String> = r
-                .policy_change
-                .iter()
-                .flat_map(|p| p.named())
-                .map(|(name, v)| format!("{name} {:.1} %", 100.0 * v))
-                .collect();
-            format!("greedy actions changed {}", changes.join(" · "))
-        }
+        (Scenario::Transitions, _, _) if r.policy_change.is_some() => format!(
+            "greedy actions changed {}",
+            r.policy_change
+                .as_ref()
+                .map_or(String::new(), |p| p.percents())
+        ),
         _ => "no scores yet".into(),
     };
     format!(

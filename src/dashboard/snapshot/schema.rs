@@ -165,6 +165,16 @@ impl PolicyChange {
             ("MCMTL", self.mcmtl),
         ]
     }
+
+    /// `STL 58.8 % · SCMTL 58.3 % · MCMTL 58.3 %`.
+    pub fn percents(&self) -> String {
+        let parts: Vec<String> = self
+            .named()
+            .iter()
+            .map(|(name, v)| format!("{name} {:.1} %", 100.0 * v))
+            .collect();
+        parts.join(" · ")
+    }
 }
 
 /// Relative MSE improvement over STL after one policy iteration (docs/model.md §7, §8).

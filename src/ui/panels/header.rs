@@ -78,10 +78,10 @@ pub fn render(frame: &mut Frame, area: Rect, app: &App) {
         }
         None => first_line(name.to_string()),
     };
-    let ari = if s.config.has_true_classes() {
-        s.ari.map_or("–".to_string(), |a| format!("{a:.2}"))
-    } else {
-        "– (no class column)".to_string()
+    let ari = match s.ari {
+        Some(a) => format!("{a:.2}"),
+        None if !narrow && !s.config.has_true_classes() => "– (no class column)".to_string(),
+        None => "–".to_string(),
     };
     // Narrow: the settings (τ, N, M) and the result (K, ARI) each in one group.
     let gap = if narrow { " " } else { " · " };

@@ -1,16 +1,14 @@
 //! `bmtl-tui fit --new`: transfer from the fitted training tasks to new tasks
 //! (docs/model.md §6, §10.12). Each new task gets its STL estimate, its class probabilities
-//! and its transferred weights — MCMTL's by [`AveragedTransfer`] (the call E3 makes), SCMTL's
-//! by the new task's posterior under the shared class.
+//! and its transferred weights by [`Transfer`]: MCMTL's mixture (the call E3 makes), SCMTL's
+//! posterior under the shared class.
 
 use nalgebra::{DMatrix, DVector};
 use serde::{Deserialize, Serialize};
 
-use crate::error::{Error, Result};
+use crate::error::Result;
 use crate::experiment::fit::rows;
-use crate::inference::{
-    AveragedTransfer, McmtlFit, McmtlSettings, Method, ResolvedPrior, fit_class, new_task_posterior,
-};
+use crate::inference::{McmtlFit, McmtlSettings, Method, ResolvedPrior, Transfer, fit_class};
 use crate::model::{Hyperprior, TaskStats};
 
 /// The new tasks of `fit --new`, validated against the training tasks' d.
@@ -75,29 +73,8 @@ pub fn transfer_new(
         mean: mean.iter().copied().collect(),
         cov: covariances.then(|| rows(cov)),
     };
-    let transferred: Vec<(WeightsOutput, Vec<NewClassOutput>)> = match method {
-        Method::Stl => {
-            return Err(Error::invalid(
-                "method",
-                "stl learns nothing to transfer; choose scmtl or mcmtl",
-            ));
-        }
-        Method::Scmtl => {
-            let theta = fit.classes[0].fit.params.prepare()?;
-            new.stats
-                .iter()
-                .map(|s| {
-                    let post = new_task_posterior(&theta, s, &estimation.prior, &settings.em)?;
-                    let class = NewClassOutput {
-                        members: fit.classes[0].members.clone(),
-                        class: Some(0),
-                        probability: 1.0,
-                    };
-                    Ok((weights(&post.mean, &post.cov), vec![class]))
-                })
-                .collect::<Result<_>>()?
-        }
-        Method::Mcmtl => AveragedTransfer::new(fit, train, prior, settings)?
+    let transferred: Vec<(WeightsOutput, Vec<NewClassOutput>)> =
+        Transfer::new(method, fit, train, prior, settings)?
             .transfer_all(&new.stats)?
             .into_iter()
             .map(|t| {
@@ -112,8 +89,7 @@ pub fn transfer_new(
                     .collect();
                 (weights(&t.mean, &t.cov), classes)
             })
-            .collect(),
-    };
+            .collect();
     new.names
         .iter()
         .zip(&new.stats)

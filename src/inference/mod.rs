@@ -17,6 +17,7 @@ mod mcmtl;
 mod partition;
 mod pooling;
 mod split_merge;
+mod task_transfer;
 mod transfer;
 
 pub use averaged_transfer::AveragedTransfer;
@@ -32,6 +33,7 @@ pub use mcmtl::{
 };
 pub use pooling::{LN_STRENGTH_RANGE, LN_STRENGTH_TOLERANCE, PooledMeans, STRENGTH_SCAN_POINTS};
 pub use split_merge::LAUNCH_SCANS;
+pub use task_transfer::Transfer;
 pub use transfer::{
     TransferClass, TransferFit, TransferMode, is_papers_model, new_task_posterior, transfer_mcmtl,
     transfer_scmtl,

@@ -1,7 +1,9 @@
 //! Multi-task policy iteration (docs/model.md §8): every step evaluates each task's current policy
 //! on the same fixed samples, building the `lstd` statistics and running STL, SCMTL or
 //! MCMTL over all tasks, or plain LSTD-Q on each (`lspi`, §11); the next policies are greedy
-//! on the resulting Q-functions.
+//! on the resulting Q-functions. For new tasks the evaluation can instead be the posterior
+//! under the prior transferred from the training tasks' final fit (SCMTL's class or MCMTL's
+//! mixture, docs/model.md §10.14), recomputed on the new tasks' statistics at every step.
 //!
 //! The one loop for every source of transitions: the built-in pendulum
 //! ([`crate::rl::PendulumTask`]) and tasks read from files ([`FeaturedSamples`]) are both
@@ -15,7 +17,8 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
 use crate::inference::{
-    EmSettings, Learner, McmtlFit, McmtlObserver, McmtlSettings, Method, NoObserver,
+    EmSettings, Learner, McmtlFit, McmtlObserver, McmtlSettings, Method, NoObserver, Transfer,
+    TransferFit,
 };
 use crate::model::{Hyperprior, LstdMoments, TaskStats};
 use crate::rl::estimator::Estimator;
@@ -141,6 +144,7 @@ pub struct PolicyIterationResult {
 pub struct PolicyIteration<'t, T> {
     tasks: &'t [T],
     estimator: Estimator,
+    transfer: Option<&'t Transfer>,
     seed: u64,
     policies: Vec<Policy>,
     completed: usize,
@@ -164,8 +168,10 @@ pub struct Step {
     /// The empirical-Bayes hyper-prior scale s chosen for this step (docs/model.md §10.3),
     /// `None` under a fixed hyper-prior.
     pub prior_scale: Option<f64>,
-    /// MCMTL's fit (`None` for the other estimators).
+    /// MCMTL's fit (`None` for the other estimators and under transfer).
     pub mcmtl: Option<McmtlFit>,
+    /// Under transfer, each task's transferred posterior and class probabilities.
+    pub transfer: Option<Vec<TransferFit>>,
 }
 
 impl<'t, T: LearningTask> PolicyIteration<'t, T> {
@@ -189,10 +195,21 @@ impl<'t, T: LearningTask> PolicyIteration<'t, T> {
         Ok(PolicyIteration {
             tasks,
             estimator: estimator.into(),
+            transfer: None,
             seed,
             policies: vec![Policy::Random; tasks.len()],
             completed: 0,
         })
+    }
+
+    /// Starts policy iteration on new `tasks` whose every evaluation is the posterior under
+    /// `transfer` (docs/model.md §10.14): each step's weights are the transferred means on that
+    /// step's statistics, and MCMTL's class probabilities are recomputed from them. The
+    /// estimator reported is the transfer's method; nothing is drawn from the sampler's stream.
+    pub fn transferred(tasks: &'t [T], transfer: &'t Transfer, seed: u64) -> Result<Self> {
+        let mut run = Self::new(tasks, transfer.method(), seed)?;
+        run.transfer = Some(transfer);
+        Ok(run)
     }
 
     /// The Q-function estimator of every step.
@@ -253,19 +270,31 @@ impl<'t, T: LearningTask> PolicyIteration<'t, T> {
             .iter()
             .map(LstdMoments::stats)
             .collect::<Result<Vec<TaskStats>>>()?;
+        let mut transferred = None;
         let Evaluation {
             weights,
             classes,
             prior_scale,
             mcmtl: fit,
-        } = match self.estimator {
-            Estimator::Lspi => Evaluation {
+        } = match (self.transfer, self.estimator) {
+            (Some(transfer), _) => {
+                let fits = transfer.transfer_all(&stats)?;
+                let evaluation = Evaluation {
+                    weights: fits.iter().map(|f| f.mean.clone()).collect(),
+                    classes: fits.first().map_or(0, |f| f.classes.len()),
+                    prior_scale: None,
+                    mcmtl: None,
+                };
+                transferred = Some(fits);
+                evaluation
+            }
+            (None, Estimator::Lspi) => Evaluation {
                 weights: moments.iter().map(lstd_weights).collect::<Result<_>>()?,
                 classes: self.tasks.len(),
                 prior_scale: None,
                 mcmtl: None,
             },
-            Estimator::Bayesian(method) => {
+            (None, Estimator::Bayesian(method)) => {
                 let mut rng = stream_rng(self.seed, iteration as u64, Purpose::Mcmtl);
                 evaluate(method, &stats, settings, &mut rng, mcmtl_observer)?
             }
@@ -285,11 +314,31 @@ impl<'t, T: LearningTask> PolicyIteration<'t, T> {
             classes,
             prior_scale,
             mcmtl: fit,
+            transfer: transferred,
         })
     }
 }
 
 impl Step {
+    /// The transfer of this step's fit to new tasks (docs/model.md §10.14): the training
+    /// tasks' classes as this step found them, on this step's statistics. SCMTL's fit is
+    /// recomputed from the statistics (EM draws nothing, so it is the step's own); STL,
+    /// `lspi` and a step that was itself transferred are refused (field `estimator`).
+    pub fn transfer(&self, settings: &PolicyIterationSettings) -> Result<Transfer> {
+        match (self.estimator, &self.transfer) {
+            (Estimator::Bayesian(method), None) => {
+                transfer_of(method, &self.stats, self.mcmtl.as_ref(), settings)
+            }
+            _ => Err(Error::invalid(
+                "estimator",
+                format!(
+                    "{} on the training tasks has no classes to transfer; use scmtl or mcmtl",
+                    self.estimator
+                ),
+            )),
+        }
+    }
+
     /// The MSE of this step's weights and of STL's on the same statistics against the
     /// reference LSTD weights of the evaluated policies (docs/model.md §8).
     ///
@@ -388,6 +437,35 @@ pub fn policy_iteration<T: LearningTask>(
     })
 }
 
+/// The transfer of `method`'s fit on one step's statistics `stats` to new tasks
+/// (docs/model.md §10.14): MCMTL's `fit` of that step, or SCMTL's recomputed from `stats` (EM
+/// draws nothing, so it is the step's own). STL is refused (field `estimator`).
+pub fn transfer_of(
+    method: Method,
+    stats: &[TaskStats],
+    mcmtl: Option<&McmtlFit>,
+    settings: &PolicyIterationSettings,
+) -> Result<Transfer> {
+    let learner = settings.learner_settings(method);
+    let scmtl;
+    let fit = match (method, mcmtl) {
+        (Method::Mcmtl, Some(fit)) => fit,
+        (Method::Scmtl, _) => {
+            scmtl = Learner::new(&settings.prior, &learner).scmtl(stats)?;
+            &scmtl
+        }
+        _ => {
+            return Err(Error::invalid(
+                "estimator",
+                format!(
+                    "{method} on the training tasks has no classes to transfer; use scmtl or mcmtl"
+                ),
+            ));
+        }
+    };
+    Transfer::new(method, fit, stats, &settings.prior, &learner)
+}
+
 /// What one evaluation step found.
 #[derive(Debug, Clone)]
 pub struct Evaluation {
@@ -448,116 +526,4 @@ pub fn task_stats(
 }
 
 #[cfg(test)]
-pub(crate) mod tests {
-    use super::*;
-    use crate::rl::features::FEATURE_DIM;
-    use crate::rl::{MseSettings, PendulumTask};
-
-    /// The paper's Table 2 settings, written out here because rl sits below the
-    /// experiment layer that owns the presets (`experiment::paper` pins the same numbers).
-    pub(crate) fn table_2() -> PolicyIterationSettings {
-        PolicyIterationSettings {
-            iterations: 10,
-            gamma: crate::rl::DISCOUNT,
-            prior: Hyperprior::isotropic(FEATURE_DIM, 1.0, 30.0, 30.0, 1.1, 0.75).unwrap(),
-            em: EmSettings::default(),
-            mcmtl: McmtlSettings::pendulum(),
-        }
-    }
-
-    pub(crate) fn small_settings() -> PolicyIterationSettings {
-        let mut settings = table_2();
-        settings.iterations = 3;
-        settings.mcmtl.n_outer = 2;
-        settings.mcmtl.gibbs_per_task = 2;
-        settings
-    }
-
-    fn two_tasks() -> Vec<PendulumTask> {
-        let classes = crate::env::default_classes();
-        (0..3)
-            .map(|m| PendulumTask::draw(&classes, 4, m, 150))
-            .collect()
-    }
-
-    struct Recorder {
-        seen: Vec<(usize, Option<MseReport>)>,
-        stop_after: usize,
-    }
-
-    impl IterationObserver for Recorder {
-        fn on_iteration(&mut self, report: &IterationReport<'_>) -> ControlFlow<()> {
-            self.seen.push((report.iteration, report.mse));
-            if report.iteration >= self.stop_after {
-                ControlFlow::Break(())
-            } else {
-                ControlFlow::Continue(())
-            }
-        }
-    }
-
-    #[test]
-    fn same_seed_same_result_and_observer_sees_every_step() {
-        let tasks = two_tasks();
-        let settings = small_settings();
-        let run = |seed| {
-            let mut rec = Recorder {
-                seen: Vec::new(),
-                stop_after: usize::MAX,
-            };
-            let r = policy_iteration(
-                &tasks,
-                Method::Mcmtl,
-                &settings,
-                seed,
-                None,
-                &mut rec,
-                &mut NoObserver,
-            )
-            .unwrap();
-            (r.weights, rec.seen.len())
-        };
-        let (a, steps) = run(1);
-        assert_eq!(steps, 3);
-        assert_eq!(a, run(1).0);
-        assert_ne!(a, run(2).0);
-    }
-
-    #[test]
-    fn mse_is_reported_and_zero_improvement_for_stl_and_cancel_stops() {
-        let tasks = two_tasks();
-        let settings = small_settings();
-        let mse = MseSettings {
-            reference_samples: 2000,
-            test_states: 50,
-        };
-        let refs: Vec<MseReference> = tasks
-            .iter()
-            .enumerate()
-            .map(|(m, t)| MseReference::new(&t.params, &mse, 4, m as u64))
-            .collect();
-        let mut rec = Recorder {
-            seen: Vec::new(),
-            stop_after: 2,
-        };
-        let err = policy_iteration(
-            &tasks,
-            Method::Stl,
-            &settings,
-            4,
-            Some(&refs),
-            &mut rec,
-            &mut NoObserver,
-        )
-        .unwrap_err();
-        assert_eq!(err, Error::Cancelled);
-        assert_eq!(rec.seen.len(), 2);
-        for (_, report) in rec.seen {
-            let report = report.unwrap();
-            assert!(report.stl.is_finite() && report.stl > 0.0);
-            assert_eq!(report.improvement, 0.0);
-        }
-        let reference = refs[0].reference_weights(&Policy::Random, 0.9).unwrap();
-        assert_eq!(refs[0].mse(&reference, &reference), 0.0);
-    }
-}
+pub(crate) mod tests;

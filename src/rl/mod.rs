@@ -29,7 +29,7 @@ pub use features::{
 pub use iteration::{
     Evaluation, IterationObserver, IterationReport, IterationSummary, NoIterationObserver,
     PolicyIteration, PolicyIterationResult, PolicyIterationSettings, Step, evaluate,
-    policy_iteration, task_moments, task_stats,
+    policy_iteration, task_moments, task_stats, transfer_of,
 };
 pub use lstd::{DISCOUNT, lstd_moments, lstd_weights, next_actions};
 pub use mse::{MseReference, MseReport, MseSettings};

@@ -25,6 +25,8 @@ pub enum Purpose {
     Mcmtl = 8,
     /// Per-run seeds of an experiment; the index is the run.
     Run = 9,
+    /// The seed of a run's new tasks (transfer, docs/model.md §10.14); the index is 0.
+    NewTasks = 10,
 }
 
 /// The ChaCha8 stream for `(seed, index, purpose)`.

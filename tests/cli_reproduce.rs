@@ -373,6 +373,7 @@ fn stl_never_balances(never: usize) -> PendulumReport {
                     pooling_strength: Vec::new(),
                 })
                 .collect(),
+            transfer: None,
         })
         .collect();
     PendulumReport {

@@ -273,3 +273,100 @@ fn bad_input_is_one_line_exit_2_and_nothing_written() {
         "d = A·(constant + C) = 2·1001 = 2002 exceeds 2000",
     );
 }
+
+/// `transitions pendulum` output of `tasks` tasks with `samples` samples from `seed`.
+fn pendulum_csv(tasks: &str, samples: &str, seed: &str) -> String {
+    let args = [
+        "transitions",
+        "pendulum",
+        "--tasks",
+        tasks,
+        "--samples",
+        samples,
+        "--seed",
+        seed,
+    ];
+    let o = run(&args, "");
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    String::from_utf8(o.stdout).unwrap()
+}
+
+#[test]
+fn new_tasks_learn_alone_and_from_the_training_classes() {
+    let dir = tempfile::tempdir().unwrap();
+    let new = dir.path().join("new.csv");
+    std::fs::write(&new, pendulum_csv("2", "30", "8")).unwrap();
+    let out = dir.path().join("out");
+    let mut args = vec![
+        "learn",
+        "--transitions",
+        "-",
+        "--new",
+        new.to_str().unwrap(),
+        "--features",
+        FEATURES,
+        "--threads",
+        "1",
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    args.extend(SMALL);
+    let o = run(&args, &pendulum_csv("4", "60", "7"));
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let summary = String::from_utf8(o.stdout).unwrap();
+    assert!(summary.contains("## New tasks (2)"), "{summary}");
+    let policies = Policies::read(&out.join("policies.json")).unwrap();
+    let new = policies.new_tasks.expect("new tasks in policies.json");
+    assert_eq!(new.tasks, ["pendulum-0", "pendulum-1"]);
+    let learners: Vec<String> = new.learners.iter().map(|l| l.learner.to_string()).collect();
+    assert_eq!(
+        learners,
+        ["stl", "lspi", "scmtl-transfer", "mcmtl-transfer"]
+    );
+    for l in &new.learners {
+        assert_eq!(l.policy_change.len(), 2);
+        assert!(l.policy_change[0].is_none() && l.policy_change[1].is_some());
+        for t in &l.tasks {
+            assert_eq!(t.weights.len(), 30);
+            let transferred = l.learner.to_string().ends_with("-transfer");
+            assert_eq!(t.classes.is_some(), transferred, "{}", l.learner);
+            if let Some(classes) = &t.classes {
+                let total: f64 = classes.iter().map(|c| c.probability).sum();
+                assert!((total - 1.0).abs() < 1e-9, "{classes:?}");
+            }
+        }
+    }
+    // The transferred policies are not the new tasks' own.
+    assert_ne!(
+        new.learners[0].tasks[0].weights,
+        new.learners[2].tasks[0].weights
+    );
+}
+
+#[test]
+fn new_tasks_of_another_width_or_more_actions_are_refused() {
+    let good = format!("{HEAD}{}{}", rows("a", 4), rows("b", 4));
+    let dir = tempfile::tempdir().unwrap();
+    let wide = dir.path().join("wide.csv");
+    std::fs::write(
+        &wide,
+        "task,action,reward,done,s_0,s_1,next_s_0,next_s_1\nn,0,1,0,0,0,1,1\nn,1,1,0,1,1,0,0\n",
+    )
+    .unwrap();
+    let origin = format!("--new {}", wide.display());
+    refused(
+        &good,
+        &["--new", wide.to_str().unwrap()],
+        &format!(
+            "{origin}: state width: task 'n' (line 2) has k = 2 state columns, the training transitions k = 1"
+        ),
+    );
+    let more = dir.path().join("more.csv");
+    std::fs::write(&more, format!("{HEAD}n,0,1,0,0,1\nn,2,1,0,1,0\n")).unwrap();
+    let origin = format!("--new {}", more.display());
+    refused(
+        &good,
+        &["--new", more.to_str().unwrap()],
+        &format!("{origin}: action: 2 is not below the training tasks' A = 2"),
+    );
+}

@@ -9,7 +9,7 @@ use std::path::PathBuf;
 use bmtl::experiment::files::{max_input_bytes, read_json_text};
 use bmtl::experiment::learn::csv::{TransitionsFile, read_transitions, write_transitions};
 use bmtl::experiment::learn::{
-    FeatureChoice, LearnConfig, LearnObserver, StepRecord, output, run_learn,
+    FeatureChoice, LearnConfig, LearnObserver, StepRecord, learn_new_tasks, output, run_learn,
 };
 use bmtl::experiment::parallel::resolve_threads;
 use bmtl::inference::{EmSettings, InitialAssignment, McmtlSettings, Method};
@@ -60,6 +60,10 @@ pub struct LearnArgs {
     /// Worker threads (the methods run in parallel) [default: all cores].
     #[arg(long)]
     threads: Option<usize>,
+    /// New tasks, a second transitions CSV of the same format (same k, actions below A): each
+    /// learns alone (stl, lspi) and under SCMTL's and MCMTL's transferred prior.
+    #[arg(long, value_name = "FILE")]
+    new: Option<String>,
     /// Directory for policies.json, tasks.csv, summary.md and the figures (written
     /// atomically); without it only the summary is printed.
     #[arg(long, value_name = "DIR")]
@@ -117,9 +121,9 @@ fn flag_of(field: &str) -> Option<&'static str> {
     })
 }
 
-/// Reads the transitions file named by `--transitions`.
-fn read_file(path: &str) -> Result<TransitionsFile, Failure> {
-    let origin = format!("--transitions {path}");
+/// Reads the transitions file `path` named by `flag` (`--transitions`, `--new`).
+fn read_file(flag: &str, path: &str) -> Result<TransitionsFile, Failure> {
+    let origin = format!("{flag} {path}");
     let limit = max_input_bytes()?;
     let file = if path == "-" {
         read_transitions(std::io::stdin().lock(), &origin, limit)
@@ -164,7 +168,16 @@ impl LearnObserver for Progress {
 /// Runs `learn` and returns the Markdown summary.
 pub fn run(args: &LearnArgs) -> Result<String, Failure> {
     let features = feature_choice(args)?;
-    let file = read_file(&args.transitions)?;
+    let file = read_file("--transitions", &args.transitions)?;
+    let new_file = match &args.new {
+        Some(path) if path == "-" && args.transitions == "-" => {
+            return Err(Failure::bad_input(
+                "--new: standard input is already --transitions; name a file".to_string(),
+            ));
+        }
+        Some(path) => Some((read_file("--new", path)?, format!("--new {path}"))),
+        None => None,
+    };
     let methods = match args.method {
         MethodArg::Stl => vec![Method::Stl],
         MethodArg::Scmtl => vec![Method::Scmtl],
@@ -202,6 +215,10 @@ pub fn run(args: &LearnArgs) -> Result<String, Failure> {
     let problem = config
         .validate(&file, &origin)
         .map_err(|e| Failure::from_error(e, flag))?;
+    let new_tasks = new_file
+        .map(|(file, origin)| problem.new_tasks(&file, &origin))
+        .transpose()
+        .map_err(|e| Failure::from_error(e, flag))?;
     let threads =
         resolve_threads(args.threads, "threads").map_err(|e| Failure::from_error(e, flag_of))?;
     use std::io::IsTerminal;
@@ -210,10 +227,15 @@ pub fn run(args: &LearnArgs) -> Result<String, Failure> {
     };
     let result =
         run_learn(&problem, threads, &mut progress).map_err(|e| Failure::from_error(e, flag_of))?;
+    let new = new_tasks
+        .map(|new| learn_new_tasks(&problem, &new, &result))
+        .transpose()
+        .map_err(|e| Failure::from_error(e, flag_of))?;
     if let Some(dir) = &args.out {
-        output::write_dir(dir, &problem, &result).map_err(|e| Failure::from_error(e, flag_of))?;
+        output::write_dir(dir, &problem, &result, new.as_ref())
+            .map_err(|e| Failure::from_error(e, flag_of))?;
     }
-    Ok(output::markdown(&problem, &result))
+    Ok(output::markdown(&problem, &result, new.as_ref()))
 }
 
 /// Runs `transitions pendulum`: the CSV on stdout.

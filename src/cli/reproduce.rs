@@ -135,8 +135,10 @@ pub enum FigureArg {
     /// Area ratio vs M.
     #[value(name = "5c")]
     Fig5c,
-    /// Both.
+    /// Both (5b and 5c).
     All,
+    /// New tasks learning from the training tasks' classes (docs/model.md §10.14).
+    Transfer,
 }
 
 /// Flags of `bmtl-tui reproduce pendulum`.
@@ -181,6 +183,13 @@ pub struct PendulumArgs {
     /// `reproduce merge`.
     #[arg(long, value_name = "I/N", value_parser = parse_shard)]
     pub shard: Option<Shard>,
+    /// New tasks per run of --figure transfer [default: 100, or 10 with --quick].
+    #[arg(long)]
+    pub new_tasks: Option<usize>,
+    /// Samples per new task N_new of --figure transfer, comma-separated [default:
+    /// 25,50,100,200].
+    #[arg(long, value_delimiter = ',')]
+    pub new_samples: Option<Vec<usize>>,
     #[command(flatten)]
     pub averaging: AveragingArgs,
     #[command(flatten)]
@@ -216,6 +225,8 @@ const PENDULUM_FLAGS: &[(&str, &str)] = &[
     ("iterations", "--iterations"),
     ("threads", "--threads"),
     ("task_classes", "--task-classes"),
+    ("new_tasks", "--new-tasks"),
+    ("new_samples", "--new-samples"),
     ("shard", "--shard"),
     ("model.split_merge", "--split-merge"),
     ("averaging.burn_in", "--burn-in"),
@@ -262,6 +273,7 @@ impl PendulumArgs {
                 FigureArg::Fig5b => Figure::Fig5b,
                 FigureArg::Fig5c => Figure::Fig5c,
                 FigureArg::All => Figure::All,
+                FigureArg::Transfer => Figure::Transfer,
             },
             runs: self.runs,
             tasks: self.tasks,
@@ -275,6 +287,8 @@ impl PendulumArgs {
             model: self.model.settings(),
             shard: self.shard,
             averaging: self.averaging.settings(),
+            new_tasks: self.new_tasks,
+            new_samples: self.new_samples.clone(),
         }
     }
 }
@@ -409,6 +423,12 @@ mod tests {
             ("pendulum --threads 257", "--threads:"),
             ("pendulum --task-counts 0", "--task-counts:"),
             ("pendulum --iterations 0", "--iterations:"),
+            ("pendulum --figure transfer --new-tasks 0", "--new-tasks:"),
+            (
+                "pendulum --figure transfer --new-samples 0,25",
+                "--new-samples:",
+            ),
+            ("pendulum --new-tasks 5", "--new-tasks:"),
             ("pendulum --runs 2 --shard 3/3", "--shard:"),
             (
                 "pendulum --task-classes /nonexistent/c.json",

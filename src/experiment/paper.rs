@@ -166,6 +166,15 @@ pub const PENDULUM_FULL: PendulumScale = PendulumScale {
     task_counts: &[2, 4, 6, 8, 10, 12, 14, 16, 18, 20],
 };
 
+/// New tasks per run of `reproduce pendulum --figure transfer` (docs/model.md §10.14).
+pub const PENDULUM_NEW_TASKS: usize = 100;
+
+/// New tasks per run of the transfer figure under `--quick`.
+pub const PENDULUM_NEW_TASKS_QUICK: usize = 10;
+
+/// Samples per new task N_new of the transfer figure.
+pub const PENDULUM_NEW_SAMPLES: &[usize] = &[25, 50, 100, 200];
+
 /// `--quick`: a few minutes on 2 cores.
 pub const PENDULUM_QUICK: PendulumScale = PendulumScale {
     runs: 4,

@@ -10,9 +10,13 @@
 pub mod csv;
 pub mod output;
 mod run;
+mod transfer;
 
 pub use run::{
     LearnObserver, LearnResult, MethodResult, MethodRun, NoLearnObserver, StepRecord, run_learn,
+};
+pub use transfer::{
+    NewLearner, NewLearnerRecord, NewTaskRecord, NewTasks, NewTasksRecord, learn_new_tasks,
 };
 
 use crate::error::{Error, Result};

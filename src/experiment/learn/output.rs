@@ -10,7 +10,7 @@ use serde::{Deserialize, Serialize};
 use crate::error::{Error, Result};
 use crate::experiment::files::{self, write_atomic};
 use crate::experiment::fit::PartitionOutput;
-use crate::experiment::learn::{LearnProblem, LearnResult, StepRecord};
+use crate::experiment::learn::{LearnProblem, LearnResult, NewTasksRecord, StepRecord};
 use crate::figures::{Figure, LineChart, Panel, Point, Series, Strip};
 use crate::inference::Method;
 use crate::model::ModelSettings;
@@ -94,6 +94,9 @@ pub struct Policies {
     pub true_classes: Option<Vec<String>>,
     /// One per method run.
     pub methods: Vec<MethodRecord>,
+    /// New tasks learnt alone and under the transferred prior (`learn --new`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub new_tasks: Option<NewTasksRecord>,
 }
 
 /// One task's greedy policy, ready to act.
@@ -177,6 +180,7 @@ impl Policies {
             tasks: problem.names.clone(),
             true_classes: problem.class_labels.clone(),
             methods,
+            new_tasks: None,
         }
     }
 
@@ -347,8 +351,12 @@ pub fn figures(problem: &LearnProblem, result: &LearnResult) -> Vec<(&'static st
     out
 }
 
-/// The Markdown summary printed on stdout.
-pub fn markdown(problem: &LearnProblem, result: &LearnResult) -> String {
+/// The Markdown summary printed on stdout, with the new tasks' section when given.
+pub fn markdown(
+    problem: &LearnProblem,
+    result: &LearnResult,
+    new: Option<&NewTasksRecord>,
+) -> String {
     let f = &problem.features;
     let mut out = String::from("# bmtl learn\n\n");
     let transitions: usize = problem.tasks.iter().map(|t| t.len()).sum();
@@ -399,14 +407,61 @@ pub fn markdown(problem: &LearnProblem, result: &LearnResult) -> String {
             let _ = writeln!(out, "- class {c}: {}", members.join(", "));
         }
     }
+    if let Some(new) = new {
+        new_tasks_markdown(&mut out, new);
+    }
     out
+}
+
+/// The new tasks' section: each learner's policy change at its last step, then per new task
+/// the transferred learners' most probable class.
+fn new_tasks_markdown(out: &mut String, new: &NewTasksRecord) {
+    let _ = writeln!(
+        out,
+        "\n## New tasks ({}), docs/model.md §10.14\n\n| learner | policy change, last step |\n|---|---|",
+        new.tasks.len()
+    );
+    for l in &new.learners {
+        let change = l
+            .policy_change
+            .last()
+            .copied()
+            .flatten()
+            .map_or("–".into(), |c| format!("{:.2} %", 100.0 * c));
+        let _ = writeln!(out, "| {} | {change} |", l.learner);
+    }
+    for l in new
+        .learners
+        .iter()
+        .filter(|l| l.tasks.iter().any(|t| t.classes.is_some()))
+    {
+        let _ = writeln!(out, "\n{} — most probable class per new task:\n", l.learner);
+        for t in &l.tasks {
+            let best = t
+                .classes
+                .iter()
+                .flatten()
+                .max_by(|a, b| a.probability.total_cmp(&b.probability));
+            if let Some(best) = best {
+                let class = best
+                    .class
+                    .map_or("a new class".to_string(), |c| format!("class {c}"));
+                let _ = writeln!(out, "- {}: {class} (p = {:.3})", t.name, best.probability);
+            }
+        }
+    }
 }
 
 /// Writes `policies.json`, `tasks.csv`, the figures and `summary.md` into a temporary
 /// directory beside `dir`, then renames it to `dir`: a reader sees the old outputs or the
 /// new ones, never a mix. An existing `dir` is replaced only if it is empty or a previous
 /// output (holds `policies.json`), so no unrelated directory is ever removed.
-pub fn write_dir(dir: &Path, problem: &LearnProblem, result: &LearnResult) -> Result<()> {
+pub fn write_dir(
+    dir: &Path,
+    problem: &LearnProblem,
+    result: &LearnResult,
+    new: Option<&NewTasksRecord>,
+) -> Result<()> {
     let name = dir
         .file_name()
         .ok_or_else(|| Error::invalid("out", format!("{} names no directory", dir.display())))?;
@@ -435,7 +490,11 @@ pub fn write_dir(dir: &Path, problem: &LearnProblem, result: &LearnResult) -> Re
     let temp = sibling("tmp");
     let write = || -> Result<()> {
         std::fs::create_dir_all(&temp).map_err(|e| Error::io(temp.display(), &e))?;
-        let policies = serde_json::to_string_pretty(&Policies::of(problem, result))
+        let policies = Policies {
+            new_tasks: new.cloned(),
+            ..Policies::of(problem, result)
+        };
+        let policies = serde_json::to_string_pretty(&policies)
             .map_err(|e| Error::Internal(format!("cannot serialise policies.json: {e}")))?;
         let file = |name: &str, bytes: &[u8]| {
             let path = temp.join(name);
@@ -443,7 +502,7 @@ pub fn write_dir(dir: &Path, problem: &LearnProblem, result: &LearnResult) -> Re
         };
         file("policies.json", policies.as_bytes())?;
         file("tasks.csv", tasks_csv(problem, result).as_bytes())?;
-        file("summary.md", markdown(problem, result).as_bytes())?;
+        file("summary.md", markdown(problem, result, new).as_bytes())?;
         for (stem, figure) in figures(problem, result) {
             files::write_figure(&temp, stem, &figure)?;
         }

@@ -12,6 +12,7 @@ use crate::error::{Error, Result};
 use crate::experiment::learn::LearnProblem;
 use crate::experiment::parallel::ordered_map;
 use crate::inference::{McmtlFit, McmtlObserver, Method, NoObserver};
+use crate::model::TaskStats;
 use crate::rl::{FeaturedSamples, PolicyIteration, PolicyIterationSettings, greedy_action};
 
 /// What one policy-iteration step of one method produced.
@@ -63,6 +64,9 @@ pub struct MethodResult {
     pub greedy_actions: Vec<Vec<usize>>,
     /// MCMTL's fit of the last step.
     pub mcmtl: Option<McmtlFit>,
+    /// The `lstd` statistics of the last step, one per task: new tasks transfer from the
+    /// classes fitted on them (docs/model.md §10.14).
+    pub stats: Vec<TaskStats>,
 }
 
 /// Every method's outcome, in the problem's method order.
@@ -83,6 +87,7 @@ pub struct MethodRun<'p> {
     classes: Vec<usize>,
     weights: Vec<DVector<f64>>,
     mcmtl: Option<McmtlFit>,
+    stats: Vec<TaskStats>,
 }
 
 impl<'p> MethodRun<'p> {
@@ -97,6 +102,7 @@ impl<'p> MethodRun<'p> {
             classes: Vec::new(),
             weights: Vec::new(),
             mcmtl: None,
+            stats: Vec::new(),
         })
     }
 
@@ -123,13 +129,7 @@ impl<'p> MethodRun<'p> {
         mcmtl_observer: &mut impl McmtlObserver,
     ) -> Result<StepRecord> {
         let step = self.run.step(settings, mcmtl_observer)?;
-        let greedy: Vec<Vec<usize>> = self
-            .problem
-            .tasks
-            .iter()
-            .zip(&step.weights)
-            .map(|(task, w)| greedy_actions(task, w))
-            .collect();
+        let greedy = all_greedy_actions(&self.problem.tasks, &step.weights);
         let policy_change = self
             .greedy
             .as_ref()
@@ -156,6 +156,7 @@ impl<'p> MethodRun<'p> {
         self.classes = classes;
         self.weights = step.weights;
         self.mcmtl = step.mcmtl;
+        self.stats = step.stats;
         Ok(record)
     }
 
@@ -171,6 +172,7 @@ impl<'p> MethodRun<'p> {
             records: self.records,
             greedy_actions,
             mcmtl: self.mcmtl,
+            stats: self.stats,
         })
     }
 }
@@ -182,8 +184,20 @@ pub fn greedy_actions(task: &FeaturedSamples, weights: &DVector<f64>) -> Vec<usi
         .collect()
 }
 
+/// [`greedy_actions`] of every task under its weights.
+pub(crate) fn all_greedy_actions(
+    tasks: &[FeaturedSamples],
+    weights: &[DVector<f64>],
+) -> Vec<Vec<usize>> {
+    tasks
+        .iter()
+        .zip(weights)
+        .map(|(task, w)| greedy_actions(task, w))
+        .collect()
+}
+
 /// The fraction of entries that differ, over all tasks.
-fn changed_fraction(before: &[Vec<usize>], after: &[Vec<usize>]) -> f64 {
+pub(crate) fn changed_fraction(before: &[Vec<usize>], after: &[Vec<usize>]) -> f64 {
     let (changed, total) = before
         .iter()
         .zip(after)

@@ -12,7 +12,7 @@ use serde::{Deserialize, Serialize};
 use crate::benchmark::adjusted_rand_index;
 use crate::error::{Error, Result};
 use crate::experiment::paper;
-use crate::experiment::reproduce::pendulum::PendulumSettings;
+use crate::experiment::reproduce::pendulum::{PendulumSettings, TransferRun, run_transfer};
 use crate::inference::{Gibbs, NoObserver, ResolvedPrior, partition_log_joint};
 use crate::model::{FullFamily, TaskObs, TaskStats};
 use crate::rl::{
@@ -92,6 +92,9 @@ pub struct RunResult {
     pub seed: u64,
     /// Its cells, in [`PendulumSettings::cells`] order.
     pub cells: Vec<CellResult>,
+    /// Transfer to new tasks (the transfer figure only).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub transfer: Option<TransferRun>,
 }
 
 impl CellResult {
@@ -370,10 +373,16 @@ pub fn run_one(config: &PendulumSettings, run: usize) -> Result<RunResult> {
             &single,
         )?);
     }
+    let transfer = config
+        .transfer
+        .as_ref()
+        .map(|t| run_transfer(config, t, &settings, seed))
+        .transpose()?;
     Ok(RunResult {
         run,
         seed,
         cells: results,
+        transfer,
     })
 }
 

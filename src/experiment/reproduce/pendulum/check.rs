@@ -5,7 +5,7 @@
 use crate::error::{Error, Result};
 use crate::experiment::parallel::resolve_threads;
 use crate::experiment::reproduce::pendulum::{
-    PendulumReport, PendulumSettings, check_samples_span, run_seed,
+    PendulumReport, PendulumSettings, RunResult, check_samples_span, run_seed,
 };
 use crate::experiment::reproduce::{
     at_least_one, check_grid, check_wall_seconds, prefixed, runs_in_range,
@@ -113,7 +113,62 @@ impl PendulumReport {
                     }
                 }
             }
+            check_transfer(c, run, i)?;
         }
         Ok(())
     }
+}
+
+/// Checks run `i`'s transfer part: present exactly for the transfer figure, one cell per
+/// N_new in order, balanced steps within the cap and probabilities in [0, 1].
+fn check_transfer(c: &PendulumSettings, run: &RunResult, i: usize) -> Result<()> {
+    let field = format!("runs[{i}].transfer");
+    let (settings, transfer) = match (&c.transfer, &run.transfer) {
+        (None, None) => return Ok(()),
+        (Some(s), Some(t)) => (s, t),
+        (expected, _) => {
+            let problem = match expected {
+                Some(_) => "is missing; config.transfer asks for it",
+                None => "is present without config.transfer",
+            };
+            return Err(Error::invalid(field, problem));
+        }
+    };
+    at_least_one(settings.new_tasks, "config.transfer.new_tasks")?;
+    check_grid(&settings.new_samples, "config.transfer.new_samples")?;
+    let found: Vec<usize> = transfer.cells.iter().map(|x| x.new_samples).collect();
+    if found != settings.new_samples {
+        return Err(Error::invalid(
+            format!("{field}.cells"),
+            format!(
+                "N_new {found:?} differ from config.transfer.new_samples {:?}",
+                settings.new_samples
+            ),
+        ));
+    }
+    let max_steps = c.evaluation.max_steps as f64;
+    for (j, cell) in transfer.cells.iter().enumerate() {
+        if let Some(k) = cell
+            .balanced
+            .iter()
+            .position(|v| !(0.0..=max_steps).contains(v))
+        {
+            return Err(Error::invalid(
+                format!("{field}.cells[{j}].balanced[{k}]"),
+                format!("must be in [0, {max_steps}] (the evaluation cap)"),
+            ));
+        }
+        for (name, p) in [
+            ("right_class", cell.right_class),
+            ("new_class", cell.new_class),
+        ] {
+            if !(0.0..=1.0).contains(&p) {
+                return Err(Error::invalid(
+                    format!("{field}.cells[{j}].{name}"),
+                    "must be in [0, 1]",
+                ));
+            }
+        }
+    }
+    Ok(())
 }

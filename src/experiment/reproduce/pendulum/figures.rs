@@ -7,6 +7,7 @@
 
 use crate::experiment::reproduce::pendulum::PendulumReport;
 use crate::experiment::reproduce::pendulum::report::OVER_STL;
+use crate::experiment::reproduce::pendulum::transfer::LEARNER_NAMES;
 use crate::figures::{Figure, LineChart, Point, Series};
 use crate::rl::{Estimator, Method};
 
@@ -141,7 +142,44 @@ impl PendulumReport {
         if self.config.figure.has_5c() {
             out.push(("fig5c", self.fig5c_figure()));
         }
+        if self.config.transfer.is_some() {
+            out.push(("transfer", self.transfer_figure()));
+        }
         out
+    }
+
+    /// Balanced steps of the new tasks' final policies vs N_new, one line per learner
+    /// (± 1 s.e.), with the training tasks named in the caption.
+    fn transfer_figure(&self) -> Figure {
+        let rows = self.transfer_rows();
+        let c = &self.config;
+        let mut chart = LineChart::new(
+            format!(
+                "new tasks learn alone (STL, lspi) or from M = {} training tasks at N = {}",
+                c.tasks,
+                c.samples[c.samples.len() - 1]
+            ),
+            "samples per new task N_new",
+            "balanced steps (at most 3000)",
+        );
+        for (k, name) in LEARNER_NAMES.iter().enumerate() {
+            let points = rows
+                .iter()
+                .map(|row| Point {
+                    x: row.new_samples as f64,
+                    y: row.balanced[k].mean,
+                    se: row.balanced[k].se,
+                })
+                .collect();
+            chart
+                .series
+                .push(Series::line(name.to_string(), points).styled(k));
+        }
+        Figure::single(
+            "Transfer to new control tasks — balanced steps of the new tasks' final policies",
+            self.figure_subtitle(),
+            chart,
+        )
     }
 }
 
@@ -200,6 +238,7 @@ pub(super) mod tests {
                     run,
                     seed: run as u64,
                     cells,
+                    transfer: None,
                 }
             })
             .collect();

@@ -13,6 +13,7 @@ mod cells;
 mod check;
 mod figures;
 mod report;
+mod transfer;
 
 use std::path::PathBuf;
 use std::time::Instant;
@@ -35,6 +36,7 @@ pub use cells::{
     CellResult, PartitionLogJoint, RunResult, run_cell, run_one, run_seed, run_settings, run_tasks,
 };
 pub use report::PendulumReport;
+pub use transfer::{TransferCell, TransferRun, TransferSettings, run_transfer};
 
 /// Which figure(s) to reproduce.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -46,17 +48,19 @@ pub enum Figure {
     Fig5c,
     /// Both.
     All,
+    /// Transfer to new tasks (docs/model.md §10.14).
+    Transfer,
 }
 
 impl Figure {
     /// Whether Fig. 5b is part of it.
     pub fn has_5b(self) -> bool {
-        self != Figure::Fig5c
+        matches!(self, Figure::Fig5b | Figure::All)
     }
 
     /// Whether Fig. 5c is part of it.
     pub fn has_5c(self) -> bool {
-        self != Figure::Fig5b
+        matches!(self, Figure::Fig5c | Figure::All)
     }
 }
 
@@ -91,6 +95,10 @@ pub struct PendulumConfig {
     pub shard: Option<Shard>,
     /// MCMTL's kept draws and point partition (docs/model.md §10.5).
     pub averaging: AveragingSettings,
+    /// New tasks per run of the transfer figure.
+    pub new_tasks: Option<usize>,
+    /// Samples per new task of the transfer figure.
+    pub new_samples: Option<Vec<usize>>,
 }
 
 impl Default for PendulumConfig {
@@ -110,6 +118,8 @@ impl Default for PendulumConfig {
             model: ModelSettings::paper(),
             shard: None,
             averaging: AveragingSettings::default(),
+            new_tasks: None,
+            new_samples: None,
         }
     }
 }
@@ -147,6 +157,9 @@ pub struct PendulumSettings {
     /// MCMTL's kept draws and point partition.
     #[serde(default)]
     pub averaging: AveragingSettings,
+    /// The new tasks of the transfer figure; omitted for the other figures.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub transfer: Option<TransferSettings>,
 }
 
 impl ShardedSettings for PendulumSettings {
@@ -216,7 +229,36 @@ impl PendulumConfig {
                 self.averaging.validate()?;
                 self.averaging
             },
+            transfer: self.transfer_settings()?,
         })
+    }
+
+    /// The new tasks of `--figure transfer`; `new_tasks` and `new_samples` belong to it alone.
+    fn transfer_settings(&self) -> Result<Option<TransferSettings>> {
+        if self.figure != Figure::Transfer {
+            for (field, given) in [
+                ("new_tasks", self.new_tasks.is_some()),
+                ("new_samples", self.new_samples.is_some()),
+            ] {
+                if given {
+                    return Err(Error::invalid(field, "applies to the transfer figure only"));
+                }
+            }
+            return Ok(None);
+        }
+        let default = if self.quick {
+            paper::PENDULUM_NEW_TASKS_QUICK
+        } else {
+            paper::PENDULUM_NEW_TASKS
+        };
+        Ok(Some(TransferSettings {
+            new_tasks: at_least_one(self.new_tasks.unwrap_or(default), "new_tasks")?,
+            new_samples: grid(
+                self.new_samples.as_deref(),
+                paper::PENDULUM_NEW_SAMPLES,
+                "new_samples",
+            )?,
+        }))
     }
 }
 
@@ -385,39 +427,50 @@ mod tests {
         assert_eq!(json["runs"].as_array().unwrap().len(), 1);
     }
 
-    #[test]
-    fn three_shards_merged_are_the_single_run_byte_for_byte() {
-        let whole = run(&tiny(4, 1), |_, _| {}).unwrap();
-        let mut parts: Vec<PendulumReport> = [3, 1, 2]
-            .into_iter()
-            .map(|index| {
-                let mut settings = tiny(4, 1);
-                settings.shard = Some(Shard { index, count: 3 });
+    /// Shards `indices` of `count` of `settings`, each round-tripped through its
+    /// results.json as `reproduce merge` reads it.
+    fn shards(settings: &PendulumSettings, indices: &[usize], count: usize) -> Vec<PendulumReport> {
+        indices
+            .iter()
+            .map(|&index| {
+                let mut settings = settings.clone();
+                settings.shard = Some(Shard { index, count });
                 let part = run(&settings, |_, _| {}).unwrap();
-                // Round trip through the shard's results.json, as `reproduce merge` reads it.
                 let dir = temp_dir();
                 part.write(dir.path()).unwrap();
                 let text = std::fs::read_to_string(dir.path().join("results.json")).unwrap();
                 serde_json::from_str(&text).unwrap()
             })
-            .collect();
-        assert_eq!(parts[0].runs.len(), 2, "shard 3/3 holds runs 2 and 3");
-        let mut merged = merge(parts.clone()).unwrap();
+            .collect()
+    }
+
+    /// Asserts that `whole` and `merged` write the files `names` byte for byte (timing aside).
+    fn assert_same_files(whole: &PendulumReport, mut merged: PendulumReport, names: &[&str]) {
         merged.wall_seconds = whole.wall_seconds;
         let (a, b) = (temp_dir(), temp_dir());
         whole.write(a.path()).unwrap();
         merged.write(b.path()).unwrap();
-        for name in [
+        for name in names {
+            let left = std::fs::read(a.path().join(name)).unwrap();
+            let right = std::fs::read(b.path().join(name)).unwrap();
+            assert!(left == right, "{name} differs");
+        }
+    }
+
+    #[test]
+    fn three_shards_merged_are_the_single_run_byte_for_byte() {
+        let whole = run(&tiny(4, 1), |_, _| {}).unwrap();
+        let mut parts = shards(&tiny(4, 1), &[3, 1, 2], 3);
+        assert_eq!(parts[0].runs.len(), 2, "shard 3/3 holds runs 2 and 3");
+        let merged = merge(parts.clone()).unwrap();
+        let files = [
             "results.json",
             "results.md",
             "fig5b.csv",
             "fig5c.csv",
             "cells.csv",
-        ] {
-            let left = std::fs::read(a.path().join(name)).unwrap();
-            let right = std::fs::read(b.path().join(name)).unwrap();
-            assert!(left == right, "{name} differs");
-        }
+        ];
+        assert_same_files(&whole, merged, &files);
         parts.pop();
         let err = merge(parts.clone()).unwrap_err().to_string();
         assert!(err.starts_with("shard: need each of shards"), "{err}");
@@ -428,6 +481,74 @@ mod tests {
         let err = merge(parts).unwrap_err().to_string();
         assert!(err.contains("different configurations"), "{err}");
         assert!(merge(vec![whole]).is_err(), "a whole run is not a shard");
+    }
+
+    fn tiny_transfer(runs: usize, threads: usize) -> PendulumSettings {
+        let mut settings = PendulumConfig {
+            figure: Figure::Transfer,
+            new_tasks: Some(2),
+            new_samples: Some(vec![20, 10]),
+            samples: Some(vec![40]),
+            ..PendulumConfig::default()
+        };
+        settings.runs = Some(runs);
+        settings.tasks = Some(2);
+        settings.seed = 9;
+        settings.iterations = Some(2);
+        settings.threads = Some(threads);
+        let mut settings = settings.validate().unwrap();
+        settings.evaluation = EvaluationSettings {
+            episodes: 2,
+            max_steps: 200,
+        };
+        settings
+    }
+
+    #[test]
+    fn the_transfer_figure_is_thread_independent_and_its_shards_merge_byte_for_byte() {
+        let one = run(&tiny_transfer(2, 1), |_, _| {}).unwrap();
+        let two = run(&tiny_transfer(2, 2), |_, _| {}).unwrap();
+        let runs = |r: &PendulumReport| serde_json::to_string(&r.runs).unwrap();
+        assert_eq!(runs(&one), runs(&two));
+        let t = one.runs[0].transfer.as_ref().unwrap();
+        assert!(one.runs[0].cells.is_empty());
+        assert_ne!(
+            t.new_seed, one.runs[0].seed,
+            "new tasks have their own seed"
+        );
+        assert_eq!(
+            t.cells.iter().map(|c| c.new_samples).collect::<Vec<_>>(),
+            [10, 20]
+        );
+        for c in &t.cells {
+            assert!((0.0..=1.0).contains(&c.right_class), "{c:?}");
+            assert!(c.right_class + c.new_class <= 1.0 + 1e-12, "{c:?}");
+        }
+        one.check().unwrap();
+        let merged = merge(shards(&tiny_transfer(2, 1), &[2, 1], 2)).unwrap();
+        merged.check().unwrap();
+        assert_same_files(
+            &one,
+            merged,
+            &["results.json", "results.md", "transfer.csv"],
+        );
+        let a = temp_dir();
+        one.write(a.path()).unwrap();
+        assert!(!a.path().join("cells.csv").exists());
+        let csv = std::fs::read_to_string(a.path().join("transfer.csv")).unwrap();
+        assert!(
+            csv.contains("\n10,mcmtl_transfer_minus_scmtl_transfer,"),
+            "{csv}"
+        );
+        let md = one.markdown();
+        assert!(
+            md.contains("| 20 |") && !md.contains("MCMTL classes"),
+            "{md}"
+        );
+        let mut spoiled = one.clone();
+        spoiled.runs[1].transfer = None;
+        let err = spoiled.check().unwrap_err().to_string();
+        assert!(err.starts_with("runs[1].transfer"), "{err}");
     }
 
     #[test]

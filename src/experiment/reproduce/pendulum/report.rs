@@ -252,6 +252,10 @@ impl Report for PendulumReport {
             }
             s.push('\n');
         }
+        self.transfer_markdown(&mut s);
+        if self.runs.iter().all(|r| r.cells.is_empty()) {
+            return s;
+        }
         let _ = writeln!(
             s,
             "## MCMTL classes (last policy-iteration step) and log joint of fixed partitions (step 1)\n\nLast three columns: diagnostic with n = rank(C) instead of N (not what MCMTL uses); Σq is the one-class residual sum (β0 = 0.75).\n\n| M | N | true classes | K found | ARI | ln p(one class) | ln p(true) | ln p(singletons) | runs with true > one | Σq | ln p(one), n=rank | ln p(true), n=rank |\n|---|---|---|---|---|---|---|---|---|---|---|---|"
@@ -329,7 +333,12 @@ impl Report for PendulumReport {
             let over = summary_csv(&header, note, columns, &rows, methods);
             files.push(("fig5c_over_lspi.csv", over));
         }
-        files.push(("cells.csv", self.cells_csv(&header)));
+        if self.config.transfer.is_some() {
+            files.push(("transfer.csv", self.transfer_csv(&header)));
+        }
+        if self.runs.iter().any(|r| !r.cells.is_empty()) {
+            files.push(("cells.csv", self.cells_csv(&header)));
+        }
         files
     }
 }

@@ -160,9 +160,16 @@ impl PendulumReport {
                 c.samples[c.samples.len() - 1]
             ),
             "samples per new task N_new",
-            "balanced steps (at most 3000)",
+            "balanced steps of the new tasks (at most 3000)",
         );
-        for (k, name) in LEARNER_NAMES.iter().enumerate() {
+        // Each learner in the style of the estimator it extends: STL, lspi, SCMTL, MCMTL.
+        let styles = [
+            Estimator::Bayesian(Method::Stl),
+            Estimator::Lspi,
+            Estimator::Bayesian(Method::Scmtl),
+            Estimator::Bayesian(Method::Mcmtl),
+        ];
+        for (k, (name, style)) in LEARNER_NAMES.iter().zip(styles).enumerate() {
             let points = rows
                 .iter()
                 .map(|row| Point {
@@ -173,10 +180,10 @@ impl PendulumReport {
                 .collect();
             chart
                 .series
-                .push(Series::line(name.to_string(), points).styled(k));
+                .push(Series::line(name.to_string(), points).styled(style.index()));
         }
         Figure::single(
-            "Transfer to new control tasks — balanced steps of the new tasks' final policies",
+            "Transfer to new control tasks — new tasks' final policies",
             self.figure_subtitle(),
             chart,
         )

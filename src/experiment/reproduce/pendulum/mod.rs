@@ -540,6 +540,14 @@ mod tests {
             csv.contains("\n10,mcmtl_transfer_minus_scmtl_transfer,"),
             "{csv}"
         );
+        let figures = one.figures();
+        assert_eq!(figures.len(), 1);
+        assert_eq!(figures[0].0, "transfer");
+        assert_eq!(
+            figures[0].1.legend_entries(),
+            ["STL", "lspi", "SCMTL-transfer", "MCMTL-transfer"]
+        );
+        crate::figures::tests::assert_renders(&figures[0].1);
         let md = one.markdown();
         assert!(
             md.contains("| 20 |") && !md.contains("MCMTL classes"),

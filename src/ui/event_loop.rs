@@ -1,14 +1,16 @@
 //! The UI thread's loop: blocks in one `select!` over input events, worker snapshots, the
-//! terminal's return from a suspension and a timer (the next frame while a redraw is
-//! pending, else the next size check); redraws only on change, at most 20 fps.
+//! terminal's return from a suspension, the next frame's timer while a redraw is pending and
+//! a size check every 250 ms; redraws only on change, at most 20 fps, and the whole screen
+//! after a resize.
 
 use std::io;
 use std::time::{Duration, Instant};
 
-use crossbeam_channel::{Receiver, after, never, select};
+use crossbeam_channel::{Receiver, after, never, select, tick};
 use crossterm::event::{Event, KeyEventKind};
 use ratatui::Terminal;
 use ratatui::backend::{Backend, ClearType};
+use ratatui::layout::Rect;
 
 use crate::dashboard::figures;
 use crate::dashboard::snapshot::Snapshot;
@@ -20,10 +22,10 @@ use crate::ui::terminal::{screen_lock, suspend};
 /// Shortest time between two frames (20 fps).
 const FRAME: Duration = Duration::from_millis(50);
 
-/// How often an idle loop compares the terminal's size with the last one it drew for. A
-/// resize can arrive without its event: crossterm's reader returns the first event of a
-/// poll and drops the others, so a SIGWINCH that comes with a key is lost, and an idle
-/// dashboard (paused, or done) would keep its old layout until the next key.
+/// How often the loop compares the terminal's size with the last one it drew for. A resize
+/// can arrive without its event: crossterm's reader returns the first event of a poll and
+/// drops the others, so a SIGWINCH that comes with a key is lost, and the dashboard would
+/// keep its old layout until the next key.
 const SIZE_CHECK: Duration = Duration::from_millis(250);
 
 /// Reads terminal events on a thread of its own into a channel (the thread ends with the
@@ -59,6 +61,9 @@ pub fn run<B: Backend>(
     app.update(Message::Resize(size.width, size.height));
     let mut dirty = true;
     let mut last_frame: Option<Instant> = None;
+    // One ticker for the whole run: a timer made afresh each turn would never fire while
+    // snapshots arrive faster than it.
+    let size_check = tick(SIZE_CHECK);
     while !app.quit {
         let wait = if dirty {
             let since = last_frame.map_or(FRAME, |t| t.elapsed());
@@ -76,7 +81,7 @@ pub fn run<B: Backend>(
         } else {
             None
         };
-        let timer = after(wait.unwrap_or(SIZE_CHECK));
+        let frame_timer = wait.map_or_else(never, after);
         let message = select! {
             recv(input) -> event => match event {
                 Ok(Event::Key(key)) if key.kind == KeyEventKind::Press => Some(Message::Key(key)),
@@ -105,8 +110,16 @@ pub fn run<B: Backend>(
                 last_frame = None;
                 Some(Message::Redraw)
             },
-            recv(timer) -> _ => resized(terminal, app)?,
+            recv(frame_timer) -> _ => None,
+            recv(size_check) -> _ => resized(terminal, app)?,
         };
+        if let Some(Message::Resize(width, height)) = message {
+            // Whatever ratatui believes is on the screen, the next frame redraws all of it.
+            let _screen = screen_lock();
+            terminal
+                .resize(Rect::new(0, 0, width, height))
+                .map_err(|e| io::Error::other(e.to_string()))?;
+        }
         if let Some(message) = message {
             dirty = true;
             match app.update(message) {

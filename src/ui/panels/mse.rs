@@ -64,7 +64,7 @@ pub fn render(frame: &mut Frame, area: Rect, app: &App) {
                 "A {} · k {} · d {} · γ {}",
                 f.actions, f.state_dim, f.dim, f.gamma
             )),
-            Line::raw(format!("φ {}", f.features)),
+            Line::raw(feature_line(&f.features, inner.width)),
         ];
         frame.render_widget(
             Paragraph::new(text).wrap(ratatui::widgets::Wrap { trim: true }),
@@ -76,6 +76,26 @@ pub fn render(frame: &mut Frame, area: Rect, app: &App) {
         render_bars(frame, inner, app, s);
     } else {
         render_lines(frame, inner, app, s);
+    }
+}
+
+/// `φ <feature map>`; a features file's path gives way to its file name where the whole
+/// line would not fit in `width` columns (a path broken across lines reads badly).
+fn feature_line(features: &str, width: u16) -> String {
+    let whole = format!("φ {features}");
+    if whole.chars().count() <= usize::from(width) {
+        return whole;
+    }
+    let (path, rest) = features
+        .split_once(" (")
+        .map_or((features, ""), |(p, r)| (p, r));
+    let name = std::path::Path::new(path)
+        .file_name()
+        .map_or(path.to_string(), |n| n.to_string_lossy().into_owned());
+    if rest.is_empty() {
+        format!("φ {name}")
+    } else {
+        format!("φ {name} ({rest}")
     }
 }
 
@@ -171,4 +191,23 @@ fn render_bars(frame: &mut Frame, area: Rect, app: &App, s: &Snapshot) {
 fn short(method: Method) -> &'static str {
     let name = METHOD_NAMES[method.index()];
     name.strip_suffix("MTL").unwrap_or(name)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::feature_line;
+
+    #[test]
+    fn a_features_path_gives_way_to_its_file_name_when_the_line_is_too_wide() {
+        let features = "assets/lagoudakis-parr-features.json (9 centres)";
+        assert_eq!(feature_line(features, 80), format!("φ {features}"));
+        assert_eq!(
+            feature_line(features, 34),
+            "φ lagoudakis-parr-features.json (9 centres)"
+        );
+        assert_eq!(
+            feature_line("rbf G 3 (81 centres)", 10),
+            "φ rbf G 3 (81 centres)"
+        );
+    }
 }

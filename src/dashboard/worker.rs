@@ -430,13 +430,30 @@ impl WorkerHandle {
     /// Starts the worker thread on `job`, with the first run's settings, seed and pace;
     /// exports go to `out_dir`.
     pub fn spawn(
-        mut job: Box<dyn Job>,
+        job: Box<dyn Job>,
         config: JobConfig,
         seed: u64,
         pace: Pace,
         out_dir: PathBuf,
     ) -> std::io::Result<Self> {
+        Self::spawn_queued(job, config, seed, pace, out_dir, &[])
+    }
+
+    /// [`WorkerHandle::spawn`] with `queued` already waiting when the worker starts, so they
+    /// apply at its first boundary whatever the scheduling.
+    pub(crate) fn spawn_queued(
+        mut job: Box<dyn Job>,
+        config: JobConfig,
+        seed: u64,
+        pace: Pace,
+        out_dir: PathBuf,
+        queued: &[Command],
+    ) -> std::io::Result<Self> {
         let (command_tx, command_rx) = crossbeam_channel::unbounded();
+        for command in queued {
+            // The receiver is alive: it is moved into the thread below.
+            let _ = command_tx.send(command.clone());
+        }
         let (snapshot_tx, snapshot_rx) = crossbeam_channel::bounded(1);
         let stale = snapshot_rx.clone();
         let thread = std::thread::Builder::new()

@@ -106,17 +106,15 @@ mod tests {
 
     fn run(seed: u64, pace: Pace, commands: &[Command]) -> Snapshot {
         let config = tiny_config(2, 2);
-        let worker = WorkerHandle::spawn(
+        let worker = WorkerHandle::spawn_queued(
             Box::new(small_job()),
             config,
             seed,
             pace,
             std::env::temp_dir(),
+            commands,
         )
         .unwrap();
-        for command in commands {
-            worker.send(command.clone());
-        }
         let mut snapshot = wait_for_snapshot(&worker, Duration::from_secs(20), finished);
         snapshot.elapsed_seconds = 0.0;
         snapshot

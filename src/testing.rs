@@ -1,12 +1,12 @@
-//! Helpers shared by the crate's unit tests: self-deleting temporary directories, a
-//! bounded wait for a condition (worker threads, files appearing), and a bounded wait for a
-//! dashboard worker's snapshot.
+//! Helpers shared by the crate's unit tests: self-deleting temporary directories, bounded
+//! waits for a condition (worker threads, files appearing) and for a dashboard worker's
+//! snapshot, and the class-noise prior of a covariance family.
 
 use std::time::{Duration, Instant};
 
 use crate::dashboard::snapshot::Snapshot;
 use crate::dashboard::worker::WorkerHandle;
-use crate::model::TaskStats;
+use crate::model::{ClassCov, Hyperprior, ModelPrior, ModelSettings, NoiseScope, TaskStats};
 
 /// A fresh, empty directory under the system's temporary directory, deleted when dropped
 /// (also when the test fails).
@@ -95,6 +95,17 @@ pub(crate) fn regression_tasks(m: usize, n: usize, d: usize, seed: u64) -> Vec<T
             TaskStats::from_regression(&x, &y).expect("finite regression data")
         })
         .collect()
+}
+
+/// The paper's model with class noise and the given covariance family under `p`: the
+/// variance families' tests (Gibbs, split–merge) build their priors with it.
+pub(crate) fn variance_prior(p: &Hyperprior, class_cov: ClassCov) -> ModelPrior {
+    let settings = ModelSettings {
+        class_cov,
+        noise_scope: NoiseScope::Class,
+        ..ModelSettings::paper()
+    };
+    ModelPrior::new(p, settings).unwrap()
 }
 
 #[cfg(test)]

@@ -74,14 +74,18 @@ impl ResolvedPrior {
         if stats.is_empty() {
             return Err(Error::invalid("tasks", "need at least one task"));
         }
+        let widened;
         let stl_under = match model.empirical_from {
-            EmpiricalFrom::Weak => Some(fixed.scaled_by(WEAK_PRIOR_FACTOR)?),
-            EmpiricalFrom::Stl => Some(fixed.clone()),
+            EmpiricalFrom::Weak => {
+                widened = fixed.scaled_by(WEAK_PRIOR_FACTOR)?;
+                Some(&widened)
+            }
+            EmpiricalFrom::Stl => Some(&fixed),
             EmpiricalFrom::Ml => None,
         };
         let weights = stats
             .iter()
-            .map(|s| match &stl_under {
+            .map(|s| match stl_under {
                 Some(prior) => {
                     fit_class(&[s], prior, em).map(|mut fit| fit.tasks.swap_remove(0).mean)
                 }

@@ -249,11 +249,8 @@ fn accept(ln_accept: f64, rng: &mut impl Rng) -> bool {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::model::{
-        ClassCov, FullFamily, Hyperprior, KnownCovFamily, ModelPrior, ModelSettings, NoiseScope,
-        TaskObs,
-    };
-    use crate::testing::all_partitions;
+    use crate::model::{ClassCov, FullFamily, Hyperprior, KnownCovFamily, TaskObs};
+    use crate::testing::{all_partitions, variance_prior};
     use nalgebra::{DMatrix, DVector};
     use rand::SeedableRng;
     use rand_chacha::ChaCha8Rng;
@@ -312,15 +309,6 @@ mod tests {
             .map(|(a, pr)| (counts.get(a).copied().unwrap_or(0) as f64 / draws as f64 - pr).abs())
             .sum::<f64>()
             / 2.0
-    }
-
-    fn variance_prior(p: &Hyperprior, class_cov: ClassCov) -> ModelPrior {
-        let settings = ModelSettings {
-            class_cov,
-            noise_scope: NoiseScope::Class,
-            ..ModelSettings::paper()
-        };
-        ModelPrior::new(p, settings).unwrap()
     }
 
     #[test]

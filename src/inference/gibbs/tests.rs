@@ -1,10 +1,8 @@
 //! Tests of `gibbs.rs`.
 
 use super::*;
-use crate::model::{
-    ClassCov, ClassSums, FullFamily, Hyperprior, KnownCovFamily, ModelPrior, ModelSettings,
-    NoiseScope,
-};
+use crate::model::{ClassCov, ClassSums, FullFamily, Hyperprior, KnownCovFamily};
+use crate::testing::variance_prior;
 use nalgebra::{DMatrix, DVector};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -23,15 +21,6 @@ fn observations(m: usize, d: usize, rng: &mut ChaCha8Rng) -> Vec<TaskObs> {
             q: rng.random_range(1.0..8.0),
         })
         .collect()
-}
-
-fn variance_prior(p: &Hyperprior, class_cov: ClassCov) -> ModelPrior {
-    let settings = ModelSettings {
-        class_cov,
-        noise_scope: NoiseScope::Class,
-        ..ModelSettings::paper()
-    };
-    ModelPrior::new(p, settings).unwrap()
 }
 
 #[test]

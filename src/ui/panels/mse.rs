@@ -86,17 +86,14 @@ fn feature_line(features: &str, width: u16) -> String {
     if whole.chars().count() <= usize::from(width) {
         return whole;
     }
-    let (path, rest) = features
-        .split_once(" (")
-        .map_or((features, ""), |(p, r)| (p, r));
+    let (path, rest) = match features.split_once(" (") {
+        Some((path, rest)) => (path, format!(" ({rest}")),
+        None => (features, String::new()),
+    };
     let name = std::path::Path::new(path)
         .file_name()
         .map_or(path.to_string(), |n| n.to_string_lossy().into_owned());
-    if rest.is_empty() {
-        format!("φ {name}")
-    } else {
-        format!("φ {name} ({rest}")
-    }
+    format!("φ {name}{rest}")
 }
 
 /// The pendulum's lines, one point per policy iteration.

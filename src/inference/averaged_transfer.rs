@@ -17,11 +17,13 @@ use crate::error::{Error, Result};
 use crate::inference::em::{ClassFit, EmSettings, fit_class};
 use crate::inference::empirical::ResolvedPrior;
 use crate::inference::mcmtl::{Families, FamilyTask, McmtlFit, McmtlSettings, shared_family};
-use crate::inference::transfer::{TransferClass, TransferFit, new_task_posterior};
+use crate::inference::transfer::{
+    TransferClass, TransferFit, new_task_posterior, own_noise_posterior,
+};
 use crate::math::{SpdFactor, ln_sum_exp, symmetrize};
 use crate::model::{
-    ComponentFamily, Hyperprior, KnownCovFamily, ModelPrior, PreparedClass, TaskObs, TaskPosterior,
-    TaskStats,
+    ClassParams, ComponentFamily, Hyperprior, KnownCovFamily, ModelPrior, PreparedClass, TaskObs,
+    TaskPosterior, TaskStats,
 };
 
 /// One class of the mixture: its training tasks, what the model's family sees of them
@@ -279,30 +281,27 @@ impl AveragedTransfer {
             }
             let points: Vec<&[TaskPosterior]> =
                 group.classes.iter().map(|&c| posts[c].as_slice()).collect();
-            let task = JointAtPosterior {
+            let noise: Vec<f64> = group
+                .classes
+                .iter()
+                .map(|&c| self.classes[c].evidence.params().noise_var)
+                .collect();
+            let task = LaplaceEvidence {
                 prior: &self.run.prior,
+                em: &self.em,
                 new,
                 ranges: &ranges,
                 points: &points,
+                noise: &noise,
                 stl,
             };
             let (rows, fresh) = families.run_obs(group.known.as_ref(), &obs, task)?;
-            for ((&c, row), post) in group.classes.iter().zip(rows).zip(&points) {
+            for (&c, row) in group.classes.iter().zip(rows) {
                 let count = (self.classes[c].members.len() as f64).ln();
-                ln_class[c] = row
-                    .iter()
-                    .zip(post.iter())
-                    .map(|(joint, p)| Ok(count + (joint + 0.5 * ln_det(&p.cov)?)))
-                    .collect::<Result<_>>()?;
+                ln_class[c] = row.iter().map(|ln_e| count + ln_e).collect();
             }
             let tau = self.tau.ln();
-            ln_new.push(
-                fresh
-                    .iter()
-                    .zip(stl)
-                    .map(|(joint, p)| Ok(tau + (joint + 0.5 * ln_det(&p.cov)?)))
-                    .collect::<Result<_>>()?,
-            );
+            ln_new.push(fresh.iter().map(|ln_e| tau + ln_e).collect());
         }
         Ok(LnWeights {
             class: ln_class,
@@ -450,18 +449,58 @@ impl Builder<'_> {
     }
 }
 
-/// `ln p(w, R_new | class)` at each new task's posterior mean under each class of a group,
-/// and under a new class at its STL mean (docs/model.md §10.12), written once for every
-/// family.
-struct JointAtPosterior<'a> {
+/// Laplace's evidence `ln e = f(m) + ½ ln|V|` of each new task under each class of a group
+/// and under a new class (docs/model.md §10.12), written once for every family: about the
+/// posterior under the family's predictive of w when that is Gaussian, else about `points`
+/// (under θ_S) and `stl` (a new class).
+struct LaplaceEvidence<'a> {
     prior: &'a ModelPrior,
+    em: &'a EmSettings,
     new: &'a [TaskStats],
     ranges: &'a [std::ops::Range<usize>],
     points: &'a [&'a [TaskPosterior]],
+    /// σ² of each class's θ_S: the noise of its Gaussian posterior under class noise.
+    noise: &'a [f64],
     stl: &'a [TaskPosterior],
 }
 
-impl JointAtPosterior<'_> {
+impl LaplaceEvidence<'_> {
+    /// `ln e` of every new task under `class`: about the posterior under the family's
+    /// Gaussian predictive `N(μ', Σ')` when it has one, else about `points`. The posterior's
+    /// σ² is `Some(noise)` (a class's, under class noise), or the new task's own by EM
+    /// (`None`: a new class, or task noise).
+    fn ln_evidence<F: ComponentFamily>(
+        &self,
+        family: &F,
+        class: &F::Component,
+        points: &[TaskPosterior],
+        noise: Option<f64>,
+    ) -> Result<Vec<f64>> {
+        let own = match family.gaussian_predictive(class) {
+            Some((mean, cov)) => {
+                let niw = self.prior.niw();
+                let theta = ClassParams {
+                    mean,
+                    cov,
+                    noise_var: noise.unwrap_or(niw.rate() / (niw.shape() + 1.0)),
+                }
+                .prepare()?;
+                let posterior = |s| match noise {
+                    Some(_) => new_task_posterior(&theta, s, self.prior, self.em),
+                    None => own_noise_posterior(&theta, s, self.prior, self.em),
+                };
+                Some(self.new.iter().map(posterior).collect::<Result<Vec<_>>>()?)
+            }
+            None => None,
+        };
+        let points = own.as_deref().unwrap_or(points);
+        self.new
+            .iter()
+            .zip(points)
+            .map(|(s, p)| Ok(self.joint(family, class, s, &p.mean) + 0.5 * ln_det(&p.cov)?))
+            .collect()
+    }
+
     /// The family's predictive of `(w, n, q(w))` plus the new task's own noise factor.
     fn joint<F: ComponentFamily>(
         &self,
@@ -476,33 +515,21 @@ impl JointAtPosterior<'_> {
     }
 }
 
-impl FamilyTask for JointAtPosterior<'_> {
+impl FamilyTask for LaplaceEvidence<'_> {
     type Output = (Vec<Vec<f64>>, Vec<f64>);
 
     fn run<F: ComponentFamily>(self, family: &F, obs: &[TaskObs]) -> Result<Self::Output> {
         let mut rows = Vec::with_capacity(self.ranges.len());
-        for (range, points) in self.ranges.iter().zip(self.points) {
+        for ((range, points), &noise) in self.ranges.iter().zip(self.points).zip(self.noise) {
             let prepared: Vec<F::Obs> = obs[range.clone()]
                 .iter()
                 .map(|o| family.observe(o))
                 .collect();
             let members: Vec<&F::Obs> = prepared.iter().collect();
             let class = family.collect(&members)?;
-            rows.push(
-                self.new
-                    .iter()
-                    .zip(points.iter())
-                    .map(|(s, p)| self.joint(family, &class, s, &p.mean))
-                    .collect(),
-            );
+            rows.push(self.ln_evidence(family, &class, points, Some(noise))?);
         }
-        let empty = family.empty();
-        let fresh = self
-            .new
-            .iter()
-            .zip(self.stl)
-            .map(|(s, p)| self.joint(family, &empty, s, &p.mean))
-            .collect();
+        let fresh = self.ln_evidence(family, &family.empty(), self.stl, None)?;
         Ok((rows, fresh))
     }
 }

@@ -59,9 +59,21 @@ pub fn new_task_posterior(
     prior: &ModelPrior,
     em: &EmSettings,
 ) -> Result<TaskPosterior> {
-    if prior.settings().noise_scope == NoiseScope::Class {
-        return class.posterior(stats);
+    match prior.settings().noise_scope {
+        NoiseScope::Class => class.posterior(stats),
+        NoiseScope::Task => own_noise_posterior(class, stats, prior, em),
     }
+}
+
+/// §3 under a class's `(μ, Σ)` with the task's own σ² ~ IG(α0, β0) of `prior`, found by EM
+/// with (μ, Σ) fixed ([`new_task_posterior`]'s task-noise case, whatever the noise scope):
+/// a new class's noise is the new task's own under either scope (docs/model.md §10.12).
+pub fn own_noise_posterior(
+    class: &PreparedClass,
+    stats: &TaskStats,
+    prior: &ModelPrior,
+    em: &EmSettings,
+) -> Result<TaskPosterior> {
     let (alpha, beta) = (prior.niw().shape(), prior.niw().rate());
     let n = stats.n as f64;
     let mut noise = beta / (alpha + 1.0);

@@ -60,8 +60,7 @@ fn models() -> Vec<ModelSettings> {
 }
 
 /// §3 by explicit inverses: `V = (G/σ² + Σ⁻¹)⁻¹`, `m = V (g/σ² + Σ⁻¹μ)`.
-fn dense(theta: &ClassFit, s: &TaskStats, noise: f64) -> (DVector<f64>, DMatrix<f64>) {
-    let p = &theta.params;
+fn dense(p: &ClassParams, s: &TaskStats, noise: f64) -> (DVector<f64>, DMatrix<f64>) {
     let cov_inv = p.cov.clone().try_inverse().unwrap();
     let v = (&s.gram / noise + &cov_inv).try_inverse().unwrap();
     let m = &v * (&s.cross / noise + &cov_inv * &p.mean);
@@ -71,15 +70,15 @@ fn dense(theta: &ClassFit, s: &TaskStats, noise: f64) -> (DVector<f64>, DMatrix<
 /// The new task's posterior under a class: §3 by explicit inverses under class noise;
 /// under task noise `new_task_posterior`'s (its σ² EM is tested on its own).
 fn posterior_under(
-    theta: &ClassFit,
+    theta: &ClassParams,
     s: &TaskStats,
     prior: &ModelPrior,
     em: &EmSettings,
 ) -> (DVector<f64>, DMatrix<f64>) {
     if prior.settings().noise_scope == NoiseScope::Class {
-        return dense(theta, s, theta.params.noise_var);
+        return dense(theta, s, theta.noise_var);
     }
-    let post = new_task_posterior(&theta.params.prepare().unwrap(), s, prior, em).unwrap();
+    let post = new_task_posterior(&theta.prepare().unwrap(), s, prior, em).unwrap();
     (post.mean, post.cov)
 }
 
@@ -155,9 +154,9 @@ fn averaged_transfer_is_the_closed_form_mixture_under_every_model() {
             if model.paper_weights {
                 let refs: Vec<&TaskStats> = members.iter().map(|&t| &train[t]).collect();
                 let paper_fit = fit_class(&refs, &paper.prior, &em).unwrap();
-                posterior_under(&paper_fit, &new, &paper.prior, &em)
+                posterior_under(&paper_fit.params, &new, &paper.prior, &em)
             } else {
-                posterior_under(run_fit, &new, &run.prior, &em)
+                posterior_under(&run_fit.params, &new, &run.prior, &em)
             }
         };
         let stl_run = fit_class(&[&new], &run.prior, &em).unwrap();
@@ -182,6 +181,27 @@ fn averaged_transfer_is_the_closed_form_mixture_under_every_model() {
             let known = model.tied.then(|| {
                 KnownCovFamily::new(run.prior.niw(), &part.classes[0].fit.params.cov).unwrap()
             });
+            // Laplace's point under the tied family: the posterior under its Gaussian
+            // predictive N((k0 μ0 + Σŵ)/k', Σ(1 + 1/k')), with the class's σ² under class
+            // noise and the new task's own (EM) for a new class.
+            let gaussian_point = |obs: &[TaskObs], noise_var: f64| {
+                let niw = run.prior.niw();
+                let k = niw.strength() + obs.len() as f64;
+                let sum = obs
+                    .iter()
+                    .fold(niw.mean() * niw.strength(), |acc, o| acc + &o.w);
+                let gaussian = ClassParams {
+                    mean: sum / k,
+                    cov: &part.classes[0].fit.params.cov * (1.0 + 1.0 / k),
+                    noise_var,
+                };
+                if obs.is_empty() {
+                    let theta = gaussian.prepare().unwrap();
+                    let post = own_noise_posterior(&theta, &new, &run.prior, &em).unwrap();
+                    return (post.mean, post.cov);
+                }
+                posterior_under(&gaussian, &new, &run.prior, &em)
+            };
             let mut options = Vec::new();
             for class in &part.classes {
                 let obs: Vec<TaskObs> = class
@@ -196,7 +216,10 @@ fn averaged_transfer_is_the_closed_form_mixture_under_every_model() {
                         )
                     })
                     .collect();
-                let (m, v) = posterior_under(&class.fit, &new, &run.prior, &em);
+                let (m, v) = match model.tied {
+                    true => gaussian_point(&obs, class.fit.params.noise_var),
+                    false => posterior_under(&class.fit.params, &new, &run.prior, &em),
+                };
                 let ln_e = (class.members.len() as f64).ln()
                     + joint(&run.prior, known.as_ref(), &obs)(&new, &m)
                     + 0.5 * v.determinant().ln();
@@ -204,9 +227,15 @@ fn averaged_transfer_is_the_closed_form_mixture_under_every_model() {
                 options.push((class.members.clone(), ln_e, mw, vw));
             }
             let s0 = &stl_run.tasks[0];
+            let niw = run.prior.niw();
+            let noise0 = niw.rate() / (niw.shape() + 1.0);
+            let (m0, v0) = match model.tied {
+                true => gaussian_point(&[], noise0),
+                false => (s0.mean.clone(), s0.cov.clone()),
+            };
             let ln_new = 2.0f64.ln()
-                + joint(&run.prior, known.as_ref(), &[])(&new, &s0.mean)
-                + 0.5 * s0.cov.determinant().ln();
+                + joint(&run.prior, known.as_ref(), &[])(&new, &m0)
+                + 0.5 * v0.determinant().ln();
             let w0 = &stl_w.tasks[0];
             options.push((Vec::new(), ln_new, w0.mean.clone(), w0.cov.clone()));
             let top = options
@@ -267,8 +296,9 @@ fn ln_integral(f: impl Fn(f64) -> f64, centre: f64, half: f64) -> f64 {
 
 /// One class of K tasks at d = 1 with class weight `ln e_S − ln K` against the integral
 /// `ln ∫ exp f_S(w) dw − ½ ln 2π` by the trapezoid rule (4 001 points over ±12
-/// posterior s.d., where the integrand is below e⁻⁷⁰ of its peak).
-fn laplace_error(model: ModelSettings, tasks: usize, samples: usize, seed: u64) -> f64 {
+/// posterior s.d., where the integrand is below e⁻⁷⁰ of its peak); and the same for a
+/// new class, `ln e_0 − ln τ` against `f_∅` (over ±12 prior s.d. of its widest option).
+fn laplace_error(model: ModelSettings, tasks: usize, samples: usize, seed: u64) -> (f64, f64) {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let centre = DVector::from_vec(vec![1.5]);
     let train: Vec<TaskStats> = (0..tasks)
@@ -314,9 +344,20 @@ fn laplace_error(model: ModelSettings, tasks: usize, samples: usize, seed: u64) 
         .then(|| KnownCovFamily::new(run.prior.niw(), &class.fit.params.cov).unwrap());
     let (m, sd) = (posts[0][0].mean[0], posts[0][0].cov[(0, 0)].sqrt());
     let f = joint(&run.prior, known.as_ref(), &obs);
-    let quadrature = ln_integral(|w| f(&new, &DVector::from_vec(vec![w])), m, 12.0 * sd)
-        - 0.5 * (2.0 * std::f64::consts::PI).ln();
-    laplace - quadrature
+    let ln_2pi = (2.0 * std::f64::consts::PI).ln();
+    let quadrature =
+        ln_integral(|w| f(&new, &DVector::from_vec(vec![w])), m, 12.0 * sd) - 0.5 * ln_2pi;
+    let fresh = weights.fresh[0][0] - mixture.tau.ln();
+    let wide = (class.fit.params.cov[(0, 0)] * (1.0 + 1.0 / run.prior.niw().strength()))
+        .max(stl[0].cov[(0, 0)])
+        .sqrt();
+    let f0 = joint(&run.prior, known.as_ref(), &[]);
+    let fresh_quadrature = ln_integral(
+        |w| f0(&new, &DVector::from_vec(vec![w])),
+        stl[0].mean[0],
+        12.0 * wide,
+    ) - 0.5 * ln_2pi;
+    (laplace - quadrature, fresh - fresh_quadrature)
 }
 
 #[test]
@@ -353,9 +394,9 @@ fn laplace_evidence_approaches_the_integral_as_the_class_grows() {
         ),
     ] {
         let label = model.label();
-        let few = laplace_error(model, 3, 30, 7);
-        let many = laplace_error(model, 300, 30, 7);
-        let known = laplace_error(model, 300, 3000, 7);
+        let (few, _) = laplace_error(model, 3, 30, 7);
+        let (many, many_fresh) = laplace_error(model, 300, 30, 7);
+        let (known, known_fresh) = laplace_error(model, 300, 3000, 7);
         assert!(few.is_finite() && many.is_finite(), "{label}");
         let own_noise = if model.noise_scope == NoiseScope::Task {
             0.02
@@ -370,6 +411,12 @@ fn laplace_evidence_approaches_the_integral_as_the_class_grows() {
                 many.abs() < 0.002 && many.abs() < few.abs(),
                 "{label}: {few} {many}"
             );
+            // A new class about the posterior under its Gaussian predictive, its σ² the
+            // new task's own: what remains is the Student-t of 8 samples' noise (measured
+            // −0.11; about STL's posterior −0.28 and −0.56).
+            for fresh in [many_fresh, known_fresh] {
+                assert!(fresh.abs() < 0.15, "{label}: {fresh}");
+            }
         }
     }
 }
@@ -529,4 +576,93 @@ fn class_probabilities_match_enumeration_with_exact_evidences_on_a_tiny_case() {
     }
     // Measured: 0.025 (task noise, class {0, 1}: 0.649 against 0.625).
     assert!(worst < 0.03, "{worst}");
+}
+
+#[test]
+fn tied_class_weights_are_the_ratio_of_marginals_when_the_noise_is_known() {
+    // docs/model.md §10.12: under the tied family the predictive of w is the Gaussian
+    // N(μ'_S, Σ(1 + 1/k')) and, with σ² pinned by IG(α0, β0 = α0 s) at α0 = 10⁸, p(R | w)
+    // is Gaussian too, so Laplace's method about the posterior under the predictive is
+    // exact for every option, a new class included, at any d: the class weights are the
+    // ratio of the Gaussian marginals ln M_S + ln p(R | μ'_S, Σ(1 + 1/k'), s) and
+    // ln τ + ln p(R | μ0, Σ(1 + 1/k0), s). About STL's posterior instead (a prior other
+    // than the new class's predictive) the new class's weight is off by several nats at
+    // d = 5.
+    let d = 5;
+    let mut rng = ChaCha8Rng::seed_from_u64(17);
+    let centres = [
+        DVector::from_element(d, 0.6),
+        DVector::from_element(d, -0.6),
+    ];
+    let train: Vec<TaskStats> = (0..6)
+        .map(|t| task(&centres[t % 2], 12, &mut rng))
+        .collect();
+    let new = task(&centres[1], 3, &mut rng);
+    let s = 0.25;
+    let p = Hyperprior::isotropic(d, 0.5, d as f64 + 2.0, 1.0, 1e8, 1e8 * s).unwrap();
+    let model = ModelSettings {
+        class_cov: ClassCov::Iso,
+        tied: true,
+        ..ModelSettings::paper()
+    };
+    let settings = McmtlSettings {
+        model,
+        ..McmtlSettings::regression()
+    };
+    let em = settings.em;
+    let run = ResolvedPrior::resolve(&train, &p, &model, &em).unwrap();
+    let mut fit = run.fit_partition(&train, &[0, 1, 0, 1, 0, 1], &em).unwrap();
+    fit.tau = Some(2.0);
+    fit.kept = KeptDraws::new();
+    let got = AveragedTransfer::new(&fit, &train, &p, &settings)
+        .unwrap()
+        .transfer(&new)
+        .unwrap();
+
+    let niw = run.prior.niw();
+    let shared = &fit.classes[0].fit.params.cov;
+    let marginal = |mean: DVector<f64>, k: f64| {
+        let theta = ClassParams {
+            mean,
+            cov: shared * (1.0 + 1.0 / k),
+            noise_var: s,
+        };
+        theta
+            .prepare()
+            .unwrap()
+            .posterior(&new)
+            .unwrap()
+            .ln_marginal
+    };
+    let mut ln_w: Vec<f64> = fit
+        .classes
+        .iter()
+        .map(|class| {
+            let k = niw.strength() + class.members.len() as f64;
+            let sum = class
+                .fit
+                .tasks
+                .iter()
+                .fold(niw.mean() * niw.strength(), |acc, t| acc + &t.mean);
+            (class.members.len() as f64).ln() + marginal(sum / k, k)
+        })
+        .collect();
+    ln_w.push(2.0f64.ln() + marginal(niw.mean().clone(), niw.strength()));
+    let total = ln_sum_exp(&ln_w);
+    for (option, ln) in got.classes.iter().zip(&ln_w) {
+        let expected = (ln - total).exp();
+        assert!(
+            (option.probability - expected).abs() < 1e-4,
+            "{:?}: {} against {expected}",
+            option.members,
+            option.probability
+        );
+    }
+    assert_eq!(got.classes.len(), ln_w.len());
+    // Every option counts: a wrong volume term would move tenths.
+    assert!(
+        got.classes.iter().all(|c| c.probability > 0.05),
+        "{:?}",
+        got.classes
+    );
 }

@@ -199,6 +199,16 @@ impl ComponentFamily for KnownCovFamily {
         class.ln_norm - dist / (2.0 * inflate) + ln_noise_evidence(alpha, beta, obs.n, obs.q)
     }
 
+    /// # Formula
+    ///
+    /// `N(L μ'_c, Σ(1 + 1/k'))`, `Σ = LLᵀ`: [`ComponentFamily::ln_predictive`]'s weight part
+    /// in the original coordinates.
+    fn gaussian_predictive(&self, class: &KnownCovSums) -> Option<(DVector<f64>, DMatrix<f64>)> {
+        let l = self.factor.l();
+        let cov = &l * l.transpose() * (1.0 + 1.0 / class.strength);
+        Some((&l * &class.mean, cov))
+    }
+
     fn ln_weight_join(&self, class: &KnownCovSums, obs: &WhitenedObs, _: &mut Vec<f64>) -> f64 {
         self.ln_count(class.count) + self.ln_predictive(class, obs)
     }
@@ -287,6 +297,33 @@ mod tests {
             let removed = family.ln_weight_join(&without, o, &mut scratch);
             let own = family.ln_weight_own(&class, o, &mut scratch).unwrap();
             assert_eq!(own.to_bits(), removed.to_bits(), "{own} vs {removed}");
+        }
+    }
+
+    #[test]
+    fn gaussian_predictive_is_the_predictive_of_the_weights() {
+        // Its density by explicit inverse against ln_predictive at n = q = 0 (no noise
+        // part), for an empty class and one of three tasks.
+        use rand::SeedableRng;
+        let d = 3;
+        let cov = DMatrix::from_fn(d, d, |i, j| if i == j { 1.0 + i as f64 } else { 0.3 });
+        let family = KnownCovFamily::new(&prior(d), &cov).unwrap();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(9);
+        let mut class = family.empty();
+        for added in 0..4 {
+            let w = crate::model::family::testing::random_obs(d, &mut rng).w;
+            let (mean, var) = family.gaussian_predictive(&class).unwrap();
+            let x = &w - &mean;
+            let dense = -0.5 * d as f64 * (2.0 * PI).ln()
+                - 0.5 * var.determinant().ln()
+                - 0.5 * x.dot(&(var.clone().try_inverse().unwrap() * &x));
+            let obs = family.observe(&TaskObs { w, n: 0.0, q: 0.0 });
+            let closed = family.ln_predictive(&class, &obs);
+            assert!(
+                (dense - closed).abs() < 1e-10,
+                "K = {added}: {dense} {closed}"
+            );
+            family.add(&mut class, &obs).unwrap();
         }
     }
 

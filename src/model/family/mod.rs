@@ -8,7 +8,7 @@
 //! ([`crate::inference::Gibbs`]) and the split–merge moves are written against the trait
 //! only; docs/architecture.md walks through adding a family.
 
-use nalgebra::DVector;
+use nalgebra::{DMatrix, DVector};
 
 use crate::error::Result;
 use crate::math::ln_gamma;
@@ -89,6 +89,14 @@ pub trait ComponentFamily {
     ) -> f64 {
         let _ = scratch;
         (self.count(class) as f64).ln() + self.ln_predictive(class, obs)
+    }
+
+    /// The predictive of one more task's weights `N(mean, cov)` when it is Gaussian (the
+    /// tied family's), `None` otherwise: transfer then takes Laplace's method about the
+    /// posterior under this Gaussian (docs/model.md §10.12).
+    fn gaussian_predictive(&self, class: &Self::Component) -> Option<(DVector<f64>, DMatrix<f64>)> {
+        let _ = class;
+        None
     }
 
     /// The Gibbs weight of a task inside the class (`M_c ≥ 2`) as if it were removed:

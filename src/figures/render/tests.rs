@@ -1,5 +1,6 @@
 //! Tests of `render.rs`.
 
+use super::frame::padded;
 use super::*;
 use crate::figures::tests::every_element;
 

@@ -113,23 +113,7 @@ impl AveragedTransfer {
         prior: &Hyperprior,
         settings: &McmtlSettings,
     ) -> Result<Self> {
-        settings.validate()?;
-        if !settings.model.class_means.is_independent() {
-            return Err(Error::invalid(
-                "model.class_means",
-                "transfer is derived for independent class means; pooled class means (docs/model.md §10.13) shape MCMTL's returned weights only",
-            ));
-        }
-        if fit.assignment.len() != train.len() {
-            return Err(Error::invalid(
-                "train",
-                format!(
-                    "{} training tasks for a fit of {}",
-                    train.len(),
-                    fit.assignment.len()
-                ),
-            ));
-        }
+        check_inputs(fit, train, settings)?;
         let model = &settings.model;
         let run = ResolvedPrior::resolve(train, prior, model, &settings.em)?;
         let estimation = if model.estimation() == *model {
@@ -146,41 +130,13 @@ impl AveragedTransfer {
             index: HashMap::new(),
             weights: HashMap::new(),
         };
-        let tied = model.tied;
         let mut groups = Vec::new();
-        let mut draws = Vec::with_capacity(partitions.len());
-        for &(labels, weight) in partitions {
-            if tied {
-                let fit = run.fit_partition(train, labels, &settings.em)?;
-                let known = shared_family(&run.prior, &fit)?;
-                let classes = fit
-                    .classes
-                    .into_iter()
-                    .map(|class| builder.push(class.members, class.fit))
-                    .collect::<Result<Vec<_>>>()?;
-                groups.push(FamilyGroup {
-                    known,
-                    classes: classes.clone(),
-                });
-                draws.push(Draw {
-                    weight,
-                    classes,
-                    group: groups.len() - 1,
-                });
-            } else {
-                let classes = members_of(labels)
-                    .into_iter()
-                    .map(|members| builder.class(members))
-                    .collect::<Result<Vec<_>>>()?;
-                draws.push(Draw {
-                    weight,
-                    classes,
-                    group: 0,
-                });
-            }
-        }
+        let draws = partitions
+            .iter()
+            .map(|&(labels, weight)| builder.draw(labels, weight, &mut groups))
+            .collect::<Result<Vec<_>>>()?;
         let classes = builder.classes;
-        if !tied {
+        if !model.tied {
             groups.push(FamilyGroup {
                 known: None,
                 classes: (0..classes.len()).collect(),
@@ -365,6 +321,29 @@ struct LnWeights {
     fresh: Vec<Vec<f64>>,
 }
 
+/// A fit and training tasks the mixture can be built from: independent class means (pooled
+/// ones have no transfer prior, §10.13) and one label per training task.
+fn check_inputs(fit: &McmtlFit, train: &[TaskStats], settings: &McmtlSettings) -> Result<()> {
+    settings.validate()?;
+    if !settings.model.class_means.is_independent() {
+        return Err(Error::invalid(
+            "model.class_means",
+            "transfer is derived for independent class means; pooled class means (docs/model.md §10.13) shape MCMTL's returned weights only",
+        ));
+    }
+    if fit.assignment.len() != train.len() {
+        return Err(Error::invalid(
+            "train",
+            format!(
+                "{} training tasks for a fit of {}",
+                train.len(),
+                fit.assignment.len()
+            ),
+        ));
+    }
+    Ok(())
+}
+
 /// `ln |V|` of a posterior covariance.
 fn ln_det(cov: &DMatrix<f64>) -> Result<f64> {
     Ok(SpdFactor::new(cov.clone(), "transfer posterior covariance V")?.ln_det())
@@ -404,6 +383,44 @@ struct Builder<'a> {
 }
 
 impl Builder<'_> {
+    /// One kept draw: under a tied model its EM over all training tasks (its classes and
+    /// the family of its shared Σ, a group of its own in `groups`); otherwise each of its
+    /// member sets, fitted on first use (group 0, pushed once by the caller).
+    fn draw(
+        &mut self,
+        labels: &[usize],
+        weight: f64,
+        groups: &mut Vec<FamilyGroup>,
+    ) -> Result<Draw> {
+        if !self.run.prior.settings().tied {
+            let classes = members_of(labels)
+                .into_iter()
+                .map(|members| self.class(members))
+                .collect::<Result<Vec<_>>>()?;
+            return Ok(Draw {
+                weight,
+                classes,
+                group: 0,
+            });
+        }
+        let fit = self.run.fit_partition(self.train, labels, self.em)?;
+        let known = shared_family(&self.run.prior, &fit)?;
+        let classes = fit
+            .classes
+            .into_iter()
+            .map(|class| self.push(class.members, class.fit))
+            .collect::<Result<Vec<_>>>()?;
+        groups.push(FamilyGroup {
+            known,
+            classes: classes.clone(),
+        });
+        Ok(Draw {
+            weight,
+            classes,
+            group: groups.len() - 1,
+        })
+    }
+
     /// The class of an untied model with these members, fitted on first use.
     fn class(&mut self, members: Vec<usize>) -> Result<usize> {
         if let Some(&id) = self.index.get(&members) {

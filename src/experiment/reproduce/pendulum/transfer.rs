@@ -13,7 +13,7 @@ use crate::benchmark::MeanSe;
 use crate::error::Result;
 use crate::experiment::reproduce::pendulum::{PendulumReport, PendulumSettings};
 use crate::experiment::reproduce::{csv_number, format_mean_se};
-use crate::inference::{Method, NoObserver, TransferFit};
+use crate::inference::{Method, NoObserver, Transfer, TransferFit};
 use crate::rl::{
     Estimator, PendulumTask, PolicyIteration, PolicyIterationSettings, Purpose, mean_over_tasks,
     stream_rng,
@@ -104,45 +104,14 @@ pub fn run_transfer(
         .iter()
         .map(|&n| {
             let new: Vec<PendulumTask> = all_new.iter().map(|t| t.truncated(n)).collect();
-            let mut balanced = [0.0; 4];
-            for (k, estimator) in [Estimator::Bayesian(Method::Stl), Estimator::Lspi]
-                .into_iter()
-                .enumerate()
-            {
-                let mut run = PolicyIteration::new(&new, estimator, new_seed)?;
-                for _ in 0..settings.iterations {
-                    run.step(settings, &mut NoObserver)?;
-                }
-                balanced[k] = run.mean_balanced_steps(&config.evaluation);
-            }
-            let (mut right_class, mut new_class) = (0.0, 0.0);
-            for (k, prior) in transfers.iter().enumerate() {
-                let mut run = PolicyIteration::transferred(&new, prior, new_seed)?;
-                let mut fits = Vec::new();
-                for _ in 0..settings.iterations {
-                    fits = run
-                        .step(settings, &mut NoObserver)?
-                        .transfer
-                        .unwrap_or_default();
-                }
-                balanced[2 + k] = run.mean_balanced_steps(&config.evaluation);
-                if prior.method() == Method::Mcmtl {
-                    let right: Vec<f64> = fits
-                        .iter()
-                        .zip(&new)
-                        .map(|(fit, task)| right_class_probability(fit, &train_classes, task.class))
-                        .collect();
-                    right_class = mean_over_tasks(&right);
-                    let fresh: Vec<f64> = fits.iter().map(new_class_probability).collect();
-                    new_class = mean_over_tasks(&fresh);
-                }
-            }
-            Ok(TransferCell {
-                new_samples: n,
-                balanced,
-                right_class,
-                new_class,
-            })
+            let learn = NewTasks {
+                new: &new,
+                samples: n,
+                seed: new_seed,
+                config,
+                settings,
+            };
+            learn.cell(&transfers, &train_classes)
         })
         .collect::<Result<_>>()?;
     Ok(TransferRun {
@@ -150,6 +119,61 @@ pub fn run_transfer(
         mcmtl_classes,
         cells,
     })
+}
+
+/// The new tasks of one N_new and how they learn.
+struct NewTasks<'a> {
+    new: &'a [PendulumTask],
+    samples: usize,
+    seed: u64,
+    config: &'a PendulumSettings,
+    settings: &'a PolicyIterationSettings,
+}
+
+impl NewTasks<'_> {
+    /// The cell of this N_new: STL and `lspi` alone, then under each transfer (SCMTL's,
+    /// MCMTL's), with MCMTL-transfer's probabilities of the true class and of a new one.
+    fn cell(&self, transfers: &[Transfer], train_classes: &[usize]) -> Result<TransferCell> {
+        let mut balanced = [0.0; 4];
+        for (k, estimator) in [Estimator::Bayesian(Method::Stl), Estimator::Lspi]
+            .into_iter()
+            .enumerate()
+        {
+            let mut run = PolicyIteration::new(self.new, estimator, self.seed)?;
+            for _ in 0..self.settings.iterations {
+                run.step(self.settings, &mut NoObserver)?;
+            }
+            balanced[k] = run.mean_balanced_steps(&self.config.evaluation);
+        }
+        let (mut right_class, mut new_class) = (0.0, 0.0);
+        for (k, prior) in transfers.iter().enumerate() {
+            let mut run = PolicyIteration::transferred(self.new, prior, self.seed)?;
+            let mut fits = Vec::new();
+            for _ in 0..self.settings.iterations {
+                fits = run
+                    .step(self.settings, &mut NoObserver)?
+                    .transfer
+                    .unwrap_or_default();
+            }
+            balanced[2 + k] = run.mean_balanced_steps(&self.config.evaluation);
+            if prior.method() == Method::Mcmtl {
+                let right: Vec<f64> = fits
+                    .iter()
+                    .zip(self.new)
+                    .map(|(fit, task)| right_class_probability(fit, train_classes, task.class))
+                    .collect();
+                right_class = mean_over_tasks(&right);
+                let fresh: Vec<f64> = fits.iter().map(new_class_probability).collect();
+                new_class = mean_over_tasks(&fresh);
+            }
+        }
+        Ok(TransferCell {
+            new_samples: self.samples,
+            balanced,
+            right_class,
+            new_class,
+        })
+    }
 }
 
 /// The probability a transfer puts on class `truth`: each class it may join counts with the

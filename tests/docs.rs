@@ -57,6 +57,7 @@ const FOREIGN_FLAGS: &[&str] = &[
     "--wrap",
     "--wd",
     "--lib",
+    "--nocapture",
 ];
 
 fn root() -> PathBuf {

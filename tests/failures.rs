@@ -301,6 +301,10 @@ fn flag_errors_are_one_line_naming_the_flag() {
             &["fit", "--data", "-", "--init", "x"][..],
             "(allowed: singletons, one, sequential)",
         ),
+        (
+            &["--new-samples", "5"][..],
+            "--new-samples: invalid value '5': 5 is outside the allowed range 10..=100000",
+        ),
     ] {
         let out = Command::new(BIN)
             .args(args)

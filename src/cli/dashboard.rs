@@ -8,13 +8,14 @@ use bmtl::dashboard::config::{JobConfig, RunConfig, Scenario};
 use bmtl::dashboard::figures::export_figures;
 use bmtl::dashboard::headless::{run_headless, summary};
 use bmtl::dashboard::jobs::{TransitionsJob, job_for};
-use bmtl::dashboard::protocol::Pace;
+use bmtl::dashboard::protocol::{NEW_SAMPLES_DEFAULT, Pace};
 use bmtl::dashboard::runs::RunLedger;
 use bmtl::dashboard::snapshot::{self, RunState};
 use bmtl::dashboard::worker::Job;
 use bmtl::dashboard::worker::WorkerHandle;
 use bmtl::experiment::files::{max_input_bytes, read_json_text};
 use bmtl::inference::{AveragingSettings, McmtlSettings, Method};
+use bmtl::model::Samples;
 use clap::{Args, ValueEnum};
 
 use crate::cli::Failure;
@@ -54,6 +55,10 @@ pub struct DashboardArgs {
     /// [default: 500].
     #[arg(long, value_parser = parse_pace)]
     pace: Option<Pace>,
+    /// Samples N_new of each new task `n`, `1` and `2` draw in the pendulum dashboard,
+    /// 10..=100000 [default: 50].
+    #[arg(long, value_name = "N", value_parser = parse_new_samples)]
+    new_samples: Option<usize>,
     /// Watch `learn` on the tasks of this transitions CSV (docs/learn.md) instead of a
     /// built-in scenario, with `learn`'s --features, --rbf-grid, --actions, --gamma,
     /// --iterations, --tau, --seed and model flags; `-` (standard input) only with
@@ -113,6 +118,20 @@ fn parse_pace(text: &str) -> Result<Pace, String> {
             "{rate} is outside the allowed range ({})",
             allowed()
         ))
+    }
+}
+
+/// `--new-samples`: a sample count in [`Samples::RANGE`].
+fn parse_new_samples(text: &str) -> Result<usize, String> {
+    let range = Samples::RANGE;
+    let allowed = format!("{}..={}", range.start(), range.end());
+    let n: usize = text
+        .parse()
+        .map_err(|_| format!("{text:?} is not a sample count (allowed: {allowed})"))?;
+    if range.contains(&n) {
+        Ok(n)
+    } else {
+        Err(format!("{n} is outside the allowed range {allowed}"))
     }
 }
 
@@ -232,7 +251,8 @@ fn run_job(
     let pace = args.pace.unwrap_or(Pace::DEFAULT);
     let worker = WorkerHandle::spawn(job, config, seed, pace, args.out_dir.clone())
         .map_err(|e| Failure::runtime(format!("starting the worker thread: {e}")))?;
-    bmtl::ui::run_live(worker, pace, &args.out_dir)
+    let new_samples = args.new_samples.unwrap_or(NEW_SAMPLES_DEFAULT);
+    bmtl::ui::run_live(worker, pace, new_samples, &args.out_dir)
         .map_err(|e| Failure::runtime(format!("terminal: {e}")))
 }
 

@@ -104,9 +104,25 @@ pub enum Command {
     /// Restart on the same tasks and samples with the other model: the paper's if the run
     /// uses an extended one, else `extended` (docs/model.md §10); keeps the history.
     ToggleModel,
+    /// Draw a new pendulum task and learn its policy alone and under the prior transferred
+    /// from the training tasks' classes (docs/model.md §10.14), between training steps.
+    NewTask(NewTaskRequest),
     /// Stop the worker.
     Quit,
 }
+
+/// What [`Command::NewTask`] asks for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct NewTaskRequest {
+    /// The scenario's class to draw it from (0-based); `None` for a class drawn at random.
+    pub class: Option<usize>,
+    /// Its samples N_new.
+    pub samples: usize,
+}
+
+/// N_new of a new task when `--new-samples` is not given.
+pub const NEW_SAMPLES_DEFAULT: usize = 50;
 
 #[cfg(test)]
 mod tests {

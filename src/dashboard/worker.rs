@@ -17,10 +17,10 @@ use std::time::{Duration, Instant};
 
 use crossbeam_channel::{Receiver, RecvTimeoutError, Sender, TryRecvError, TrySendError};
 
-use crate::dashboard::config::{JobConfig, tau_text};
-use crate::dashboard::protocol::{Command, Pace};
-use crate::dashboard::snapshot::{self, RunState, Snapshot, Update};
-use crate::model::{ModelSettings, Tau};
+use crate::dashboard::config::JobConfig;
+use crate::dashboard::protocol::{Command, NewTaskRequest, Pace};
+use crate::dashboard::snapshot::{RunState, Snapshot, Update};
+use crate::model::Tau;
 
 /// The run a restart starts: its seed and settings.
 #[derive(Debug, Clone, PartialEq)]
@@ -54,6 +54,20 @@ impl From<crate::Error> for Stop {
 pub trait Job: Send {
     /// Runs one complete run; returns `Err` when stopped by a command or a failure.
     fn run(&mut self, session: &mut Session) -> Result<(), Stop>;
+
+    /// What serves the new tasks asked for ([`Command::NewTask`]) once a run is over;
+    /// `None` for a job that draws none, whose session refuses them.
+    fn interlude(&mut self) -> Option<&mut dyn Interlude> {
+        None
+    }
+}
+
+/// Work a job does between the steps of a run, while it is paused and after it ended: the
+/// new tasks asked for ([`Command::NewTask`]), which the session queues until then. What
+/// fails there is logged and leaves the run as it was.
+pub trait Interlude {
+    /// Serves the requests queued in `session` ([`Session::take_requests`]).
+    fn serve(&mut self, session: &mut Session);
 }
 
 /// How far a paced worker may fall behind its schedule and still catch up.
@@ -81,6 +95,10 @@ pub struct Session {
     next_sweep_at: Option<Instant>,
     /// Commands taken from the channel and not yet handled.
     pending: VecDeque<Command>,
+    /// Whether the job serves [`Command::NewTask`] ([`Job::interlude`]).
+    serves_new_tasks: bool,
+    /// New tasks asked for and not yet served.
+    requests: Vec<NewTaskRequest>,
 }
 
 impl Session {
@@ -106,6 +124,8 @@ impl Session {
             pace,
             next_sweep_at: None,
             pending: VecDeque::new(),
+            serves_new_tasks: false,
+            requests: Vec::new(),
         }
     }
 
@@ -117,6 +137,11 @@ impl Session {
     /// The seed of this run.
     pub fn seed(&self) -> u64 {
         self.snapshot.seed
+    }
+
+    /// The new tasks asked for since the last call, oldest first.
+    pub fn take_requests(&mut self) -> Vec<NewTaskRequest> {
+        std::mem::take(&mut self.requests)
     }
 
     /// The snapshot so far (read-only: it changes through [`Session::emit`]).
@@ -191,6 +216,21 @@ impl Session {
     /// The boundary after a Gibbs sweep: waits for the [`Pace`], then
     /// [`Session::boundary`].
     pub fn gibbs_boundary(&mut self) -> Result<Option<Tau>, Stop> {
+        self.pace_wait()?;
+        self.boundary()
+    }
+
+    /// [`Session::gibbs_boundary`] serving new tasks as [`Session::boundary_with`] does.
+    pub fn gibbs_boundary_with(
+        &mut self,
+        interlude: &mut dyn Interlude,
+    ) -> Result<Option<Tau>, Stop> {
+        self.pace_wait()?;
+        self.boundary_with(interlude)
+    }
+
+    /// Waits for the [`Pace`] before the next Gibbs sweep.
+    fn pace_wait(&mut self) -> Result<(), Stop> {
         if let Some(interval) = self.pace.interval().filter(|_| !self.paused) {
             let now = Instant::now();
             // On schedule, so the mean rate is the pace; after a pause or a long step of
@@ -209,7 +249,7 @@ impl Session {
             }
             self.next_sweep_at = Some(due + interval);
         }
-        self.boundary()
+        Ok(())
     }
 
     /// Moves every command waiting in the channel to `pending`; a `Quit` among them (or a
@@ -254,6 +294,29 @@ impl Session {
     /// policy iteration): blocks while paused, logs every command at the current sweep,
     /// publishes. Returns the new τ when one was set.
     pub fn boundary(&mut self) -> Result<Option<Tau>, Stop> {
+        self.wait_at_boundary(false)
+    }
+
+    /// [`Session::boundary`], then the new tasks asked for are served by `interlude`; while
+    /// paused they are served as they come, and the pause goes on.
+    pub fn boundary_with(&mut self, interlude: &mut dyn Interlude) -> Result<Option<Tau>, Stop> {
+        let mut tau = None;
+        loop {
+            tau = self.wait_at_boundary(true)?.or(tau);
+            if self.requests.is_empty() {
+                return Ok(tau);
+            }
+            interlude.serve(self);
+            self.publish_now();
+            if !self.paused {
+                return Ok(tau);
+            }
+        }
+    }
+
+    /// The body of [`Session::boundary`]; with `serving`, a pause is left (and taken up
+    /// again by the caller) when a new task is asked for.
+    fn wait_at_boundary(&mut self, serving: bool) -> Result<Option<Tau>, Stop> {
         let mut tau = None;
         if self.paused {
             // Back from a single step: show where it got to and wait again.
@@ -282,6 +345,10 @@ impl Session {
                 Command::Pause | Command::Resume | Command::Step => {}
                 other => {
                     tau = self.apply(other)?.or(tau);
+                    if self.paused && serving && !self.requests.is_empty() {
+                        self.stop_waiting();
+                        break;
+                    }
                     if self.paused {
                         self.publish_now();
                     }
@@ -292,116 +359,13 @@ impl Session {
         Ok(tau)
     }
 
-    /// Applies a command other than pause/resume/step; returns a new τ if it set one.
-    fn apply(&mut self, command: Command) -> Result<Option<Tau>, Stop> {
-        match command {
-            Command::SetTau(tau) => {
-                let valid = match Tau::new(tau) {
-                    Ok(valid) => valid,
-                    Err(e) => {
-                        self.log(Command::SetTau(tau), format!("rejected: {e}"));
-                        return Ok(None);
-                    }
-                };
-                let old = self.snapshot.config.tau;
-                self.snapshot.apply(Update::Tau(tau));
-                self.log(
-                    Command::SetTau(tau),
-                    format!("τ {} → {}", tau_text(old), tau_text(tau)),
-                );
-                Ok(Some(valid))
-            }
-            Command::Export => {
-                let outcome = match snapshot::export(&self.snapshot, &self.out_dir) {
-                    Ok(path) => format!("exported to {}", path.display()),
-                    Err(e) => format!("export failed: {e}"),
-                };
-                self.log(Command::Export, outcome);
-                Ok(None)
-            }
-            Command::SetPace(pace) => {
-                let old = self.pace;
-                self.pace = pace;
-                self.next_sweep_at = None;
-                self.log(Command::SetPace(pace), format!("pace {old} → {pace}"));
-                Ok(None)
-            }
-            Command::Quit => Err(Stop::Quit),
-            Command::Pause | Command::Resume | Command::Step => Ok(None),
-            restart @ (Command::SetSamples(_) | Command::Restart | Command::ToggleModel) => {
-                let mut next = NextRun {
-                    seed: self.snapshot.seed,
-                    config: self.snapshot.config.clone(),
-                };
-                if self.plan(restart, &mut next) {
-                    Err(self.coalesce(next))
-                } else {
-                    Ok(None)
-                }
-            }
-        }
-    }
-
-    /// Changes `next` as a restart-kind command asks and logs it; false when the command
-    /// was rejected (an N out of range), so nothing restarts.
-    fn plan(&mut self, command: Command, next: &mut NextRun) -> bool {
-        let outcome = match command.clone() {
-            Command::SetSamples(n) => {
-                if let Err(e) = next.config.check_samples(n) {
-                    self.log(command, format!("rejected: {e}"));
-                    return false;
-                }
-                let old = std::mem::replace(&mut next.config.samples_per_task, n);
-                format!("N {old} → {n}, restarting")
-            }
-            Command::ToggleModel => {
-                let old = next.config.model;
-                next.config.model = if old.is_paper() {
-                    ModelSettings::extended()
-                } else {
-                    ModelSettings::paper()
-                };
-                format!(
-                    "model {} → {}, restarting",
-                    old.label(),
-                    next.config.model.label()
-                )
-            }
-            _ => {
-                next.seed = next.seed.wrapping_add(1);
-                format!("restarting with seed {}", next.seed)
-            }
-        };
-        self.log(command, outcome);
-        true
-    }
-
-    /// Folds the restarts queued right behind one into `next`: a burst of them starts one
-    /// run, the one the last asks for; a `Quit` in the queue wins over all of them.
-    fn coalesce(&mut self, mut next: NextRun) -> Stop {
-        loop {
-            if let Err(stop) = self.drain() {
-                return stop;
-            }
-            let restarts = matches!(
-                self.pending.front(),
-                Some(Command::SetSamples(_) | Command::Restart | Command::ToggleModel)
-            );
-            if !restarts {
-                return Stop::Restart(Box::new(next));
-            }
-            if let Ok(Some(command)) = self.next_command(false) {
-                self.plan(command, &mut next);
-            }
-        }
-    }
-
     fn log(&mut self, command: Command, outcome: String) {
         self.snapshot.apply(Update::Command { command, outcome });
     }
 
-    /// Waits after a finished or failed run for a command that starts a new one.
-    fn idle(&mut self) -> Stop {
+    /// Waits after a finished or failed run for a command that starts a new one, the new
+    /// tasks asked for meanwhile served by `interlude`.
+    fn idle(&mut self, mut interlude: Option<&mut dyn Interlude>) -> Stop {
         loop {
             let command = match self.next_command(true) {
                 Ok(Some(command)) => command,
@@ -410,10 +374,17 @@ impl Session {
             };
             match command {
                 Command::Pause | Command::Resume | Command::Step => {}
-                other => match self.apply(other) {
-                    Ok(_) => self.publish_now(),
-                    Err(stop) => return stop,
-                },
+                other => {
+                    if let Err(stop) = self.apply(other) {
+                        return stop;
+                    }
+                    if let Some(interlude) = interlude.as_deref_mut()
+                        && !self.requests.is_empty()
+                    {
+                        interlude.serve(self);
+                    }
+                    self.publish_now();
+                }
             }
         }
     }
@@ -506,15 +477,17 @@ fn run_worker(job: &mut dyn Job, session: &mut Session) {
         session.paused_total = Duration::ZERO;
         session.paused = false;
         session.paused_since = None;
+        session.serves_new_tasks = job.interlude().is_some();
+        session.requests.clear();
         session.publish_now();
         let outcome = catch_unwind(AssertUnwindSafe(|| job.run(session)));
         let stop = match outcome {
             Ok(Ok(())) => {
                 session.stop_clock();
                 session.emit(Update::Finished);
-                session.idle()
+                session.idle(job.interlude())
             }
-            Ok(Err(Stop::Failed(message))) => fail(session, message),
+            Ok(Err(Stop::Failed(message))) => fail(session, message, job),
             Ok(Err(stop)) => stop,
             Err(panic) => {
                 let message = panic
@@ -522,7 +495,7 @@ fn run_worker(job: &mut dyn Job, session: &mut Session) {
                     .map(|s| s.to_string())
                     .or_else(|| panic.downcast_ref::<String>().cloned())
                     .unwrap_or_else(|| "unknown panic".into());
-                fail(session, format!("worker panicked: {message}"))
+                fail(session, format!("worker panicked: {message}"), job)
             }
         };
         let next = match stop {
@@ -541,10 +514,10 @@ fn run_worker(job: &mut dyn Job, session: &mut Session) {
 }
 
 /// Marks the run as failed, publishes it and waits for what comes next.
-fn fail(session: &mut Session, message: String) -> Stop {
+fn fail(session: &mut Session, message: String, job: &mut dyn Job) -> Stop {
     session.stop_clock();
     session.emit(Update::Failed(message));
-    session.idle()
+    session.idle(job.interlude())
 }
 
 /// A session wired to channels the test holds: (session, commands in, snapshots out).
@@ -566,5 +539,6 @@ pub(crate) fn bare_session() -> (Session, Sender<Command>, Receiver<Box<Snapshot
     (session, command_tx, snapshot_rx)
 }
 
+mod commands;
 #[cfg(test)]
 mod tests;

@@ -105,6 +105,35 @@ pub struct TransferFit {
     pub classes: Vec<TransferClass>,
 }
 
+impl TransferFit {
+    /// The probability the transfer puts on the training tasks labelled `label` (true
+    /// classes, or the shown labels of a found partition): each class it may join counts
+    /// with the fraction of its training tasks of that label (a new class with none).
+    ///
+    /// # Formula
+    ///
+    /// `P_label = Σ_S P(S) · |{m ∈ S : c_m = label}| / |S|`, `c_m = labels[m]`
+    pub fn label_probability(&self, labels: &[usize], label: usize) -> f64 {
+        self.classes
+            .iter()
+            .filter(|c| !c.members.is_empty())
+            .map(|c| {
+                let right = c.members.iter().filter(|&&m| labels[m] == label).count();
+                c.probability * right as f64 / c.members.len() as f64
+            })
+            .sum()
+    }
+
+    /// The probability the transfer puts on a new class of the task's own.
+    pub fn new_class_probability(&self) -> f64 {
+        self.classes
+            .iter()
+            .filter(|c| c.members.is_empty())
+            .map(|c| c.probability)
+            .sum()
+    }
+}
+
 /// Whether `model` is the paper's model for inference (split–merge and the sweep budget
 /// aside, which change the chain only).
 pub fn is_papers_model(model: &ModelSettings) -> bool {

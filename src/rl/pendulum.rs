@@ -6,6 +6,7 @@
 //! pendulum's own (its fixed-size [`GreedyPolicy`] and the lockstep simulator).
 
 use crate::env::{PendulumClasses, PendulumParams};
+use crate::error::{Error, Result};
 use crate::rl::evaluate::{EvaluationJob, EvaluationSettings, balanced_steps_batch};
 use crate::rl::iteration::PolicyIteration;
 use crate::rl::policy::{GreedyPolicy, Policy};
@@ -42,6 +43,35 @@ impl PendulumTask {
     /// do not depend on M or N).
     pub fn draw(classes: &PendulumClasses, seed: u64, index: u64, n: usize) -> Self {
         let (class, params) = classes.draw(&mut stream_rng(seed, index, Purpose::TaskDraw));
+        Self::with_samples(params, class, seed, index, n)
+    }
+
+    /// [`PendulumTask::draw`] from class `class` of `classes` (an index below their
+    /// number; field `class` otherwise): its parameters from the same stream.
+    pub fn draw_in_class(
+        classes: &PendulumClasses,
+        class: usize,
+        seed: u64,
+        index: u64,
+        n: usize,
+    ) -> Result<Self> {
+        let Some(chosen) = classes.classes.get(class) else {
+            return Err(Error::invalid(
+                "class",
+                format!(
+                    "{} is not a class: there are {}",
+                    class + 1,
+                    classes.classes.len()
+                ),
+            ));
+        };
+        let params = chosen.draw(&mut stream_rng(seed, index, Purpose::TaskDraw));
+        Ok(Self::with_samples(params, class, seed, index, n))
+    }
+
+    /// The task of `params` and `class` with `n` samples from its [`Purpose::Samples`]
+    /// stream.
+    fn with_samples(params: PendulumParams, class: usize, seed: u64, index: u64, n: usize) -> Self {
         let samples = collect_samples(&params, n, &mut stream_rng(seed, index, Purpose::Samples));
         PendulumTask::new(params, class, samples)
     }

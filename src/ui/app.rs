@@ -6,7 +6,7 @@ use std::path::PathBuf;
 use crossterm::event::KeyEvent;
 
 use crate::dashboard::config::{SAMPLES_RANGE, TAU_RANGE, check_tau, tau_text};
-use crate::dashboard::protocol::{Command, Pace};
+use crate::dashboard::protocol::{Command, NEW_SAMPLES_DEFAULT, NewTaskRequest, Pace};
 use crate::dashboard::runs::RunLedger;
 use crate::dashboard::snapshot::{LogKind, RunState, Snapshot};
 use crate::ui::keys::{self, Action, MIN_SAMPLES, SAMPLES_STEP, TAU_FACTOR};
@@ -95,6 +95,8 @@ pub struct App {
     pub samples_requested: Option<usize>,
     /// The worker's pace (the UI sets it: `--pace`, `<`, `>`).
     pub pace: Pace,
+    /// N_new of the new tasks `n`, `1` and `2` draw (`--new-samples`).
+    pub new_samples: usize,
     /// The panel the scroll keys move.
     pub focus: Focus,
     /// First task row shown.
@@ -138,6 +140,7 @@ impl App {
             tau_requested: None,
             samples_requested: None,
             pace: Pace::DEFAULT,
+            new_samples: NEW_SAMPLES_DEFAULT,
             focus: Focus::Tasks,
             task_scroll: 0,
             log_scroll: 0,
@@ -192,6 +195,7 @@ impl App {
                 true_classes: s.true_classes().len(),
                 heat_map_tasks: s.co_clustering.len(),
                 tasks_per_line: if self.theme.colour { 2 } else { 1 },
+                new_tasks: !s.new_tasks.is_empty(),
             })
     }
 
@@ -230,16 +234,21 @@ impl App {
             | Action::ToggleModel
             | Action::Export => live && state.is_some(),
             Action::Figures => state.is_some(),
-            Action::ToggleStepsView => self
-                .snapshot
-                .as_ref()
-                .is_some_and(|s| s.config.scenario == crate::dashboard::config::Scenario::Pendulum),
+            Action::ToggleStepsView => self.is_pendulum(),
+            Action::NewTask(_) => live && self.is_pendulum(),
             Action::SwitchFocus => {
                 let shown = self.shown();
                 shown.log && shown.side == Some(layout::Side::Clusters)
             }
             _ => true,
         }
+    }
+
+    /// Whether the snapshot is of the built-in pendulum scenario.
+    fn is_pendulum(&self) -> bool {
+        self.snapshot
+            .as_ref()
+            .is_some_and(|s| s.config.scenario == crate::dashboard::config::Scenario::Pendulum)
     }
 
     /// Rows of the focused panel, rows it shows at a time, and its scroll offset.
@@ -422,7 +431,7 @@ impl App {
         }
         if matches!(self.mode, Mode::Replay(_)) {
             self.message =
-                "replay is read-only: only t, p, c, h, l, n, ?, q, Tab and scrolling work".into();
+                "replay is read-only: only t, p, c, h, l, b, ?, q, Tab and scrolling work".into();
             return Effect::None;
         }
         self.command_for(action).map_or(Effect::None, Effect::Send)
@@ -486,6 +495,18 @@ impl App {
                 let note = self.end_pause();
                 self.message = format!("restarting with the other model{note}…");
                 Command::ToggleModel
+            }
+            Action::NewTask(class) => {
+                if !self.is_pendulum() {
+                    self.message = "new tasks are drawn in the pendulum scenario only".into();
+                    return None;
+                }
+                let of = class.map_or("a random class".to_string(), |c| format!("class {}", c + 1));
+                self.message = format!("drawing a new task of {of}, N_new = {}…", self.new_samples);
+                Command::NewTask(NewTaskRequest {
+                    class,
+                    samples: self.new_samples,
+                })
             }
             Action::Quit
             | Action::Help

@@ -54,6 +54,9 @@ pub enum Action {
     ToggleLog,
     /// Balanced steps: per policy iteration, or the final ones vs N.
     ToggleStepsView,
+    /// Draw a new task (of the scenario's class given, 0-based; else of a random one) and
+    /// learn it alone and under the transferred prior.
+    NewTask(Option<usize>),
     /// Show or hide the help overlay.
     Help,
     /// Suspend the dashboard (Ctrl-Z): back to the shell until `fg`.
@@ -136,11 +139,32 @@ pub const BINDINGS: &[Binding] = &[
         action: Action::ToggleLog,
     },
     Binding {
-        keys: &[Key::Plain(KeyCode::Char('n'))],
-        label: "n",
+        keys: &[Key::Plain(KeyCode::Char('b'))],
+        label: "b",
         hint: "vs N",
         help: "balanced steps: per policy iteration / final vs N",
         action: Action::ToggleStepsView,
+    },
+    Binding {
+        keys: &[Key::Plain(KeyCode::Char('n'))],
+        label: "n",
+        hint: "new task",
+        help: "a new task, of a random class / class 1 / class 2",
+        action: Action::NewTask(None),
+    },
+    Binding {
+        keys: &[Key::Plain(KeyCode::Char('1'))],
+        label: "1",
+        hint: "",
+        help: "",
+        action: Action::NewTask(Some(0)),
+    },
+    Binding {
+        keys: &[Key::Plain(KeyCode::Char('2'))],
+        label: "2",
+        hint: "",
+        help: "",
+        action: Action::NewTask(Some(1)),
     },
     Binding {
         keys: &[Key::Plain(KeyCode::Char(' '))],
@@ -374,9 +398,23 @@ mod tests {
             Some(Action::PageDown)
         );
         assert_eq!(action_for(&press(KeyCode::Char('<'))), Some(Action::Slower));
+        assert_eq!(
+            action_for(&press(KeyCode::Char('b'))),
+            Some(Action::ToggleStepsView)
+        );
+        assert_eq!(
+            action_for(&press(KeyCode::Char('n'))),
+            Some(Action::NewTask(None))
+        );
+        assert_eq!(
+            action_for(&press(KeyCode::Char('2'))),
+            Some(Action::NewTask(Some(1)))
+        );
         let all = hint_bar(|_| true, 1000);
         assert!(
-            all.starts_with("? help  q quit  c clusters  h runs  l log  n vs N  space pause"),
+            all.starts_with(
+                "? help  q quit  c clusters  h runs  l log  b vs N  n new task  space pause"
+            ),
             "{all}"
         );
         assert!(!all.contains("PgDn"), "one hint for the scroll keys");
@@ -384,6 +422,10 @@ mod tests {
         let idle = hint_bar(|a| a != Action::ToggleRuns, 30);
         assert_eq!(idle, "? help  q quit  c clusters");
         let rows = help_rows();
+        assert!(rows.contains(&(
+            "n 1 2".into(),
+            "a new task, of a random class / class 1 / class 2"
+        )));
         assert!(rows.contains(&(
             "↑ ↓ PgUp PgDn Home End".into(),
             "scroll by a row, a page, to the ends"

@@ -85,6 +85,8 @@ pub struct Content {
     pub heat_map_tasks: usize,
     /// Tasks per line of the heat map: 2 in colour (half blocks), 1 in plain text.
     pub tasks_per_line: usize,
+    /// Whether the run has new tasks: their panel takes the MSE chart's place.
+    pub new_tasks: bool,
 }
 
 /// Where each panel goes; a panel not shown has an empty rectangle.
@@ -106,6 +108,8 @@ pub struct Areas {
     pub trace: Rect,
     /// MSE chart.
     pub mse: Rect,
+    /// The new tasks, in the MSE chart's place when there are any.
+    pub new_tasks: Rect,
     /// Balanced-steps chart (or MSE per class).
     pub steps: Rect,
     /// Event log.
@@ -155,24 +159,30 @@ pub fn areas(area: Rect, content: Content, shown: Shown) -> Areas {
         let [charts, log] =
             Layout::vertical([Constraint::Min(0), Constraint::Length(log_height)]).areas(right);
         a.log = log;
-        place_charts(&mut a, charts);
+        place_charts(&mut a, charts, content);
     } else if shown.side.is_some() {
         place_side(&mut a, body, shown.side, content);
     } else if shown.log {
         a.log = body;
     } else {
-        place_charts(&mut a, body);
+        place_charts(&mut a, body, content);
     }
     a
 }
 
-/// The trace above, the MSE and balanced-steps charts side by side below, halves of `area`.
-fn place_charts(a: &mut Areas, area: Rect) {
+/// The trace above, the MSE (or the new tasks) and balanced-steps charts side by side
+/// below, halves of `area`.
+fn place_charts(a: &mut Areas, area: Rect, content: Content) {
     let [trace, charts] =
         Layout::vertical([Constraint::Percentage(50), Constraint::Percentage(50)]).areas(area);
     let [mse, steps] =
         Layout::horizontal([Constraint::Percentage(50), Constraint::Percentage(50)]).areas(charts);
-    (a.trace, a.mse, a.steps) = (trace, mse, steps);
+    (a.trace, a.steps) = (trace, steps);
+    if content.new_tasks {
+        a.new_tasks = mse;
+    } else {
+        a.mse = mse;
+    }
 }
 
 /// The side panel into `area`: the runs table, or the clusters stacked.
@@ -226,6 +236,7 @@ mod tests {
         true_classes: 3,
         heat_map_tasks: 10,
         tasks_per_line: 2,
+        new_tasks: false,
     };
 
     #[test]
@@ -306,6 +317,12 @@ mod tests {
             );
         }
         assert_eq!(a.tasks.height, 0, "the clusters are folded away");
+        let with_new = Content {
+            new_tasks: true,
+            ..CONTENT
+        };
+        let b = areas(Rect::new(0, 0, 80, 24), with_new, shown);
+        assert_eq!((b.new_tasks, b.mse), (a.mse, Rect::default()));
         // Shown on request, the clusters take the charts' place.
         let clusters = Shown {
             side: Some(Side::Clusters),

@@ -21,16 +21,23 @@ use crate::dashboard::snapshot::Snapshot;
 use crate::dashboard::worker::WorkerHandle;
 use app::{App, Message, Mode};
 
-/// Opens the dashboard on a running worker (started at `pace`) until the user quits; `p`
-/// writes its pictures into `out_dir`, beside the snapshot exports. The terminal is given
+/// Opens the dashboard on a running worker (started at `pace`) until the user quits; new
+/// tasks get `new_samples` samples; `p` writes its pictures into `out_dir`, beside the
+/// snapshot exports. The terminal is given
 /// back first; the worker is then told to quit and not waited for (it may be inside a long
 /// step), so leaving is immediate. Returns the summary of the session's runs, naming the
 /// ones not saved, for the caller to print.
-pub fn run_live(worker: WorkerHandle, pace: Pace, out_dir: &Path) -> io::Result<String> {
+pub fn run_live(
+    worker: WorkerHandle,
+    pace: Pace,
+    new_samples: usize,
+    out_dir: &Path,
+) -> io::Result<String> {
     let mut guard = terminal::TerminalGuard::enter()?;
     let input = event_loop::spawn_input_reader()?;
     let mut app = App::new(Mode::Live);
     app.pace = pace;
+    app.new_samples = new_samples;
     app.figures_dir = out_dir.to_path_buf();
     app.theme = theme::Theme::from_env();
     let resumed = guard.resumed().clone();

@@ -1,5 +1,5 @@
 //! What the user has chosen to see: which panels are shown besides the charts (`c`, `h`,
-//! `l`; by the terminal's size until one is pressed) and which balanced-steps chart (`n`).
+//! `l`; by the terminal's size until one is pressed) and which balanced-steps chart (`b`).
 //! Part of the [`crate::ui::app::App`] state, changed only from its `update`.
 
 use crate::ui::keys::Action;
@@ -38,7 +38,7 @@ impl View {
         self.chosen.unwrap_or(Shown::default_for(size))
     }
 
-    /// Applies `c`, `h`, `l` or `n` on a terminal of `size`; returns the footer's note.
+    /// Applies `c`, `h`, `l` or `b` on a terminal of `size`; returns the footer's note.
     /// On a terminal that is not wide a shown panel takes the charts' place, so showing
     /// one hides the other.
     pub fn toggle(&mut self, action: Action, size: (u16, u16)) -> String {

@@ -8,11 +8,13 @@
 
 #[cfg(test)]
 pub(crate) mod fake;
+mod new_tasks;
 mod observer;
 mod pendulum;
 mod regression;
 mod transitions;
 
+pub use new_tasks::NewTasks;
 pub use observer::SessionObserver;
 pub use pendulum::PendulumJob;
 pub use regression::RegressionJob;
@@ -66,18 +68,19 @@ pub(super) fn fit_record(
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use crate::dashboard::config::{JobConfig, RunConfig};
     use crate::dashboard::protocol::{Command, Pace};
     use crate::dashboard::snapshot::{LogKind, RunState, Snapshot};
     use crate::dashboard::worker::WorkerHandle;
+    use crate::inference::Method;
     use crate::rl::{EvaluationSettings, MseSettings};
     use crate::testing::{finished, wait_for_snapshot};
     use std::time::Duration;
 
     /// Three pendulum tasks of 60 samples, one outer MCMTL iteration.
-    fn tiny_config(policy_iterations: usize, gibbs_per_task: usize) -> JobConfig {
+    pub(crate) fn tiny_config(policy_iterations: usize, gibbs_per_task: usize) -> JobConfig {
         let (mut config, _) = RunConfig {
             tasks: Some(3),
             samples_per_task: Some(60),
@@ -91,7 +94,7 @@ mod tests {
         config
     }
 
-    fn small_job() -> PendulumJob {
+    pub(crate) fn small_job() -> PendulumJob {
         PendulumJob {
             evaluation: EvaluationSettings {
                 episodes: 2,
@@ -101,6 +104,7 @@ mod tests {
                 reference_samples: 300,
                 test_states: 20,
             },
+            new_tasks: NewTasks::new(Method::Mcmtl),
         }
     }
 

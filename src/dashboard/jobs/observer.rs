@@ -3,13 +3,15 @@
 //! the inference side's [`Directive`].
 
 use crate::dashboard::snapshot::{EmRecord, SweepRecord, Update};
-use crate::dashboard::worker::{Session, Stop};
+use crate::dashboard::worker::{Interlude, Session, Stop};
 use crate::inference::{Directive, McmtlObserver, SweepInfo};
 
 /// Reports every sweep of one MCMTL run to a [`Session`] and applies the UI's commands at
 /// the sweep boundary.
 pub struct SessionObserver<'s> {
     session: &'s mut Session,
+    /// What serves the new tasks asked for at the sweep boundaries, if anything.
+    interlude: Option<&'s mut dyn Interlude>,
     policy_iteration: usize,
     stop: Option<Stop>,
     /// The outer iteration of the last sweep seen (0 before the first).
@@ -21,9 +23,22 @@ impl<'s> SessionObserver<'s> {
     pub fn new(session: &'s mut Session, policy_iteration: usize) -> Self {
         SessionObserver {
             session,
+            interlude: None,
             policy_iteration,
             stop: None,
             outer: 0,
+        }
+    }
+
+    /// [`SessionObserver::new`] with `interlude` serving new tasks at every sweep boundary.
+    pub fn serving(
+        session: &'s mut Session,
+        policy_iteration: usize,
+        interlude: &'s mut dyn Interlude,
+    ) -> Self {
+        SessionObserver {
+            interlude: Some(interlude),
+            ..Self::new(session, policy_iteration)
         }
     }
 
@@ -55,7 +70,11 @@ impl McmtlObserver for SessionObserver<'_> {
             assignment: info.assignment.to_vec(),
             em,
         }));
-        match self.session.gibbs_boundary() {
+        let boundary = match self.interlude.as_deref_mut() {
+            Some(interlude) => self.session.gibbs_boundary_with(interlude),
+            None => self.session.gibbs_boundary(),
+        };
+        match boundary {
             Ok(None) => Directive::Continue,
             Ok(Some(tau)) => Directive::SetTau(tau),
             Err(stop) => {

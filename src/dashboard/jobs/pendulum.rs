@@ -1,10 +1,11 @@
 //! [`PendulumJob`]: M pendulum tasks from the classes of docs/model.md §8, policy iteration
 //! in which every step evaluates STL, SCMTL, MCMTL and plain LSTD-Q (`lspi`) side by side on
-//! the same samples, with balanced steps and the MSE improvement over STL after every step.
+//! the same samples, with balanced steps and the MSE improvement over STL after every step;
+//! new tasks asked for meanwhile are learnt between the steps ([`NewTasks`]).
 
-use crate::dashboard::jobs::{SessionObserver, fit_record};
+use crate::dashboard::jobs::{NewTasks, SessionObserver, fit_record};
 use crate::dashboard::snapshot::{Improvement, MethodScores, TaskParams, TaskRecord, Update};
-use crate::dashboard::worker::{Job, Session, Stop};
+use crate::dashboard::worker::{Interlude, Job, Session, Stop};
 use crate::env::default_classes;
 use crate::error::Error;
 use crate::experiment::paper;
@@ -21,14 +22,18 @@ pub struct PendulumJob {
     pub evaluation: EvaluationSettings,
     /// Reference sample and test set of the MSE (docs/model.md §8: 20 000 transitions).
     pub mse: MseSettings,
+    /// The new tasks asked for (`n` in the dashboard), learnt with the run's settings.
+    pub new_tasks: NewTasks,
 }
 
 impl PendulumJob {
-    /// The paper's evaluation and the docs/model.md §8 MSE reference.
+    /// The paper's evaluation and the docs/model.md §8 MSE reference; new tasks get
+    /// MCMTL's classes, the dashboard's.
     pub fn paper() -> Self {
         PendulumJob {
             evaluation: EvaluationSettings::default(),
             mse: MseSettings::default(),
+            new_tasks: NewTasks::new(Method::Mcmtl),
         }
     }
 }
@@ -49,12 +54,7 @@ impl Job for PendulumJob {
             .map(|t| TaskRecord {
                 true_class: t.class,
                 class: None,
-                params: Some(TaskParams {
-                    pole_mass: t.params.pole_mass,
-                    pole_length: t.params.pole_length,
-                    cart_mass: t.params.cart_mass,
-                    noise: t.params.noise,
-                }),
+                params: Some(TaskParams::from(&t.params)),
                 weights: Vec::new(),
             })
             .collect();
@@ -77,6 +77,9 @@ impl Job for PendulumJob {
             },
             ..paper::pendulum_policy_iteration()?
         };
+        let truth = tasks.iter().map(|t| t.class).collect();
+        self.new_tasks
+            .start(seed, classes.clone(), base.clone(), self.evaluation, truth);
         // Each learner draws from streams of its own (docs/model.md §9): lspi beside the
         // three Bayesian learners leaves their numbers as they were.
         let [stl, scmtl, mcmtl, lspi] =
@@ -84,16 +87,16 @@ impl Job for PendulumJob {
         let mut runs = [stl?, scmtl?, mcmtl?, lspi?];
         for k in 1..=config.policy_iterations {
             session.emit(Update::PolicyIteration(k));
-            session.boundary()?;
+            session.boundary_with(&mut self.new_tasks)?;
             let mut settings = base.clone();
             settings.mcmtl.tau = session.config().tau;
             let [stl, scmtl, mcmtl, lspi] = &mut runs;
             stl.step(&settings, &mut NoObserver)?;
-            session.boundary()?;
+            session.boundary_with(&mut self.new_tasks)?;
             let scmtl_step = scmtl.step(&settings, &mut NoObserver)?;
-            session.boundary()?;
+            session.boundary_with(&mut self.new_tasks)?;
             settings.mcmtl.tau = session.config().tau;
-            let mut observer = SessionObserver::new(session, k);
+            let mut observer = SessionObserver::serving(session, k, &mut self.new_tasks);
             let result = mcmtl.step(&settings, &mut observer);
             let mcmtl_step = observer.finish(result)?;
             let fit = mcmtl_step
@@ -101,9 +104,14 @@ impl Job for PendulumJob {
                 .as_ref()
                 .ok_or_else(|| Error::Internal("an MCMTL step returned no fit".into()))?;
             session.emit(Update::Fit(fit_record(fit, &mcmtl_step.weights)));
-            session.boundary()?;
+            match self.new_tasks.method() {
+                Method::Scmtl => self.new_tasks.train_step(session, k, &scmtl_step),
+                Method::Mcmtl => self.new_tasks.train_step(session, k, &mcmtl_step),
+                Method::Stl => {}
+            }
+            session.boundary_with(&mut self.new_tasks)?;
             lspi.step(&settings, &mut NoObserver)?;
-            session.boundary()?;
+            session.boundary_with(&mut self.new_tasks)?;
             let improvement = Improvement {
                 iteration: k,
                 scmtl: scmtl_step.mse(&references, &settings)?.improvement,
@@ -112,7 +120,7 @@ impl Job for PendulumJob {
             let mut scores = [0.0; 4];
             for (score, run) in scores.iter_mut().zip(&runs) {
                 *score = run.mean_balanced_steps(&self.evaluation);
-                session.boundary()?;
+                session.boundary_with(&mut self.new_tasks)?;
             }
             let scores = MethodScores {
                 iteration: k,
@@ -127,5 +135,9 @@ impl Job for PendulumJob {
             });
         }
         Ok(())
+    }
+
+    fn interlude(&mut self) -> Option<&mut dyn Interlude> {
+        Some(&mut self.new_tasks)
     }
 }

@@ -157,13 +157,25 @@ pub fn load_bounded(path: &Path, limit: u64) -> Result<Snapshot, SnapshotError> 
 pub const DRAWABLE_MAX: f64 = 1e12;
 
 /// `Ok` if `value` is finite and within ±[`DRAWABLE_MAX`].
-fn check_drawable(field: impl FnOnce() -> String, value: f64) -> Result<(), Error> {
+pub(super) fn check_drawable(field: impl FnOnce() -> String, value: f64) -> Result<(), Error> {
     if value.is_finite() && value.abs() <= DRAWABLE_MAX {
         Ok(())
     } else {
         Err(Error::invalid(
             field(),
             format!("{value:e} is outside the drawable range ±{DRAWABLE_MAX:e}"),
+        ))
+    }
+}
+
+/// `Ok` if `value` is a probability in [0, 1].
+pub(super) fn check_probability(field: impl FnOnce() -> String, value: f64) -> Result<(), Error> {
+    if (0.0..=1.0).contains(&value) {
+        Ok(())
+    } else {
+        Err(Error::invalid(
+            field(),
+            format!("{value} is not a probability in [0, 1]"),
         ))
     }
 }
@@ -250,7 +262,7 @@ impl Snapshot {
                 check_drawable(|| format!("class_mse[{i}].{name}"), v)?;
             }
         }
-        Ok(())
+        self.check_new_tasks()
     }
 
     /// The co-clustering map is drawn from both fields: an M × M matrix of probabilities
@@ -274,15 +286,8 @@ impl Snapshot {
         per_task("co_clustering".into(), self.co_clustering.len())?;
         for (i, row) in self.co_clustering.iter().enumerate() {
             per_task(format!("co_clustering[{i}]"), row.len())?;
-            if let Some((j, p)) = row
-                .iter()
-                .enumerate()
-                .find(|(_, p)| !(0.0..=1.0).contains(*p))
-            {
-                return Err(Error::invalid(
-                    format!("co_clustering[{i}][{j}]"),
-                    format!("{p} is not a probability in [0, 1]"),
-                ));
+            for (j, &p) in row.iter().enumerate() {
+                check_probability(|| format!("co_clustering[{i}][{j}]"), p)?;
             }
         }
         for (i, &c) in self.partition.iter().enumerate() {

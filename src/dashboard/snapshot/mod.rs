@@ -8,14 +8,16 @@
 
 pub mod changes;
 pub mod file;
+pub mod new_tasks;
 pub mod schema;
 
 pub use file::{DRAWABLE_MAX, SnapshotError, export, load, load_bounded};
+pub use new_tasks::{ClassProbability, NEW_TASKS_KEPT, NewTaskRecord, NewTaskTransfer};
 pub use schema::*;
 
 use crate::benchmark::{adjusted_rand_index, contingency, matched_labels};
 use crate::dashboard::config::JobConfig;
-use crate::dashboard::protocol::Command;
+use crate::dashboard::protocol::{Command, NewTaskRequest};
 
 /// The EM step that opened an outer MCMTL iteration, summed up over its classes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -104,6 +106,29 @@ pub enum Update {
     Failed(String),
     /// The computing time so far (pauses excluded), in seconds.
     Elapsed(f64),
+    /// A new task was drawn at this request.
+    NewTask {
+        /// The request.
+        request: NewTaskRequest,
+        /// The task.
+        record: NewTaskRecord,
+    },
+    /// A new task's transfer from the training tasks' latest classes.
+    NewTaskTransfer {
+        /// The new task's number.
+        number: usize,
+        /// Its transfer.
+        transfer: NewTaskTransfer,
+    },
+    /// A new task's balanced steps.
+    NewTaskSteps {
+        /// The new task's number.
+        number: usize,
+        /// Its final STL policy's.
+        stl: f64,
+        /// Its final transferred policy's, `None` without a transfer.
+        transferred: Option<f64>,
+    },
     /// A new run of the same session begins (history, log and counters carry over).
     NewRun {
         /// Its seed.
@@ -150,6 +175,7 @@ impl Snapshot {
             logged: 0,
             commands_received: 0,
             history,
+            new_tasks: Vec::new(),
             elapsed_seconds: 0.0,
         }
     }
@@ -204,6 +230,15 @@ impl Snapshot {
                 self.error = Some(message);
             }
             Update::Elapsed(seconds) => self.elapsed_seconds = seconds,
+            Update::NewTask { request, record } => self.add_new_task(request, record),
+            Update::NewTaskTransfer { number, transfer } => {
+                self.set_new_task_transfer(number, transfer);
+            }
+            Update::NewTaskSteps {
+                number,
+                stl,
+                transferred,
+            } => self.set_new_task_steps(number, stl, transferred),
             Update::NewRun { seed, config } => {
                 let mut next = Snapshot::new(seed, config, std::mem::take(&mut self.history));
                 next.run = self.run + 1;
@@ -300,7 +335,7 @@ impl Snapshot {
     }
 
     /// Appends to the event log, dropping the oldest entry beyond [`LOG_CAPACITY`].
-    fn push_log(&mut self, kind: LogKind) {
+    pub(super) fn push_log(&mut self, kind: LogKind) {
         if self.log.len() == LOG_CAPACITY {
             self.log.pop_front();
         }

@@ -8,6 +8,8 @@ use serde::{Deserialize, Serialize};
 
 use crate::dashboard::config::JobConfig;
 use crate::dashboard::protocol::Command;
+use crate::dashboard::snapshot::new_tasks::{ClassProbability, NewTaskRecord, probabilities_text};
+use crate::inference::Method;
 use crate::model::ModelSettings;
 
 /// Most entries kept in [`Snapshot::log`] (the oldest go first).
@@ -69,6 +71,17 @@ pub struct TaskParams {
     pub cart_mass: f64,
     /// Action-noise half-width η (N).
     pub noise: f64,
+}
+
+impl From<&crate::env::PendulumParams> for TaskParams {
+    fn from(p: &crate::env::PendulumParams) -> Self {
+        TaskParams {
+            pole_mass: p.pole_mass,
+            pole_length: p.pole_length,
+            cart_mass: p.cart_mass,
+            noise: p.noise,
+        }
+    }
 }
 
 /// One task: its true class, its current MCMTL class and its current weights.
@@ -258,6 +271,28 @@ pub enum LogKind {
         /// What happened, e.g. `τ 2 → 3` or `exported to /tmp/x.json`.
         outcome: String,
     },
+    /// A new task's class probabilities under the transfer from one training step.
+    NewTaskClasses {
+        /// The new task's number.
+        number: usize,
+        /// The training step whose classes were transferred.
+        step: usize,
+        /// The probability of each training class, by label.
+        classes: Vec<ClassProbability>,
+        /// The probability of a new class.
+        new_class: f64,
+    },
+    /// A new task's balanced steps, alone and transferred.
+    NewTaskSteps {
+        /// The new task's number.
+        number: usize,
+        /// The method whose classes were transferred.
+        method: Method,
+        /// Its final STL policy's.
+        stl: f64,
+        /// Its final transferred policy's; `None` without a transfer.
+        transferred: Option<f64>,
+    },
     /// The run finished.
     Finished {
         /// Classes found.
@@ -330,6 +365,26 @@ impl LogKind {
                 100.0 * p.mcmtl
             ),
             LogKind::Command { outcome, .. } => outcome.clone(),
+            LogKind::NewTaskClasses {
+                number,
+                step,
+                classes,
+                new_class,
+            } => format!(
+                "new task {number}: P {} (step {step}'s classes)",
+                probabilities_text(classes, *new_class)
+            ),
+            LogKind::NewTaskSteps {
+                number,
+                method,
+                stl,
+                transferred,
+            } => match transferred {
+                Some(t) => {
+                    format!("new task {number}: STL {stl:.0} · {method}-transfer {t:.0} steps")
+                }
+                None => format!("new task {number}: STL {stl:.0} steps"),
+            },
             LogKind::Finished { classes, ari } => format!(
                 "done: K {classes} · ARI {}",
                 ari.map_or("–".to_string(), |a| format!("{a:.2}"))
@@ -422,6 +477,10 @@ pub struct Snapshot {
     pub commands_received: u64,
     /// Finished runs so far (final balanced steps vs N).
     pub history: Vec<HistoryEntry>,
+    /// The run's latest new tasks (at most [`super::NEW_TASKS_KEPT`]), oldest first; absent
+    /// in files without any.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub new_tasks: Vec<NewTaskRecord>,
     /// Computing time of the run in seconds (pauses excluded).
     pub elapsed_seconds: f64,
 }

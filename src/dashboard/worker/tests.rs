@@ -4,6 +4,7 @@ use super::*;
 use crate::dashboard::config::RunConfig;
 use crate::dashboard::jobs::fake::{FakeJob, fast};
 use crate::dashboard::snapshot::LogKind;
+use crate::model::ModelSettings;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicUsize, Ordering};
 

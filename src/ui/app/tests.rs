@@ -172,7 +172,7 @@ fn quit_export_restart_and_views() {
     assert_eq!(app.update(key('r')), Effect::Send(Command::Restart));
     app.update(key('t'));
     assert_eq!(app.trace_view, TraceView::Recent);
-    assert_eq!(app.update(key('n')), Effect::None);
+    assert_eq!(app.update(key('b')), Effect::None);
     assert_eq!(app.view.steps, crate::ui::view::StepsView::ByN);
     app.update(key('?'));
     assert!(app.show_help);

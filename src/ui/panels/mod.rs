@@ -1,6 +1,7 @@
 //! The dashboard's screen, one file per panel; [`draw`] lays them out from 80×24 up
 //! (below it only a "terminal too small" message is drawn) as [`crate::ui::layout`] says:
-//! the header, the Gibbs trace, the MSE and balanced-steps charts, and — beside them on a
+//! the header, the Gibbs trace, the MSE (or, once there are any, the new tasks) and
+//! balanced-steps charts, and — beside them on a
 //! wide terminal, in their place on request on a small one — the clusters (the found ×
 //! true contingency table, the task table, the co-clustering heat map), the runs table
 //! and the event log; the footer last.
@@ -13,6 +14,7 @@ mod footer;
 mod header;
 mod help;
 mod mse;
+mod new_tasks;
 mod runs;
 mod steps;
 mod trace;
@@ -84,6 +86,7 @@ pub fn draw(frame: &mut Frame, app: &App) {
     runs::render(frame, a.runs, app);
     trace::render(frame, a.trace, app);
     mse::render(frame, a.mse, app);
+    new_tasks::render(frame, a.new_tasks, app);
     steps::render(frame, a.steps, app);
     events::render(frame, a.log, app);
     if let Some(snapshot) = &app.snapshot

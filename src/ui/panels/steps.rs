@@ -1,5 +1,5 @@
 //! Balanced-steps panel (pendulum): STL, SCMTL, MCMTL and lspi per policy iteration, or
-//! (`n` switches) the final balanced steps vs N of the finished runs, a point per run and
+//! (`b` switches) the final balanced steps vs N of the finished runs, a point per run and
 //! a mark per model, so neither models nor seeds are averaged together (the paper's
 //! Fig. 5b, docs/model.md §8). In the regression scenario it gives way to the MSE of each
 //! method per true class (docs/model.md §7); on a transitions file (no simulator to count

@@ -13,6 +13,7 @@ use ratatui::Terminal;
 use ratatui::backend::TestBackend;
 use ratatui::buffer::Buffer;
 
+mod new_tasks;
 mod transitions;
 
 fn render(app: &App, width: u16, height: u16) -> Buffer {
@@ -240,7 +241,7 @@ fn the_footer_offers_the_keys_that_work_now() {
     let lines = text(&render(&app, 200, 60));
     let keys = &lines[58];
     assert!(keys.starts_with("? help  q quit  c clusters"), "{keys}");
-    assert!(keys.contains("n vs N  ] N+50"), "{keys}");
+    assert!(keys.contains("b vs N  n new task  ] N+50"), "{keys}");
     assert!(!keys.contains("pause") && !keys.contains("step"), "{keys}");
     assert!(!lines[59].contains("running"), "{}", lines[59]);
     assert!(lines[59].starts_with("done:"), "{}", lines[59]);
@@ -533,7 +534,7 @@ fn points_vs_n_sit_inside_the_plot_not_on_its_edges() {
     let mut app = App::new(Mode::Live);
     app.update(Message::Resize(120, 36));
     app.update(Message::Snapshot(Box::new(snapshot)));
-    app.update(key('n'));
+    app.update(key('b'));
     let (width, height) = (60, 16);
     let mut terminal = Terminal::new(TestBackend::new(width, height)).unwrap();
     terminal

@@ -130,10 +130,13 @@ pub fn run_transfer(
                     let right: Vec<f64> = fits
                         .iter()
                         .zip(&new)
-                        .map(|(fit, task)| right_class_probability(fit, &train_classes, task.class))
+                        .map(|(fit, task)| fit.label_probability(&train_classes, task.class))
                         .collect();
                     right_class = mean_over_tasks(&right);
-                    let fresh: Vec<f64> = fits.iter().map(new_class_probability).collect();
+                    let fresh: Vec<f64> = fits
+                        .iter()
+                        .map(TransferFit::new_class_probability)
+                        .collect();
                     new_class = mean_over_tasks(&fresh);
                 }
             }
@@ -150,36 +153,6 @@ pub fn run_transfer(
         mcmtl_classes,
         cells,
     })
-}
-
-/// The probability a transfer puts on class `truth`: each class it may join counts with the
-/// fraction of its training tasks whose true class is `truth` (a new class with none).
-///
-/// # Formula
-///
-/// `P_right = Σ_S P(S) · |{m ∈ S : c_m = truth}| / |S|`
-pub fn right_class_probability(fit: &TransferFit, train_classes: &[usize], truth: usize) -> f64 {
-    fit.classes
-        .iter()
-        .filter(|c| !c.members.is_empty())
-        .map(|c| {
-            let right = c
-                .members
-                .iter()
-                .filter(|&&m| train_classes[m] == truth)
-                .count();
-            c.probability * right as f64 / c.members.len() as f64
-        })
-        .sum()
-}
-
-/// The probability a transfer puts on a new class of the task's own.
-fn new_class_probability(fit: &TransferFit) -> f64 {
-    fit.classes
-        .iter()
-        .filter(|c| c.members.is_empty())
-        .map(|c| c.probability)
-        .sum()
 }
 
 /// One N_new of the summary: the learners' balanced steps, the paired differences

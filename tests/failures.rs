@@ -305,6 +305,10 @@ fn flag_errors_are_one_line_naming_the_flag() {
             &["--new-samples", "5"][..],
             "--new-samples: invalid value '5': 5 is outside the allowed range 10..=100000",
         ),
+        (
+            &["--transfer-from", "lspi"][..],
+            "(allowed: stl, scmtl, mcmtl)",
+        ),
     ] {
         let out = Command::new(BIN)
             .args(args)

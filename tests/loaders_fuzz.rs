@@ -464,7 +464,7 @@ fn valid_snapshot() -> Value {
                 .and_then(|c| c.validate())
                 .unwrap();
             let dir = tempfile::tempdir().unwrap();
-            let job = job_for(config.scenario).unwrap();
+            let job = job_for(config.scenario, bmtl::inference::Method::Mcmtl).unwrap();
             let outcome =
                 run_headless(job, config, seed, dir.path(), &mut std::io::sink()).unwrap();
             outcome.export.unwrap();

@@ -19,6 +19,7 @@ use bmtl::model::Samples;
 use clap::{Args, ValueEnum};
 
 use crate::cli::Failure;
+use crate::cli::fit::MethodArg;
 use crate::cli::learn::{self, Learners, TaskFileArgs};
 use crate::cli::model::{self, ModelArgs};
 
@@ -59,6 +60,10 @@ pub struct DashboardArgs {
     /// 10..=100000 [default: 50].
     #[arg(long, value_name = "N", value_parser = parse_new_samples)]
     new_samples: Option<usize>,
+    /// Whose classes the new tasks are transferred from: MCMTL's mixture, SCMTL's one
+    /// class, or none (stl: they learn alone only).
+    #[arg(long, value_enum, default_value_t = MethodArg::Mcmtl)]
+    transfer_from: MethodArg,
     /// Watch `learn` on the tasks of this transitions CSV (docs/learn.md) instead of a
     /// built-in scenario, with `learn`'s --features, --rbf-grid, --actions, --gamma,
     /// --iterations, --tau, --seed and model flags; `-` (standard input) only with
@@ -212,7 +217,8 @@ fn built_in_job(args: &DashboardArgs) -> Result<(Box<dyn Job>, JobConfig, u64), 
         .overridden_by(flags)
         .validate()
         .map_err(|e| Failure::from_error(e, flag_of))?;
-    Ok((job_for(config.scenario)?, config, seed))
+    let job = job_for(config.scenario, args.transfer_from.method())?;
+    Ok((job, config, seed))
 }
 
 /// Runs `job` headless or in the dashboard.

@@ -60,11 +60,24 @@ pub struct FitArgs {
     model: ModelArgs,
 }
 
+/// `--method` of `fit`, `--transfer-from` of the dashboard: the command-line names of
+/// [`Method`].
 #[derive(Debug, Clone, Copy, ValueEnum)]
-enum MethodArg {
+pub(crate) enum MethodArg {
     Stl,
     Scmtl,
     Mcmtl,
+}
+
+impl MethodArg {
+    /// The method named.
+    pub(crate) fn method(self) -> Method {
+        match self {
+            MethodArg::Stl => Method::Stl,
+            MethodArg::Scmtl => Method::Scmtl,
+            MethodArg::Mcmtl => Method::Mcmtl,
+        }
+    }
 }
 
 #[derive(Debug, Clone, Copy, ValueEnum)]
@@ -129,11 +142,7 @@ pub fn run(args: &FitArgs) -> Result<String, Failure> {
     let origin = format!("--data {}", args.data);
     let input = read_input(&args.data, &origin)?;
     let data = input.validate()?;
-    let method = match args.method {
-        MethodArg::Stl => Method::Stl,
-        MethodArg::Scmtl => Method::Scmtl,
-        MethodArg::Mcmtl => Method::Mcmtl,
-    };
+    let method = args.method.method();
     let new = match &args.new {
         Some(path) => Some(read_new(path, data.prior.dim(), method)?),
         None => None,

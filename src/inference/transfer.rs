@@ -121,16 +121,17 @@ impl TransferFit {
                 let right = c.members.iter().filter(|&&m| labels[m] == label).count();
                 c.probability * right as f64 / c.members.len() as f64
             })
-            .sum()
+            .fold(0.0, |total, p| total + p)
     }
 
-    /// The probability the transfer puts on a new class of the task's own.
+    /// The probability the transfer puts on a new class of the task's own (+0 without one:
+    /// the sums start at +0, where `Iterator::sum` of no terms gives −0).
     pub fn new_class_probability(&self) -> f64 {
         self.classes
             .iter()
             .filter(|c| c.members.is_empty())
             .map(|c| c.probability)
-            .sum()
+            .fold(0.0, |total, p| total + p)
     }
 }
 

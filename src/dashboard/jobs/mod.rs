@@ -25,12 +25,17 @@ use crate::dashboard::snapshot::{ClassRecord, FitRecord};
 use crate::dashboard::worker::Job;
 use crate::error::{Error, Result};
 use crate::experiment::paper;
+use crate::inference::Method;
 
-/// The job of a built-in scenario; errors name `--scenario` and what is available (a
+/// The job of a built-in scenario, the pendulum's new tasks transferred to from
+/// `transfer_from`'s classes; errors name `--scenario` and what is available (a
 /// `transitions` run is built from its file, [`TransitionsJob::new`]).
-pub fn job_for(scenario: Scenario) -> Result<Box<dyn Job>> {
+pub fn job_for(scenario: Scenario, transfer_from: Method) -> Result<Box<dyn Job>> {
     match scenario {
-        Scenario::Pendulum => Ok(Box::new(PendulumJob::paper())),
+        Scenario::Pendulum => Ok(Box::new(PendulumJob {
+            new_tasks: NewTasks::new(transfer_from),
+            ..PendulumJob::paper()
+        })),
         Scenario::Regression => Ok(Box::new(RegressionJob {
             test_points: paper::TEST_POINTS,
         })),
@@ -74,7 +79,6 @@ pub(crate) mod tests {
     use crate::dashboard::protocol::{Command, Pace};
     use crate::dashboard::snapshot::{LogKind, RunState, Snapshot};
     use crate::dashboard::worker::WorkerHandle;
-    use crate::inference::Method;
     use crate::rl::{EvaluationSettings, MseSettings};
     use crate::testing::{finished, wait_for_snapshot};
     use std::time::Duration;
@@ -215,7 +219,7 @@ pub(crate) mod tests {
         config.n_outer = 2;
         config.gibbs_per_task = 5;
         let run = || {
-            let job = job_for(Scenario::Regression).unwrap();
+            let job = job_for(Scenario::Regression, Method::Mcmtl).unwrap();
             let worker =
                 WorkerHandle::spawn(job, config.clone(), 1, Pace::Full, std::env::temp_dir())
                     .unwrap();

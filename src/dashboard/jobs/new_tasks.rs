@@ -53,7 +53,22 @@ struct Source {
     /// Each training task's shown label: the matched label of its class in the step's
     /// point partition (one class under SCMTL).
     labels: Vec<usize>,
-    transfer: Transfer,
+    /// The step: its statistics and fit.
+    step: Step,
+    /// Its transfer, prepared when a new task first needs it.
+    transfer: Option<Transfer>,
+}
+
+impl RunContext {
+    /// Prepares the transfer of the current source, if there is one and it is not ready.
+    fn prepare(&mut self) -> Result<()> {
+        if let Some(source) = self.source.as_mut()
+            && source.transfer.is_none()
+        {
+            source.transfer = Some(source.step.transfer(&self.settings)?);
+        }
+        Ok(())
+    }
 }
 
 /// One new task.
@@ -108,22 +123,17 @@ impl NewTasks {
     }
 
     /// Takes training step `iteration` of [`NewTasks::method`] as the classes to transfer
-    /// from and transfers every new task again. A failure is logged; the old transfer
-    /// stays.
-    pub fn train_step(&mut self, session: &mut Session, iteration: usize, step: &Step) {
+    /// from and transfers every new task again.
+    pub fn train_step(&mut self, session: &mut Session, iteration: usize, step: Step) {
         let Some(run) = self.run.as_mut() else {
             return;
         };
-        match source(iteration, step, &run.truth, &run.settings) {
-            Ok(source) => run.source = Some(source),
-            Err(e) => {
-                if let Some(last) = self.tasks.last() {
-                    let outcome = format!("new tasks: no transfer from step {iteration}: {e}");
-                    log_outcome(session, last.request, outcome);
-                }
-                return;
-            }
-        }
+        run.source = Some(Source {
+            iteration,
+            labels: shown_labels(&step, &run.truth),
+            step,
+            transfer: None,
+        });
         for i in 0..self.tasks.len() {
             self.learn(session, i);
         }
@@ -158,11 +168,11 @@ impl NewTasks {
     /// Learns new task `i` (STL once, the transfer from the current source) and reports
     /// its class probabilities as soon as they are known, then its balanced steps.
     fn learn(&mut self, session: &mut Session, i: usize) {
-        let Some(run) = self.run.as_ref() else {
+        let Some(run) = self.run.as_mut() else {
             return;
         };
         let new = &mut self.tasks[i];
-        let outcome = learn_task(session, run, new);
+        let outcome = run.prepare().and_then(|()| learn_task(session, run, new));
         if let Err(e) = outcome {
             let outcome = format!("new task {}: {e}", new.number);
             log_outcome(session, new.request, outcome);
@@ -173,9 +183,13 @@ impl NewTasks {
 /// [`NewTasks::learn`] on one task; errors are the computation's.
 fn learn_task(session: &mut Session, run: &RunContext, new: &mut NewTask) -> Result<()> {
     let tasks = std::slice::from_ref(&new.task);
-    let transferred = match &run.source {
-        Some(source) => {
-            let mut pi = PolicyIteration::transferred(tasks, &source.transfer, new.seed)?;
+    let ready = run
+        .source
+        .as_ref()
+        .and_then(|s| s.transfer.as_ref().map(|t| (s, t)));
+    let transferred = match ready {
+        Some((source, transfer)) => {
+            let mut pi = PolicyIteration::transferred(tasks, transfer, new.seed)?;
             let fits = learn(&mut pi, &run.settings)?.transfer.unwrap_or_default();
             let fit = fits.first().ok_or_else(|| {
                 crate::Error::Internal("a transferred step returned no fit".into())
@@ -222,24 +236,15 @@ fn learn(
     Ok(last)
 }
 
-/// The classes of training step `iteration` to transfer from, each training task under
-/// the shown label of its class.
-fn source(
-    iteration: usize,
-    step: &Step,
-    truth: &[usize],
-    settings: &PolicyIterationSettings,
-) -> Result<Source> {
+/// Each training task's shown label in `step`: the matched label (against the true
+/// classes `truth`) of its class in MCMTL's point partition, or of SCMTL's one class.
+fn shown_labels(step: &Step, truth: &[usize]) -> Vec<usize> {
     let assignment = step
         .mcmtl
         .as_ref()
         .map_or_else(|| vec![0; truth.len()], |fit| fit.assignment.clone());
     let shown = matched_labels(&assignment, truth);
-    Ok(Source {
-        iteration,
-        labels: assignment.iter().map(|&c| shown[c]).collect(),
-        transfer: step.transfer(settings)?,
-    })
+    assignment.iter().map(|&c| shown[c]).collect()
 }
 
 /// The probability of each label of `labels` under `fit`, by label.

@@ -104,11 +104,6 @@ impl Job for PendulumJob {
                 .as_ref()
                 .ok_or_else(|| Error::Internal("an MCMTL step returned no fit".into()))?;
             session.emit(Update::Fit(fit_record(fit, &mcmtl_step.weights)));
-            match self.new_tasks.method() {
-                Method::Scmtl => self.new_tasks.train_step(session, k, &scmtl_step),
-                Method::Mcmtl => self.new_tasks.train_step(session, k, &mcmtl_step),
-                Method::Stl => {}
-            }
             session.boundary_with(&mut self.new_tasks)?;
             lspi.step(&settings, &mut NoObserver)?;
             session.boundary_with(&mut self.new_tasks)?;
@@ -133,6 +128,14 @@ impl Job for PendulumJob {
                 scores,
                 improvement,
             });
+            let source = match self.new_tasks.method() {
+                Method::Scmtl => Some(scmtl_step),
+                Method::Mcmtl => Some(mcmtl_step),
+                Method::Stl => None,
+            };
+            if let Some(step) = source {
+                self.new_tasks.train_step(session, k, step);
+            }
         }
         Ok(())
     }

@@ -89,7 +89,7 @@ fn under_scmtl_the_one_class_has_probability_one_and_stl_has_nothing_to_transfer
     let t = s.new_tasks[0].transfer.as_ref().unwrap();
     assert_eq!(t.classes.len(), 1);
     assert!((t.classes[0].probability - 1.0).abs() < 1e-12, "{t:?}");
-    assert_eq!(t.new_class, 0.0);
+    assert_eq!(t.new_class.to_bits(), 0.0f64.to_bits(), "+0, shown as 0.00");
     let s = run(Method::Stl, &[request(Some(0))]);
     let task = &s.new_tasks[0];
     assert_eq!((task.true_class, task.method), (0, Method::Stl));
@@ -141,7 +141,7 @@ fn new_tasks_are_served_while_paused_and_after_the_run_and_bad_ones_refused() {
     config.n_outer = 1;
     config.gibbs_per_task = 1;
     let regression = WorkerHandle::spawn_queued(
-        job_for(Scenario::Regression).unwrap(),
+        job_for(Scenario::Regression, Method::Mcmtl).unwrap(),
         config,
         1,
         Pace::Full,

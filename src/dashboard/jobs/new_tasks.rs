@@ -95,11 +95,6 @@ impl NewTasks {
         }
     }
 
-    /// The method whose classes are transferred.
-    pub fn method(&self) -> Method {
-        self.method
-    }
-
     /// Starts a run: no new tasks yet, no classes to transfer; they are drawn from the
     /// run's `seed` with `classes` and learnt with `settings` and `evaluation`.
     pub fn start(
@@ -122,9 +117,15 @@ impl NewTasks {
         self.drawn = 0;
     }
 
-    /// Takes training step `iteration` of [`NewTasks::method`] as the classes to transfer
-    /// from and transfers every new task again.
-    pub fn train_step(&mut self, session: &mut Session, iteration: usize, step: Step) {
+    /// Takes training step `iteration` of [`NewTasks::method`] (of `[SCMTL's, MCMTL's]`)
+    /// as the classes to transfer from and transfers every new task again.
+    pub fn train_step(&mut self, session: &mut Session, iteration: usize, steps: [Step; 2]) {
+        let [scmtl, mcmtl] = steps;
+        let step = match self.method {
+            Method::Scmtl => scmtl,
+            Method::Mcmtl => mcmtl,
+            Method::Stl => return,
+        };
         let Some(run) = self.run.as_mut() else {
             return;
         };

@@ -3,6 +3,7 @@
 //! the same samples, with balanced steps and the MSE improvement over STL after every step;
 //! new tasks asked for meanwhile are learnt between the steps ([`NewTasks`]).
 
+use crate::dashboard::config::JobConfig;
 use crate::dashboard::jobs::{NewTasks, SessionObserver, fit_record};
 use crate::dashboard::snapshot::{Improvement, MethodScores, TaskParams, TaskRecord, Update};
 use crate::dashboard::worker::{Interlude, Job, Session, Stop};
@@ -38,45 +39,50 @@ impl PendulumJob {
     }
 }
 
+/// What the snapshot records of a task before the first sweep.
+fn task_record(task: &PendulumTask) -> TaskRecord {
+    TaskRecord {
+        true_class: task.class,
+        class: None,
+        params: Some(TaskParams::from(&task.params)),
+        weights: Vec::new(),
+    }
+}
+
+/// The policy-iteration settings of a run of `config` (τ as it starts).
+fn settings(config: &JobConfig) -> crate::Result<PolicyIterationSettings> {
+    Ok(PolicyIterationSettings {
+        iterations: config.policy_iterations,
+        prior: config.hyperprior.validate()?,
+        em: EmSettings::default(),
+        mcmtl: McmtlSettings {
+            tau: config.tau,
+            n_outer: config.n_outer,
+            gibbs_per_task: config.gibbs_per_task,
+            model: config.model,
+            ..McmtlSettings::pendulum()
+        },
+        ..paper::pendulum_policy_iteration()?
+    })
+}
+
 impl Job for PendulumJob {
     fn run(&mut self, session: &mut Session) -> std::result::Result<(), Stop> {
         let seed = session.seed();
         let config = session.config().clone();
-        let prior = config.hyperprior.validate()?;
         let classes = default_classes();
         // Task m's parameters and samples come from its own streams: the same tasks for
         // every N, and the first N samples are shared by every larger N (docs/model.md §9).
         let tasks: Vec<PendulumTask> = (0..config.tasks)
             .map(|m| PendulumTask::draw(&classes, seed, m as u64, config.samples_per_task))
             .collect();
-        let records = tasks
-            .iter()
-            .map(|t| TaskRecord {
-                true_class: t.class,
-                class: None,
-                params: Some(TaskParams::from(&t.params)),
-                weights: Vec::new(),
-            })
-            .collect();
-        session.emit(Update::Tasks(records));
+        session.emit(Update::Tasks(tasks.iter().map(task_record).collect()));
         let references: Vec<MseReference> = tasks
             .iter()
             .enumerate()
             .map(|(m, t)| MseReference::new(&t.params, &self.mse, seed, m as u64))
             .collect();
-        let base = PolicyIterationSettings {
-            iterations: config.policy_iterations,
-            prior,
-            em: EmSettings::default(),
-            mcmtl: McmtlSettings {
-                tau: config.tau,
-                n_outer: config.n_outer,
-                gibbs_per_task: config.gibbs_per_task,
-                model: config.model,
-                ..McmtlSettings::pendulum()
-            },
-            ..paper::pendulum_policy_iteration()?
-        };
+        let base = settings(&config)?;
         let truth = tasks.iter().map(|t| t.class).collect();
         self.new_tasks
             .start(seed, classes.clone(), base.clone(), self.evaluation, truth);
@@ -128,14 +134,8 @@ impl Job for PendulumJob {
                 scores,
                 improvement,
             });
-            let source = match self.new_tasks.method() {
-                Method::Scmtl => Some(scmtl_step),
-                Method::Mcmtl => Some(mcmtl_step),
-                Method::Stl => None,
-            };
-            if let Some(step) = source {
-                self.new_tasks.train_step(session, k, step);
-            }
+            self.new_tasks
+                .train_step(session, k, [scmtl_step, mcmtl_step]);
         }
         Ok(())
     }

@@ -8,11 +8,13 @@
 
 #[cfg(test)]
 pub(crate) mod fake;
+mod new_tasks;
 mod observer;
 mod pendulum;
 mod regression;
 mod transitions;
 
+pub use new_tasks::NewTasks;
 pub use observer::SessionObserver;
 pub use pendulum::PendulumJob;
 pub use regression::RegressionJob;
@@ -23,12 +25,17 @@ use crate::dashboard::snapshot::{ClassRecord, FitRecord};
 use crate::dashboard::worker::Job;
 use crate::error::{Error, Result};
 use crate::experiment::paper;
+use crate::inference::Method;
 
-/// The job of a built-in scenario; errors name `--scenario` and what is available (a
+/// The job of a built-in scenario, the pendulum's new tasks transferred to from
+/// `transfer_from`'s classes; errors name `--scenario` and what is available (a
 /// `transitions` run is built from its file, [`TransitionsJob::new`]).
-pub fn job_for(scenario: Scenario) -> Result<Box<dyn Job>> {
+pub fn job_for(scenario: Scenario, transfer_from: Method) -> Result<Box<dyn Job>> {
     match scenario {
-        Scenario::Pendulum => Ok(Box::new(PendulumJob::paper())),
+        Scenario::Pendulum => Ok(Box::new(PendulumJob {
+            new_tasks: NewTasks::new(transfer_from),
+            ..PendulumJob::paper()
+        })),
         Scenario::Regression => Ok(Box::new(RegressionJob {
             test_points: paper::TEST_POINTS,
         })),
@@ -66,7 +73,7 @@ pub(super) fn fit_record(
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use crate::dashboard::config::{JobConfig, RunConfig};
     use crate::dashboard::protocol::{Command, Pace};
@@ -77,7 +84,7 @@ mod tests {
     use std::time::Duration;
 
     /// Three pendulum tasks of 60 samples, one outer MCMTL iteration.
-    fn tiny_config(policy_iterations: usize, gibbs_per_task: usize) -> JobConfig {
+    pub(crate) fn tiny_config(policy_iterations: usize, gibbs_per_task: usize) -> JobConfig {
         let (mut config, _) = RunConfig {
             tasks: Some(3),
             samples_per_task: Some(60),
@@ -91,7 +98,7 @@ mod tests {
         config
     }
 
-    fn small_job() -> PendulumJob {
+    pub(crate) fn small_job() -> PendulumJob {
         PendulumJob {
             evaluation: EvaluationSettings {
                 episodes: 2,
@@ -101,6 +108,7 @@ mod tests {
                 reference_samples: 300,
                 test_states: 20,
             },
+            new_tasks: NewTasks::new(Method::Mcmtl),
         }
     }
 
@@ -211,7 +219,7 @@ mod tests {
         config.n_outer = 2;
         config.gibbs_per_task = 5;
         let run = || {
-            let job = job_for(Scenario::Regression).unwrap();
+            let job = job_for(Scenario::Regression, Method::Mcmtl).unwrap();
             let worker =
                 WorkerHandle::spawn(job, config.clone(), 1, Pace::Full, std::env::temp_dir())
                     .unwrap();

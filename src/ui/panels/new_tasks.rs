@@ -71,7 +71,7 @@ fn detail(task: &NewTaskRecord, result: Style, quiet: Style) -> Vec<Line<'static
         return vec![
             Line::styled(why, quiet),
             Line::from(vec![
-                Span::raw("balanced steps  STL "),
+                Span::raw("steps STL "),
                 Span::styled(stl, result),
             ]),
         ];
@@ -85,7 +85,7 @@ fn detail(task: &NewTaskRecord, result: Style, quiet: Style) -> Vec<Line<'static
             probabilities_text(&transfer.classes, transfer.new_class)
         )),
         Line::from(vec![
-            Span::raw("balanced steps  STL "),
+            Span::raw("steps STL "),
             Span::styled(stl, result),
             Span::raw(format!(" · {}-tr ", short(task.method))),
             Span::styled(transferred, result),

@@ -22,7 +22,7 @@ fn the_new_tasks_take_the_mse_charts_place_at_both_sizes() {
         for expected in [
             "New task 2 · class 1 · N_new 50",
             "P c1 0.92 · c2 0.05 · new 0.03",
-            "balanced steps  STL … · MC-tr …",
+            "steps STL … · MC-tr …",
             "MCMTL's classes of training step 3",
             "#1 c2: c2 0.93 · 812 / 2950 steps",
             "Balanced steps",

@@ -1,10 +1,15 @@
 //! Criterion benchmarks of the inference hot loops: one Gibbs sweep at d = 30, M = 100,
 //! K ≈ 4, for the paper's full family and for the tied family of `--model extended`; the
-//! full family's sweep at d ∈ {10, 30, 60}; one EM iteration at d = 30, M = 100.
+//! full family's sweep at d ∈ {10, 30, 60}; one split–merge attempt at d = 30, M = 100 for
+//! both families; one EM iteration at d = 30, M = 100.
 //!
 //! Two sweeps are measured: "cold", from a state whose weight caches are empty, so every
 //! (task, class) predictive is computed — the O(M·K·d²) cost, as after each EM step — and
 //! "settled", the steady state of a long chain whose classes no longer change.
+//!
+//! A split–merge attempt is measured on the chain at the true four classes: a random pair,
+//! so a quarter of the attempts propose splitting a class of 25 and the rest merging two,
+//! each with its launch and restricted scans (nearly all rejected, so the state stays put).
 
 use bmtl::inference::{Gibbs, e_step, m_step, objective};
 use bmtl::model::{
@@ -85,6 +90,30 @@ fn sweep(c: &mut Criterion) {
     bench_family(c, "tied", d, &family, true);
 }
 
+/// Benchmarks one split–merge attempt of `family` at dimension `d` on the true classes;
+/// checks that K stayed near the true 4.
+fn bench_split_merge<F: ComponentFamily>(c: &mut Criterion, name: &str, d: usize, family: &F) {
+    let mut rng = ChaCha8Rng::seed_from_u64(d as u64);
+    let mut obs = observations(d, &mut rng);
+    obs.iter_mut().for_each(|o| (o.n, o.q) = (0.0, 0.0));
+    let truth: Vec<usize> = (0..TASKS).map(|m| m % CLASSES).collect();
+    let mut state = Gibbs::new(family, &obs, &truth).expect("state");
+    let id = format!("split_merge_attempt_M100_K4/{name}");
+    c.bench_with_input(BenchmarkId::new(id, d), &d, |b, _| {
+        b.iter(|| state.split_merge(2.0, &mut rng).expect("split–merge"));
+    });
+    let k = state.num_classes();
+    assert!((3..=5).contains(&k), "K drifted to {k}");
+}
+
+fn split_merge(c: &mut Criterion) {
+    let d = 30;
+    let p = prior(d);
+    let tied = KnownCovFamily::new(&p, &(DMatrix::identity(d, d) * 0.01)).expect("Σ");
+    bench_split_merge(c, "tied", d, &tied);
+    bench_split_merge(c, "full", d, &FullFamily::new(&p));
+}
+
 fn em_iteration(c: &mut Criterion) {
     let d = 30;
     let mut rng = ChaCha8Rng::seed_from_u64(1);
@@ -114,5 +143,5 @@ fn em_iteration(c: &mut Criterion) {
     });
 }
 
-criterion_group!(benches, sweep, em_iteration);
+criterion_group!(benches, sweep, split_merge, em_iteration);
 criterion_main!(benches);

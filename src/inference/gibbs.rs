@@ -337,30 +337,52 @@ impl<'f, F: ComponentFamily> Gibbs<'f, F> {
     pub fn log_joint(&mut self, tau: f64) -> f64 {
         let m = self.obs.len() as f64;
         let k = self.classes.len();
-        let family = self.family;
         self.class_terms.resize(k, (NO_STAMP, 0.0, 0.0));
-        for ((class, &stamp), terms) in self
-            .classes
-            .iter()
-            .zip(&self.stamps)
-            .zip(&mut self.class_terms)
-        {
-            if terms.0 != stamp {
-                *terms = (
-                    stamp,
-                    ln_gamma(family.count(class) as f64),
-                    family.ln_evidence(class),
-                );
-            }
+        for c in 0..k {
+            self.joint_terms(c);
         }
         let crp = k as f64 * tau.ln() + ln_gamma(tau) - ln_gamma(tau + m)
             + self.class_terms.iter().map(|t| t.1).sum::<f64>();
         crp + self.class_terms.iter().map(|t| t.2).sum::<f64>()
     }
+
+    /// The log joint's terms of class `c`, `(ln Γ(M_c), ln p(data_c | ψ0))`: kept per class
+    /// slot with the stamp they were computed at, recomputed only when it changed.
+    pub(crate) fn joint_terms(&mut self, c: usize) -> (f64, f64) {
+        if self.class_terms.len() <= c {
+            self.class_terms.resize(c + 1, (NO_STAMP, 0.0, 0.0));
+        }
+        let (class, stamp) = (&self.classes[c], self.stamps[c]);
+        let terms = &mut self.class_terms[c];
+        if terms.0 != stamp {
+            *terms = (
+                stamp,
+                ln_gamma(self.family.count(class) as f64),
+                self.family.ln_evidence(class),
+            );
+        }
+        (terms.1, terms.2)
+    }
 }
 
 /// Relabels an assignment by order of first appearance: `[5, 2, 5, 7] → [0, 1, 0, 2]`.
 pub fn canonical_labels(assignment: &[usize]) -> Vec<usize> {
+    let m = assignment.len();
+    if assignment.iter().all(|&c| c < m) {
+        // Labels below M, as the sampler's own: a table indexed by label, no hashing.
+        let mut table = vec![usize::MAX; m];
+        let mut next = 0;
+        return assignment
+            .iter()
+            .map(|&c| {
+                if table[c] == usize::MAX {
+                    table[c] = next;
+                    next += 1;
+                }
+                table[c]
+            })
+            .collect();
+    }
     // A map, not a scan of the labels seen: O(M), not O(M·K) (K ~ M from singletons).
     let mut seen: std::collections::HashMap<usize, usize> = std::collections::HashMap::new();
     assignment

@@ -9,7 +9,7 @@ use rand::Rng;
 
 use crate::error::{Error, Result};
 use crate::inference::gibbs::Gibbs;
-use crate::math::ln_gamma;
+use crate::math::{TwoWay, ln_gamma};
 use crate::model::ComponentFamily;
 
 /// Restricted Gibbs scans that build the launch state from its random start (Jain & Neal
@@ -17,12 +17,33 @@ use crate::model::ComponentFamily;
 pub const LAUNCH_SCANS: usize = 5;
 
 /// The two components of a launch state: the one holding task i and the one holding j,
-/// and the side of each other task of `members` (`true` = with i).
+/// and the side of each other task of `members` (`true` = with i), with each member's
+/// choice as last weighed.
 struct Launch<C> {
     with_i: C,
     with_j: C,
     members: Vec<usize>,
     side_i: Vec<bool>,
+    /// Names the state of the two components; renewed whenever a member changes sides.
+    state: u64,
+    /// `weighed[idx]`: member idx's choice between the sides and the state it was weighed
+    /// in. A choice depends on the two components only, so while `state` is unchanged it
+    /// is reused, bit-identical to weighing again.
+    weighed: Vec<Option<(u64, TwoWay)>>,
+    /// The work buffer lent to the family's weights.
+    scratch: Vec<f64>,
+}
+
+/// What one restricted scan is for.
+#[derive(Clone, Copy)]
+enum Scan<'a> {
+    /// An intermediate scan towards the launch state: sides drawn, their probability unused.
+    Launch,
+    /// The split proposal: sides drawn, the log probability of those taken returned.
+    Propose,
+    /// The reverse of a merge: sides forced to the present split, its log probability
+    /// returned.
+    Reverse(&'a [bool]),
 }
 
 impl<F: ComponentFamily> Gibbs<'_, F> {
@@ -55,77 +76,110 @@ impl<F: ComponentFamily> Gibbs<'_, F> {
                 "a task is outside every class",
             ));
         };
-        let members: Vec<usize> = (0..m)
-            .filter(|&k| {
-                k != i
-                    && k != j
-                    && (self.assignment[k] == Some(ci) || self.assignment[k] == Some(cj))
-            })
-            .collect();
+        let family = self.family;
+        let size = family.count(&self.classes[ci])
+            + if ci == cj {
+                0
+            } else {
+                family.count(&self.classes[cj])
+            };
+        let mut members = Vec::with_capacity(size - 2);
+        members.extend((0..m).filter(|&k| {
+            k != i && k != j && (self.assignment[k] == Some(ci) || self.assignment[k] == Some(cj))
+        }));
         let mut launch = self.launch(i, j, members, rng)?;
         for _ in 0..LAUNCH_SCANS {
-            self.restricted_scan(&mut launch, None, rng)?;
+            self.restricted_scan(&mut launch, Scan::Launch, rng)?;
         }
-        let family = self.family;
         if ci == cj {
-            let ln_q = self.restricted_scan(&mut launch, None, rng)?;
-            let (na, nb) = (
-                family.count(&launch.with_i) as f64,
-                family.count(&launch.with_j) as f64,
-            );
-            let ln_accept = -ln_q + tau.ln() + ln_gamma(na) + ln_gamma(nb) - ln_gamma(na + nb)
-                + family.ln_evidence(&launch.with_i)
-                + family.ln_evidence(&launch.with_j)
-                - family.ln_evidence(&self.classes[ci]);
-            if !accept(ln_accept, rng) {
-                return Ok(false);
-            }
-            self.set_class(ci, launch.with_i);
-            let new = Some(self.push_class(launch.with_j));
-            for (&k, &side_i) in launch.members.iter().zip(&launch.side_i) {
-                if !side_i {
-                    self.assignment[k] = new;
-                }
-            }
-            self.assignment[j] = new;
-            Ok(true)
+            self.split(launch, ci, j, tau, rng)
         } else {
-            let current: Vec<bool> = launch
+            self.merge(launch, (ci, cj), j, tau, rng)
+        }
+    }
+
+    /// The split of class `c` (holding i and j) proposed by one more restricted scan from
+    /// the launch state, accepted or not; the class's evidence is the log joint's, kept
+    /// while the class is unchanged.
+    fn split(
+        &mut self,
+        mut launch: Launch<F::Component>,
+        c: usize,
+        j: usize,
+        tau: f64,
+        rng: &mut impl Rng,
+    ) -> Result<bool> {
+        let family = self.family;
+        let ln_q = self.restricted_scan(&mut launch, Scan::Propose, rng)?;
+        let (na, nb) = (
+            family.count(&launch.with_i) as f64,
+            family.count(&launch.with_j) as f64,
+        );
+        let (ln_gamma_c, evidence_c) = self.joint_terms(c);
+        let ln_accept = -ln_q + tau.ln() + ln_gamma(na) + ln_gamma(nb) - ln_gamma_c
+            + family.ln_evidence(&launch.with_i)
+            + family.ln_evidence(&launch.with_j)
+            - evidence_c;
+        if !accept(ln_accept, rng) {
+            return Ok(false);
+        }
+        self.set_class(c, launch.with_i);
+        let new = Some(self.push_class(launch.with_j));
+        for (&k, &side_i) in launch.members.iter().zip(&launch.side_i) {
+            if !side_i {
+                self.assignment[k] = new;
+            }
+        }
+        self.assignment[j] = new;
+        Ok(true)
+    }
+
+    /// The merge of classes `ci ∋ i` and `cj ∋ j`, its reverse probability from a forced
+    /// restricted scan from the launch state, accepted or not; the two classes' terms are
+    /// the log joint's, kept while the classes are unchanged.
+    fn merge(
+        &mut self,
+        mut launch: Launch<F::Component>,
+        (ci, cj): (usize, usize),
+        j: usize,
+        tau: f64,
+        rng: &mut impl Rng,
+    ) -> Result<bool> {
+        let family = self.family;
+        let current: Vec<bool> = launch
+            .members
+            .iter()
+            .map(|&k| self.assignment[k] == Some(ci))
+            .collect();
+        let ln_q = self.restricted_scan(&mut launch, Scan::Reverse(&current), rng)?;
+        let mut moved = Vec::with_capacity(family.count(&self.classes[cj]));
+        moved.push(j);
+        moved.extend(
+            launch
                 .members
                 .iter()
-                .map(|&k| self.assignment[k] == Some(ci))
-                .collect();
-            let ln_q = self.restricted_scan(&mut launch, Some(&current), rng)?;
-            let mut merged = self.classes[ci].clone();
-            let mut moved = vec![j];
-            moved.extend(
-                launch
-                    .members
-                    .iter()
-                    .filter(|&&k| self.assignment[k] == Some(cj)),
-            );
-            for &k in &moved {
-                family.add(&mut merged, &self.obs[k])?;
-            }
-            let (na, nb) = (
-                family.count(&self.classes[ci]) as f64,
-                family.count(&self.classes[cj]) as f64,
-            );
-            let ln_accept = ln_q - tau.ln() - ln_gamma(na) - ln_gamma(nb)
-                + ln_gamma(na + nb)
-                + family.ln_evidence(&merged)
-                - family.ln_evidence(&self.classes[ci])
-                - family.ln_evidence(&self.classes[cj]);
-            if !accept(ln_accept, rng) {
-                return Ok(false);
-            }
-            for &k in &moved {
-                self.assignment[k] = Some(ci);
-            }
-            self.set_class(ci, merged);
-            self.drop_class(cj);
-            Ok(true)
+                .filter(|&&k| self.assignment[k] == Some(cj)),
+        );
+        let mut merged = self.classes[ci].clone();
+        let tasks: Vec<&F::Obs> = moved.iter().map(|&k| &self.obs[k]).collect();
+        family.extend(&mut merged, &tasks)?;
+        let both = (family.count(&self.classes[ci]) + family.count(&self.classes[cj])) as f64;
+        let ((ln_gamma_i, evidence_i), (ln_gamma_j, evidence_j)) =
+            (self.joint_terms(ci), self.joint_terms(cj));
+        let ln_accept = ln_q - tau.ln() - ln_gamma_i - ln_gamma_j
+            + ln_gamma(both)
+            + family.ln_evidence(&merged)
+            - evidence_i
+            - evidence_j;
+        if !accept(ln_accept, rng) {
+            return Ok(false);
         }
+        for &k in &moved {
+            self.assignment[k] = Some(ci);
+        }
+        self.set_class(ci, merged);
+        self.drop_class(cj);
+        Ok(true)
     }
 
     /// The random start of the launch state: i and j apart, every other member of their
@@ -137,54 +191,56 @@ impl<F: ComponentFamily> Gibbs<'_, F> {
         members: Vec<usize>,
         rng: &mut impl Rng,
     ) -> Result<Launch<F::Component>> {
-        let family = self.family;
-        let (mut with_i, mut with_j) = (family.empty(), family.empty());
-        family.add(&mut with_i, &self.obs[i])?;
-        family.add(&mut with_j, &self.obs[j])?;
-        let mut side_i = Vec::with_capacity(members.len());
-        for &k in &members {
-            let side = rng.random::<bool>();
-            family.add(if side { &mut with_i } else { &mut with_j }, &self.obs[k])?;
-            side_i.push(side);
-        }
+        let side_i: Vec<bool> = members.iter().map(|_| rng.random::<bool>()).collect();
+        let mut tasks = Vec::with_capacity(members.len() + 1);
+        let mut side = |first: usize, with_i: bool| -> Result<F::Component> {
+            tasks.clear();
+            tasks.push(&self.obs[first]);
+            tasks.extend(
+                members
+                    .iter()
+                    .zip(&side_i)
+                    .filter(|&(_, &s)| s == with_i)
+                    .map(|(&k, _)| &self.obs[k]),
+            );
+            let mut class = self.family.empty();
+            self.family.extend(&mut class, &tasks)?;
+            Ok(class)
+        };
         Ok(Launch {
-            with_i,
-            with_j,
+            with_i: side(i, true)?,
+            with_j: side(j, false)?,
+            weighed: vec![None; members.len()],
             members,
             side_i,
+            state: 0,
+            scratch: Vec::new(),
         })
     }
 
     /// One restricted Gibbs scan over the launch state's members (each to i's or j's side,
-    /// `∝ |side_{−k}| · p(obs_k | side_{−k})`), drawing the sides, or forcing them to
-    /// `forced` (to evaluate a reverse proposal). Returns the log probability of the
-    /// sides taken. A member's own side is weighed in place
-    /// ([`ComponentFamily::ln_weight_own`]), so only a member that changes sides touches
-    /// the components.
+    /// `∝ |side_{−k}| · p(obs_k | side_{−k})`), drawing the sides or forcing them (`scan`).
+    /// Returns the log probability of the sides taken (0 for [`Scan::Launch`], which does
+    /// not need it). Only a member that changes sides touches the components.
     fn restricted_scan(
         &self,
         launch: &mut Launch<F::Component>,
-        forced: Option<&[bool]>,
+        scan: Scan<'_>,
         rng: &mut impl Rng,
     ) -> Result<f64> {
         let family = self.family;
-        let mut scratch = Vec::new();
         let mut ln_q = 0.0;
-        for (idx, &k) in launch.members.iter().enumerate() {
-            let obs = &self.obs[k];
+        for idx in 0..launch.members.len() {
+            let obs = &self.obs[launch.members[idx]];
             let was_i = launch.side_i[idx];
-            let (wi, wj) = self.side_weights(launch, was_i, obs, &mut scratch)?;
-            if (wi - wj).is_nan() {
-                return Err(Error::non_finite(format!(
-                    "split–merge weights of task {k}"
-                )));
-            }
-            let (ln_pi, ln_pj) = (ln_sigmoid(wi - wj), ln_sigmoid(wj - wi));
-            let to_i = match forced {
-                Some(sides) => sides[idx],
-                None => rng.random::<f64>() < ln_pi.exp(),
+            let choice = self.choice(launch, idx)?;
+            let to_i = match scan {
+                Scan::Reverse(sides) => sides[idx],
+                Scan::Launch | Scan::Propose => choice.draw_first(rng.random::<f64>()),
             };
-            ln_q += if to_i { ln_pi } else { ln_pj };
+            if !matches!(scan, Scan::Launch) {
+                ln_q += choice.ln_p(to_i);
+            }
             if to_i != was_i {
                 let (from, to) = if was_i {
                     (&mut launch.with_i, &mut launch.with_j)
@@ -194,27 +250,53 @@ impl<F: ComponentFamily> Gibbs<'_, F> {
                 family.remove(from, obs)?;
                 family.add(to, obs)?;
                 launch.side_i[idx] = to_i;
+                launch.state += 1;
             }
         }
         Ok(ln_q)
     }
 
-    /// The restricted-scan weights `(w_i, w_j)` of a member on i's side (`was_i`) or j's,
-    /// its own side weighed as if it were removed; if the family cannot weigh it in place,
-    /// it is removed from a copy.
-    fn side_weights(
-        &self,
-        launch: &Launch<F::Component>,
-        was_i: bool,
-        obs: &F::Obs,
-        scratch: &mut Vec<f64>,
-    ) -> Result<(f64, f64)> {
-        let family = self.family;
-        let (own, other) = if was_i {
+    /// Member idx's choice between i's side and j's in the current launch state: reused if
+    /// weighed in this state, else weighed and kept.
+    fn choice(&self, launch: &mut Launch<F::Component>, idx: usize) -> Result<TwoWay> {
+        if let Some((state, choice)) = launch.weighed[idx]
+            && state == launch.state
+        {
+            return Ok(choice);
+        }
+        let k = launch.members[idx];
+        let (own, other) = if launch.side_i[idx] {
             (&launch.with_i, &launch.with_j)
         } else {
             (&launch.with_j, &launch.with_i)
         };
+        let (w_own, w_other) = self.side_weights(own, other, &self.obs[k], &mut launch.scratch)?;
+        let (wi, wj) = if launch.side_i[idx] {
+            (w_own, w_other)
+        } else {
+            (w_other, w_own)
+        };
+        if (wi - wj).is_nan() {
+            return Err(Error::non_finite(format!(
+                "split–merge weights of task {k}"
+            )));
+        }
+        let choice = TwoWay::new(wi, wj);
+        launch.weighed[idx] = Some((launch.state, choice));
+        Ok(choice)
+    }
+
+    /// The restricted-scan weights `(w_own, w_other)` of a member of side `own`: its own
+    /// side weighed as if it were removed (if the family cannot weigh it in place, it is
+    /// removed from a copy), and the other side.
+    fn side_weights(
+        &self,
+        own: &F::Component,
+        other: &F::Component,
+        obs: &F::Obs,
+        scratch: &mut Vec<f64>,
+    ) -> Result<(f64, f64)> {
+        let family = self.family;
         let w_own = match family.ln_weight_own(own, obs, scratch) {
             Some(w) => w,
             None => {
@@ -223,21 +305,7 @@ impl<F: ComponentFamily> Gibbs<'_, F> {
                 family.ln_weight_join(&without, obs, scratch)
             }
         };
-        let w_other = family.ln_weight_join(other, obs, scratch);
-        Ok(if was_i {
-            (w_own, w_other)
-        } else {
-            (w_other, w_own)
-        })
-    }
-}
-
-/// `ln(1/(1 + e^{−x}))`, stable for large |x|.
-fn ln_sigmoid(x: f64) -> f64 {
-    if x >= 0.0 {
-        -(-x).exp().ln_1p()
-    } else {
-        x - x.exp().ln_1p()
+        Ok((w_own, family.ln_weight_join(other, obs, scratch)))
     }
 }
 
@@ -247,187 +315,4 @@ fn accept(ln_accept: f64, rng: &mut impl Rng) -> bool {
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::model::{ClassCov, FullFamily, Hyperprior, KnownCovFamily, TaskObs};
-    use crate::testing::{all_partitions, variance_prior};
-    use nalgebra::{DMatrix, DVector};
-    use rand::SeedableRng;
-    use rand_chacha::ChaCha8Rng;
-    use std::collections::HashMap;
-
-    /// Four tasks in two loose pairs (as the paper sampler's enumeration test).
-    fn four_tasks() -> Vec<TaskObs> {
-        let w = [[0.0, 0.2], [0.4, 0.0], [1.6, 1.2], [1.9, 1.7]];
-        let n = [6.0, 8.0, 6.0, 10.0];
-        let q = [5.0, 9.0, 4.0, 12.0];
-        (0..4)
-            .map(|t| TaskObs {
-                w: DVector::from_row_slice(&w[t]),
-                n: n[t],
-                q: q[t],
-            })
-            .collect()
-    }
-
-    /// Total variation between the chain's visits and the exact posterior over the 15
-    /// partitions; `sweeps` Gibbs sweeps per draw (0 = split–merge only), `moves`
-    /// split–merge attempts per draw.
-    fn tv_to_exact<F: ComponentFamily>(family: &F, sweeps: usize, moves: usize, seed: u64) -> f64 {
-        let obs = four_tasks();
-        let tau = 1.3;
-        let partitions = all_partitions(4);
-        assert_eq!(partitions.len(), 15);
-        let ln_joint: Vec<f64> = partitions
-            .iter()
-            .map(|a| Gibbs::new(family, &obs, a).unwrap().log_joint(tau))
-            .collect();
-        let z = crate::math::ln_sum_exp(&ln_joint);
-        let exact: Vec<f64> = ln_joint.iter().map(|l| (l - z).exp()).collect();
-        assert!(
-            exact.iter().cloned().fold(0.0, f64::max) < 0.6,
-            "posterior too peaked to test: {exact:?}"
-        );
-        let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        let mut g = Gibbs::new(family, &obs, &[0, 0, 0, 0]).unwrap();
-        let (burn_in, draws) = (500, 40_000);
-        let mut counts: HashMap<Vec<usize>, usize> = HashMap::new();
-        for s in 0..burn_in + draws {
-            for _ in 0..sweeps {
-                g.sweep(tau, &mut rng).unwrap();
-            }
-            for _ in 0..moves {
-                g.split_merge(tau, &mut rng).unwrap();
-            }
-            if s >= burn_in {
-                *counts.entry(g.assignment()).or_default() += 1;
-            }
-        }
-        partitions
-            .iter()
-            .zip(&exact)
-            .map(|(a, pr)| (counts.get(a).copied().unwrap_or(0) as f64 / draws as f64 - pr).abs())
-            .sum::<f64>()
-            / 2.0
-    }
-
-    #[test]
-    fn every_family_matches_exact_posterior_by_enumeration() {
-        // For every family: Gibbs sweeps alone, Gibbs with split–merge, and split–merge
-        // alone (which checks the Metropolis–Hastings ratio itself: a wrong proposal
-        // probability biases it). 40 000 draws; the Monte Carlo TV over 15 states is ≈ 0.01
-        // for independent draws, and 0.03 leaves room for the chains' autocorrelation.
-        let p = Hyperprior::isotropic(2, 1.0, 3.0, 1.0, 2.0, 1.0).unwrap();
-        let cov = DMatrix::from_row_slice(2, 2, &[0.6, 0.1, 0.1, 0.4]);
-        let known = KnownCovFamily::new(&p, &cov).unwrap();
-        let diag = variance_prior(&p, ClassCov::Diag).variance_family();
-        let iso = variance_prior(&p, ClassCov::Iso).variance_family();
-        let full = FullFamily::new(&p);
-        for (i, (sweeps, moves)) in [(1, 0), (1, 1), (0, 3)].into_iter().enumerate() {
-            let seed = 100 + 10 * i as u64;
-            let tvs = [
-                ("full", tv_to_exact(&full, sweeps, moves, seed)),
-                ("diag", tv_to_exact(&diag, sweeps, moves, seed + 1)),
-                ("iso", tv_to_exact(&iso, sweeps, moves, seed + 2)),
-                ("tied", tv_to_exact(&known, sweeps, moves, seed + 3)),
-            ];
-            for (family, tv) in tvs {
-                assert!(
-                    tv < 0.03,
-                    "{family}, {sweeps} sweeps + {moves} split–merge: total variation {tv}"
-                );
-            }
-        }
-    }
-
-    /// Twelve tasks in three tight, well-separated clusters of weights (d = 3).
-    fn three_clusters() -> Vec<TaskObs> {
-        let centres = [[4.0, 0.0, -4.0], [-4.0, 4.0, 0.0], [0.0, -4.0, 4.0]];
-        (0..12)
-            .map(|t| TaskObs {
-                w: DVector::from_fn(3, |i, _| {
-                    centres[t % 3][i] + 0.05 * ((t * 7 + i * 3) % 5) as f64
-                }),
-                n: 0.0,
-                q: 0.0,
-            })
-            .collect()
-    }
-
-    /// Sweeps until K = 3 from the one-class state (`None` if not within `limit`).
-    fn sweeps_to_three<F: ComponentFamily>(
-        family: &F,
-        moves: usize,
-        seed: u64,
-        limit: usize,
-    ) -> Option<usize> {
-        let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        let mut g = Gibbs::new(family, &three_clusters(), &[0; 12]).unwrap();
-        for sweep in 1..=limit {
-            g.sweep(1.0, &mut rng).unwrap();
-            for _ in 0..moves {
-                g.split_merge(1.0, &mut rng).unwrap();
-            }
-            if g.num_classes() == 3 {
-                return Some(sweep);
-            }
-        }
-        None
-    }
-
-    #[test]
-    fn split_merge_leaves_the_one_class_state() {
-        // Σ0 = 0.1·I, k0 = 1e-6: tight classes with free means, so the three clusters are
-        // overwhelmingly more probable than one class (checked below). Plain Gibbs must move
-        // tasks one by one into a new class, whose predictive under ψ0 (class mean spread
-        // ≈ 1e5) is tiny next to the merged class's; split–merge proposes the split directly.
-        // Measured (seeds 0..5, diag and full): with 5 attempts per sweep K = 3 after 1–2
-        // sweeps; plain Gibbs stays at K = 1 for all 200 sweeps.
-        let p = Hyperprior::isotropic(3, 1e-6, 4.0, 0.1, 2.0, 1.0).unwrap();
-        let truth: Vec<usize> = (0..12).map(|t| t % 3).collect();
-        let diag = variance_prior(&p, ClassCov::Diag).variance_family();
-        let full = FullFamily::new(&p);
-        for (one, three) in [
-            (
-                Gibbs::new(&diag, &three_clusters(), &[0; 12])
-                    .unwrap()
-                    .log_joint(1.0),
-                Gibbs::new(&diag, &three_clusters(), &truth)
-                    .unwrap()
-                    .log_joint(1.0),
-            ),
-            (
-                Gibbs::new(&full, &three_clusters(), &[0; 12])
-                    .unwrap()
-                    .log_joint(1.0),
-                Gibbs::new(&full, &three_clusters(), &truth)
-                    .unwrap()
-                    .log_joint(1.0),
-            ),
-        ] {
-            assert!(three > one + 20.0, "{three} vs {one}");
-        }
-        for family_kind in 0..2 {
-            for seed in 0..5 {
-                let (with, without) = if family_kind == 0 {
-                    let f = variance_prior(&p, ClassCov::Diag).variance_family();
-                    (
-                        sweeps_to_three(&f, 5, seed, 30),
-                        sweeps_to_three(&f, 0, seed, 200),
-                    )
-                } else {
-                    let f = FullFamily::new(&p);
-                    (
-                        sweeps_to_three(&f, 5, seed, 30),
-                        sweeps_to_three(&f, 0, seed, 200),
-                    )
-                };
-                println!(
-                    "family {family_kind} seed {seed}: split–merge {with:?}, Gibbs {without:?}"
-                );
-                assert!(with.is_some_and(|s| s <= 5), "split–merge: {with:?}");
-                assert!(without.is_none(), "plain Gibbs: {without:?}");
-            }
-        }
-    }
-}
+mod tests;

@@ -280,3 +280,25 @@ fn uncached_weights_equal_cached_weights() {
 fn canonical_labels_relabel_by_first_appearance() {
     assert_eq!(canonical_labels(&[5, 2, 5, 7]), vec![0, 1, 0, 2]);
 }
+
+#[test]
+fn canonical_labels_agree_for_small_and_large_labels() {
+    // Labels below M take the table, any larger label the map: shifting every label by M
+    // moves an assignment from one to the other and must not change the result.
+    assert_eq!(canonical_labels(&[1, 3, 1, 0]), vec![0, 1, 0, 2]);
+    assert_eq!(canonical_labels(&[]), Vec::<usize>::new());
+    let mut rng = ChaCha8Rng::seed_from_u64(9);
+    for m in 1..40 {
+        let small: Vec<usize> = (0..m).map(|_| rng.random_range(0..m)).collect();
+        let large: Vec<usize> = small.iter().map(|&c| c + m).collect();
+        assert_eq!(
+            canonical_labels(&small),
+            canonical_labels(&large),
+            "{small:?}"
+        );
+        let labels = canonical_labels(&small);
+        for (t, &c) in labels.iter().enumerate() {
+            assert!(c <= labels[..t].iter().copied().max().map_or(0, |v| v + 1));
+        }
+    }
+}

@@ -18,20 +18,31 @@ use crate::model::family::{ComponentFamily, TaskObs, ln_noise_evidence};
 pub struct KnownCovFamily {
     factor: nalgebra::Cholesky<f64, nalgebra::Dyn>,
     ln_det: f64,
-    /// `ln_norms[K]`: the predictive's normaliser of a class of K tasks, for K below
-    /// [`COUNTS_TABULATED`]; the same expression as [`KnownCovFamily::ln_norm`] evaluates.
-    ln_norms: Vec<f64>,
-    /// `ln_counts[K] = ln K`, for K below [`COUNTS_TABULATED`].
-    ln_counts: Vec<f64>,
+    /// `sizes[K]`: the terms of a class of K tasks, for K below [`COUNTS_TABULATED`]; the
+    /// values [`KnownCovFamily::size_terms`] evaluates.
+    sizes: Vec<SizeTerms>,
     mean0: DVector<f64>,
+    /// `k0 μ0` (whitened), the prior's share of every posterior mean.
+    prior_sum: DVector<f64>,
     strength: f64,
     noise_shape: f64,
     noise_rate: f64,
 }
 
-/// Class sizes whose normaliser and `ln K` are tabulated at construction: the split–merge
-/// scans and Gibbs steps of a settled chain then evaluate no logarithm but the data's.
+/// Class sizes whose terms are tabulated at construction: the split–merge scans and Gibbs
+/// steps of a settled chain then evaluate no logarithm but the data's.
 const COUNTS_TABULATED: usize = 1024;
+
+/// What the predictive of a class of K tasks needs of K alone: `ln K`, `k' = k0 + K`, the
+/// spread `2(1 + 1/k')` of the distance term and the normaliser
+/// `−(d/2) ln(2π(1 + 1/k')) − ½ ln|Σ|`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct SizeTerms {
+    ln_count: f64,
+    strength: f64,
+    spread: f64,
+    ln_norm: f64,
+}
 
 /// A task's observations for a [`KnownCovFamily`]: `z = L⁻¹ŵ`, `‖z‖²`, n and q.
 #[derive(Debug, Clone, PartialEq)]
@@ -44,7 +55,7 @@ pub struct WhitenedObs {
 
 /// Running sums of one class of a [`KnownCovFamily`]: K, `Σz`, `Σ‖z‖²`, `Σn`, `Σq`, and
 /// what its predictive needs of them, refreshed on every change: the whitened posterior
-/// mean `μ'`, `k' = k0 + K` and the predictive's normaliser.
+/// mean `μ'` and the terms of its size.
 #[derive(Debug, Clone, PartialEq)]
 pub struct KnownCovSums {
     count: usize,
@@ -53,8 +64,7 @@ pub struct KnownCovSums {
     sum_n: f64,
     sum_q: f64,
     mean: DVector<f64>,
-    strength: f64,
-    ln_norm: f64,
+    size: SizeTerms,
 }
 
 impl KnownCovFamily {
@@ -67,41 +77,36 @@ impl KnownCovFamily {
             .l()
             .solve_lower_triangular(prior.mean())
             .ok_or_else(|| Error::non_finite("whitened μ0"))?;
+        let strength = prior.strength();
         let mut family = KnownCovFamily {
             factor,
             ln_det,
-            ln_norms: Vec::new(),
-            ln_counts: Vec::new(),
+            sizes: Vec::new(),
+            prior_sum: mean0.map(|v| v * strength),
             mean0,
-            strength: prior.strength(),
+            strength,
             noise_shape: prior.shape(),
             noise_rate: prior.rate(),
         };
-        family.ln_norms = (0..COUNTS_TABULATED)
-            .map(|count| family.ln_norm(count))
-            .collect();
-        family.ln_counts = (0..COUNTS_TABULATED)
-            .map(|count| (count as f64).ln())
+        family.sizes = (0..COUNTS_TABULATED)
+            .map(|count| family.size_terms(count))
             .collect();
         Ok(family)
     }
 
-    /// The predictive's normaliser of a class of `count` tasks:
-    /// `−(d/2) ln(2π(1 + 1/k')) − ½ ln|Σ|`, `k' = k0 + K`.
-    fn ln_norm(&self, count: usize) -> f64 {
-        if let Some(&v) = self.ln_norms.get(count) {
-            return v;
+    /// The terms of a class of `count` tasks.
+    fn size_terms(&self, count: usize) -> SizeTerms {
+        if let Some(&terms) = self.sizes.get(count) {
+            return terms;
         }
         let df = self.mean0.len() as f64;
-        let inflate = 1.0 + 1.0 / (self.strength + count as f64);
-        -0.5 * df * (2.0 * PI * inflate).ln() - 0.5 * self.ln_det
-    }
-
-    /// `ln K`.
-    fn ln_count(&self, count: usize) -> f64 {
-        match self.ln_counts.get(count) {
-            Some(&v) => v,
-            None => (count as f64).ln(),
+        let strength = self.strength + count as f64;
+        let inflate = 1.0 + 1.0 / strength;
+        SizeTerms {
+            ln_count: (count as f64).ln(),
+            strength,
+            spread: 2.0 * inflate,
+            ln_norm: -0.5 * df * (2.0 * PI * inflate).ln() - 0.5 * self.ln_det,
         }
     }
 
@@ -112,16 +117,23 @@ impl KnownCovFamily {
             .unwrap_or_else(|| DVector::from_element(w.len(), f64::NAN))
     }
 
-    /// Recomputes the class's posterior mean (whitened), `k' = k0 + K` and the predictive's
-    /// normaliser from its sums.
+    /// Recomputes the class's posterior mean (whitened) and size terms from its sums.
     fn refresh(&self, class: &mut KnownCovSums) {
-        let k = self.strength + class.count as f64;
-        for ((mean, &mean0), &sum) in class.mean.iter_mut().zip(&self.mean0).zip(&class.sum_z) {
-            *mean = (mean0 * self.strength + sum) / k;
+        class.size = self.size_terms(class.count);
+        let k = class.size.strength;
+        for ((mean, &prior), &sum) in class.mean.iter_mut().zip(&self.prior_sum).zip(&class.sum_z) {
+            *mean = (prior + sum) / k;
         }
-        class.strength = k;
-        class.ln_norm = self.ln_norm(class.count);
     }
+}
+
+/// Adds a task to the class's sums (the derived quantities wait for a refresh).
+fn accumulate(class: &mut KnownCovSums, obs: &WhitenedObs) {
+    class.count += 1;
+    class.sum_z2 += obs.z2;
+    class.sum_z += &obs.z;
+    class.sum_n += obs.n;
+    class.sum_q += obs.q;
 }
 
 impl ComponentFamily for KnownCovFamily {
@@ -146,19 +158,24 @@ impl ComponentFamily for KnownCovFamily {
             sum_n: 0.0,
             sum_q: 0.0,
             mean: DVector::zeros(self.mean0.len()),
-            strength: 0.0,
-            ln_norm: 0.0,
+            size: self.size_terms(0),
         };
         self.refresh(&mut class);
         class
     }
 
     fn add(&self, class: &mut KnownCovSums, obs: &WhitenedObs) -> Result<()> {
-        class.count += 1;
-        class.sum_z2 += obs.z2;
-        class.sum_z += &obs.z;
-        class.sum_n += obs.n;
-        class.sum_q += obs.q;
+        accumulate(class, obs);
+        self.refresh(class);
+        Ok(())
+    }
+
+    /// The sums of every task, then one refresh: what refreshing after each add would leave,
+    /// since the refresh reads the sums alone.
+    fn extend(&self, class: &mut KnownCovSums, members: &[&WhitenedObs]) -> Result<()> {
+        for obs in members {
+            accumulate(class, obs);
+        }
         self.refresh(class);
         Ok(())
     }
@@ -192,15 +209,14 @@ impl ComponentFamily for KnownCovFamily {
     /// `N(ŵ; μ'_c, Σ(1 + 1/k'))` with `μ'_c = (k0 μ0 + Σŵ)/k'`, `k' = k0 + K`, plus the noise
     /// part `ln Γ(α' + n/2) − ln Γ(α') + α' ln β' − (α' + n/2) ln(β' + q/2)`.
     fn ln_predictive(&self, class: &KnownCovSums, obs: &WhitenedObs) -> f64 {
-        let inflate = 1.0 + 1.0 / class.strength;
         let dist = squared_distance(obs.z.as_slice(), class.mean.as_slice());
         let alpha = self.noise_shape + class.sum_n / 2.0;
         let beta = self.noise_rate + class.sum_q / 2.0;
-        class.ln_norm - dist / (2.0 * inflate) + ln_noise_evidence(alpha, beta, obs.n, obs.q)
+        class.size.ln_norm - dist / class.size.spread + ln_noise_evidence(alpha, beta, obs.n, obs.q)
     }
 
     fn ln_weight_join(&self, class: &KnownCovSums, obs: &WhitenedObs, _: &mut Vec<f64>) -> f64 {
-        self.ln_count(class.count) + self.ln_predictive(class, obs)
+        class.size.ln_count + self.ln_predictive(class, obs)
     }
 
     /// The class's sums less the task's, its mean recomputed element by element inside the
@@ -213,20 +229,19 @@ impl ComponentFamily for KnownCovFamily {
         _: &mut Vec<f64>,
     ) -> Option<f64> {
         let count = class.count.checked_sub(1).filter(|&c| c > 0)?;
-        let k = self.strength + count as f64;
-        let (mean0, sum_z, z) = (
-            self.mean0.as_slice(),
+        let size = self.size_terms(count);
+        let (prior, sum_z, z) = (
+            self.prior_sum.as_slice(),
             class.sum_z.as_slice(),
             obs.z.as_slice(),
         );
-        // The class mean without the task, μ'_j = (k0 z0_j + Σz_j − z_j) / k, on the fly.
-        let dist = squared_distance_to(z, |j| (mean0[j] * self.strength + (sum_z[j] - z[j])) / k);
-        let inflate = 1.0 + 1.0 / k;
+        // The class mean without the task, μ'_j = (k0 z0_j + Σz_j − z_j) / k', on the fly.
+        let dist = squared_distance_to(z, |j| (prior[j] + (sum_z[j] - z[j])) / size.strength);
         let alpha = self.noise_shape + (class.sum_n - obs.n) / 2.0;
         let beta = self.noise_rate + (class.sum_q - obs.q) / 2.0;
-        let ln_predictive = self.ln_norm(count) - dist / (2.0 * inflate)
-            + ln_noise_evidence(alpha, beta, obs.n, obs.q);
-        Some(self.ln_count(count) + ln_predictive)
+        let ln_predictive =
+            size.ln_norm - dist / size.spread + ln_noise_evidence(alpha, beta, obs.n, obs.q);
+        Some(size.ln_count + ln_predictive)
     }
 
     /// # Formula
@@ -240,7 +255,7 @@ impl ComponentFamily for KnownCovFamily {
         }
         let df = self.mean0.len() as f64;
         let count = class.count as f64;
-        let (mu, k) = (&class.mean, class.strength);
+        let (mu, k) = (&class.mean, class.size.strength);
         let scatter =
             class.sum_z2 + self.strength * self.mean0.norm_squared() - k * mu.norm_squared();
         -count * df / 2.0 * (2.0 * PI).ln() - count / 2.0 * self.ln_det
@@ -263,6 +278,30 @@ mod tests {
         let d = 3;
         let cov = DMatrix::from_fn(d, d, |i, j| if i == j { 1.0 + i as f64 } else { 0.3 });
         check_predictive_is_ratio(&KnownCovFamily::new(&prior(d), &cov).unwrap(), d, 3);
+    }
+
+    #[test]
+    fn extend_equals_adding_one_task_at_a_time_to_the_bit() {
+        use rand::SeedableRng;
+        let d = 5;
+        let cov = DMatrix::from_fn(d, d, |i, j| if i == j { 1.5 + i as f64 } else { 0.1 });
+        let family = KnownCovFamily::new(&prior(d), &cov).unwrap();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(6);
+        let obs: Vec<WhitenedObs> = (0..7)
+            .map(|_| family.observe(&crate::model::family::testing::random_obs(d, &mut rng)))
+            .collect();
+        let mut one_by_one = family.empty();
+        family.add(&mut one_by_one, &obs[0]).unwrap();
+        let mut batch = one_by_one.clone();
+        for o in &obs[1..] {
+            family.add(&mut one_by_one, o).unwrap();
+        }
+        let rest: Vec<&WhitenedObs> = obs[1..].iter().collect();
+        family.extend(&mut batch, &rest).unwrap();
+        assert_eq!(format!("{batch:?}"), format!("{one_by_one:?}"));
+        let all: Vec<&WhitenedObs> = obs.iter().collect();
+        let collected = family.collect(&all).unwrap();
+        assert_eq!(format!("{collected:?}"), format!("{one_by_one:?}"));
     }
 
     #[test]

@@ -69,13 +69,20 @@ pub trait ComponentFamily {
     /// `ln p(tasks of the class | prior)`, the evidence of the class (0 when empty).
     fn ln_evidence(&self, class: &Self::Component) -> f64;
 
+    /// Adds the given tasks, in order: the same class, bit for bit, as [`Self::add`] of
+    /// each (the tied family refreshes its posterior mean once, at the end).
+    fn extend(&self, class: &mut Self::Component, members: &[&Self::Obs]) -> Result<()> {
+        for obs in members {
+            self.add(class, obs)?;
+        }
+        Ok(())
+    }
+
     /// A class holding the given tasks, in order. Default: [`Self::empty`], then
-    /// [`Self::add`] each (the full family builds its posterior from the batch sums).
+    /// [`Self::extend`] (the full family builds its posterior from the batch sums).
     fn collect(&self, members: &[&Self::Obs]) -> Result<Self::Component> {
         let mut class = self.empty();
-        for obs in members {
-            self.add(&mut class, obs)?;
-        }
+        self.extend(&mut class, members)?;
         Ok(class)
     }
 

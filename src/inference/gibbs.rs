@@ -259,9 +259,14 @@ impl<'f, F: ComponentFamily> Gibbs<'f, F> {
             self.uncached.stamps.clear();
             &mut self.uncached
         };
+        // The new-class weight, last, moves with K and changes with τ only.
         let mut changed = cache.stamps.len() != k || cache.tau != tau;
         cache.stamps.resize(k, NO_STAMP);
         cache.weights.resize(k + 1, f64::NAN);
+        if changed {
+            cache.weights[k] = tau.ln() + self.ln_new[m];
+            cache.tau = tau;
+        }
         for (c, class) in self.classes.iter().enumerate() {
             if cache.stamps[c] == self.stamps[c] {
                 continue;
@@ -277,8 +282,6 @@ impl<'f, F: ComponentFamily> Gibbs<'f, F> {
             cache.stamps[c] = self.stamps[c];
             changed = true;
         }
-        cache.weights[k] = tau.ln() + self.ln_new[m];
-        cache.tau = tau;
         if changed {
             cache.dist_valid = false;
         }

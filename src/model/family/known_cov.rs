@@ -121,7 +121,8 @@ impl KnownCovFamily {
     fn refresh(&self, class: &mut KnownCovSums) {
         class.size = self.size_terms(class.count);
         let k = class.size.strength;
-        for ((mean, &prior), &sum) in class.mean.iter_mut().zip(&self.prior_sum).zip(&class.sum_z) {
+        let (prior, sum) = (self.prior_sum.as_slice(), class.sum_z.as_slice());
+        for ((mean, &prior), &sum) in class.mean.as_mut_slice().iter_mut().zip(prior).zip(sum) {
             *mean = (prior + sum) / k;
         }
     }

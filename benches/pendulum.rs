@@ -1,16 +1,22 @@
 //! Criterion benchmarks of the pendulum experiment: simulated steps per second with greedy
 //! action selection (one stream step by step; and the balanced-steps evaluation of eight
 //! tasks, one task after another and in lockstep), and one full cell of Fig. 5b (M = 10, N = 500, 10 policy-iteration
-//! steps with STL, SCMTL and MCMTL at the paper's settings, evaluation included).
+//! steps with STL, SCMTL and MCMTL at the paper's settings, evaluation included); and a new
+//! task's transfer as the dashboard runs it (the prior prepared from MCMTL's last step on the
+//! default run's training tasks, then policy iteration under it on N_new = 50 samples: what
+//! precedes its class probabilities on the screen).
 
 use std::hint::black_box;
 
 use bmtl::env::{PendulumParams, default_classes, step};
 use bmtl::experiment::paper;
 use bmtl::experiment::reproduce::pendulum::run_cell;
+use bmtl::inference::{Method, NoObserver};
+use bmtl::model::ModelSettings;
 use bmtl::rl::{
-    BLOCK_LEN, EvaluationJob, EvaluationSettings, FEATURE_DIM, GreedyPolicy, PendulumTask, Purpose,
-    RBF_CENTRES, balanced_steps, balanced_steps_batch, random_start, state_block, stream_rng,
+    BLOCK_LEN, EvaluationJob, EvaluationSettings, FEATURE_DIM, GreedyPolicy, PendulumTask,
+    PolicyIteration, Purpose, RBF_CENTRES, balanced_steps, balanced_steps_batch, random_start,
+    state_block, stream_rng,
 };
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use nalgebra::DVector;
@@ -101,5 +107,45 @@ fn fig5b_largest_cell(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, greedy_steps, evaluation_steps, fig5b_largest_cell);
+/// The dashboard's default run (`extended`, M = 10, N = 300) after two MCMTL policy-iteration
+/// steps; a new task of N_new = 50 drawn from the run's new-task seed.
+fn new_task_transfer(c: &mut Criterion) {
+    let mut settings = paper::pendulum_policy_iteration().expect("paper settings are valid");
+    settings.mcmtl.model = ModelSettings::extended();
+    let classes = default_classes();
+    let seed = 0;
+    let train: Vec<PendulumTask> = (0..10)
+        .map(|m| PendulumTask::draw(&classes, seed, m, 300))
+        .collect();
+    let mut run = PolicyIteration::new(&train, Method::Mcmtl, seed).expect("valid run");
+    run.step(&settings, &mut NoObserver).expect("step 1");
+    let last = run.step(&settings, &mut NoObserver).expect("step 2");
+    let new = [PendulumTask::draw(&classes, seed ^ 0x9e37, 0, 50)];
+    let mut group = c.benchmark_group("pendulum");
+    group.sample_size(10);
+    group.bench_function("new_task_transfer_n50", |b| {
+        b.iter(|| {
+            let transfer = last.transfer(&settings).expect("transfer prepared");
+            let mut pi = PolicyIteration::transferred(&new, &transfer, seed).expect("valid run");
+            let mut fits = Vec::new();
+            for _ in 0..settings.iterations {
+                fits = pi
+                    .step(&settings, &mut NoObserver)
+                    .expect("step")
+                    .transfer
+                    .unwrap_or_default();
+            }
+            black_box(fits)
+        })
+    });
+    group.finish();
+}
+
+criterion_group!(
+    benches,
+    greedy_steps,
+    evaluation_steps,
+    fig5b_largest_cell,
+    new_task_transfer
+);
 criterion_main!(benches);

@@ -70,10 +70,7 @@ fn detail(task: &NewTaskRecord, result: Style, quiet: Style) -> Vec<Line<'static
         };
         return vec![
             Line::styled(why, quiet),
-            Line::from(vec![
-                Span::raw("steps STL "),
-                Span::styled(stl, result),
-            ]),
+            Line::from(vec![Span::raw("steps STL "), Span::styled(stl, result)]),
         ];
     };
     let transferred = transfer

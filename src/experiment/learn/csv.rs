@@ -184,7 +184,33 @@ pub fn read_transitions(reader: impl BufRead, origin: &str, limit: u64) -> Resul
         limit,
         origin,
     };
-    let header = loop {
+    let header = read_header(&mut lines, origin)?;
+    let mut tasks = TaskTable::new(header.has_class);
+    let k = header.state_dim;
+    let (mut state, mut next_state) = (vec![0.0; k], vec![0.0; k]);
+    while let Some((line_number, text)) = lines.next_line()? {
+        if text.trim().is_empty() {
+            continue;
+        }
+        let mut fields = Vec::with_capacity(header.columns.len());
+        split_fields(text, &mut fields)
+            .map_err(|why| Error::invalid(origin, format!("line {line_number}: {why}")))?;
+        let row = header.parse_row(&fields, line_number, origin, &mut state, &mut next_state)?;
+        let m = tasks.index(&row, line_number, k);
+        tasks.check_class(&row, m, line_number, origin)?;
+        let out = &mut tasks.out;
+        out.max_action = out.max_action.max(row.action);
+        out.tasks[m].push(&state, row.action, row.reward, &next_state, row.done);
+    }
+    if tasks.out.tasks.is_empty() {
+        return Err(Error::invalid(origin, "has a header but no transitions"));
+    }
+    Ok(tasks.out)
+}
+
+/// Reads lines up to the first non-blank one and parses it as the header.
+fn read_header<R: BufRead>(lines: &mut LineReader<'_, R>, origin: &str) -> Result<Header> {
+    loop {
         let Some((line_number, text)) = lines.next_line()? else {
             return Err(Error::invalid(origin, "is empty: expected a header line"));
         };
@@ -195,39 +221,34 @@ pub fn read_transitions(reader: impl BufRead, origin: &str, limit: u64) -> Resul
         split_fields(text, &mut fields)
             .map_err(|why| Error::invalid(origin, format!("line {line_number}: {why}")))?;
         let names: Vec<&str> = fields.iter().map(|f| f.as_ref()).collect();
-        break Header::parse(&names, origin)?;
-    };
-    let mut out = TransitionsFile {
-        names: Vec::new(),
-        tasks: Vec::new(),
-        classes: header.has_class.then(Vec::new),
-        first_lines: Vec::new(),
-        max_action: 0,
-    };
-    let mut index_of: HashMap<String, usize> = HashMap::new();
-    let mut last_task: Option<(String, usize)> = None;
-    let k = header.state_dim;
-    let (mut state, mut next_state) = (vec![0.0; k], vec![0.0; k]);
-    while let Some((line_number, text)) = lines.next_line()? {
-        if text.trim().is_empty() {
-            continue;
-        }
-        let mut fields = Vec::with_capacity(header.columns.len());
-        split_fields(text, &mut fields)
-            .map_err(|why| Error::invalid(origin, format!("line {line_number}: {why}")))?;
-        if fields.len() != header.columns.len() {
+        return Header::parse(&names, origin);
+    }
+}
+
+impl Header {
+    /// Parses the fields of one data line: the states into `state` and `next_state`, the
+    /// rest into the returned [`Row`].
+    fn parse_row<'a>(
+        &self,
+        fields: &'a [std::borrow::Cow<'a, str>],
+        line_number: usize,
+        origin: &str,
+        state: &mut [f64],
+        next_state: &mut [f64],
+    ) -> Result<Row<'a>> {
+        if fields.len() != self.columns.len() {
             return Err(Error::invalid(
                 origin,
                 format!(
                     "line {line_number}: {} fields, the header has {}",
                     fields.len(),
-                    header.columns.len()
+                    self.columns.len()
                 ),
             ));
         }
         let mut row = Row::default();
-        for (c, (field, column)) in fields.iter().zip(&header.columns).enumerate() {
-            let name = &header.names[c];
+        for (c, (field, column)) in fields.iter().zip(&self.columns).enumerate() {
+            let name = &self.names[c];
             let bad = |why: String| {
                 Error::invalid(
                     origin,
@@ -246,46 +267,80 @@ pub fn read_transitions(reader: impl BufRead, origin: &str, limit: u64) -> Resul
                 Column::Ignored => {}
             }
         }
+        Ok(row)
+    }
+}
+
+/// The file being built, with the index of each task name seen so far.
+struct TaskTable {
+    out: TransitionsFile,
+    index_of: HashMap<String, usize>,
+    last_task: Option<(String, usize)>,
+}
+
+impl TaskTable {
+    /// An empty table; `has_class` keeps a class per task.
+    fn new(has_class: bool) -> Self {
+        TaskTable {
+            out: TransitionsFile {
+                names: Vec::new(),
+                tasks: Vec::new(),
+                classes: has_class.then(Vec::new),
+                first_lines: Vec::new(),
+                max_action: 0,
+            },
+            index_of: HashMap::new(),
+            last_task: None,
+        }
+    }
+
+    /// The index of `row`'s task, adding the task (with `k` state dimensions) on its first
+    /// line.
+    fn index(&mut self, row: &Row<'_>, line_number: usize, k: usize) -> usize {
         let task = row.task.unwrap_or_default();
-        let m = match &last_task {
+        match &self.last_task {
             Some((name, m)) if name == task => *m,
             _ => {
-                let m = match index_of.get(task) {
+                let m = match self.index_of.get(task) {
                     Some(&m) => m,
-                    None => {
-                        let m = out.names.len();
-                        index_of.insert(task.to_string(), m);
-                        out.names.push(task.to_string());
-                        out.tasks.push(TaskTransitions::new(k));
-                        out.first_lines.push(line_number);
-                        if let Some(classes) = &mut out.classes {
-                            classes.push(row.class.unwrap_or_default().to_string());
-                        }
-                        m
-                    }
+                    None => self.add(task, row.class, line_number, k),
                 };
-                last_task = Some((task.to_string(), m));
+                self.last_task = Some((task.to_string(), m));
                 m
             }
-        };
-        if let (Some(classes), Some(class)) = (&out.classes, row.class)
+        }
+    }
+
+    /// Adds a new task first seen on `line_number` and returns its index.
+    fn add(&mut self, task: &str, class: Option<&str>, line_number: usize, k: usize) -> usize {
+        let out = &mut self.out;
+        let m = out.names.len();
+        self.index_of.insert(task.to_string(), m);
+        out.names.push(task.to_string());
+        out.tasks.push(TaskTransitions::new(k));
+        out.first_lines.push(line_number);
+        if let Some(classes) = &mut out.classes {
+            classes.push(class.unwrap_or_default().to_string());
+        }
+        m
+    }
+
+    /// Refuses a row whose class differs from the class of its task `m`.
+    fn check_class(&self, row: &Row<'_>, m: usize, line_number: usize, origin: &str) -> Result<()> {
+        if let (Some(classes), Some(class)) = (&self.out.classes, row.class)
             && classes[m] != class
         {
+            let task = row.task.unwrap_or_default();
             return Err(Error::invalid(
                 origin,
                 format!(
                     "line {line_number}, column 'class': task '{task}' has class '{class}' here but '{}' on line {}; a task has one class",
-                    classes[m], out.first_lines[m]
+                    classes[m], self.out.first_lines[m]
                 ),
             ));
         }
-        out.max_action = out.max_action.max(row.action);
-        out.tasks[m].push(&state, row.action, row.reward, &next_state, row.done);
+        Ok(())
     }
-    if out.tasks.is_empty() {
-        return Err(Error::invalid(origin, "has a header but no transitions"));
-    }
-    Ok(out)
 }
 
 /// The fields of one row that are not states.

@@ -5,12 +5,12 @@
 
 use ratatui::Frame;
 use ratatui::layout::Rect;
-use ratatui::style::Modifier;
+use ratatui::style::{Modifier, Style};
 use ratatui::text::{Line, Span};
 use ratatui::widgets::Paragraph;
 
 use crate::dashboard::config::{Scenario, tau_text};
-use crate::dashboard::snapshot::{RunState, computing_time};
+use crate::dashboard::snapshot::{RunState, Snapshot, computing_time};
 use crate::ui::app::{App, Mode};
 
 /// Renders the header into `area` (2 rows).
@@ -22,7 +22,7 @@ pub fn render(frame: &mut Frame, area: Rect, app: &App) {
         Mode::Live => "bmtl-tui · ".to_string(),
         Mode::Replay(file) => format!("replay of {file} · "),
     };
-    let bold = ratatui::style::Style::new().add_modifier(Modifier::BOLD);
+    let bold = Style::new().add_modifier(Modifier::BOLD);
     let Some(s) = &app.snapshot else {
         frame.render_widget(
             Paragraph::new(vec![
@@ -33,51 +33,84 @@ pub fn render(frame: &mut Frame, area: Rect, app: &App) {
         );
         return;
     };
-    let mut state = s.state.label().to_string();
-    if app.pause_requested && s.state == RunState::Running {
-        state.push_str(" (pausing)");
+    let first = FirstLine {
+        app,
+        s,
+        title: &title,
+        narrow,
+        bold,
     }
-    let first_line = |scenario: String| {
+    .fitted(area.width);
+    let second = second_line(app, s, narrow);
+    frame.render_widget(Paragraph::new(vec![first, Line::raw(second)]), area);
+}
+
+/// What the first line shows: the title, scenario, model, seed, run, state, computing time
+/// and pace.
+struct FirstLine<'a> {
+    app: &'a App,
+    s: &'a Snapshot,
+    title: &'a str,
+    narrow: bool,
+    bold: Style,
+}
+
+impl FirstLine<'_> {
+    /// The first line for a run whose scenario reads `scenario`.
+    fn line(&self, scenario: String) -> Line<'static> {
+        let (app, s) = (self.app, self.s);
+        let mut state = s.state.label().to_string();
+        if app.pause_requested && s.state == RunState::Running {
+            state.push_str(" (pausing)");
+        }
         let mut first = vec![
-            Span::styled(title.clone(), bold),
+            Span::styled(self.title.to_string(), self.bold),
             Span::raw(format!(
                 "{scenario} · model {} · seed {} · run {} · ",
                 s.config.model.label(),
                 s.seed,
                 s.run
             )),
-            Span::styled(
-                state.clone(),
-                app.theme.state(s.state).add_modifier(Modifier::BOLD),
-            ),
+            Span::styled(state, app.theme.state(s.state).add_modifier(Modifier::BOLD)),
             Span::raw(format!(
                 " · computing time {}",
                 computing_time(s.elapsed_seconds)
             )),
         ];
-        if app.mode == Mode::Live && !narrow && !matches!(s.state, RunState::Done | RunState::Error)
+        if app.mode == Mode::Live
+            && !self.narrow
+            && !matches!(s.state, RunState::Done | RunState::Error)
         {
             first.push(Span::raw(format!(" · pace {}", app.pace)));
         }
         Line::from(first)
-    };
-    let name = s.config.scenario.name();
-    // A transitions run names its file: the path as given where it fits, else the file's
-    // name alone (the MSE panel names the feature map and γ).
-    let first = match &s.config.source {
-        Some(f) => {
-            let whole = first_line(format!("{name} {}", f.file));
-            if whole.width() <= usize::from(area.width) {
-                whole
-            } else {
-                let file = std::path::Path::new(&f.file)
-                    .file_name()
-                    .map_or(f.file.clone(), |n| n.to_string_lossy().into_owned());
-                first_line(format!("{name} {file}"))
+    }
+
+    /// The first line within `width` columns: a transitions run names its file, the path
+    /// as given where it fits, else the file's name alone (the MSE panel names the feature
+    /// map and γ).
+    fn fitted(&self, width: u16) -> Line<'static> {
+        let name = self.s.config.scenario.name();
+        match &self.s.config.source {
+            Some(f) => {
+                let whole = self.line(format!("{name} {}", f.file));
+                if whole.width() <= usize::from(width) {
+                    whole
+                } else {
+                    let file = std::path::Path::new(&f.file)
+                        .file_name()
+                        .map_or(f.file.clone(), |n| n.to_string_lossy().into_owned());
+                    self.line(format!("{name} {file}"))
+                }
             }
+            None => self.line(name.to_string()),
         }
-        None => first_line(name.to_string()),
-    };
+    }
+}
+
+/// The second line: progress in the scenario's own words, τ, N, M, K and ARI, then any
+/// pending change of τ or N.
+fn second_line(app: &App, s: &Snapshot, narrow: bool) -> String {
     let ari = match s.ari {
         Some(a) => format!("{a:.2}"),
         None if !narrow && !s.config.has_true_classes() => "– (no class column)".to_string(),
@@ -115,5 +148,5 @@ pub fn render(frame: &mut Frame, area: Rect, app: &App) {
     if let Some(n) = app.samples_requested {
         second.push_str(&format!(" · N → {n} pending"));
     }
-    frame.render_widget(Paragraph::new(vec![first, Line::raw(second)]), area);
+    second
 }

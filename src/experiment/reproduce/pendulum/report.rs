@@ -159,6 +159,101 @@ impl PendulumReport {
         })
     }
 
+    /// Appends Fig. 5b and Fig. 5b paired against lspi to the Markdown summary `s`.
+    fn fig5b_markdown(&self, s: &mut String) {
+        let c = &self.config;
+        let _ = writeln!(
+            s,
+            "## Fig. 5b — balanced steps (mean ± s.e. over runs), M = {}\n\nSTL is the paper's single-task learner; lspi is plain LSTD-Q policy iteration (docs/model.md §11).\n\n| N | STL | SCMTL | MCMTL | lspi |\n|---|---|---|---|---|",
+            c.tasks
+        );
+        for (n, row) in self.fig5b() {
+            let [stl, scmtl, mcmtl, lspi] = row.map(|x| format_mean_se(&x, 1, 1.0));
+            let _ = writeln!(s, "| {n} | {stl} | {scmtl} | {mcmtl} | {lspi} |");
+        }
+        let _ = writeln!(
+            s,
+            "\n### Fig. 5b paired against lspi — X − lspi per run (mean ± s.e. over runs), M = {}\n\n| N | STL − lspi | SCMTL − lspi | MCMTL − lspi |\n|---|---|---|---|",
+            c.tasks
+        );
+        for (n, row) in self.fig5b_minus_lspi() {
+            let [stl, scmtl, mcmtl] = row.map(|x| format_mean_se(&x, 1, 1.0));
+            let _ = writeln!(s, "| {n} | {stl} | {scmtl} | {mcmtl} |");
+        }
+        s.push('\n');
+    }
+
+    /// Appends Fig. 5c and Fig. 5c over lspi to the Markdown summary `s`.
+    fn fig5c_markdown(&self, s: &mut String) {
+        let c = &self.config;
+        let (first, last) = (c.samples[0], c.samples[c.samples.len() - 1]);
+        let _ = writeln!(
+            s,
+            "## Fig. 5c — area ratio (A_X − A_STL)/A_STL over N ∈ [{first}, {last}]\n\n| M | SCMTL | MCMTL | lspi |\n|---|---|---|---|"
+        );
+        let rows = self.fig5c();
+        for (m, row) in &rows {
+            let [scmtl, mcmtl, lspi] = row.map(ratio_cell);
+            let _ = writeln!(s, "| {m} | {scmtl} | {mcmtl} | {lspi} |");
+        }
+        if let Some(note) = self.excluded_runs(Method::Stl.into(), &rows) {
+            let _ = writeln!(s, "\n{note}");
+        }
+        let _ = writeln!(
+            s,
+            "\n### Fig. 5c over lspi — area ratio (A_X − A_lspi)/A_lspi per run over N ∈ [{first}, {last}]\n\n| M | STL | SCMTL | MCMTL |\n|---|---|---|---|"
+        );
+        let rows = self.fig5c_over_lspi();
+        for (m, row) in &rows {
+            let [stl, scmtl, mcmtl] = row.map(ratio_cell);
+            let _ = writeln!(s, "| {m} | {stl} | {scmtl} | {mcmtl} |");
+        }
+        if let Some(note) = self.excluded_runs(Estimator::Lspi, &rows) {
+            let _ = writeln!(s, "\n{note}");
+        }
+        s.push('\n');
+    }
+
+    /// Appends the MCMTL classes and log joints of fixed partitions, per cell, to the
+    /// Markdown summary `s`; nothing when no run has cells.
+    fn partitions_markdown(&self, s: &mut String) {
+        if self.runs.iter().all(|r| r.cells.is_empty()) {
+            return;
+        }
+        let _ = writeln!(
+            s,
+            "## MCMTL classes (last policy-iteration step) and log joint of fixed partitions (step 1)\n\nLast three columns: diagnostic with n = rank(C) instead of N (not what MCMTL uses); Σq is the one-class residual sum (β0 = 0.75).\n\n| M | N | true classes | K found | ARI | ln p(one class) | ln p(true) | ln p(singletons) | runs with true > one | Σq | ln p(one), n=rank | ln p(true), n=rank |\n|---|---|---|---|---|---|---|---|---|---|---|---|"
+        );
+        let cells: BTreeSet<(usize, usize)> = self
+            .runs
+            .iter()
+            .flat_map(|r| r.cells.iter().map(|c| (c.tasks, c.samples)))
+            .collect();
+        for &(m, n) in &cells {
+            let f = |g: &dyn Fn(&CellResult) -> f64| MeanSe::of(&self.cell_values(m, n, g)).mean;
+            let wins = self
+                .cell_values(m, n, |c| {
+                    (c.log_joint.true_classes > c.log_joint.one_class) as u8 as f64
+                })
+                .iter()
+                .sum::<f64>();
+            let _ = writeln!(
+                s,
+                "| {m} | {n} | {:.2} | {:.2} | {:.3} | {:.1} | {:.1} | {:.1} | {wins:.0}/{} | {:.3} | {:.1} | {:.1} |",
+                f(&|c| c.true_classes as f64),
+                f(&|c| c.mcmtl_classes as f64),
+                f(&|c| c.mcmtl_ari),
+                f(&|c| c.log_joint.one_class),
+                f(&|c| c.log_joint.true_classes),
+                f(&|c| c.log_joint.singletons),
+                self.runs.len(),
+                f(&|c| c.log_joint.residual_one_class),
+                f(&|c| c.log_joint.one_class_rank_n),
+                f(&|c| c.log_joint.true_classes_rank_n),
+            );
+        }
+    }
+
     /// `cells.csv`: every cell of every run.
     fn cells_csv(&self, header: &str) -> String {
         let mut cells = format!(
@@ -204,90 +299,13 @@ impl Report for PendulumReport {
             c.runs, c.seed, c.iterations, c.threads, self.wall_seconds
         );
         if c.figure.has_5b() {
-            let _ = writeln!(
-                s,
-                "## Fig. 5b — balanced steps (mean ± s.e. over runs), M = {}\n\nSTL is the paper's single-task learner; lspi is plain LSTD-Q policy iteration (docs/model.md §11).\n\n| N | STL | SCMTL | MCMTL | lspi |\n|---|---|---|---|---|",
-                c.tasks
-            );
-            for (n, row) in self.fig5b() {
-                let [stl, scmtl, mcmtl, lspi] = row.map(|x| format_mean_se(&x, 1, 1.0));
-                let _ = writeln!(s, "| {n} | {stl} | {scmtl} | {mcmtl} | {lspi} |");
-            }
-            let _ = writeln!(
-                s,
-                "\n### Fig. 5b paired against lspi — X − lspi per run (mean ± s.e. over runs), M = {}\n\n| N | STL − lspi | SCMTL − lspi | MCMTL − lspi |\n|---|---|---|---|",
-                c.tasks
-            );
-            for (n, row) in self.fig5b_minus_lspi() {
-                let [stl, scmtl, mcmtl] = row.map(|x| format_mean_se(&x, 1, 1.0));
-                let _ = writeln!(s, "| {n} | {stl} | {scmtl} | {mcmtl} |");
-            }
-            s.push('\n');
+            self.fig5b_markdown(&mut s);
         }
         if c.figure.has_5c() {
-            let (first, last) = (c.samples[0], c.samples[c.samples.len() - 1]);
-            let _ = writeln!(
-                s,
-                "## Fig. 5c — area ratio (A_X − A_STL)/A_STL over N ∈ [{first}, {last}]\n\n| M | SCMTL | MCMTL | lspi |\n|---|---|---|---|"
-            );
-            let rows = self.fig5c();
-            for (m, row) in &rows {
-                let [scmtl, mcmtl, lspi] = row.map(ratio_cell);
-                let _ = writeln!(s, "| {m} | {scmtl} | {mcmtl} | {lspi} |");
-            }
-            if let Some(note) = self.excluded_runs(Method::Stl.into(), &rows) {
-                let _ = writeln!(s, "\n{note}");
-            }
-            let _ = writeln!(
-                s,
-                "\n### Fig. 5c over lspi — area ratio (A_X − A_lspi)/A_lspi per run over N ∈ [{first}, {last}]\n\n| M | STL | SCMTL | MCMTL |\n|---|---|---|---|"
-            );
-            let rows = self.fig5c_over_lspi();
-            for (m, row) in &rows {
-                let [stl, scmtl, mcmtl] = row.map(ratio_cell);
-                let _ = writeln!(s, "| {m} | {stl} | {scmtl} | {mcmtl} |");
-            }
-            if let Some(note) = self.excluded_runs(Estimator::Lspi, &rows) {
-                let _ = writeln!(s, "\n{note}");
-            }
-            s.push('\n');
+            self.fig5c_markdown(&mut s);
         }
         self.transfer_markdown(&mut s);
-        if self.runs.iter().all(|r| r.cells.is_empty()) {
-            return s;
-        }
-        let _ = writeln!(
-            s,
-            "## MCMTL classes (last policy-iteration step) and log joint of fixed partitions (step 1)\n\nLast three columns: diagnostic with n = rank(C) instead of N (not what MCMTL uses); Σq is the one-class residual sum (β0 = 0.75).\n\n| M | N | true classes | K found | ARI | ln p(one class) | ln p(true) | ln p(singletons) | runs with true > one | Σq | ln p(one), n=rank | ln p(true), n=rank |\n|---|---|---|---|---|---|---|---|---|---|---|---|"
-        );
-        let cells: BTreeSet<(usize, usize)> = self
-            .runs
-            .iter()
-            .flat_map(|r| r.cells.iter().map(|c| (c.tasks, c.samples)))
-            .collect();
-        for &(m, n) in &cells {
-            let f = |g: &dyn Fn(&CellResult) -> f64| MeanSe::of(&self.cell_values(m, n, g)).mean;
-            let wins = self
-                .cell_values(m, n, |c| {
-                    (c.log_joint.true_classes > c.log_joint.one_class) as u8 as f64
-                })
-                .iter()
-                .sum::<f64>();
-            let _ = writeln!(
-                s,
-                "| {m} | {n} | {:.2} | {:.2} | {:.3} | {:.1} | {:.1} | {:.1} | {wins:.0}/{} | {:.3} | {:.1} | {:.1} |",
-                f(&|c| c.true_classes as f64),
-                f(&|c| c.mcmtl_classes as f64),
-                f(&|c| c.mcmtl_ari),
-                f(&|c| c.log_joint.one_class),
-                f(&|c| c.log_joint.true_classes),
-                f(&|c| c.log_joint.singletons),
-                self.runs.len(),
-                f(&|c| c.log_joint.residual_one_class),
-                f(&|c| c.log_joint.one_class_rank_n),
-                f(&|c| c.log_joint.true_classes_rank_n),
-            );
-        }
+        self.partitions_markdown(&mut s);
         s
     }
 

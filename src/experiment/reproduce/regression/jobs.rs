@@ -365,7 +365,6 @@ fn transfer_cell(
     new: &NewTasks<'_>,
 ) -> Result<TransferCell> {
     let (metric, base) = (new.metric, new.base);
-    let n = ctx.transfer_samples;
     let new_stats = new.stats;
     let new_truth = truths(new.tasks);
     let settings = em_settings(ctx);
@@ -377,43 +376,106 @@ fn transfer_cell(
         .params
         .prepare()?;
     let estimation = ModelPrior::new(ctx.prior, ctx.mcmtl.model.estimation())?;
-    // The symmetric MCMTL fit uses E2's stream for (N, M): it is the E2 fit whenever
-    // (N, M) is also an E2 cell.
-    let mut rng = gibbs_stream(ctx, run, n, m).rng();
-    let fit = mcmtl(
-        train_stats,
-        ctx.prior,
-        &ctx.mcmtl,
-        &mut rng,
-        &mut NoObserver,
-    )?;
-    let last = last_draw_fit(ctx, train_stats, &fit)?;
-    let last = last.as_ref().unwrap_or(&fit);
-    let papers = is_papers_model(&ctx.mcmtl.model);
-    let mixture = |fit: &McmtlFit, kept: bool| -> Result<Vec<TransferFit>> {
-        let mixture = if kept {
-            AveragedTransfer::new(fit, train_stats, ctx.prior, &ctx.mcmtl)?
-        } else {
-            AveragedTransfer::of_partition(fit, train_stats, ctx.prior, &ctx.mcmtl)?
-        };
-        mixture.transfer_all(new_stats)
-    };
-    let averaged = match ctx.transfer {
-        TransferMode::Averaged => Some(mixture(&fit, true)?),
-        TransferMode::LastDraw if !papers => Some(mixture(&fit, false)?),
-        TransferMode::LastDraw => None,
-    };
-    let last_mixture = if papers {
-        None
-    } else {
-        Some(mixture(last, false)?)
-    };
+    let transfers = McmtlTransfers::fit(ctx, run, m, train_stats, new_stats)?;
     let n_classes = ctx.classes.len();
     let mut scmtl_w = Vec::with_capacity(new_stats.len());
     let (mut mcmtl_w, mut last_w) = (Vec::new(), Vec::new());
     let (mut joined_mc, mut joined_last) = (0.0, 0.0);
     for (j, (stats, task)) in new_stats.iter().zip(new.tasks).enumerate() {
         scmtl_w.push(new_task_posterior(&single, stats, &estimation, &ctx.em)?.mean);
+        let (paper, moved) = transfers.task(ctx, run, m, j, stats, train_stats)?;
+        joined_last += joined(&paper.classes, labels, n_classes, task.class);
+        joined_mc += joined(&moved.classes, labels, n_classes, task.class);
+        last_w.push(paper.mean);
+        mcmtl_w.push(moved.mean);
+    }
+    let count = new_stats.len().max(1) as f64;
+    Ok(TransferCell {
+        scmtl: relative_improvement(base, metric.mean_mse(&new_truth, &scmtl_w)),
+        mcmtl: relative_improvement(base, metric.mean_mse(&new_truth, &mcmtl_w)),
+        mcmtl_last_draw: relative_improvement(base, metric.mean_mse(&new_truth, &last_w)),
+        joined_true_class: joined_mc / count,
+        joined_true_class_last_draw: joined_last / count,
+    })
+}
+
+/// MCMTL's fit on the training tasks of one E3 cell, with the transfers to the new tasks
+/// that do not need a stream of their own.
+struct McmtlTransfers {
+    /// The symmetric MCMTL fit.
+    fit: McmtlFit,
+    /// The fit refitted on the last draw's partition, where the model asks for one.
+    last_draw: Option<McmtlFit>,
+    /// The context's transfer from `fit`, unless it is the paper's last-draw transfer.
+    averaged: Option<Vec<TransferFit>>,
+    /// The mixture transfer from the last draw, for models other than the paper's.
+    last_mixture: Option<Vec<TransferFit>>,
+}
+
+impl McmtlTransfers {
+    /// Fits MCMTL on `train_stats` and computes the mixture transfers to `new_stats`.
+    fn fit(
+        ctx: &JobContext<'_>,
+        run: usize,
+        m: usize,
+        train_stats: &[TaskStats],
+        new_stats: &[TaskStats],
+    ) -> Result<Self> {
+        let n = ctx.transfer_samples;
+        // The symmetric MCMTL fit uses E2's stream for (N, M): it is the E2 fit whenever
+        // (N, M) is also an E2 cell.
+        let mut rng = gibbs_stream(ctx, run, n, m).rng();
+        let fit = mcmtl(
+            train_stats,
+            ctx.prior,
+            &ctx.mcmtl,
+            &mut rng,
+            &mut NoObserver,
+        )?;
+        let last_draw = last_draw_fit(ctx, train_stats, &fit)?;
+        let papers = is_papers_model(&ctx.mcmtl.model);
+        let mixture = |fit: &McmtlFit, kept: bool| -> Result<Vec<TransferFit>> {
+            let mixture = if kept {
+                AveragedTransfer::new(fit, train_stats, ctx.prior, &ctx.mcmtl)?
+            } else {
+                AveragedTransfer::of_partition(fit, train_stats, ctx.prior, &ctx.mcmtl)?
+            };
+            mixture.transfer_all(new_stats)
+        };
+        let averaged = match ctx.transfer {
+            TransferMode::Averaged => Some(mixture(&fit, true)?),
+            TransferMode::LastDraw if !papers => Some(mixture(&fit, false)?),
+            TransferMode::LastDraw => None,
+        };
+        let last_mixture = if papers {
+            None
+        } else {
+            Some(mixture(last_draw.as_ref().unwrap_or(&fit), false)?)
+        };
+        Ok(McmtlTransfers {
+            fit,
+            last_draw,
+            averaged,
+            last_mixture,
+        })
+    }
+
+    /// The last draw's fit: the refitted one if any, else the symmetric fit.
+    fn last(&self) -> &McmtlFit {
+        self.last_draw.as_ref().unwrap_or(&self.fit)
+    }
+
+    /// The transfers to new task `j` (statistics `stats`): the paper's from the last draw,
+    /// and MCMTL's.
+    fn task(
+        &self,
+        ctx: &JobContext<'_>,
+        run: usize,
+        m: usize,
+        j: usize,
+        stats: &TaskStats,
+        train_stats: &[TaskStats],
+    ) -> Result<(TransferFit, TransferFit)> {
         let stream = StreamId {
             seed: ctx.seed,
             run: run as u64,
@@ -432,28 +494,18 @@ fn transfer_cell(
                 &mut stream.rng(),
             )
         };
-        let paper = match &last_mixture {
+        let last = self.last();
+        let paper = match &self.last_mixture {
             Some(fits) => fits[j].clone(),
             None => last_draw(last)?,
         };
-        let moved = match &averaged {
+        let moved = match &self.averaged {
             Some(fits) => fits[j].clone(),
-            None if std::ptr::eq(last, &fit) => paper.clone(),
-            None => last_draw(&fit)?,
+            None if std::ptr::eq(last, &self.fit) => paper.clone(),
+            None => last_draw(&self.fit)?,
         };
-        joined_last += joined(&paper.classes, labels, n_classes, task.class);
-        joined_mc += joined(&moved.classes, labels, n_classes, task.class);
-        last_w.push(paper.mean);
-        mcmtl_w.push(moved.mean);
+        Ok((paper, moved))
     }
-    let count = new_stats.len().max(1) as f64;
-    Ok(TransferCell {
-        scmtl: relative_improvement(base, metric.mean_mse(&new_truth, &scmtl_w)),
-        mcmtl: relative_improvement(base, metric.mean_mse(&new_truth, &mcmtl_w)),
-        mcmtl_last_draw: relative_improvement(base, metric.mean_mse(&new_truth, &last_w)),
-        joined_true_class: joined_mc / count,
-        joined_true_class_last_draw: joined_last / count,
-    })
 }
 
 #[cfg(test)]

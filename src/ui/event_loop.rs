@@ -59,34 +59,18 @@ pub fn run<B: Backend>(
         .size()
         .map_err(|e| io::Error::other(e.to_string()))?;
     app.update(Message::Resize(size.width, size.height));
-    let mut dirty = true;
-    let mut last_frame: Option<Instant> = None;
+    let mut frames = Frames {
+        dirty: true,
+        last_frame: None,
+    };
     // One ticker for the whole run: a timer made afresh each turn would never fire while
     // snapshots arrive faster than it.
     let size_check = tick(SIZE_CHECK);
     while !app.quit {
-        let wait = if dirty {
-            let since = last_frame.map_or(FRAME, |t| t.elapsed());
-            if since >= FRAME {
-                let _screen = screen_lock();
-                terminal
-                    .draw(|frame| panels::draw(frame, app))
-                    .map_err(|e| io::Error::other(e.to_string()))?;
-                last_frame = Some(Instant::now());
-                dirty = false;
-                None
-            } else {
-                Some(FRAME - since)
-            }
-        } else {
-            None
-        };
-        let frame_timer = wait.map_or_else(never, after);
+        let frame_timer = frames.draw_if_due(terminal, app)?.map_or_else(never, after);
         let message = select! {
             recv(input) -> event => match event {
-                Ok(Event::Key(key)) if key.kind == KeyEventKind::Press => Some(Message::Key(key)),
-                Ok(Event::Resize(width, height)) => Some(Message::Resize(width, height)),
-                Ok(_) => None,
+                Ok(event) => input_message(event),
                 Err(_) => break,
             },
             recv(snapshots) -> snapshot => match snapshot {
@@ -97,44 +81,101 @@ pub fn run<B: Backend>(
                 }
             },
             recv(resumed) -> _ => {
-                // The screen was the shell's meanwhile: clear it and forget what ratatui thinks
-                // is on it. Not `Terminal::clear`, which asks the terminal for the cursor
-                // position: the input thread would take the answer and the query time out.
-                let _screen = screen_lock();
-                terminal
-                    .backend_mut()
-                    .clear_region(ClearType::All)
-                    .map_err(|e| io::Error::other(e.to_string()))?;
-                terminal.swap_buffers();
-                terminal.swap_buffers();
-                last_frame = None;
+                clear_screen(terminal)?;
+                frames.last_frame = None;
                 Some(Message::Redraw)
             },
             recv(frame_timer) -> _ => None,
             recv(size_check) -> _ => resized(terminal, app)?,
         };
-        if let Some(Message::Resize(width, height)) = message {
-            // Whatever ratatui believes is on the screen, the next frame redraws all of it.
-            let _screen = screen_lock();
-            terminal
-                .resize(Rect::new(0, 0, width, height))
-                .map_err(|e| io::Error::other(e.to_string()))?;
-        }
         if let Some(message) = message {
-            dirty = true;
-            match app.update(message) {
-                Effect::Send(command) => {
-                    if let Some(worker) = worker
-                        && !worker.send(command)
-                    {
-                        app.message = "the worker has stopped".into();
-                    }
-                }
-                Effect::WriteFigures => write_figures(app),
-                Effect::Suspend => suspend(),
-                Effect::None => {}
+            frames.dirty = true;
+            handle(terminal, app, worker, message)?;
+        }
+    }
+    Ok(())
+}
+
+/// Whether a redraw is pending, and when the last frame was drawn.
+struct Frames {
+    dirty: bool,
+    last_frame: Option<Instant>,
+}
+
+impl Frames {
+    /// Draws a pending frame if the last one is at least [`FRAME`] old; otherwise returns
+    /// how long until it may be drawn (`None`: nothing to wait for).
+    fn draw_if_due<B: Backend>(
+        &mut self,
+        terminal: &mut Terminal<B>,
+        app: &App,
+    ) -> io::Result<Option<Duration>> {
+        if !self.dirty {
+            return Ok(None);
+        }
+        let since = self.last_frame.map_or(FRAME, |t| t.elapsed());
+        if since < FRAME {
+            return Ok(Some(FRAME - since));
+        }
+        let _screen = screen_lock();
+        terminal
+            .draw(|frame| panels::draw(frame, app))
+            .map_err(|e| io::Error::other(e.to_string()))?;
+        self.last_frame = Some(Instant::now());
+        self.dirty = false;
+        Ok(None)
+    }
+}
+
+/// The message of a terminal event: key presses and resizes; other events are none.
+fn input_message(event: Event) -> Option<Message> {
+    match event {
+        Event::Key(key) if key.kind == KeyEventKind::Press => Some(Message::Key(key)),
+        Event::Resize(width, height) => Some(Message::Resize(width, height)),
+        _ => None,
+    }
+}
+
+/// Clears the screen after a suspension and makes ratatui forget what it thinks is on it.
+fn clear_screen<B: Backend>(terminal: &mut Terminal<B>) -> io::Result<()> {
+    // The screen was the shell's meanwhile. Not `Terminal::clear`, which asks the terminal
+    // for the cursor position: the input thread would take the answer and the query time out.
+    let _screen = screen_lock();
+    terminal
+        .backend_mut()
+        .clear_region(ClearType::All)
+        .map_err(|e| io::Error::other(e.to_string()))?;
+    terminal.swap_buffers();
+    terminal.swap_buffers();
+    Ok(())
+}
+
+/// Passes `message` to the app and carries out its effect; a resize first resizes the
+/// terminal.
+fn handle<B: Backend>(
+    terminal: &mut Terminal<B>,
+    app: &mut App,
+    worker: Option<&WorkerHandle>,
+    message: Message,
+) -> io::Result<()> {
+    if let Message::Resize(width, height) = message {
+        // Whatever ratatui believes is on the screen, the next frame redraws all of it.
+        let _screen = screen_lock();
+        terminal
+            .resize(Rect::new(0, 0, width, height))
+            .map_err(|e| io::Error::other(e.to_string()))?;
+    }
+    match app.update(message) {
+        Effect::Send(command) => {
+            if let Some(worker) = worker
+                && !worker.send(command)
+            {
+                app.message = "the worker has stopped".into();
             }
         }
+        Effect::WriteFigures => write_figures(app),
+        Effect::Suspend => suspend(),
+        Effect::None => {}
     }
     Ok(())
 }

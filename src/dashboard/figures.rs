@@ -298,7 +298,32 @@ fn class_improvement_chart(snapshot: &Snapshot) -> LineChart {
 /// The dashboard's charts of `snapshot` as one figure: six panels for the pendulum, five
 /// for the regression scenario.
 pub fn dashboard_figure(snapshot: &Snapshot) -> Figure {
-    let c = &snapshot.config;
+    let mut panels = vec![
+        Panel::Lines(trace_chart(
+            snapshot,
+            "Gibbs trace: log joint",
+            "ln p(w, c | ψ, τ)",
+            |e| e.log_joint,
+        )),
+        Panel::Lines(
+            trace_chart(snapshot, "Gibbs trace: classes", "classes K", |e| {
+                e.classes as f64
+            })
+            .counting(true, true),
+        ),
+        Panel::Strip(assignment_strip(snapshot)),
+    ];
+    panels.extend(scenario_charts(snapshot).into_iter().map(Panel::Lines));
+    Figure {
+        title: figure_title(snapshot),
+        subtitle: figure_subtitle(snapshot),
+        panels,
+        columns: 3,
+    }
+}
+
+/// The cluster assignments found, with the true classes below where the run has them.
+fn assignment_strip(snapshot: &Snapshot) -> Strip {
     let ari = snapshot.ari.map_or("–".to_string(), |a| format!("{a:.2}"));
     let mut strip = Strip {
         caption: format!(
@@ -314,28 +339,18 @@ pub fn dashboard_figure(snapshot: &Snapshot) -> Figure {
                 .collect(),
         )],
     };
-    if c.has_true_classes() {
+    if snapshot.config.has_true_classes() {
         strip.rows.push((
             "true".into(),
             snapshot.tasks.iter().map(|t| Some(t.true_class)).collect(),
         ));
     }
-    let mut panels = vec![
-        Panel::Lines(trace_chart(
-            snapshot,
-            "Gibbs trace: log joint",
-            "ln p(w, c | ψ, τ)",
-            |e| e.log_joint,
-        )),
-        Panel::Lines(
-            trace_chart(snapshot, "Gibbs trace: classes", "classes K", |e| {
-                e.classes as f64
-            })
-            .counting(true, true),
-        ),
-        Panel::Strip(strip),
-    ];
-    let charts = match c.scenario {
+    strip
+}
+
+/// The charts of the run's scenario, after the Gibbs traces and the assignments.
+fn scenario_charts(snapshot: &Snapshot) -> Vec<LineChart> {
+    match snapshot.config.scenario {
         Scenario::Pendulum => [
             improvement_chart(snapshot),
             balanced_steps_chart(snapshot),
@@ -346,37 +361,43 @@ pub fn dashboard_figure(snapshot: &Snapshot) -> Figure {
             [class_improvement_chart(snapshot), class_mse_chart(snapshot)].to_vec()
         }
         Scenario::Transitions => vec![policy_change_chart(snapshot)],
-    };
-    panels.extend(charts.into_iter().map(Panel::Lines));
-    Figure {
-        title: format!(
-            "bmtl-tui · {}{} · seed {} · {}",
-            c.scenario.name(),
-            c.source
-                .as_ref()
-                .map_or(String::new(), |f| format!(" {} · φ {}", f.file, f.features)),
-            snapshot.seed,
-            snapshot.state.label()
-        ),
-        subtitle: format!(
-            "model {} · τ {} · N {} · M {} · {} · sweep {} · computing time {}",
-            c.model.label(),
-            tau_text(c.tau),
-            c.samples_per_task,
-            c.tasks,
-            match c.scenario {
-                Scenario::Pendulum | Scenario::Transitions => format!(
-                    "policy iteration {}/{}",
-                    snapshot.progress.policy_iteration, c.policy_iterations
-                ),
-                Scenario::Regression => "one fit".into(),
-            },
-            snapshot.progress.gibbs_sweep,
-            computing_time(snapshot.elapsed_seconds)
-        ),
-        panels,
-        columns: 3,
     }
+}
+
+/// The figure's title: scenario (with a transitions run's file and feature map), seed and
+/// state.
+fn figure_title(snapshot: &Snapshot) -> String {
+    let c = &snapshot.config;
+    format!(
+        "bmtl-tui · {}{} · seed {} · {}",
+        c.scenario.name(),
+        c.source
+            .as_ref()
+            .map_or(String::new(), |f| format!(" {} · φ {}", f.file, f.features)),
+        snapshot.seed,
+        snapshot.state.label()
+    )
+}
+
+/// The figure's subtitle: model, τ, N, M, progress and computing time.
+fn figure_subtitle(snapshot: &Snapshot) -> String {
+    let c = &snapshot.config;
+    format!(
+        "model {} · τ {} · N {} · M {} · {} · sweep {} · computing time {}",
+        c.model.label(),
+        tau_text(c.tau),
+        c.samples_per_task,
+        c.tasks,
+        match c.scenario {
+            Scenario::Pendulum | Scenario::Transitions => format!(
+                "policy iteration {}/{}",
+                snapshot.progress.policy_iteration, c.policy_iterations
+            ),
+            Scenario::Regression => "one fit".into(),
+        },
+        snapshot.progress.gibbs_sweep,
+        computing_time(snapshot.elapsed_seconds)
+    )
 }
 
 /// The file stem `bmtl-figures-<key>`, beside the snapshot `bmtl-snapshot-<key>.json`

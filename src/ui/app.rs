@@ -440,35 +440,8 @@ impl App {
     /// The worker command of a key in a live dashboard (`None`: the footer says why not).
     fn command_for(&mut self, action: Action) -> Option<Command> {
         let command = match action {
-            Action::TogglePause => {
-                let state = self.snapshot.as_ref().map(|s| s.state);
-                if matches!(state, Some(RunState::Done | RunState::Error)) {
-                    self.message = "the run is over: r restarts, ] / [ change N".into();
-                    return None;
-                }
-                self.pause_requested = !self.pause_requested;
-                if self.pause_requested {
-                    self.message = "pausing at the next sweep…".into();
-                    Command::Pause
-                } else {
-                    self.message = "resuming…".into();
-                    Command::Resume
-                }
-            }
-            Action::Slower | Action::Faster => {
-                let new = if action == Action::Slower {
-                    self.pace.slower()
-                } else {
-                    self.pace.faster()
-                };
-                if new == self.pace {
-                    self.message = format!("the pace stays at {new}");
-                    return None;
-                }
-                self.pace = new;
-                self.message = format!("pace → {new}");
-                Command::SetPace(new)
-            }
+            Action::TogglePause => return self.pause_command(),
+            Action::Slower | Action::Faster => return self.pace_command(action == Action::Slower),
             Action::Step => {
                 let state = self.snapshot.as_ref().map(|s| s.state);
                 if state != Some(RunState::Paused) {
@@ -496,18 +469,7 @@ impl App {
                 self.message = format!("restarting with the other model{note}…");
                 Command::ToggleModel
             }
-            Action::NewTask(class) => {
-                if !self.is_pendulum() {
-                    self.message = "new tasks are drawn in the pendulum scenario only".into();
-                    return None;
-                }
-                let of = class.map_or("a random class".to_string(), |c| format!("class {}", c + 1));
-                self.message = format!("drawing a new task of {of}, N_new = {}…", self.new_samples);
-                Command::NewTask(NewTaskRequest {
-                    class,
-                    samples: self.new_samples,
-                })
-            }
+            Action::NewTask(class) => return self.new_task_command(class),
             Action::Quit
             | Action::Help
             | Action::Suspend
@@ -526,6 +488,53 @@ impl App {
             | Action::Figures => return None,
         };
         Some(command)
+    }
+
+    /// Space: pause, or resume a paused run; nothing once the run is over.
+    fn pause_command(&mut self) -> Option<Command> {
+        let state = self.snapshot.as_ref().map(|s| s.state);
+        if matches!(state, Some(RunState::Done | RunState::Error)) {
+            self.message = "the run is over: r restarts, ] / [ change N".into();
+            return None;
+        }
+        self.pause_requested = !self.pause_requested;
+        if self.pause_requested {
+            self.message = "pausing at the next sweep…".into();
+            Some(Command::Pause)
+        } else {
+            self.message = "resuming…".into();
+            Some(Command::Resume)
+        }
+    }
+
+    /// `<` (`slower`) or `>`: the pace one rung down or up, if it moves.
+    fn pace_command(&mut self, slower: bool) -> Option<Command> {
+        let new = if slower {
+            self.pace.slower()
+        } else {
+            self.pace.faster()
+        };
+        if new == self.pace {
+            self.message = format!("the pace stays at {new}");
+            return None;
+        }
+        self.pace = new;
+        self.message = format!("pace → {new}");
+        Some(Command::SetPace(new))
+    }
+
+    /// `n` (`class` None), `1`, `2`: a new task of `--new-samples` samples, pendulum only.
+    fn new_task_command(&mut self, class: Option<usize>) -> Option<Command> {
+        if !self.is_pendulum() {
+            self.message = "new tasks are drawn in the pendulum scenario only".into();
+            return None;
+        }
+        let of = class.map_or("a random class".to_string(), |c| format!("class {}", c + 1));
+        self.message = format!("drawing a new task of {of}, N_new = {}…", self.new_samples);
+        Some(Command::NewTask(NewTaskRequest {
+            class,
+            samples: self.new_samples,
+        }))
     }
 
     /// `+` (`up`) or `-`: τ one rung up or down the ladder, if it stays in range.

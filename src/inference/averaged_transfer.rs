@@ -16,7 +16,8 @@ use nalgebra::{DMatrix, DVector};
 use crate::error::{Error, Result};
 use crate::inference::em::{ClassFit, EmSettings, fit_class};
 use crate::inference::empirical::ResolvedPrior;
-use crate::inference::mcmtl::{Families, FamilyTask, McmtlFit, McmtlSettings, shared_family};
+use crate::inference::families::{Families, FamilyTask};
+use crate::inference::mcmtl::{McmtlFit, McmtlSettings, shared_family};
 use crate::inference::transfer::{
     TransferClass, TransferFit, new_task_posterior, own_noise_posterior,
 };

@@ -14,12 +14,13 @@ use crate::error::{Error, Result};
 use crate::inference::averaging::{AveragingSettings, KeptDraws};
 use crate::inference::em::{ClassFit, EmSettings};
 use crate::inference::empirical::ResolvedPrior;
+use crate::inference::families::{Families, FamilyTask};
 use crate::inference::gibbs::Gibbs;
 use crate::inference::partition::PartitionFits;
 use crate::inference::pooling::PooledMeans;
 use crate::model::{
-    ClassCov, ClassMeans, ComponentFamily, FullFamily, Hyperprior, KnownCovFamily, ModelPrior,
-    ModelSettings, TaskObs, TaskPosterior, TaskStats, Tau, VarianceFamily,
+    ClassMeans, ComponentFamily, Hyperprior, KnownCovFamily, ModelPrior, ModelSettings, TaskObs,
+    TaskPosterior, TaskStats, Tau,
 };
 
 /// Where the first EM step starts (docs/model.md §5 step 1).
@@ -382,64 +383,6 @@ pub(crate) fn shared_family(prior: &ModelPrior, fit: &McmtlFit) -> Result<Option
         return Ok(None);
     }
     KnownCovFamily::new(prior.niw(), &fit.classes[0].fit.params.cov).map(Some)
-}
-
-/// The component families of a resolved prior, built once so that samplers (and the
-/// transfer of [`crate::inference::AveragedTransfer`]) can borrow them.
-pub(crate) struct Families<'p> {
-    prior: &'p ModelPrior,
-    full: FullFamily<'p>,
-    variance: VarianceFamily,
-}
-
-/// Work written once for every family, run by [`Families::run`] with the model's family
-/// and the tasks' observations.
-pub(crate) trait FamilyTask {
-    type Output;
-    fn run<F: ComponentFamily>(self, family: &F, obs: &[TaskObs]) -> Result<Self::Output>;
-}
-
-impl<'p> Families<'p> {
-    pub(crate) fn new(prior: &'p ModelPrior) -> Self {
-        Families {
-            prior,
-            full: FullFamily::new(prior.niw()),
-            variance: prior.variance_family(),
-        }
-    }
-
-    /// Runs `task` with the model's family (the tied family of the fit's shared Σ when
-    /// `known`) over the observations `(ŵ_m, n_m, q_m)` (the class sees `n = q = 0` under
-    /// task noise).
-    pub(crate) fn run<T: FamilyTask>(
-        &self,
-        known: Option<&KnownCovFamily>,
-        weights: Vec<DVector<f64>>,
-        samples: &[f64],
-        residuals: &[f64],
-        task: T,
-    ) -> Result<T::Output> {
-        let obs: Vec<TaskObs> = weights
-            .into_iter()
-            .zip(samples.iter().zip(residuals))
-            .map(|(w, (&n, &q))| self.prior.class_obs(w, n, q))
-            .collect();
-        self.run_obs(known, &obs, task)
-    }
-
-    /// [`Families::run`] over observations already mapped by [`ModelPrior::class_obs`].
-    pub(crate) fn run_obs<T: FamilyTask>(
-        &self,
-        known: Option<&KnownCovFamily>,
-        obs: &[TaskObs],
-        task: T,
-    ) -> Result<T::Output> {
-        match (known, self.prior.settings().class_cov) {
-            (Some(family), _) => task.run(family, obs),
-            (None, ClassCov::Full) => task.run(&self.full, obs),
-            (None, ClassCov::Diag | ClassCov::Iso) => task.run(&self.variance, obs),
-        }
-    }
 }
 
 /// The state MCMTL carries across outer iterations: τ (an observer may change it), the

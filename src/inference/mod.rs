@@ -9,6 +9,7 @@ mod averaged_transfer;
 mod averaging;
 mod em;
 mod empirical;
+mod families;
 #[cfg(test)]
 mod geweke;
 mod gibbs;

@@ -10,7 +10,8 @@ use nalgebra::DVector;
 use crate::error::{Error, Result};
 use crate::inference::em::EmSettings;
 use crate::inference::empirical::{LN_SCALE_RANGE, ResolvedPrior, golden_section_max};
-use crate::inference::mcmtl::{Families, LogJoint, McmtlFit, shared_family};
+use crate::inference::families::Families;
+use crate::inference::mcmtl::{LogJoint, McmtlFit, shared_family};
 use crate::model::{ModelPrior, TaskStats};
 
 /// The search interval of `ln κ`: that of the empirical scale, `[ln 1e-6, ln 1e6]`.
@@ -163,9 +164,10 @@ mod tests {
     use super::*;
     use crate::inference::averaging::AveragingSettings;
     use crate::inference::em::{fit_class, fit_classes};
+    use crate::inference::families::FamilyTask;
     use crate::inference::gibbs::Gibbs;
     use crate::inference::mcmtl::{
-        FamilyTask, InitialAssignment, McmtlSettings, log_joint_given_weights, mcmtl,
+        InitialAssignment, McmtlSettings, log_joint_given_weights, mcmtl,
     };
     use crate::inference::{Learner, NoObserver};
     use crate::model::{ClassMeans, Hyperprior, ModelSettings};

@@ -127,15 +127,7 @@ fn new_task_transfer(c: &mut Criterion) {
         b.iter(|| {
             let transfer = last.transfer(&settings).expect("transfer prepared");
             let mut pi = PolicyIteration::transferred(&new, &transfer, seed).expect("valid run");
-            let mut fits = Vec::new();
-            for _ in 0..settings.iterations {
-                fits = pi
-                    .step(&settings, &mut NoObserver)
-                    .expect("step")
-                    .transfer
-                    .unwrap_or_default();
-            }
-            black_box(fits)
+            black_box(pi.run(&settings, &mut NoObserver).expect("steps").transfer)
         })
     });
     group.finish();

@@ -238,6 +238,19 @@ impl<'t, T: LearningTask> PolicyIteration<'t, T> {
         &self.policies
     }
 
+    /// Runs `settings.iterations` steps ([`PolicyIteration::step`]) and returns the last.
+    pub fn run(
+        &mut self,
+        settings: &PolicyIterationSettings,
+        mcmtl_observer: &mut impl McmtlObserver,
+    ) -> Result<Step> {
+        let mut last = self.step(settings, mcmtl_observer)?;
+        for _ in 1..settings.iterations {
+            last = self.step(settings, mcmtl_observer)?;
+        }
+        Ok(last)
+    }
+
     /// Evaluates the current policies with `settings` (which may change between steps: the
     /// dashboard's τ) and moves to the greedy policies of the result.
     pub fn step(

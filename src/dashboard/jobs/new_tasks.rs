@@ -191,7 +191,10 @@ fn learn_task(session: &mut Session, run: &RunContext, new: &mut NewTask) -> Res
     let transferred = match ready {
         Some((source, transfer)) => {
             let mut pi = PolicyIteration::transferred(tasks, transfer, new.seed)?;
-            let fits = learn(&mut pi, &run.settings)?.transfer.unwrap_or_default();
+            let fits = pi
+                .run(&run.settings, &mut NoObserver)?
+                .transfer
+                .unwrap_or_default();
             let fit = fits.first().ok_or_else(|| {
                 crate::Error::Internal("a transferred step returned no fit".into())
             })?;
@@ -212,7 +215,7 @@ fn learn_task(session: &mut Session, run: &RunContext, new: &mut NewTask) -> Res
         Some(stl) => stl,
         None => {
             let mut pi = PolicyIteration::new(tasks, Method::Stl, new.seed)?;
-            learn(&mut pi, &run.settings)?;
+            pi.run(&run.settings, &mut NoObserver)?;
             pi.mean_balanced_steps(&run.evaluation)
         }
     };
@@ -223,18 +226,6 @@ fn learn_task(session: &mut Session, run: &RunContext, new: &mut NewTask) -> Res
         transferred,
     });
     Ok(())
-}
-
-/// All `settings.iterations` steps of `pi`; the last one.
-fn learn(
-    pi: &mut PolicyIteration<'_, PendulumTask>,
-    settings: &PolicyIterationSettings,
-) -> Result<Step> {
-    let mut last = pi.step(settings, &mut NoObserver)?;
-    for _ in 1..settings.iterations {
-        last = pi.step(settings, &mut NoObserver)?;
-    }
-    Ok(last)
 }
 
 /// Each training task's shown label in `step`: the matched label (against the true

@@ -16,6 +16,8 @@ use crate::model::family::{ComponentFamily, TaskObs, ln_noise_evidence};
 /// where Σ becomes the identity.
 #[derive(Debug, Clone)]
 pub struct KnownCovFamily {
+    /// `LLᵀ`, the shared Σ as its factor gives it back (the weight predictive's scale).
+    cov: DMatrix<f64>,
     factor: nalgebra::Cholesky<f64, nalgebra::Dyn>,
     ln_det: f64,
     /// `sizes[K]`: the terms of a class of K tasks, for K below [`COUNTS_TABULATED`]; the
@@ -78,7 +80,9 @@ impl KnownCovFamily {
             .solve_lower_triangular(prior.mean())
             .ok_or_else(|| Error::non_finite("whitened μ0"))?;
         let strength = prior.strength();
+        let l = factor.l();
         let mut family = KnownCovFamily {
+            cov: &l * l.transpose(),
             factor,
             ln_det,
             sizes: Vec::new(),
@@ -221,9 +225,8 @@ impl ComponentFamily for KnownCovFamily {
     /// `N(L μ'_c, Σ(1 + 1/k'))`, `Σ = LLᵀ`: [`ComponentFamily::ln_predictive`]'s weight part
     /// in the original coordinates.
     fn gaussian_predictive(&self, class: &KnownCovSums) -> Option<(DVector<f64>, DMatrix<f64>)> {
-        let l = self.factor.l();
-        let cov = &l * l.transpose() * (1.0 + 1.0 / class.size.strength);
-        Some((&l * &class.mean, cov))
+        let mean = self.factor.l() * &class.mean;
+        Some((mean, &self.cov * (1.0 + 1.0 / class.size.strength)))
     }
 
     fn ln_weight_join(&self, class: &KnownCovSums, obs: &WhitenedObs, _: &mut Vec<f64>) -> f64 {

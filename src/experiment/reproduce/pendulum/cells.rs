@@ -139,9 +139,7 @@ fn balanced_per_task(
     seed: u64,
 ) -> Result<Vec<f64>> {
     let mut run = PolicyIteration::new(tasks, estimator, seed)?;
-    for _ in 0..settings.iterations {
-        run.step(settings, &mut NoObserver)?;
-    }
+    run.run(settings, &mut NoObserver)?;
     Ok(run.balanced_steps_per_task(evaluation))
 }
 

@@ -82,12 +82,7 @@ pub fn run_transfer(
     let mut transfers = Vec::with_capacity(2);
     let mut mcmtl_classes = 0;
     for method in [Method::Scmtl, Method::Mcmtl] {
-        let mut run = PolicyIteration::new(&train, method, seed)?;
-        let mut last = None;
-        for _ in 0..settings.iterations {
-            last = Some(run.step(settings, &mut NoObserver)?);
-        }
-        let last = last.ok_or_else(|| crate::error::Error::invalid("iterations", "must be ≥ 1"))?;
+        let last = PolicyIteration::new(&train, method, seed)?.run(settings, &mut NoObserver)?;
         if method == Method::Mcmtl {
             mcmtl_classes = last.classes;
         }
@@ -140,21 +135,16 @@ impl NewTasks<'_> {
             .enumerate()
         {
             let mut run = PolicyIteration::new(self.new, estimator, self.seed)?;
-            for _ in 0..self.settings.iterations {
-                run.step(self.settings, &mut NoObserver)?;
-            }
+            run.run(self.settings, &mut NoObserver)?;
             balanced[k] = run.mean_balanced_steps(&self.config.evaluation);
         }
         let (mut right_class, mut new_class) = (0.0, 0.0);
         for (k, prior) in transfers.iter().enumerate() {
             let mut run = PolicyIteration::transferred(self.new, prior, self.seed)?;
-            let mut fits = Vec::new();
-            for _ in 0..self.settings.iterations {
-                fits = run
-                    .step(self.settings, &mut NoObserver)?
-                    .transfer
-                    .unwrap_or_default();
-            }
+            let fits = run
+                .run(self.settings, &mut NoObserver)?
+                .transfer
+                .unwrap_or_default();
             balanced[2 + k] = run.mean_balanced_steps(&self.config.evaluation);
             if prior.method() == Method::Mcmtl {
                 let right: Vec<f64> = fits

@@ -41,8 +41,9 @@ pub struct ModelArgs {
     /// (1..=1000000; docs/model.md §10.10) [default: the paper's --gibbs-per-task × M].
     #[arg(long, value_name = "S")]
     gibbs_sweeps: Option<usize>,
-    /// MCMTL's returned class means: independent (paper) or pooled towards a shared mean
-    /// with a pooling strength chosen by type-II ML (§10.13).
+    /// MCMTL's returned classes: independent (paper), pooled (means pooled towards a shared
+    /// mean, §10.13) or scmtl (each class's prior updated by γ pseudo-tasks of SCMTL's class,
+    /// §10.16); the strength is chosen by type-II ML.
     #[arg(long, value_enum)]
     class_means: Option<ClassMeansArg>,
     /// The per-task estimates behind the empirical mean and scale: stl (each task's STL
@@ -83,6 +84,7 @@ enum ClassCovArg {
 enum ClassMeansArg {
     Independent,
     Pooled,
+    Scmtl,
 }
 
 #[derive(Debug, Clone, Copy, ValueEnum)]
@@ -134,6 +136,7 @@ impl ModelArgs {
             model.class_means = match means {
                 ClassMeansArg::Independent => ClassMeans::Independent,
                 ClassMeansArg::Pooled => ClassMeans::Pooled,
+                ClassMeansArg::Scmtl => ClassMeans::Scmtl,
             };
         }
         if let Some(from) = self.empirical_from {
@@ -217,5 +220,7 @@ mod tests {
         let pooled = parse(&["--model", "extended", "--class-means", "pooled"]);
         assert_eq!(pooled.class_means, ClassMeans::Pooled);
         assert!(pooled.tied && pooled.paper_weights);
+        let shrunk = parse(&["--model", "extended", "--class-means", "scmtl"]);
+        assert_eq!(shrunk.class_means, ClassMeans::Scmtl);
     }
 }

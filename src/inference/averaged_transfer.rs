@@ -322,14 +322,14 @@ struct LnWeights {
     fresh: Vec<Vec<f64>>,
 }
 
-/// A fit and training tasks the mixture can be built from: independent class means (pooled
-/// ones have no transfer prior, §10.13) and one label per training task.
+/// A fit and training tasks the mixture can be built from: independent classes (pooled ones
+/// have no transfer prior, §10.13, §10.16) and one label per training task.
 fn check_inputs(fit: &McmtlFit, train: &[TaskStats], settings: &McmtlSettings) -> Result<()> {
     settings.validate()?;
     if !settings.model.class_means.is_independent() {
         return Err(Error::invalid(
             "model.class_means",
-            "transfer is derived for independent class means; pooled class means (docs/model.md §10.13) shape MCMTL's returned weights only",
+            "transfer is derived for independent classes; pooled classes (docs/model.md §10.13, §10.16) shape MCMTL's returned weights only",
         ));
     }
     if fit.assignment.len() != train.len() {

@@ -19,8 +19,8 @@ use crate::inference::gibbs::Gibbs;
 use crate::inference::partition::PartitionFits;
 use crate::inference::pooling::PooledMeans;
 use crate::model::{
-    ClassMeans, ComponentFamily, Hyperprior, KnownCovFamily, ModelPrior, ModelSettings, TaskObs,
-    TaskPosterior, TaskStats, Tau,
+    ComponentFamily, Hyperprior, KnownCovFamily, ModelPrior, ModelSettings, TaskObs, TaskPosterior,
+    TaskStats, Tau,
 };
 
 /// Where the first EM step starts (docs/model.md §5 step 1).
@@ -217,8 +217,8 @@ pub struct McmtlFit {
     /// The kept draws of the last outer iteration (docs/model.md §10.5); empty for a fixed
     /// assignment.
     pub kept: KeptDraws,
-    /// The shared mean and pooling strength κ of the returned classes under
-    /// `class_means = pooled` (docs/model.md §10.13); `None` otherwise.
+    /// The shared mean and pooling strength of the returned classes under
+    /// `class_means = pooled | scmtl` (docs/model.md §10.13, §10.16); `None` otherwise.
     pub pooling: Option<PooledMeans>,
 }
 
@@ -310,8 +310,9 @@ pub fn mcmtl(
 
 /// Step 4 of docs/model.md §5.2 for a chosen partition: EM per class under the run's model,
 /// or under the paper's model and ψ0 when `model.paper_weights`; no trace, τ or kept draws.
-/// Under `class_means = pooled` (docs/model.md §10.13) every class mean is pooled towards the
-/// shared mean with κ chosen in whichever of the two models gives the weights.
+/// Under `class_means = pooled | scmtl` (docs/model.md §10.13, §10.16) every class is pooled
+/// towards the shared mean or SCMTL's class, the strength chosen in whichever of the two
+/// models gives the weights.
 /// Applied by [`mcmtl`] to its point partition; [`refit_partition`] applies it to another
 /// (e.g. the last draw, to compare with the point partition). Under the run's model without
 /// pooling it reuses the classes of `fits` whose members are unchanged.
@@ -323,13 +324,15 @@ fn final_fit(
     settings: &McmtlSettings,
     fits: &mut PartitionFits,
 ) -> Result<McmtlFit> {
-    if settings.model.class_means == ClassMeans::Pooled {
+    let class_means = settings.model.class_means;
+    if !class_means.is_independent() {
         let base = if settings.model.paper_weights {
             ResolvedPrior::paper(prior)?
         } else {
             resolved.clone()
         };
-        let mut fit = PooledMeans::fit_partition(stats, &base, assignment, &settings.em)?;
+        let mut fit =
+            PooledMeans::fit_partition(stats, &base, assignment, &settings.em, class_means)?;
         fit.prior_scale = resolved.scale;
         return Ok(fit);
     }

@@ -32,7 +32,9 @@ pub use mcmtl::{
     McmtlSettings, NoObserver, SweepInfo, log_joint_given_weights, mcmtl, partition_log_joint,
     refit_partition,
 };
-pub use pooling::{LN_STRENGTH_RANGE, LN_STRENGTH_TOLERANCE, PooledMeans, STRENGTH_SCAN_POINTS};
+pub use pooling::{
+    LN_STRENGTH_RANGE, LN_STRENGTH_TOLERANCE, PooledMeans, PseudoTasks, STRENGTH_SCAN_POINTS,
+};
 pub use split_merge::LAUNCH_SCANS;
 pub use task_transfer::Transfer;
 pub use transfer::{

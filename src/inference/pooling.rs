@@ -1,18 +1,18 @@
-//! MCMTL's class means pooled towards a shared mean (docs/model.md §10.13): the shared mean m,
-//! the pooling strength κ chosen by type-II maximum likelihood on a partition, and the prior
-//! they give every class.
+//! MCMTL's classes pooled: their means towards a shared mean (docs/model.md §10.13), or
+//! their whole prior towards SCMTL's class by pseudo-tasks (§10.16); the strength chosen by
+//! type-II maximum likelihood on a partition, and the prior it gives every class.
 //!
 //! Used by [`crate::inference::mcmtl`] for the returned weights of its partition; the sampler
-//! keeps independent class means, and STL and SCMTL never pool.
+//! keeps independent classes, and STL and SCMTL never pool.
 
 use nalgebra::DVector;
 
 use crate::error::{Error, Result};
-use crate::inference::em::EmSettings;
+use crate::inference::em::{EmSettings, fit_class};
 use crate::inference::empirical::{LN_SCALE_RANGE, ResolvedPrior, golden_section_max};
 use crate::inference::families::Families;
 use crate::inference::mcmtl::{LogJoint, McmtlFit, shared_family};
-use crate::model::{ModelPrior, TaskStats};
+use crate::model::{ClassMeans, ClassParams, KnownCovFamily, ModelPrior, TaskStats};
 
 /// The search interval of `ln κ`: that of the empirical scale, `[ln 1e-6, ln 1e6]`.
 pub const LN_STRENGTH_RANGE: (f64, f64) = LN_SCALE_RANGE;
@@ -25,16 +25,38 @@ pub const LN_STRENGTH_TOLERANCE: f64 = 1e-4;
 /// several classes need not be unimodal in κ.
 pub const STRENGTH_SCAN_POINTS: usize = 29;
 
-/// The shared mean and pooling strength of MCMTL's class means.
+/// SCMTL's class and the size of a pseudo-task: what one class shrinks towards under
+/// `class_means = scmtl`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PseudoTasks {
+    /// θ_S = (μ_S, Σ_S, σ²_S), SCMTL's MAP class on the tasks outside the class.
+    pub class: ClassParams,
+    /// n̄, the mean number of samples of those tasks.
+    pub samples: f64,
+}
+
+/// What MCMTL's classes are pooled towards, and how strongly.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PooledMeans {
-    /// m, the mean of the tasks' weights under independent class means (length d).
+    /// m, the mean of the tasks' weights under independent classes; length d.
     pub shared: DVector<f64>,
-    /// κ ≥ 0; 0 (independent class means) at one class.
+    /// κ (`pooled`) or γ (`scmtl`), ≥ 0; 0 (independent classes) at one class.
     pub strength: f64,
+    /// Under `scmtl`, for each class in label order, SCMTL's class on the other classes'
+    /// tasks; empty under `pooled`.
+    pub pseudo_tasks: Vec<PseudoTasks>,
 }
 
 impl PooledMeans {
+    /// No pooling (strength 0) of the tasks with estimates `obs`; m is still their mean.
+    fn none(obs: &Estimates) -> Result<Self> {
+        Ok(PooledMeans {
+            shared: obs.mean()?,
+            strength: 0.0,
+            pseudo_tasks: Vec::new(),
+        })
+    }
+
     /// The prior with every class mean pooled towards m ([`ModelPrior::with_pooled_means`]).
     pub fn apply(&self, resolved: &ResolvedPrior) -> Result<ResolvedPrior> {
         Ok(ResolvedPrior {
@@ -45,39 +67,46 @@ impl PooledMeans {
         })
     }
 
-    /// EM per class of `assignment` with pooled class means (docs/model.md §10.13): m and κ
-    /// chosen ([`PooledMeans::choose`]) on the weights of EM under `base` itself (κ = 0),
-    /// then EM under the pooled prior; the fit records them.
+    /// The prior of class `c` under `scmtl` at strength `strength`: `prior` updated by γ
+    /// pseudo-tasks of SCMTL's class on the other tasks ([`ModelPrior::with_pseudo_tasks`]).
+    pub fn class_prior(&self, prior: &ModelPrior, c: usize, strength: f64) -> Result<ModelPrior> {
+        let pseudo = self.pseudo_tasks.get(c).ok_or_else(|| {
+            Error::invalid("class", format!("{c} has no SCMTL class to shrink towards"))
+        })?;
+        prior.with_pseudo_tasks(&pseudo.class, pseudo.samples, strength)
+    }
+
+    /// EM per class of `assignment` with pooled classes (docs/model.md §10.13, §10.16): the
+    /// strength chosen on the weights of EM under `base` itself (strength 0), then EM under
+    /// the pooled prior(s); the fit records them.
     pub(crate) fn fit_partition(
         stats: &[TaskStats],
         base: &ResolvedPrior,
         assignment: &[usize],
         em: &EmSettings,
+        class_means: ClassMeans,
     ) -> Result<McmtlFit> {
         let independent = base.fit_partition(stats, assignment, em)?;
-        let weights = independent.weights();
-        let samples: Vec<f64> = stats.iter().map(|s| s.n as f64).collect();
-        let residuals = TaskStats::residuals(stats, &weights);
-        let means = PooledMeans::choose(
-            &base.prior,
-            &independent,
-            &weights,
-            &samples,
-            &residuals,
-            &independent.assignment,
-        )?;
+        let obs = Estimates::of(stats, &independent);
+        let means = match class_means {
+            ClassMeans::Scmtl => PooledMeans::towards_scmtl(stats, base, &independent, &obs, em)?,
+            ClassMeans::Independent | ClassMeans::Pooled => {
+                PooledMeans::choose(&base.prior, &independent, &obs)?
+            }
+        };
         let mut fit = if means.strength == 0.0 {
             independent
-        } else {
+        } else if means.pseudo_tasks.is_empty() {
             means.apply(base)?.fit_partition(stats, assignment, em)?
+        } else {
+            means.fit_shrunk(stats, base, independent, em)?
         };
         fit.pooling = Some(means);
         Ok(fit)
     }
 
-    /// m and κ for the partition `assignment` of the tasks with weights `weights` (their
-    /// samples and residuals), under `prior`'s family (the tied family of `fit`'s shared Σ
-    /// under a tied covariance).
+    /// m and κ for `fit`'s partition of the tasks with estimates `obs`, under `prior`'s
+    /// family (the tied family of `fit`'s shared Σ under a tied covariance).
     ///
     /// # Formula
     ///
@@ -86,56 +115,156 @@ impl PooledMeans {
     /// otherwise `κ = argmax_κ Σ_c E_F(S_c | μ0_κ, k0 + κ)` (docs/model.md §10.13), found by
     /// a scan of [`STRENGTH_SCAN_POINTS`] values of `ln κ` over [`LN_STRENGTH_RANGE`] and
     /// golden-section search between the best point's neighbours.
-    pub(crate) fn choose(
-        prior: &ModelPrior,
+    pub(crate) fn choose(prior: &ModelPrior, fit: &McmtlFit, obs: &Estimates) -> Result<Self> {
+        let mut means = PooledMeans::none(obs)?;
+        if fit.classes.len() < 2 {
+            return Ok(means);
+        }
+        let ln_strength = scan_then_refine(|ln_strength| {
+            let pooled = prior.with_pooled_means(&means.shared, ln_strength.exp())?;
+            let known = shared_family(&pooled, fit)?;
+            obs.ln_evidence(&pooled, known.as_ref(), &fit.assignment, ln_strength)
+        })?;
+        means.strength = ln_strength.exp();
+        Ok(means)
+    }
+
+    /// γ and the classes' centres under `scmtl` for `fit`'s partition (untied, full family:
+    /// [`ModelSettings::validate`](crate::model::ModelSettings::validate)).
+    ///
+    /// # Formula
+    ///
+    /// Class c shrinks towards θ_S(−c), SCMTL under `base` on the tasks outside c; with fewer
+    /// than two classes γ = 0 (SCMTL itself); otherwise
+    /// `γ = argmax_γ Σ_c E_F(S_c | ψ0 + γ pseudo-tasks of θ_S(−c))` (docs/model.md §10.16),
+    /// by the scan and golden-section search of [`PooledMeans::choose`].
+    fn towards_scmtl(
+        stats: &[TaskStats],
+        base: &ResolvedPrior,
         fit: &McmtlFit,
-        weights: &[DVector<f64>],
-        samples: &[f64],
-        residuals: &[f64],
-        assignment: &[usize],
+        obs: &Estimates,
+        em: &EmSettings,
     ) -> Result<Self> {
-        let Some(first) = weights.first() else {
-            return Err(Error::invalid("tasks", "need at least one task"));
-        };
-        let shared =
-            weights.iter().skip(1).fold(first.clone(), |acc, w| acc + w) / weights.len() as f64;
-        let mut labels = assignment.to_vec();
-        labels.sort_unstable();
-        labels.dedup();
-        if labels.len() < 2 {
-            return Ok(PooledMeans {
-                shared,
-                strength: 0.0,
+        let mut means = PooledMeans::none(obs)?;
+        if fit.classes.len() < 2 {
+            return Ok(means);
+        }
+        for class in &fit.classes {
+            let others: Vec<TaskStats> = (0..stats.len())
+                .filter(|t| class.members.binary_search(t).is_err())
+                .map(|t| stats[t].clone())
+                .collect();
+            let scmtl = base.fit_partition(&others, &vec![0; others.len()], em)?;
+            let samples = others.iter().map(|s| s.n as f64).sum::<f64>() / others.len() as f64;
+            means.pseudo_tasks.push(PseudoTasks {
+                class: scmtl.classes[0].fit.params.clone(),
+                samples,
             });
         }
-        let evidence = |ln_strength: f64| -> Result<f64> {
-            let pooled = prior.with_pooled_means(&shared, ln_strength.exp())?;
-            let known = shared_family(&pooled, fit)?;
-            // τ = 1: the partition's prior is the same for every κ and drops out.
-            let joint = LogJoint {
-                assignment,
-                tau: 1.0,
-            };
-            let value = Families::new(&pooled).run(
-                known.as_ref(),
-                weights.to_vec(),
-                samples,
-                residuals,
-                joint,
-            )?;
-            if value.is_nan() {
-                return Err(Error::non_finite(format!(
-                    "class evidence at pooling strength {}",
-                    ln_strength.exp()
-                )));
+        let per_class: Vec<Estimates> = fit
+            .classes
+            .iter()
+            .map(|class| obs.subset(&class.members))
+            .collect();
+        let ln_strength = scan_then_refine(|ln_strength| {
+            let mut total = 0.0;
+            for (c, class_obs) in per_class.iter().enumerate() {
+                let prior = means.class_prior(&base.prior, c, ln_strength.exp())?;
+                let one = vec![0; class_obs.weights.len()];
+                total += class_obs.ln_evidence(&prior, None, &one, ln_strength)?;
             }
-            Ok(value)
+            Ok(total)
+        })?;
+        means.strength = ln_strength.exp();
+        Ok(means)
+    }
+
+    /// `independent`'s classes refitted, each by EM under its own shrunk prior.
+    fn fit_shrunk(
+        &self,
+        stats: &[TaskStats],
+        base: &ResolvedPrior,
+        mut independent: McmtlFit,
+        em: &EmSettings,
+    ) -> Result<McmtlFit> {
+        for (c, class) in independent.classes.iter_mut().enumerate() {
+            let prior = self.class_prior(&base.prior, c, self.strength)?;
+            let refs: Vec<&TaskStats> = class.members.iter().map(|&t| &stats[t]).collect();
+            class.fit = fit_class(&refs, &prior, em)?;
+            class.fit.prior_scale = base.scale;
+        }
+        Ok(independent)
+    }
+}
+
+/// The tasks' estimates under a fit: the observations of the class evidence.
+pub(crate) struct Estimates {
+    weights: Vec<DVector<f64>>,
+    samples: Vec<f64>,
+    residuals: Vec<f64>,
+}
+
+impl Estimates {
+    /// ŵ_m, n_m and the residuals at ŵ_m of every task under `fit`.
+    pub(crate) fn of(stats: &[TaskStats], fit: &McmtlFit) -> Self {
+        let weights = fit.weights();
+        Estimates {
+            samples: stats.iter().map(|s| s.n as f64).collect(),
+            residuals: TaskStats::residuals(stats, &weights),
+            weights,
+        }
+    }
+
+    /// The estimates of tasks `members`, in that order.
+    fn subset(&self, members: &[usize]) -> Self {
+        Estimates {
+            weights: members.iter().map(|&t| self.weights[t].clone()).collect(),
+            samples: members.iter().map(|&t| self.samples[t]).collect(),
+            residuals: members.iter().map(|&t| self.residuals[t]).collect(),
+        }
+    }
+
+    /// `(1/M) Σ_m ŵ_m`.
+    fn mean(&self) -> Result<DVector<f64>> {
+        let Some(first) = self.weights.first() else {
+            return Err(Error::invalid("tasks", "need at least one task"));
         };
-        let ln_strength = scan_then_refine(evidence)?;
-        Ok(PooledMeans {
-            shared,
-            strength: ln_strength.exp(),
-        })
+        let sum = self
+            .weights
+            .iter()
+            .skip(1)
+            .fold(first.clone(), |acc, w| acc + w);
+        Ok(sum / self.weights.len() as f64)
+    }
+
+    /// `Σ_c E_F(S_c)` of the partition `assignment` under `prior` (and the tied family
+    /// `known`, if any), reported at `ln_strength` if not a number.
+    fn ln_evidence(
+        &self,
+        prior: &ModelPrior,
+        known: Option<&KnownCovFamily>,
+        assignment: &[usize],
+        ln_strength: f64,
+    ) -> Result<f64> {
+        // τ = 1: the partition's prior is the same for every strength and drops out.
+        let joint = LogJoint {
+            assignment,
+            tau: 1.0,
+        };
+        let value = Families::new(prior).run(
+            known,
+            self.weights.clone(),
+            &self.samples,
+            &self.residuals,
+            joint,
+        )?;
+        if value.is_nan() {
+            return Err(Error::non_finite(format!(
+                "class evidence at pooling strength {}",
+                ln_strength.exp()
+            )));
+        }
+        Ok(value)
     }
 }
 
@@ -234,30 +363,27 @@ mod tests {
         let em = EmSettings::default();
         let resolved = ResolvedPrior::resolve(stats, &prior(), &model, &em).unwrap();
         let fit = resolved.fit_partition(stats, assignment, &em).unwrap();
-        let weights = fit.weights();
-        let samples: Vec<f64> = stats.iter().map(|s| s.n as f64).collect();
-        let residuals = TaskStats::residuals(stats, &weights);
-        PooledMeans::choose(
-            &resolved.prior,
-            &fit,
-            &weights,
-            &samples,
-            &residuals,
-            assignment,
-        )
-        .unwrap()
+        PooledMeans::choose(&resolved.prior, &fit, &Estimates::of(stats, &fit)).unwrap()
     }
 
     #[test]
     fn at_one_class_pooled_mcmtl_is_scmtl() {
-        // One class of close tasks and a tiny τ: the sampler keeps one class, κ = 0, and
-        // the returned class is SCMTL's, bit for bit (paper weights and not).
+        // One class of close tasks and a tiny τ: the sampler keeps one class, the strength
+        // is 0, and the returned class is SCMTL's, bit for bit (paper weights and not, means
+        // pooled or the classes shrunk towards SCMTL's).
         let stats = tasks(&two_centres(0.0), 6, 20, 0.05, 3);
-        for model in [ModelSettings::extended(), ModelSettings::paper()] {
+        let models = [ModelSettings::extended(), ModelSettings::paper()];
+        for (model, class_means) in models
+            .into_iter()
+            .flat_map(|m| [(m, ClassMeans::Pooled), (m, ClassMeans::Scmtl)])
+        {
             let s = McmtlSettings {
                 tau: 1e-6,
                 init: InitialAssignment::One,
-                ..settings(pooled(model))
+                ..settings(ModelSettings {
+                    class_means,
+                    ..model
+                })
             };
             let mut rng = ChaCha8Rng::seed_from_u64(5);
             let fit = mcmtl(&stats, &prior(), &s, &mut rng, &mut NoObserver).unwrap();
@@ -285,6 +411,7 @@ mod tests {
             PooledMeans {
                 shared: shared.clone(),
                 strength,
+                pseudo_tasks: Vec::new(),
             }
             .apply(&base)
             .unwrap()
@@ -305,6 +432,101 @@ mod tests {
         }
     }
 
+    /// The `scmtl` shrinkage of `truth`'s classes under the paper's model: γ, the centres
+    /// and the independent fit it starts from.
+    fn shrinkage(stats: &[TaskStats], truth: &[usize], em: &EmSettings) -> (PooledMeans, McmtlFit) {
+        let base = ResolvedPrior::paper(&prior()).unwrap();
+        let independent = base.fit_partition(stats, truth, em).unwrap();
+        let obs = Estimates::of(stats, &independent);
+        let means = PooledMeans::towards_scmtl(stats, &base, &independent, &obs, em).unwrap();
+        (means, independent)
+    }
+
+    #[test]
+    fn shrinkage_limits_are_independent_classes_and_the_other_tasks_scmtl() {
+        let stats = tasks(&two_centres(1.0), 8, 15, 0.2, 11);
+        let truth: Vec<usize> = (0..8).map(|t| t % 2).collect();
+        let em = EmSettings {
+            tolerance: 1e-12,
+            max_iterations: 500,
+        };
+        let base = ResolvedPrior::paper(&prior()).unwrap();
+        let (means, independent) = shrinkage(&stats, &truth, &em);
+        assert_eq!(means.pseudo_tasks.len(), 2);
+        let at = |strength: f64| {
+            PooledMeans {
+                strength,
+                ..means.clone()
+            }
+            .fit_shrunk(&stats, &base, independent.clone(), &em)
+            .unwrap()
+        };
+        // γ = 0 is the independent classes exactly, and a vanishing γ approaches them.
+        assert_eq!(at(0.0), independent);
+        for (a, b) in at(1e-9).weights().iter().zip(independent.weights()) {
+            assert!((a - &b).norm() < 1e-6, "{a} vs {b}");
+        }
+        // γ → ∞: class c is SCMTL's class on the other class's tasks, and its tasks'
+        // weights are their posteriors under that class.
+        let far = at(1e9);
+        for (c, class) in far.classes.iter().enumerate() {
+            let (p, centre) = (&class.fit.params, &means.pseudo_tasks[c].class);
+            let other: Vec<TaskStats> = (0..8)
+                .filter(|t| truth[*t] != c)
+                .map(|t| stats[t].clone())
+                .collect();
+            let scmtl = base.fit_partition(&other, &[0; 4], &em).unwrap();
+            assert_eq!(centre, &scmtl.classes[0].fit.params);
+            assert!((&p.mean - &centre.mean).norm() < 1e-6 * centre.mean.norm());
+            assert!((&p.cov - &centre.cov).norm() < 1e-6 * centre.cov.norm());
+            assert!((p.noise_var - centre.noise_var).abs() < 1e-6 * centre.noise_var);
+            let prepared = centre.prepare().unwrap();
+            for (&t, post) in class.members.iter().zip(&class.fit.tasks) {
+                let expected = prepared.posterior(&stats[t]).unwrap().mean;
+                assert!((&post.mean - &expected).norm() < 1e-6 * expected.norm());
+            }
+        }
+    }
+
+    #[test]
+    fn shrinkage_strength_maximises_the_class_evidence_and_falls_with_the_gap() {
+        let truth: Vec<usize> = (0..10).map(|t| t % 2).collect();
+        let em = EmSettings::default();
+        let base = ResolvedPrior::paper(&prior()).unwrap();
+        let near = tasks(&two_centres(0.05), 10, 30, 0.2, 23);
+        let far = tasks(&two_centres(2.0), 10, 30, 0.2, 23);
+        let (at_far, fit) = shrinkage(&far, &truth, &em);
+        let (at_near, _) = shrinkage(&near, &truth, &em);
+        assert!(
+            at_near.strength > 10.0 * at_far.strength,
+            "γ {} (close classes) vs {} (far)",
+            at_near.strength,
+            at_far.strength
+        );
+        let obs = Estimates::of(&far, &fit);
+        let evidence = |strength: f64| -> f64 {
+            fit.classes
+                .iter()
+                .enumerate()
+                .map(|(c, class)| {
+                    let prior = at_far.class_prior(&base.prior, c, strength).unwrap();
+                    let members = obs.subset(&class.members);
+                    let one = vec![0; class.members.len()];
+                    members
+                        .ln_evidence(&prior, None, &one, strength.ln())
+                        .unwrap()
+                })
+                .sum()
+        };
+        let (g, best) = (at_far.strength, evidence(at_far.strength));
+        assert!(best >= evidence(g * 1.1), "γ = {g}");
+        let lower = LN_STRENGTH_RANGE.0.exp();
+        assert!(g < 1.2 * lower || best >= evidence(g / 1.1), "γ = {g}");
+        // One class: nothing to shrink towards, γ = 0.
+        let (one, _) = shrinkage(&far, &[0; 10], &em);
+        assert_eq!((one.strength, one.pseudo_tasks.len()), (0.0, 0));
+    }
+
     #[test]
     fn em_objective_never_decreases_under_pooled_means() {
         let stats = tasks(&two_centres(1.0), 8, 10, 0.3, 17);
@@ -319,6 +541,7 @@ mod tests {
             let means = PooledMeans {
                 shared: DVector::from_vec(vec![1.0, 0.0, -1.0]),
                 strength: 2.5,
+                pseudo_tasks: Vec::new(),
             };
             let prior = means.apply(&resolved).unwrap().prior;
             // Both the per-class EM (untied) and the joint EM of a tied covariance.
@@ -372,6 +595,7 @@ mod tests {
                 let p = PooledMeans {
                     shared: chosen.shared.clone(),
                     strength,
+                    pseudo_tasks: Vec::new(),
                 }
                 .apply(&resolved)
                 .unwrap();
@@ -435,15 +659,8 @@ mod tests {
         let weights = stl.weights();
         let samples: Vec<f64> = stats.iter().map(|t| t.n as f64).collect();
         let residuals = TaskStats::residuals(&stats, &weights);
-        let means = PooledMeans::choose(
-            &resolved.prior,
-            &stl,
-            &weights,
-            &samples,
-            &residuals,
-            &singletons,
-        )
-        .unwrap();
+        let means =
+            PooledMeans::choose(&resolved.prior, &stl, &Estimates::of(&stats, &stl)).unwrap();
         assert!(means.strength > 1e-3, "κ = {}", means.strength);
         let sampling = means.apply(&resolved).unwrap();
         let tau = 1.0;

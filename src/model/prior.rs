@@ -153,6 +153,63 @@ impl ModelPrior {
         Ok(out)
     }
 
+    /// The same model after observing `strength` = γ pseudo-tasks of SCMTL's class `class`,
+    /// each of `samples` transitions (docs/model.md §10.16); γ = 0 returns the model unchanged.
+    ///
+    /// # Formula
+    ///
+    /// The conjugate update of ψ0 by γ tasks whose weights have mean μ_S and scatter γΣ_S,
+    /// and whose γ·n̄ residuals have variance σ²_S:
+    /// `k0' = k0 + γ`, `μ0' = (k0 μ0 + γ μ_S)/(k0 + γ)`, `ν0' = ν0 + γ`,
+    /// `Σ0' = Σ0 + γ Σ_S + (k0 γ/(k0 + γ)) (μ_S − μ0)(μ_S − μ0)ᵀ`,
+    /// `α0' = α0 + γ n̄/2`, `β0' = β0 + γ n̄ σ²_S/2`. Defined for the full family only
+    /// ([`ModelSettings::validate`] refuses the others).
+    pub fn with_pseudo_tasks(
+        &self,
+        class: &ClassParams,
+        samples: f64,
+        strength: f64,
+    ) -> Result<Self> {
+        if !(strength.is_finite() && strength >= 0.0) {
+            return Err(Error::invalid(
+                "shrinkage strength γ",
+                format!("{strength} must be ≥ 0 and finite"),
+            ));
+        }
+        if self.settings.class_cov != ClassCov::Full {
+            return Err(Error::invalid(
+                "model.class_cov",
+                "pseudo-tasks of SCMTL's class are defined for the full covariance only",
+            ));
+        }
+        if class.mean.len() != self.dim() {
+            return Err(Error::invalid(
+                "SCMTL's class",
+                format!("length {} must be d = {}", class.mean.len(), self.dim()),
+            ));
+        }
+        if strength == 0.0 {
+            return Ok(self.clone());
+        }
+        let h = &self.niw;
+        let k0 = h.strength();
+        let gap = &class.mean - h.mean();
+        let mean = (h.mean() * k0 + &class.mean * strength) / (k0 + strength);
+        let scale = h.scale()
+            + &class.cov * strength
+            + &gap * gap.transpose() * (k0 * strength / (k0 + strength));
+        let mut out = self.clone();
+        out.niw = Hyperprior::new(
+            mean,
+            k0 + strength,
+            h.dof() + strength,
+            scale,
+            h.shape() + strength * samples / 2.0,
+            h.rate() + strength * samples * class.noise_var / 2.0,
+        )?;
+        Ok(out)
+    }
+
     /// The model settings.
     pub fn settings(&self) -> &ModelSettings {
         &self.settings
@@ -292,7 +349,10 @@ fn ln_inv_gamma(x: f64, a: f64, b: f64) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::model::family::testing::{model, prior};
+    use crate::model::family::ComponentFamily;
+    use crate::model::family::testing::{model, prior, random_obs};
+    use rand::SeedableRng;
+    use rand_chacha::ChaCha8Rng;
 
     #[test]
     fn task_noise_hides_n_and_q_from_the_class() {
@@ -333,6 +393,67 @@ mod tests {
                 .to_string()
                 .starts_with("pooling strength")
         );
+    }
+
+    /// The set evidence of `obs` under the full family of ψ `h`.
+    fn full_evidence(h: &Hyperprior, obs: &[TaskObs]) -> f64 {
+        let family = FullFamily::new(h);
+        let refs: Vec<&TaskObs> = obs.iter().collect();
+        let mut class = family.empty();
+        family.extend(&mut class, &refs).unwrap();
+        family.ln_evidence(&class)
+    }
+
+    #[test]
+    fn pseudo_tasks_are_the_conjugate_update_by_tasks_of_that_class() {
+        // γ = 4 tasks whose weights have mean μ_S and scatter 4 Σ_S, each of n̄ samples with
+        // residual n̄ σ²_S: the evidence of other tasks under ψ0 updated by them is the
+        // ratio of evidences under ψ0 (every one of the six updates enters it).
+        let p = prior(3);
+        let full = ModelPrior::new(&p, model(ClassCov::Full, NoiseScope::Class)).unwrap();
+        let mut rng = ChaCha8Rng::seed_from_u64(4);
+        let (samples, noise_var) = (12.0, 0.7);
+        let pseudo: Vec<TaskObs> = (0..4)
+            .map(|_| TaskObs {
+                w: random_obs(3, &mut rng).w,
+                n: samples,
+                q: samples * noise_var,
+            })
+            .collect();
+        let mean = pseudo.iter().map(|o| &o.w).sum::<DVector<f64>>() / 4.0;
+        let cov = pseudo
+            .iter()
+            .map(|o| (&o.w - &mean) * (&o.w - &mean).transpose())
+            .sum::<DMatrix<f64>>()
+            / 4.0;
+        let class = ClassParams {
+            mean,
+            cov,
+            noise_var,
+        };
+        let updated = full.with_pseudo_tasks(&class, samples, 4.0).unwrap();
+        let others: Vec<TaskObs> = (0..3).map(|_| random_obs(3, &mut rng)).collect();
+        let both: Vec<TaskObs> = pseudo.iter().chain(&others).cloned().collect();
+        let ratio = full_evidence(&p, &both) - full_evidence(&p, &pseudo);
+        let direct = full_evidence(updated.niw(), &others);
+        assert!((direct - ratio).abs() < 1e-9, "{direct} vs {ratio}");
+        // γ = 0 is ψ0; a huge γ puts the prior's mode at SCMTL's class.
+        let same = full.with_pseudo_tasks(&class, samples, 0.0).unwrap();
+        assert_eq!(same.niw().scale(), full.niw().scale());
+        let far = full
+            .with_pseudo_tasks(&class, samples, 1e12)
+            .unwrap()
+            .niw()
+            .clone();
+        let d = 3.0;
+        assert!((far.mean() - &class.mean).norm() < 1e-9);
+        assert!((far.scale() / (far.dof() + d + 2.0) - &class.cov).norm() < 1e-9);
+        assert!((far.rate() / (far.shape() + 1.0) - noise_var).abs() < 1e-9);
+        let iso = ModelPrior::new(&p, model(ClassCov::Iso, NoiseScope::Class)).unwrap();
+        let err = iso.with_pseudo_tasks(&class, samples, 1.0).unwrap_err();
+        assert!(err.to_string().contains("model.class_cov"), "{err}");
+        let err = full.with_pseudo_tasks(&class, samples, -1.0).unwrap_err();
+        assert!(err.to_string().starts_with("shrinkage strength"), "{err}");
     }
 
     #[test]

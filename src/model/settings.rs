@@ -84,6 +84,10 @@ pub enum ClassMeans {
     /// type-II maximum likelihood on the partition: `μ_c | Σ_c ~ N((k0 μ0 + κ m)/(k0 + κ),
     /// Σ_c/(k0 + κ))`, m the mean of the tasks' estimates.
     Pooled,
+    /// Every class's prior updated by γ pseudo-tasks of SCMTL's class (μ_S, Σ_S, σ²_S), γ
+    /// chosen by type-II maximum likelihood on the partition: γ = 0 is independent classes,
+    /// γ → ∞ is SCMTL's class for every class (docs/model.md §10.16).
+    Scmtl,
 }
 
 impl ClassMeans {
@@ -232,8 +236,10 @@ impl ModelSettings {
         if let Some(sweeps) = self.gibbs_sweeps {
             parts.push(format!("sweeps{sweeps}"));
         }
-        if self.class_means == ClassMeans::Pooled {
-            parts.push("pooled".into());
+        match self.class_means {
+            ClassMeans::Independent => {}
+            ClassMeans::Pooled => parts.push("pooled".into()),
+            ClassMeans::Scmtl => parts.push("to-scmtl".into()),
         }
         match self.empirical_from {
             EmpiricalFrom::Stl => {}
@@ -255,8 +261,9 @@ impl ModelSettings {
         *self == Self::paper()
     }
 
-    /// Checks `split_merge ≤ MAX_SPLIT_MERGE`, `gibbs_sweeps` in [`GIBBS_SWEEPS_RANGE`] and
-    /// that `empirical_from = ml | weak` has an empirical mean or scale to set; errors name the field.
+    /// Checks `split_merge ≤ MAX_SPLIT_MERGE`, `gibbs_sweeps` in [`GIBBS_SWEEPS_RANGE`], that
+    /// `empirical_from = ml | weak` has an empirical mean or scale to set and that
+    /// `class_means = scmtl` has full-family weights to shrink; errors name the field.
     pub fn validate(&self) -> Result<()> {
         if self.split_merge > MAX_SPLIT_MERGE {
             return Err(Error::invalid(
@@ -274,6 +281,17 @@ impl ModelSettings {
                 format!("{sweeps} must be in {low}..={high}"),
             ));
         }
+        let full_weights = self.paper_weights
+            || (self.class_cov == ClassCov::Full
+                && self.noise_scope == NoiseScope::Class
+                && !self.tied);
+        if self.class_means == ClassMeans::Scmtl && !full_weights {
+            return Err(Error::invalid(
+                "model.class_means",
+                "scmtl shrinks towards SCMTL's full class (μ, Σ, σ²): it needs paper_weights = \
+                 true, or class_cov = full, noise_scope = class and tied = false",
+            ));
+        }
         if !self.empirical_from.is_stl() && self.prior_is_fixed() {
             return Err(Error::invalid(
                 "model.empirical_from",
@@ -288,6 +306,31 @@ impl ModelSettings {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn shrinking_towards_scmtl_needs_full_family_weights() {
+        let extended = ModelSettings {
+            class_means: ClassMeans::Scmtl,
+            ..ModelSettings::extended()
+        };
+        assert!(extended.validate().is_ok());
+        assert!(
+            extended.label().ends_with("to-scmtl"),
+            "{}",
+            extended.label()
+        );
+        let own = ModelSettings {
+            paper_weights: false,
+            ..extended
+        };
+        let err = own.validate().unwrap_err().to_string();
+        assert!(err.contains("model.class_means"), "{err}");
+        let paper = ModelSettings {
+            class_means: ClassMeans::Scmtl,
+            ..ModelSettings::paper()
+        };
+        assert!(paper.validate().is_ok());
+    }
 
     #[test]
     fn estimates_other_than_stl_need_an_empirical_mean_or_scale() {

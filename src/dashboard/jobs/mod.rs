@@ -69,6 +69,7 @@ pub(super) fn fit_record(
                 sigma2: c.fit.params.noise_var,
             })
             .collect(),
+        pooling_strength: fit.pooling.as_ref().map(|p| p.strength),
     }
 }
 

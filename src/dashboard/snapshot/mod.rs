@@ -58,6 +58,8 @@ pub struct FitRecord {
     pub weights: Vec<Vec<f64>>,
     /// The classes after the last EM step.
     pub classes: Vec<ClassRecord>,
+    /// Their pooling strength under `class_means = pooled | scmtl`, `None` otherwise.
+    pub pooling_strength: Option<f64>,
 }
 
 /// What happened in a run: a job's progress, or the worker's handling of a command.
@@ -176,6 +178,7 @@ impl Snapshot {
             commands_received: 0,
             history,
             new_tasks: Vec::new(),
+            pooling_strength: None,
             elapsed_seconds: 0.0,
         }
     }
@@ -197,6 +200,7 @@ impl Snapshot {
                     task.weights = w;
                 }
                 self.classes = fit.classes;
+                self.pooling_strength = fit.pooling_strength;
             }
             Update::Scores {
                 scores,

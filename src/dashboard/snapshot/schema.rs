@@ -481,6 +481,10 @@ pub struct Snapshot {
     /// in files without any.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub new_tasks: Vec<NewTaskRecord>,
+    /// The pooling strength (κ, or γ) of the last MCMTL fit's returned classes under
+    /// `class_means = pooled | scmtl` (docs/model.md §10.13, §10.16); absent otherwise.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub pooling_strength: Option<f64>,
     /// Computing time of the run in seconds (pauses excluded).
     pub elapsed_seconds: f64,
 }

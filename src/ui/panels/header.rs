@@ -11,6 +11,7 @@ use ratatui::widgets::Paragraph;
 
 use crate::dashboard::config::{Scenario, tau_text};
 use crate::dashboard::snapshot::{RunState, Snapshot, computing_time};
+use crate::model::ClassMeans;
 use crate::ui::app::{App, Mode};
 
 /// Renders the header into `area` (2 rows).
@@ -142,6 +143,13 @@ fn second_line(app: &App, s: &Snapshot, narrow: bool) -> String {
         s.config.tasks,
         s.class_count(),
     );
+    if let Some(strength) = s.pooling_strength {
+        let name = match s.config.model.class_means {
+            ClassMeans::Scmtl => "γ",
+            ClassMeans::Independent | ClassMeans::Pooled => "κ",
+        };
+        second.push_str(&format!("{gap}{name} {}", strength_text(strength)));
+    }
     if let Some(tau) = app.tau_requested {
         second.push_str(&format!(" · τ → {} pending", tau_text(tau)));
     }
@@ -149,4 +157,14 @@ fn second_line(app: &App, s: &Snapshot, narrow: bool) -> String {
         second.push_str(&format!(" · N → {n} pending"));
     }
     second
+}
+
+/// A pooling strength: to three decimals from 0.01 to 1000 (`0`, `1.375`), otherwise in
+/// scientific notation (`2.5e5`).
+fn strength_text(v: f64) -> String {
+    if v == 0.0 || (1e-2..1e3).contains(&v) {
+        tau_text(v)
+    } else {
+        format!("{v:.1e}")
+    }
 }

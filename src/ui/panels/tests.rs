@@ -110,6 +110,25 @@ fn the_header_shows_m_before_the_tasks_are_drawn() {
     assert!(screen.contains("· M 40"), "{screen}");
 }
 
+#[test]
+fn the_header_shows_the_pooling_strength_by_its_name() {
+    // γ under `scmtl`, κ under `pooled`; nothing without pooling.
+    let screen = |class_means: crate::model::ClassMeans, strength: Option<f64>| {
+        let mut app = App::new(Mode::Live);
+        let mut s = sample();
+        s.config.model.class_means = class_means;
+        s.pooling_strength = strength;
+        app.update(Message::Snapshot(Box::new(s)));
+        text(&render(&app, 120, 36))[1].clone()
+    };
+    use crate::model::ClassMeans::{Independent, Pooled, Scmtl};
+    assert!(screen(Scmtl, Some(2.5e5)).contains(" · γ 2.5e5"));
+    assert!(screen(Pooled, Some(1.375)).contains(" · κ 1.375"));
+    assert!(screen(Pooled, Some(0.0)).contains(" · κ 0"));
+    let bare = screen(Independent, None);
+    assert!(!bare.contains('κ') && !bare.contains('γ'), "{bare}");
+}
+
 /// A live app on [`busy_snapshot`] of two pendulum tasks, at 120×36 (wide: clusters and
 /// log beside the charts).
 pub(crate) fn busy_app() -> App {

@@ -568,6 +568,30 @@ mod tests {
     }
 
     #[test]
+    fn em_objective_never_decreases_under_the_pseudo_task_prior() {
+        let stats = tasks(&two_centres(1.0), 8, 10, 0.3, 17);
+        let truth: Vec<usize> = (0..8).map(|t| t % 2).collect();
+        let em = EmSettings {
+            tolerance: 1e-12,
+            max_iterations: 60,
+        };
+        let (means, fit) = shrinkage(&stats, &truth, &em);
+        let base = ResolvedPrior::paper(&prior()).unwrap();
+        for (c, class) in fit.classes.iter().enumerate() {
+            let prior = means.class_prior(&base.prior, c, 3.5).unwrap();
+            let refs: Vec<&TaskStats> = class.members.iter().map(|&t| &stats[t]).collect();
+            let trace = fit_class(&refs, &prior, &em)
+                .unwrap()
+                .report
+                .objective_trace;
+            assert!(trace.len() > 3);
+            for pair in trace.windows(2) {
+                assert!(pair[1] >= pair[0] - 1e-9 * pair[0].abs(), "{pair:?}");
+            }
+        }
+    }
+
+    #[test]
     fn strength_maximises_the_class_evidence_and_falls_with_the_gap() {
         let truth: Vec<usize> = (0..10).map(|t| t % 2).collect();
         // Untied, so that the evidence below is exactly the one maximised (the tied family's

@@ -13,7 +13,9 @@ use crate::benchmark::adjusted_rand_index;
 use crate::error::{Error, Result};
 use crate::experiment::paper;
 use crate::experiment::reproduce::pendulum::{PendulumSettings, TransferRun, run_transfer};
-use crate::inference::{Gibbs, NoObserver, ResolvedPrior, partition_log_joint};
+use crate::inference::{
+    Gibbs, NoObserver, ResolvedPrior, log_joint_given_weights, partition_log_joint,
+};
 use crate::model::{FullFamily, TaskObs, TaskStats};
 use crate::rl::{
     Estimator, EvaluationSettings, LearningTask, Method, PendulumTask, Policy, PolicyIteration,
@@ -278,9 +280,16 @@ fn model_partition_log_joints(
     let one = vec![0; stats.len()];
     let singletons: Vec<usize> = (0..stats.len()).collect();
     let one_fit = resolved.fit_partition(stats, &one, em)?;
-    let residual_one_class = TaskStats::residuals(stats, &one_fit.weights()).iter().sum();
+    let one_weights = one_fit.weights();
+    let residual_one_class = TaskStats::residuals(stats, &one_weights).iter().sum();
     Ok(PartitionLogJoint {
-        one_class: partition_log_joint(stats, &resolved, &one, em, tau)?,
+        one_class: log_joint_given_weights(
+            stats,
+            &resolved,
+            one_weights,
+            &one_fit.assignment,
+            tau,
+        )?,
         true_classes: partition_log_joint(stats, &resolved, truth, em, tau)?,
         singletons: partition_log_joint(stats, &resolved, &singletons, em, tau)?,
         one_class_rank_n: partition_log_joint(rank_stats, &rank_resolved, &one, em, tau)?,

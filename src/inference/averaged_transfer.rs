@@ -9,6 +9,7 @@
 //! ([`ModelPrior::ln_task_noise_evidence`]); the family is chosen once by the same dispatch
 //! the sampler uses ([`Families::run_obs`]), so a new family needs nothing here.
 
+use std::cell::OnceCell;
 use std::collections::HashMap;
 
 use nalgebra::{DMatrix, DVector};
@@ -174,18 +175,13 @@ impl AveragedTransfer {
     /// Ṽ = Σ_l (1/L) [Σ_k ω_k (V'_k + m'_k m'_kᵀ) + ω_new (V'_0 + m'_0 m'_0ᵀ)] − w̃ w̃ᵀ   paper_weights)
     /// ```
     pub fn transfer_all(&self, new: &[TaskStats]) -> Result<Vec<TransferFit>> {
-        let stl = stl_posteriors(new, &self.run.prior, &self.em)?;
-        let posts: Vec<Vec<TaskPosterior>> = self
-            .classes
-            .iter()
-            .map(|c| self.posteriors(&c.evidence, &self.run.prior, new))
-            .collect::<Result<_>>()?;
+        let run = RunPosteriors::new(self, new);
         let LnWeights {
             class: ln_class,
             fresh: ln_new,
-        } = self.ln_evidences(new, &stl, &posts)?;
+        } = self.ln_evidences(new, &run)?;
         let (stl_w, posts_w) = match &self.estimation {
-            None => (stl, posts),
+            None => run.into_all()?,
             Some(est) => {
                 let posts_w = self
                     .classes
@@ -219,12 +215,7 @@ impl AveragedTransfer {
     }
 
     /// `ln M_k + ln e_k` of every class and `ln τ + ln e_0` per group, for every new task.
-    fn ln_evidences(
-        &self,
-        new: &[TaskStats],
-        stl: &[TaskPosterior],
-        posts: &[Vec<TaskPosterior>],
-    ) -> Result<LnWeights> {
+    fn ln_evidences(&self, new: &[TaskStats], run: &RunPosteriors) -> Result<LnWeights> {
         let families = Families::new(&self.run.prior);
         let mut ln_class = vec![Vec::new(); self.classes.len()];
         let mut ln_new = Vec::with_capacity(self.groups.len());
@@ -236,8 +227,6 @@ impl AveragedTransfer {
                 obs.extend(self.classes[c].obs.iter().cloned());
                 ranges.push(start..obs.len());
             }
-            let points: Vec<&[TaskPosterior]> =
-                group.classes.iter().map(|&c| posts[c].as_slice()).collect();
             let noise: Vec<f64> = group
                 .classes
                 .iter()
@@ -248,9 +237,9 @@ impl AveragedTransfer {
                 em: &self.em,
                 new,
                 ranges: &ranges,
-                points: &points,
+                classes: &group.classes,
                 noise: &noise,
-                stl,
+                run,
             };
             let (rows, fresh) = families.run_obs(group.known.as_ref(), &obs, task)?;
             for (&c, row) in group.classes.iter().zip(rows) {
@@ -313,6 +302,64 @@ impl AveragedTransfer {
         let cov = symmetrize(second - &mean * mean.transpose());
         Ok(TransferFit { mean, cov, classes })
     }
+}
+
+/// The new tasks' posteriors under the run's prior, each computed on first use: under
+/// θ_S of every class, and STL (a new class). The evidence needs them only for a family
+/// without a Gaussian predictive, the returned weights only without an estimation model.
+struct RunPosteriors<'a> {
+    transfer: &'a AveragedTransfer,
+    new: &'a [TaskStats],
+    classes: Vec<OnceCell<Vec<TaskPosterior>>>,
+    stl: OnceCell<Vec<TaskPosterior>>,
+}
+
+impl<'a> RunPosteriors<'a> {
+    fn new(transfer: &'a AveragedTransfer, new: &'a [TaskStats]) -> Self {
+        RunPosteriors {
+            transfer,
+            new,
+            classes: vec![OnceCell::new(); transfer.classes.len()],
+            stl: OnceCell::new(),
+        }
+    }
+
+    /// Under θ_S of class `c`.
+    fn class(&self, c: usize) -> Result<&[TaskPosterior]> {
+        let t = self.transfer;
+        first_use(&self.classes[c], || {
+            t.posteriors(&t.classes[c].evidence, &t.run.prior, self.new)
+        })
+        .map(Vec::as_slice)
+    }
+
+    /// STL under the run's prior.
+    fn stl(&self) -> Result<&[TaskPosterior]> {
+        let t = self.transfer;
+        first_use(&self.stl, || stl_posteriors(self.new, &t.run.prior, &t.em)).map(Vec::as_slice)
+    }
+
+    /// STL's and every class's, for the returned weights.
+    fn into_all(self) -> Result<(Vec<TaskPosterior>, Vec<Vec<TaskPosterior>>)> {
+        for c in 0..self.classes.len() {
+            self.class(c)?;
+        }
+        self.stl()?;
+        let classes = self
+            .classes
+            .into_iter()
+            .map(|c| c.into_inner().unwrap_or_default());
+        Ok((self.stl.into_inner().unwrap_or_default(), classes.collect()))
+    }
+}
+
+/// The value of `cell`, computed by `compute` if it has none yet.
+fn first_use<T>(cell: &OnceCell<T>, compute: impl FnOnce() -> Result<T>) -> Result<&T> {
+    if let Some(value) = cell.get() {
+        return Ok(value);
+    }
+    let value = compute()?;
+    Ok(cell.get_or_init(|| value))
 }
 
 /// The log weights of every new task: `class[c][j]` = `ln M_c + ln e_c` of class c,
@@ -469,29 +516,30 @@ impl Builder<'_> {
 
 /// Laplace's evidence `ln e = f(m) + ½ ln|V|` of each new task under each class of a group
 /// and under a new class (docs/model.md §10.12), written once for every family: about the
-/// posterior under the family's predictive of w when that is Gaussian, else about `points`
-/// (under θ_S) and `stl` (a new class).
+/// posterior under the family's predictive of w when that is Gaussian, else about the run
+/// prior's posteriors (under θ_S of each class, STL for a new class).
 struct LaplaceEvidence<'a> {
     prior: &'a ModelPrior,
     em: &'a EmSettings,
     new: &'a [TaskStats],
+    /// The observations of each class of the group, and the class's index.
     ranges: &'a [std::ops::Range<usize>],
-    points: &'a [&'a [TaskPosterior]],
+    classes: &'a [usize],
     /// σ² of each class's θ_S: the noise of its Gaussian posterior under class noise.
     noise: &'a [f64],
-    stl: &'a [TaskPosterior],
+    run: &'a RunPosteriors<'a>,
 }
 
 impl LaplaceEvidence<'_> {
     /// `ln e` of every new task under `class`: about the posterior under the family's
-    /// Gaussian predictive `N(μ', Σ')` when it has one, else about `points`. The posterior's
-    /// σ² is `Some(noise)` (a class's, under class noise), or the new task's own by EM
-    /// (`None`: a new class, or task noise).
-    fn ln_evidence<F: ComponentFamily>(
+    /// Gaussian predictive `N(μ', Σ')` when it has one, else about `points()`. The
+    /// posterior's σ² is `Some(noise)` (a class's, under class noise), or the new task's own
+    /// by EM (`None`: a new class, or task noise).
+    fn ln_evidence<'p, F: ComponentFamily>(
         &self,
         family: &F,
         class: &F::Component,
-        points: &[TaskPosterior],
+        points: impl FnOnce() -> Result<&'p [TaskPosterior]>,
         noise: Option<f64>,
     ) -> Result<Vec<f64>> {
         let own = match family.gaussian_predictive(class) {
@@ -511,7 +559,10 @@ impl LaplaceEvidence<'_> {
             }
             None => None,
         };
-        let points = own.as_deref().unwrap_or(points);
+        let points = match &own {
+            Some(own) => own.as_slice(),
+            None => points()?,
+        };
         self.new
             .iter()
             .zip(points)
@@ -538,16 +589,16 @@ impl FamilyTask for LaplaceEvidence<'_> {
 
     fn run<F: ComponentFamily>(self, family: &F, obs: &[TaskObs]) -> Result<Self::Output> {
         let mut rows = Vec::with_capacity(self.ranges.len());
-        for ((range, points), &noise) in self.ranges.iter().zip(self.points).zip(self.noise) {
+        for ((range, &c), &noise) in self.ranges.iter().zip(self.classes).zip(self.noise) {
             let prepared: Vec<F::Obs> = obs[range.clone()]
                 .iter()
                 .map(|o| family.observe(o))
                 .collect();
             let members: Vec<&F::Obs> = prepared.iter().collect();
             let class = family.collect(&members)?;
-            rows.push(self.ln_evidence(family, &class, points, Some(noise))?);
+            rows.push(self.ln_evidence(family, &class, || self.run.class(c), Some(noise))?);
         }
-        let fresh = self.ln_evidence(family, &family.empty(), self.stl, None)?;
+        let fresh = self.ln_evidence(family, &family.empty(), || self.run.stl(), None)?;
         Ok((rows, fresh))
     }
 }

@@ -318,16 +318,12 @@ fn laplace_error(model: ModelSettings, tasks: usize, samples: usize, seed: u64) 
     let run = ResolvedPrior::resolve(&train, &p, &model, &em).unwrap();
     let fit = run.fit_partition(&train, &vec![0; tasks], &em).unwrap();
     let mixture = AveragedTransfer::new(&fit, &train, &p, &settings).unwrap();
-    let stl = stl_posteriors(std::slice::from_ref(&new), &run.prior, &em).unwrap();
-    let posts: Vec<Vec<TaskPosterior>> = mixture
-        .classes
-        .iter()
-        .map(|c| mixture.posteriors(&c.evidence, &run.prior, std::slice::from_ref(&new)))
-        .collect::<Result<_>>()
-        .unwrap();
+    let run_posteriors = RunPosteriors::new(&mixture, std::slice::from_ref(&new));
     let weights = mixture
-        .ln_evidences(std::slice::from_ref(&new), &stl, &posts)
+        .ln_evidences(std::slice::from_ref(&new), &run_posteriors)
         .unwrap();
+    let posts = [run_posteriors.class(0).unwrap()];
+    let stl = run_posteriors.stl().unwrap();
     let laplace = weights.class[0][0] - (tasks as f64).ln();
     let class = &fit.classes[0];
     let obs: Vec<TaskObs> = class

@@ -150,14 +150,13 @@ impl PooledMeans {
             return Ok(means);
         }
         for class in &fit.classes {
-            let others: Vec<TaskStats> = (0..stats.len())
+            let others: Vec<&TaskStats> = (0..stats.len())
                 .filter(|t| class.members.binary_search(t).is_err())
-                .map(|t| stats[t].clone())
+                .map(|t| &stats[t])
                 .collect();
-            let scmtl = base.fit_partition(&others, &vec![0; others.len()], em)?;
             let samples = others.iter().map(|s| s.n as f64).sum::<f64>() / others.len() as f64;
             means.pseudo_tasks.push(PseudoTasks {
-                class: scmtl.classes[0].fit.params.clone(),
+                class: fit_class(&others, &base.prior, em)?.params,
                 samples,
             });
         }

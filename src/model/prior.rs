@@ -182,26 +182,20 @@ impl ModelPrior {
                 "pseudo-tasks of SCMTL's class are defined for the full covariance only",
             ));
         }
-        if class.mean.len() != self.dim() {
-            return Err(Error::invalid(
-                "SCMTL's class",
-                format!("length {} must be d = {}", class.mean.len(), self.dim()),
-            ));
-        }
+        // μ0' and k0' are the pooled means' (§10.13) with m = μ_S.
+        let mut out = self.with_pooled_means(&class.mean, strength)?;
         if strength == 0.0 {
-            return Ok(self.clone());
+            return Ok(out);
         }
         let h = &self.niw;
         let k0 = h.strength();
         let gap = &class.mean - h.mean();
-        let mean = (h.mean() * k0 + &class.mean * strength) / (k0 + strength);
         let scale = h.scale()
             + &class.cov * strength
             + &gap * gap.transpose() * (k0 * strength / (k0 + strength));
-        let mut out = self.clone();
         out.niw = Hyperprior::new(
-            mean,
-            k0 + strength,
+            out.niw.mean().clone(),
+            out.niw.strength(),
             h.dof() + strength,
             scale,
             h.shape() + strength * samples / 2.0,
